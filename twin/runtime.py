@@ -21,6 +21,7 @@ import mujoco
 import numpy as np
 
 from twin import behaviours as bh
+from twin.paths import models_dir
 from twin.specs import ActuatorSpec, limits_array, load_specs
 from twin.trajectory import JointGroup
 from twin.wear import WearLedger
@@ -43,9 +44,7 @@ UPPER_PITCH_SHARE = 0.6
 
 
 def default_model_path() -> Path:
-    from models import MODELS_DIR
-
-    return MODELS_DIR / "ameca" / "scene.xml"
+    return models_dir() / "ameca" / "scene.xml"
 
 
 @dataclass
@@ -126,7 +125,8 @@ class Twin:
             if idx:
                 self.groups.append(JointGroup(
                     family, idx, self.dt_tick, lim["max_velocity"][idx], lim["max_acceleration"][idx],
-                    lim["max_jerk"][idx], self.soft_lo[idx], self.soft_hi[idx], self.reference[idx]))
+                    lim["max_jerk"][idx], self.soft_lo[idx], self.soft_hi[idx], self.reference[idx],
+                    lim["lo"][idx], lim["hi"][idx]))
         self._group_of = {i: g for g in self.groups for i in g.indices}
         self.layers = {name: np.zeros(n) for name in ("base", "gesture", "idle")}
         self.layers["base"][:] = self.reference

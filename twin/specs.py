@@ -16,6 +16,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from twin.paths import models_dir
 from twin.wear import ActuatorRating
 
 # The twin plans references inside the joint range by this share of the span on each side, so
@@ -54,9 +55,7 @@ class ActuatorSpec:
 
 
 def default_specs_path() -> Path:
-    from models import MODELS_DIR
-
-    return MODELS_DIR / "ameca" / "actuators.json"
+    return models_dir() / "ameca" / "actuators.json"
 
 
 def _positive_number(value: object, where: str) -> float:

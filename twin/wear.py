@@ -32,6 +32,10 @@ TORQUE_DEADBAND_FRAC = 0.01
 # e^5 keeps the rounding error near 1e-14 relative, whatever the time constants.
 _MAX_BLOCK_GROWTH = 5.0
 _MAX_BLOCK = 1024
+# New turning points go through the ASTM pass RAINFLOW_BATCH at a time: every pass re-walks the
+# residue, so batching amortises that walk. Batches are cut from the turning-point sequence
+# itself, never from chunk boundaries, so the closed counts stay bit-identical across chunkings.
+RAINFLOW_BATCH = 16
 LIFE_RESOURCES = ("miner_damage", "bearing_consumed")
 COUNT_RESOURCES = ("travel_rad", "reversals", "motion_cycles")
 
@@ -154,45 +158,50 @@ class _Hysteresis:
         v = float(self.s[c] * self.m[c])
         return v if not self.fresh[c] or abs(v - self.r[c]) > self.h[c] else None
 
-    def scan(self, x: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
-        """Confirmed turning points of a (T, m) chunk as [(columns, values)], time-ordered per column.
+    def scan(self, x: np.ndarray) -> dict[int, list[float]]:
+        """Confirmed turning points of a (T, m) chunk, {column: [values in time order]}.
 
-        Vectorised over samples (accumulate/argmax) and columns; one extra pass per turning
-        point inside the chunk, over only the columns that turned.
+        One vectorised pass (accumulate over samples, all columns) finds each column's first
+        turn; only the few columns that turned are followed further, one 1-D pass per turn.
         """
-        T = x.shape[0]
         y = x * self.s
         run = np.maximum.accumulate(y, axis=0)
         np.maximum(run, self.m, out=run)
         trig = run - y > self.h
-        if not trig.any():  # the common case: nothing turned in this chunk
-            self.m[:] = run[-1]
-            return []
-        events, cols = [], np.arange(x.shape[1])
-        while True:
-            first = trig.argmax(axis=0)
-            hit = trig[first, np.arange(cols.size)]
-            self.m[cols[~hit]] = run[-1, ~hit]
-            k = np.flatnonzero(hit)
-            if not k.size:
-                return events
-            c, t = cols[k], first[k]
-            sk = self.s[c]
-            v = sk * run[t, k]
-            emit = ~self.fresh[c] | (np.abs(v - self.r[c]) > self.h[c])
-            if emit.any():
-                events.append((c[emit], v[emit]))
-                self.fresh[c[emit]] = False
-            self.s[c], self.m[c] = -sk, -sk * x[t, c]
-            more = t + 1 < T
-            cols, t = c[more], t[more]
-            if not cols.size:
-                return events
-            y = x[:, cols] * self.s[cols]
-            valid = np.arange(T)[:, None] > t  # only the samples after each column's turn
-            run = np.maximum.accumulate(np.where(valid, y, -np.inf), axis=0)
-            np.maximum(run, self.m[cols], out=run)
-            trig = valid & (run - y > self.h[cols])
+        hit = trig.any(axis=0)
+        self.m[:] = run[-1]
+        if not hit.any():  # the common case: nothing turned in this chunk
+            return {}
+        k = np.flatnonzero(hit)
+        first = trig[:, k].argmax(axis=0)
+        return {c: self._follow(x[:, c], c, t, v)
+                for c, t, v in zip(k.tolist(), first.tolist(), run[first, k].tolist())}
+
+    def _follow(self, x: np.ndarray, c: int, t: int, peak: float) -> list[float]:
+        """Column c turned at sample t from signed extreme `peak`; continue to the chunk end.
+
+        The next turn is searched window by window, so a long chunk costs O(T), not O(T * turns).
+        """
+        s, h, r, fresh = float(self.s[c]), float(self.h[c]), float(self.r[c]), bool(self.fresh[c])
+        points, T = [], x.shape[0]
+        while t is not None:
+            v = s * peak
+            if not fresh or abs(v - r) > h:
+                points.append(v)
+                fresh = False
+            s, a, t = -s, t + 1, None
+            m = s * float(x[a - 1])
+            while a < T:
+                y = x[a:a + 256] * s
+                run = np.maximum.accumulate(y)
+                np.maximum(run, m, out=run)
+                j = int((run - y > h).argmax())
+                if run[j] - y[j] > h:
+                    t, peak = a + j, float(run[j])
+                    break
+                m, a = float(run[-1]), a + y.size
+        self.s[c], self.m[c], self.fresh[c] = s, m, fresh
+        return points
 
 
 class WearLedger:
@@ -239,6 +248,7 @@ class WearLedger:
         self._hyst = _Hysteresis(np.concatenate([np.full(n, float(angle_deadband_rad)),
                                                  torque_deadband_frac * self._rated]))
         self._residue: list[list[float]] = [[] for _ in range(2 * n)]
+        self._queued: list[list[float]] = [[] for _ in range(2 * n)]  # confirmed, not yet counted
         self._closed_count = [0.0] * (2 * n)
         self._closed_max = [0.0] * (2 * n)
         self._closed_damage = [0.0] * n
@@ -260,7 +270,9 @@ class WearLedger:
         self._lam, self._g = lam, np.linalg.solve(v, gam[..., None])[..., 0]
         self._out = v  # x = V z; row 0 -> winding, row 1 -> housing (both relative to ambient)
         self._z = np.zeros((2, self.n))  # modal state, mode-major
-        growth = float(np.max(-np.log(lam)))
+        growth = float(np.max(-np.log(lam)))  # dt / fastest thermal time constant
+        if not growth < 700:  # lambda would underflow; the modal recurrence needs lambda > 0
+            raise ValueError(f"dt_s={self.dt_s} is over 700 winding time constants; sample faster")
         self._block = int(min(_MAX_BLOCK, max(1, _MAX_BLOCK_GROWTH // growth if growth > 0 else _MAX_BLOCK)))
         self._pow = self._gpow = self._cpow = np.empty((2, 0, self.n))
 
@@ -298,11 +310,12 @@ class WearLedger:
         # inf anywhere makes it non-finite), so a bad chunk leaves the ledger untouched.
         # Rows: travel sum|dq|, sum tau^2, sum |qdot||tau|^3 (dt applied at summary time).
         inc = self._inc
-        qq = np.concatenate([q[:1] if self._samples == 0 else self._q_last[None], q])
-        np.abs(qq[1:] - qq[:-1]).sum(axis=0, out=inc[0])
-        tau2 = tau * tau
-        tau2.sum(axis=0, out=inc[1])
-        (np.abs(qd * tau) * tau2).sum(axis=0, out=inc[2])
+        with np.errstate(invalid="ignore", over="ignore"):  # bad samples are reported just below
+            qq = np.concatenate([q[:1] if self._samples == 0 else self._q_last[None], q])
+            np.abs(qq[1:] - qq[:-1]).sum(axis=0, out=inc[0])
+            tau2 = tau * tau
+            tau2.sum(axis=0, out=inc[1])
+            (np.abs(qd * tau) * tau2).sum(axis=0, out=inc[2])
         if not math.isfinite(inc.sum()):
             for name, a in (("q_rad", q), ("qdot_rad_s", qd), ("tau_nm", tau)):
                 if not np.isfinite(a).all():
@@ -328,21 +341,21 @@ class WearLedger:
         if self.keep_history:
             self._history.append((q.copy(), qd.copy(), tau.copy(), tw))
 
-    def _rainflow(self, events: list[tuple[np.ndarray, np.ndarray]]) -> None:
-        new: dict[int, list[float]] = {}
-        for cols, vals in events:
-            for c, v in zip(cols.tolist(), vals.tolist()):
-                new.setdefault(c, []).append(v)
+    def _rainflow(self, new: dict[int, list[float]]) -> None:
         for c, pts in new.items():
             if c < self.n:
                 self._reversals[c] += len(pts)
-            done, self._residue[c] = _advance(self._residue[c], pts)
-            # Sequential Python sums so that the totals do not depend on the chunking.
-            for rng, _mean, count, _i1, _i2 in done:
-                self._closed_count[c] += count
-                self._closed_max[c] = max(self._closed_max[c], rng)
-                if c >= self.n:
-                    self._closed_damage[c - self.n] += self._damage(c - self.n, rng, count)
+            queue = self._queued[c]
+            queue.extend(pts)
+            while len(queue) >= RAINFLOW_BATCH:
+                done, self._residue[c] = _advance(self._residue[c], queue[:RAINFLOW_BATCH])
+                del queue[:RAINFLOW_BATCH]
+                # Sequential Python sums so that the totals do not depend on the chunking.
+                for rng, _mean, count, _i1, _i2 in done:
+                    self._closed_count[c] += count
+                    self._closed_max[c] = max(self._closed_max[c], rng)
+                    if c >= self.n:
+                        self._closed_damage[c - self.n] += self._damage(c - self.n, rng, count)
 
     def _damage(self, i: int, rng: float, count: float) -> float:
         """Miner increment n / N(S) with Basquin N(S) = N_ref (S_ref / S)^m."""
@@ -352,7 +365,7 @@ class WearLedger:
     def _open_cycles(self, c: int) -> list[tuple]:
         """Cycles of the residue plus the pending extreme, without touching the state."""
         v = self._hyst.pending(c)
-        series = self._residue[c] + ([] if v is None else [v])
+        series = self._residue[c] + self._queued[c] + ([] if v is None else [v])
         return _cycles(series) if len(series) > 1 else []
 
     @property
@@ -370,7 +383,7 @@ class WearLedger:
 
     def nbytes(self) -> int:
         arrays = [v for v in vars(self).values() if isinstance(v, np.ndarray)]
-        lists = sum(len(r) for r in self._residue) + 3 * len(self._closed_count)
+        lists = sum(len(r) for r in self._residue + self._queued) + 3 * len(self._closed_count)
         hist = sum(a.nbytes for h in self._history for a in h)
         return sum(a.nbytes for a in arrays) + 8 * lists + hist
 

@@ -1,0 +1,140 @@
+"""Tracking, eye-head coordination and limits of the twin on the shipped scripts."""
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from twin import behaviours as bh
+from twin.behaviours import builtin_script_names, load_script
+from twin.run import limit_usage
+from twin.runtime import Twin, default_model_path
+
+PATIENT = (1.1, 0.0, 1.17)
+
+
+@pytest.fixture(scope="module")
+def model():
+    return mujoco.MjModel.from_xml_path(str(default_model_path()))
+
+
+def make_twin(model, **kwargs):
+    return Twin.create(model=model, **kwargs)
+
+
+@pytest.fixture(scope="module")
+def script_runs(model):
+    runs = {}
+    for name in builtin_script_names():
+        twin = make_twin(model)
+        twin.run_script(load_script(name, frozenset(twin.names)))
+        runs[name] = (twin, twin.log())
+    return runs
+
+
+def test_builtin_scripts_are_shipped():
+    assert {"listening", "gaze_shifts", "speaking"} <= set(builtin_script_names())
+
+
+@pytest.mark.parametrize("name", ["listening", "gaze_shifts", "speaking"])
+def test_tracking_error_under_half_a_degree(script_runs, name):
+    twin, log = script_runs[name]
+    rms = twin.tracking_rms_deg()
+    assert max(rms.values()) < 0.5, sorted(rms.items(), key=lambda kv: -kv[1])[:3]
+    # The statistic is real: the recorded log gives the same figure.
+    err = np.degrees(np.sqrt(np.mean((log["ref"] - log["q"]) ** 2, axis=0)))
+    np.testing.assert_allclose(err, list(rms.values()), rtol=1e-9, atol=1e-12)
+    assert np.ptp(log["q"], axis=0).max() > 0.1  # something actually moved
+
+
+@pytest.mark.parametrize("name", ["listening", "gaze_shifts", "speaking"])
+def test_references_respect_velocity_acceleration_and_jerk_limits(script_runs, name):
+    twin, log = script_runs[name]
+    usage = limit_usage(log, twin)
+    for kind, per_joint in usage.items():
+        assert max(per_joint.values()) <= 1.0 + 1e-6, (kind, max(per_joint.items(), key=lambda kv: kv[1]))
+    assert np.all(log["ref"] >= twin.limits["lo"]) and np.all(log["ref"] <= twin.limits["hi"])
+    # Positions agree with the logged velocities and accelerations (no hidden jumps): for
+    # piecewise-constant jerk, dq = (v0 + v1) dt / 2 - (a1 - a0) dt^2 / 12 within a segment.
+    dt = np.diff(log["t"])[:, None]
+    dq = np.diff(log["ref"], axis=0)
+    predicted = 0.5 * (log["ref_v"][1:] + log["ref_v"][:-1]) * dt - np.diff(log["ref_a"], axis=0) * dt**2 / 12
+    jump = np.abs(dq - predicted) / dt
+    # A profile switch inside a tick leaves a residual under j_max dt^2 / 8; a jump is far larger.
+    bound = twin.limits["max_jerk"] * twin.dt_tick**2 / 8
+    assert np.all(jump <= bound), (jump / bound).max()
+
+
+def test_gaze_shift_settles_within_one_degree_and_eyes_lead_the_neck(model):
+    twin = make_twin(model)
+    twin.schedule(bh.GazeAt(0.0, PATIENT))
+    twin.run(1.5)
+    target = (0.9, 0.55, 1.3)  # about 35 deg to the side and up
+    twin.schedule(bh.GazeAt(twin.time, target))
+    t0 = twin.time
+    twin.run(2.0)
+    assert twin.gaze_error_deg(target) < 1.0
+    log = twin.log()
+    after = log["t"] > t0 - 1e-9
+    t, ref_v = log["t"][after], log["ref_v"][after]
+    eye = twin.index["eye_left_yaw"]
+    neck = twin.index["neck_yaw"]
+    eye_start = t[np.argmax(np.abs(ref_v[:, eye]) > 1e-3)]
+    neck_start = t[np.argmax(np.abs(ref_v[:, neck]) > 1e-3)]
+    assert eye_start < neck_start - 0.03, (eye_start, neck_start)
+    # And the neck did take part of a shift this large.
+    assert abs(twin.joint_angles()[neck]) > math.radians(10)
+
+
+@pytest.mark.parametrize("distance_m", [3.0, 5.0])
+def test_vor_counter_rotation_gain_during_neck_motion(model, distance_m):
+    twin = make_twin(model)
+    target = np.array([0.1 + distance_m, 0.0, 1.2])
+    twin.schedule(bh.GazeAt(0.0, tuple(target)))
+    twin.run(1.5)
+    q0 = twin.joint_angles()
+    twin.schedule(bh.SetJoint(twin.time, "neck_yaw", 0.35))
+    errors = []
+    for _ in range(150):
+        twin.step()
+        errors.append(twin.gaze_error_deg(target))
+    q1 = twin.joint_angles()
+    neck = q1[twin.index["neck_yaw"]] - q0[twin.index["neck_yaw"]]
+    eye = q1[twin.index["eye_left_yaw"]] - q0[twin.index["eye_left_yaw"]]
+    assert abs(neck) > 0.3
+    gain = -eye / neck
+    assert 0.9 <= gain <= 1.05, gain
+    assert max(errors) < 1.0  # the gaze stays on target while the head turns
+
+
+def test_same_seed_same_run_and_other_seed_differs(model):
+    logs = []
+    for seed in (3, 3, 4):
+        twin = make_twin(model, seed=seed)
+        twin.run_script(load_script("listening", frozenset(twin.names)), seconds=8.0)
+        logs.append(twin.log()["q"])
+    np.testing.assert_array_equal(logs[0], logs[1])
+    assert not np.array_equal(logs[0], logs[2])
+
+
+def test_out_of_range_set_is_clamped_and_logged(model):
+    twin = make_twin(model)
+    twin.schedule(bh.SetJoint(0.0, "jaw_pitch", 5.0))
+    twin.run(1.0)
+    i = twin.index["jaw_pitch"]
+    assert twin.reference[i] == pytest.approx(twin.soft_hi[i])
+    assert twin.joint_angles()[i] <= twin.limits["hi"][i]
+    assert any(e["event"] == "clamp" and e["actuators"] == ["jaw_pitch"] for e in twin.events)
+
+
+def test_bad_commands_raise_clear_errors(model):
+    twin = make_twin(model)
+    with pytest.raises(bh.CommandError, match="point.x must be finite"):
+        twin.schedule(bh.GazeAt(0.0, (math.nan, 0.0, 1.0)))
+    with pytest.raises(bh.CommandError, match="unknown actuator 'tail'"):
+        twin.schedule(bh.SetJoint(0.0, "tail", 0.1))
+    with pytest.raises(bh.CommandError, match="frequency_hz must be in"):
+        twin.schedule(bh.Nod(0.0, 0.1, 2, math.inf))
+    with pytest.raises(ValueError, match="seconds must be finite"):
+        twin.run(math.nan)

@@ -1,0 +1,92 @@
+"""Run a behaviour script on the twin and write its logs and wear report into one folder."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from twin.atomic import atomic_write_bytes, atomic_write_text
+from twin.behaviours import load_script
+from twin.runtime import Twin
+from twin.wear import WearBudget, write_report
+
+
+def limit_usage(log: dict[str, np.ndarray], twin: Twin) -> dict[str, dict[str, float]]:
+    """Peak |velocity|, |acceleration| and |jerk| of the references as shares of the limits.
+
+    Velocity and acceleration are ruckig's own outputs; jerk is the finite difference of the
+    acceleration between consecutive logged samples (exact for ruckig's piecewise-constant
+    jerk when the log is not decimated)."""
+    lim = twin.limits
+    usage = {"velocity": np.abs(log["ref_v"]).max(axis=0, initial=0.0) / lim["max_velocity"],
+             "acceleration": np.abs(log["ref_a"]).max(axis=0, initial=0.0) / lim["max_acceleration"]}
+    if len(log["t"]) > 1:
+        dt = np.diff(log["t"])[:, None]
+        jerk = np.abs(np.diff(log["ref_a"], axis=0) / dt).max(axis=0)
+    else:
+        jerk = np.zeros(len(twin.names))
+    usage["jerk"] = jerk / lim["max_jerk"]
+    return {kind: dict(zip(twin.names, np.round(v, 6).tolist())) for kind, v in usage.items()}
+
+
+def run_script_to_dir(
+    script: str,
+    out_dir: str | os.PathLike[str],
+    *,
+    seconds: float | None = None,
+    seed: int = 0,
+    log_hz: float = 100.0,
+    budget: WearBudget = WearBudget(),
+    progress: Callable[[float, float], None] | None = None,
+) -> dict:
+    """Run ``script`` (a built-in name or a JSON path) and write into ``out_dir``:
+    ``config.json``, ``log.npz``, ``events.jsonl``, ``tracking.json`` and the wear report
+    (``wear.json``, ``wear.md``, ``wear.png``). Returns the tracking summary."""
+    twin = Twin.create(seed=seed, log_hz=log_hz)
+    parsed = load_script(script, frozenset(twin.names))
+    duration = parsed.duration_s if seconds is None else float(seconds)
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"--seconds must be a positive number, got {seconds!r}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    config = {"script": parsed.name, "script_source": parsed.source, "seconds": duration,
+              "seed": seed, "physics_hz": round(1.0 / twin.model.opt.timestep),
+              "control_hz": round(1.0 / twin.dt_tick), "log_hz": log_hz}
+    atomic_write_text(out / "config.json", json.dumps(config, indent=2) + "\n")
+
+    start = twin.time
+    for command in parsed.commands:
+        twin.schedule(type(command)(**{**command.__dict__, "t": start + command.t}))
+    chunk_s = 1.0
+    done = 0.0
+    while done < duration - 1e-9:
+        step = min(chunk_s, duration - done)
+        twin.run(step)
+        done += step
+        if progress:
+            progress(done, duration)
+
+    log = twin.log()
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, names=np.array(twin.names), **log)
+    atomic_write_bytes(out / "log.npz", buffer.getvalue())
+    atomic_write_text(out / "events.jsonl", "".join(json.dumps(e) + "\n" for e in twin.events))
+    rms = twin.tracking_rms_deg()
+    tracking = {
+        "seconds": duration,
+        "tracking_rms_deg": {k: round(v, 5) for k, v in rms.items()},
+        "tracking_rms_deg_max": round(max(rms.values()), 5),
+        "limit_usage": limit_usage(log, twin),
+        "gaze_error_deg_final": (round(twin.gaze_error_deg(), 5)
+                                 if twin.gaze_target is not None else None),
+        "clamp_events": sum(e["event"] == "clamp" for e in twin.events),
+    }
+    atomic_write_text(out / "tracking.json", json.dumps(tracking, indent=2) + "\n")
+    write_report(twin.wear.summary(budget), out)
+    return tracking
