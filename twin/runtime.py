@@ -327,9 +327,10 @@ class Twin:
                 continue  # the gaze tracker re-targets the eyes every tick
             self._retarget(group, frame.min_duration_s)
 
-    def _retarget(self, group: JointGroup, min_duration_s=None, velocity=None) -> None:
+    def _retarget(self, group: JointGroup, min_duration_s=None, velocity=None, wanted=None) -> None:
         idx = group.indices
-        wanted = self.layers["base"][idx] + self.layers["gesture"][idx] + self.layers["idle"][idx]
+        if wanted is None:
+            wanted = self.layers["base"][idx] + self.layers["gesture"][idx] + self.layers["idle"][idx]
         clamped = group.set_target(wanted, velocity, min_duration_s)
         bad = [self.names[i] for i, c, w in zip(idx, clamped, wanted) if abs(c - w) > 1e-9]
         if bad != self._clamped.get(group.name, []):
@@ -410,9 +411,11 @@ class Twin:
             self._retarget(group)
             return
         velocity = (wanted - previous) / self.dt_tick
-        stray = np.abs(np.clip(wanted, group.soft_lo, group.soft_hi) - group.predicted_target())
+        # Aim one tick ahead: the head pose read here is a tick old when the eyes act on it.
+        ahead = wanted + velocity * self.dt_tick
+        stray = np.abs(np.clip(ahead, group.soft_lo, group.soft_hi) - group.predicted_target())
         if stray.max() >= GAZE_REPLAN_RAD:
-            self._retarget(group, None, velocity)
+            self._retarget(group, None, velocity, wanted=ahead)
 
     def _start_gaze(self, point: np.ndarray, now: float) -> None:
         self.gaze_target = point

@@ -1,9 +1,8 @@
 """Online wear ledger per actuator: travel, reversals, rainflow fatigue, RMS torque, winding heat, bearing life.
 
-The ledger sits on the hot path of a 500 Hz simulation, so every per-sample figure is a numpy
-reduction over a (T, n_actuators) chunk; Python only touches the few actuators whose chunk
-confirms a new turning point (for the rainflow bookkeeping). State is O(n_actuators) plus the
-rainflow residues (the unclosed turning points), which stay short for real motion.
+The ledger sits on the hot path of a 500 Hz simulation: every per-sample figure is a numpy
+reduction over a (T, n_actuators) chunk, and Python only touches the actuators whose chunk
+confirms a new turning point. State is O(n_actuators) plus the rainflow residues.
 """
 
 from __future__ import annotations
@@ -22,22 +21,22 @@ from scipy.linalg import expm
 
 from twin.atomic import atomic_write_bytes, atomic_write_text
 
-# Assumption: servo noise on the joint angle stays below 1 mrad, so dithering smaller than
-# this does not count as a reversal or a motion cycle.
+# Assumption: servo noise on the joint angle stays below 1 mrad; dithering smaller than this
+# is no reversal and no motion cycle.
 ANGLE_DEADBAND_RAD = 1e-3
-# Assumption: torque wiggles below 1 % of the rated torque are ignored by the rainflow count;
-# a cycle of range 0.01*S_ref adds (0.01)^3 = 1e-6 of a reference cycle's damage (m = 3).
+# Assumption: torque wiggles below 1 % of the rated torque are left out of the rainflow count;
+# a cycle of range 0.01 * S_ref adds (0.01)^3 = 1e-6 of a reference cycle's damage (m = 3).
 TORQUE_DEADBAND_FRAC = 0.01
-# The modal thermal recurrence scales by lambda^-k inside a block; bounding the growth to
-# e^5 keeps the rounding error near 1e-14 relative, whatever the time constants.
-_MAX_BLOCK_GROWTH = 5.0
-_MAX_BLOCK = 1024
-# New turning points go through the ASTM pass RAINFLOW_BATCH at a time: every pass re-walks the
-# residue, so batching amortises that walk. Batches are cut from the turning-point sequence
-# itself, never from chunk boundaries, so the closed counts stay bit-identical across chunkings.
+# The modal thermal recurrence scales by lambda^-k inside a block; capping that growth at e^5
+# keeps the rounding error near 1e-14 relative, whatever the time constants.
+_MAX_GROWTH, _MAX_BLOCK = 5.0, 1024
+# Turning points enter the ASTM pass 16 at a time: each pass re-walks the residue, so batching
+# amortises the walk. Batches are cut from the turning-point sequence, never at chunk
+# boundaries, so the closed counts stay bit-identical across chunkings.
 RAINFLOW_BATCH = 16
-LIFE_RESOURCES = ("miner_damage", "bearing_consumed")
-COUNT_RESOURCES = ("travel_rad", "reversals", "motion_cycles")
+_WINDOW = 256  # samples searched at a time for the next turn of one column
+LIFE = ("miner_damage", "bearing_consumed")
+RESOURCES = LIFE + ("travel_rad", "reversals", "motion_cycles")
 
 
 @dataclass(frozen=True)
@@ -54,31 +53,28 @@ class ActuatorRating:
     rated_life_h: float               # gear/bearing life L_n at rated torque and rated speed
     rated_speed_rad_s: float          # joint side
     sn_exponent: float = 3.0          # Basquin exponent m (assumption: bearing-like 3)
-    sn_cycles_ref: float = 1e7        # N_ref cycles at S_ref
+    sn_cycles_ref: float = 1e7        # N_ref cycles at S_ref (assumption)
     sn_range_ref_nm: float | None = None  # S_ref, torque range; None -> 2 * rated_torque_nm
-    ambient_c: float = 25.0
+    ambient_c: float = 25.0           # assumption: indoor interview room
     derate_c: float = 50.0            # moteus-style derating onset (REFERENCES.md)
     limit_c: float = 80.0             # Dynamixel default temperature limit (REFERENCES.md)
 
     def __post_init__(self) -> None:
         if not self.name:
             raise ValueError("ActuatorRating.name must be a non-empty string")
-        positive = ("rated_torque_nm", "gear_ratio", "torque_constant_nm_per_a", "winding_resistance_ohm",
-                    "c_winding_j_per_k", "c_housing_j_per_k", "r_winding_housing_k_per_w",
-                    "r_housing_ambient_k_per_w", "rated_life_h", "rated_speed_rad_s", "sn_exponent",
-                    "sn_cycles_ref")
-        for field in positive + (("sn_range_ref_nm",) if self.sn_range_ref_nm is not None else ()):
-            value = getattr(self, field)
+        for field, value in asdict(self).items():
+            if field in ("name", "ambient_c", "derate_c", "limit_c") or value is None:
+                continue
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"actuator {self.name!r}: {field} must be finite and > 0, got {value!r}")
-        if not all(math.isfinite(v) for v in (self.ambient_c, self.derate_c, self.limit_c)):
+        if not all(map(math.isfinite, (self.ambient_c, self.derate_c, self.limit_c))):
             raise ValueError(f"actuator {self.name!r}: ambient_c, derate_c and limit_c must be finite")
         if not self.ambient_c < self.derate_c <= self.limit_c:
             raise ValueError(f"actuator {self.name!r}: need ambient_c < derate_c <= limit_c")
 
     @property
     def s_ref_nm(self) -> float:
-        """S-N reference range; default is a full reversal at the rated torque."""
+        """S-N reference range; by default a full reversal at the rated torque."""
         return self.sn_range_ref_nm if self.sn_range_ref_nm is not None else 2.0 * self.rated_torque_nm
 
 
@@ -86,12 +82,12 @@ class ActuatorRating:
 class WearBudget:
     # Assumption: hours of interviewing between planned services.
     service_interval_h: float = 2000.0
-    # Assumption: 1 rad/s of average joint travel is a busy but sustainable expressive head.
+    # Assumption: 1 rad/s of average joint travel, a busy but sustainable expressive head.
     travel_rad_per_h: float = 3600.0
     # Assumption: two direction changes per second on average (nods, glances, lip motion).
     reversals_per_h: float = 7200.0
-    # Assumption: one skin/cable stretch cycle per second, i.e. 7.2e6 over a 2000 h interval,
-    # below the ~1e7 flex life commonly quoted for silicone skin and flexing cables.
+    # Assumption: one skin/cable stretch cycle per second, 7.2e6 per 2000 h interval, under
+    # the ~1e7 flex life commonly quoted for silicone skin and flexing cables.
     motion_cycles_per_h: float = 3600.0
 
     def __post_init__(self) -> None:
@@ -100,29 +96,29 @@ class WearBudget:
                 raise ValueError(f"WearBudget.{field} must be finite and > 0, got {value!r}")
 
     def per_hour(self) -> dict[str, float]:
-        """Per-hour budget per resource; a life resource may use all of its life per service interval."""
+        """Per-hour budget per resource; a life resource may use its whole life per service interval."""
         life = 1.0 / self.service_interval_h
         return {"miner_damage": life, "bearing_consumed": life, "travel_rad": self.travel_rad_per_h,
                 "reversals": self.reversals_per_h, "motion_cycles": self.motion_cycles_per_h}
 
 
 def _cycles(series: list[float]) -> list[tuple]:
-    """ASTM E1049-85 cycles of a turning-point series (rainflow 3.2 yields nothing for 2 points)."""
-    if len(series) == 2:
+    """ASTM E1049-85 cycles (range, mean, count, i1, i2) of a turning-point series."""
+    if len(series) == 2:  # rainflow 3.2 yields nothing for a 2-point series
         a, b = series
         return [(abs(a - b), 0.5 * (a + b), 0.5, 0, 1)]
     return list(rainflow.extract_cycles(series))
 
 
 def _advance(residue: list[float], points: list[float]) -> tuple[list[tuple], list[float]]:
-    """Continue the ASTM count over new confirmed turning points.
+    """Continue the ASTM count over new confirmed turning points: (final cycles, new residue).
 
     Re-feeding the residue reproduces it without emitting anything (its ranges strictly shrink),
-    so residue + points is an exact continuation of the stream. Everything the algorithm emits
-    before its closing pass is final: full cycles and the half cycles of the start-point rule
-    (keeping the latter as residue would grow it by a point per cycle of a steady oscillation).
-    The closing pass is the trailing chain of half cycles with strictly shrinking ranges that
-    ends at the last point; those points are the new residue.
+    so residue + points is an exact continuation of the stream. All that the algorithm emits
+    before its closing pass is final: full cycles and the start-point half cycles (keeping the
+    latter as residue would add a point per cycle of a steady oscillation). The closing pass is
+    the trailing chain of half cycles, with strictly shrinking ranges, that ends at the last
+    point; its points are the new residue.
     """
     series = residue + points
     cycles = _cycles(series)
@@ -141,9 +137,9 @@ class _Hysteresis:
 
     Per column: sign s (+1 tracks a running max, -1 a running min), m = s * running extreme,
     the start point r and `fresh` (no turning point yet). A turning point is confirmed once the
-    signal retreats more than h from the extreme. A fresh column starts out tracking upwards
-    from r; while fresh, a candidate within h of r only flips the direction (dithering around
-    the start), so the first turning point lies more than h from the start point.
+    signal retreats more than h from the extreme. A fresh column starts tracking upwards from r;
+    while fresh, a candidate within h of r only flips the direction (dithering at the start),
+    so the first turning point lies more than h from the start point.
     """
 
     def __init__(self, h: np.ndarray) -> None:
@@ -154,16 +150,12 @@ class _Hysteresis:
         self.r[:], self.m[:] = x0, x0
 
     def pending(self, c: int) -> float | None:
-        """The extreme still being tracked, if it already lies outside the start deadband."""
+        """The extreme still being tracked, once it lies outside the start deadband."""
         v = float(self.s[c] * self.m[c])
         return v if not self.fresh[c] or abs(v - self.r[c]) > self.h[c] else None
 
     def scan(self, x: np.ndarray) -> dict[int, list[float]]:
-        """Confirmed turning points of a (T, m) chunk, {column: [values in time order]}.
-
-        One vectorised pass (accumulate over samples, all columns) finds each column's first
-        turn; only the few columns that turned are followed further, one 1-D pass per turn.
-        """
+        """Confirmed turning points of a (T, m) chunk: {column: values in time order}."""
         y = x * self.s
         run = np.maximum.accumulate(y, axis=0)
         np.maximum(run, self.m, out=run)
@@ -174,14 +166,11 @@ class _Hysteresis:
             return {}
         k = np.flatnonzero(hit)
         first = trig[:, k].argmax(axis=0)
-        return {c: self._follow(x[:, c], c, t, v)
-                for c, t, v in zip(k.tolist(), first.tolist(), run[first, k].tolist())}
+        return {c: self._follow(x[:, c], c, t, v) for c, t, v in zip(k.tolist(), first.tolist(), run[first, k].tolist())}
 
-    def _follow(self, x: np.ndarray, c: int, t: int, peak: float) -> list[float]:
-        """Column c turned at sample t from signed extreme `peak`; continue to the chunk end.
-
-        The next turn is searched window by window, so a long chunk costs O(T), not O(T * turns).
-        """
+    def _follow(self, x: np.ndarray, c: int, t: int | None, peak: float) -> list[float]:
+        """Column c turned at sample t from signed extreme `peak`: follow it to the chunk end,
+        searching window by window so that a long chunk costs O(T), not O(T * turns)."""
         s, h, r, fresh = float(self.s[c]), float(self.h[c]), float(self.r[c]), bool(self.fresh[c])
         points, T = [], x.shape[0]
         while t is not None:
@@ -192,7 +181,7 @@ class _Hysteresis:
             s, a, t = -s, t + 1, None
             m = s * float(x[a - 1])
             while a < T:
-                y = x[a:a + 256] * s
+                y = x[a:a + _WINDOW] * s
                 run = np.maximum.accumulate(y)
                 np.maximum(run, m, out=run)
                 j = int((run - y > h).argmax())
@@ -208,8 +197,7 @@ class WearLedger:
     """Accumulates wear per actuator from chunks of (q, qdot, tau) sampled every dt_s."""
 
     def __init__(self, ratings: Sequence[ActuatorRating], dt_s: float, *, keep_history: bool = False,
-                 angle_deadband_rad: float = ANGLE_DEADBAND_RAD,
-                 torque_deadband_frac: float = TORQUE_DEADBAND_FRAC) -> None:
+                 angle_deadband_rad: float = ANGLE_DEADBAND_RAD, torque_deadband_frac: float = TORQUE_DEADBAND_FRAC) -> None:
         ratings = list(ratings)
         if not ratings:
             raise ValueError("ratings is empty: the ledger needs at least one actuator")
@@ -220,70 +208,63 @@ class WearLedger:
         if not (math.isfinite(dt_s) and dt_s > 0):
             raise ValueError(f"dt_s must be finite and > 0, got {dt_s!r}")
         if not (angle_deadband_rad >= 0 and torque_deadband_frac >= 0):
-            raise ValueError("deadbands must be >= 0")
-        self.ratings, self.names, self.dt_s = ratings, names, float(dt_s)
-        self.keep_history = keep_history
+            raise ValueError("angle_deadband_rad and torque_deadband_frac must be >= 0")
+        self.ratings, self.names, self.dt_s, self.keep_history = ratings, names, float(dt_s), keep_history
         self.angle_deadband_rad, self.torque_deadband_frac = angle_deadband_rad, torque_deadband_frac
         n = self.n = len(ratings)
-
-        def col(attr: str) -> np.ndarray:
-            return np.array([getattr(r, attr) for r in ratings], dtype=float)
-
-        self._rated, self._amb = col("rated_torque_nm"), col("ambient_c")
-        self._derate, self._limit = col("derate_c"), col("limit_c")
-        # P = I^2 R with I = |tau| / (G k_t): assumption of lossless gearing (fold the gear
-        # efficiency into k_t if it matters).
+        col = lambda attr: np.array([getattr(r, attr) for r in ratings], dtype=float)  # noqa: E731
+        self._rated, self._amb, self._derate, self._limit = (col(a) for a in ("rated_torque_nm", "ambient_c",
+                                                                              "derate_c", "limit_c"))
+        # P = I^2 R with I = |tau| / (G k_t). Assumption: lossless gearing (fold the gear
+        # efficiency into k_t where it matters).
         self._p_gain = col("winding_resistance_ohm") / (col("gear_ratio") * col("torque_constant_nm_per_a")) ** 2
         self._bearing_norm = col("rated_speed_rad_s") * self._rated ** 3 * col("rated_life_h") * 3600.0
         self._sn = [(r.s_ref_nm, r.sn_exponent, r.sn_cycles_ref) for r in ratings]
-        self._init_thermal(col)
-
+        self._init_thermal(*(col(a) for a in ("c_winding_j_per_k", "c_housing_j_per_k",
+                                              "r_winding_housing_k_per_w", "r_housing_ambient_k_per_w")))
         self._samples = 0
         self._q_last = np.zeros(n)
-        self._sums, self._inc = np.zeros((3, n)), np.zeros((3, n))
+        self._sums, self._inc = np.zeros((3, n)), np.zeros((3, n))  # sum|dq|, sum tau^2, sum|qdot||tau|^3
         self._peak_w = self._amb.copy()
         self._above_derate, self._above_limit = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
         self._reversals = np.zeros(n, dtype=np.int64)
-        # Columns 0..n-1 are joint angles, n..2n-1 joint torques (scanned together, one pass).
+        # Columns 0..n-1 are joint angles, n..2n-1 joint torques, scanned in one pass.
         self._hyst = _Hysteresis(np.concatenate([np.full(n, float(angle_deadband_rad)),
                                                  torque_deadband_frac * self._rated]))
         self._residue: list[list[float]] = [[] for _ in range(2 * n)]
         self._queued: list[list[float]] = [[] for _ in range(2 * n)]  # confirmed, not yet counted
-        self._closed_count = [0.0] * (2 * n)
-        self._closed_max = [0.0] * (2 * n)
+        self._closed_count, self._closed_max = [0.0] * (2 * n), [0.0] * (2 * n)
         self._closed_damage = [0.0] * n
         self._history: list[tuple[np.ndarray, ...]] = []
 
-    def _init_thermal(self, col) -> None:
-        """Exact zero-order-hold discretisation of the two-node model, diagonalised once."""
-        cw, ch, rwh, rha = (col(a) for a in ("c_winding_j_per_k", "c_housing_j_per_k",
-                                             "r_winding_housing_k_per_w", "r_housing_ambient_k_per_w"))
-        m = np.zeros((self.n, 3, 3))  # augmented [[A, B], [0, 0]] so expm also gives the input response
+    def _init_thermal(self, cw, ch, rwh, rha) -> None:
+        """Exact zero-order-hold discretisation of the two-node model (expm), diagonalised once."""
+        m = np.zeros((self.n, 3, 3))  # augmented [[A, B], [0, 0]]: expm gives Phi and the input response
         m[:, 0, 0], m[:, 0, 1] = -1.0 / (cw * rwh), 1.0 / (cw * rwh)
         m[:, 1, 0], m[:, 1, 1] = 1.0 / (ch * rwh), -(1.0 / rwh + 1.0 / rha) / ch
         m[:, 0, 2] = 1.0 / cw
         e = expm(m * self.dt_s)
-        phi, gam = e[:, :2, :2], e[:, :2, 2]
         # An RC chain has real, distinct, stable eigenvalues, so the modal form is exact.
-        lam, v = np.linalg.eig(phi)
+        lam, v = np.linalg.eig(e[:, :2, :2])
         lam, v = np.real(lam), np.real(v)
-        self._lam, self._g = lam, np.linalg.solve(v, gam[..., None])[..., 0]
-        self._out = v  # x = V z; row 0 -> winding, row 1 -> housing (both relative to ambient)
-        self._z = np.zeros((2, self.n))  # modal state, mode-major
-        growth = float(np.max(-np.log(lam)))  # dt / fastest thermal time constant
-        if not growth < 700:  # lambda would underflow; the modal recurrence needs lambda > 0
+        with np.errstate(divide="ignore"):
+            growth = float(np.max(-np.log(lam)))  # dt / fastest thermal time constant
+        if not growth < 700:
             raise ValueError(f"dt_s={self.dt_s} is over 700 winding time constants; sample faster")
-        self._block = int(min(_MAX_BLOCK, max(1, _MAX_BLOCK_GROWTH // growth if growth > 0 else _MAX_BLOCK)))
+        self._lam, self._g = lam.T, np.linalg.solve(v, e[:, :2, 2:])[..., 0].T  # mode-major (2, n)
+        self._out = v  # x = V z: row 0 winding, row 1 housing, both relative to ambient
+        self._z = np.zeros((2, self.n))
+        self._block = int(min(_MAX_BLOCK, max(1, _MAX_GROWTH // growth if growth > 0 else _MAX_BLOCK)))
         self._pow = self._gpow = self._cpow = np.empty((2, 0, self.n))
 
     def _thermal(self, power: np.ndarray) -> np.ndarray:
         """Winding temperature after each sample of a (T, n) power chunk; advances the state."""
         T = power.shape[0]
-        if T > self._block:  # long chunks in blocks that bound the lambda^-k growth
+        if T > self._block:
             return np.concatenate([self._thermal(power[a:a + self._block]) for a in range(0, T, self._block)])
-        if T > self._pow.shape[1]:  # cache lambda^k, k = 1..T, mode-major (2, T, n), for the longest chunk
-            self._pow = self._lam.T[:, None, :] ** np.arange(1, T + 1, dtype=float)[None, :, None]
-            self._gpow = self._g.T[:, None, :] / self._pow
+        if T > self._pow.shape[1]:  # cache lambda^k, k = 1..T, for the longest chunk seen
+            self._pow = self._lam[:, None, :] ** np.arange(1, T + 1, dtype=float)[None, :, None]
+            self._gpow = self._g[:, None, :] / self._pow
             self._cpow = self._out[:, 0, :].T[:, None, :] * self._pow
         # z_k = lambda^k (z_0 + sum_{j<k} lambda^-(j+1) g P_j): the recurrence as one running sum.
         acc = np.add.accumulate(power * self._gpow[:, :T], axis=1)
@@ -307,10 +288,9 @@ class WearLedger:
         if T == 0:
             return
         # Increments first, state second: their sum doubles as the finiteness check (a NaN or
-        # inf anywhere makes it non-finite), so a bad chunk leaves the ledger untouched.
-        # Rows: travel sum|dq|, sum tau^2, sum |qdot||tau|^3 (dt applied at summary time).
+        # inf anywhere makes it non-finite), so a rejected chunk leaves no trace.
         inc = self._inc
-        with np.errstate(invalid="ignore", over="ignore"):  # bad samples are reported just below
+        with np.errstate(invalid="ignore", over="ignore"):
             qq = np.concatenate([q[:1] if self._samples == 0 else self._q_last[None], q])
             np.abs(qq[1:] - qq[:-1]).sum(axis=0, out=inc[0])
             tau2 = tau * tau
@@ -331,31 +311,28 @@ class WearLedger:
         tw = self._thermal(self._p_gain * tau2)
         hot = tw.max(axis=0)
         np.maximum(self._peak_w, hot, out=self._peak_w)
-        if (hot > self._derate).any():  # threshold counts only when a winding is warm
+        if (hot > self._derate).any():  # per-sample threshold counts only while a winding is warm
             self._above_derate += (tw > self._derate).sum(axis=0)
             self._above_limit += (tw > self._limit).sum(axis=0)
-        events = self._hyst.scan(x)
-        if events:
-            self._rainflow(events)
+        for c, pts in self._hyst.scan(x).items():
+            self._count(c, pts)
         self._samples += T
         if self.keep_history:
             self._history.append((q.copy(), qd.copy(), tau.copy(), tw))
 
-    def _rainflow(self, new: dict[int, list[float]]) -> None:
-        for c, pts in new.items():
-            if c < self.n:
-                self._reversals[c] += len(pts)
-            queue = self._queued[c]
-            queue.extend(pts)
-            while len(queue) >= RAINFLOW_BATCH:
-                done, self._residue[c] = _advance(self._residue[c], queue[:RAINFLOW_BATCH])
-                del queue[:RAINFLOW_BATCH]
-                # Sequential Python sums so that the totals do not depend on the chunking.
-                for rng, _mean, count, _i1, _i2 in done:
-                    self._closed_count[c] += count
-                    self._closed_max[c] = max(self._closed_max[c], rng)
-                    if c >= self.n:
-                        self._closed_damage[c - self.n] += self._damage(c - self.n, rng, count)
+    def _count(self, c: int, pts: list[float]) -> None:
+        if c < self.n:
+            self._reversals[c] += len(pts)
+        queue = self._queued[c]
+        queue.extend(pts)
+        while len(queue) >= RAINFLOW_BATCH:
+            done, self._residue[c] = _advance(self._residue[c], queue[:RAINFLOW_BATCH])
+            del queue[:RAINFLOW_BATCH]
+            for rng, _mean, count, _i1, _i2 in done:  # sequential sums: identical for any chunking
+                self._closed_count[c] += count
+                self._closed_max[c] = max(self._closed_max[c], rng)
+                if c >= self.n:
+                    self._closed_damage[c - self.n] += self._damage(c - self.n, rng, count)
 
     def _damage(self, i: int, rng: float, count: float) -> float:
         """Miner increment n / N(S) with Basquin N(S) = N_ref (S_ref / S)^m."""
@@ -363,7 +340,7 @@ class WearLedger:
         return count * (rng / s_ref) ** m / n_ref
 
     def _open_cycles(self, c: int) -> list[tuple]:
-        """Cycles of the residue plus the pending extreme, without touching the state."""
+        """Cycles of residue + queue + pending extreme, counted without touching the state."""
         v = self._hyst.pending(c)
         series = self._residue[c] + self._queued[c] + ([] if v is None else [v])
         return _cycles(series) if len(series) > 1 else []
@@ -377,86 +354,74 @@ class WearLedger:
         if not self.keep_history:
             raise ValueError("history was not kept: construct the ledger with keep_history=True")
         keys = ("q_rad", "qdot_rad_s", "tau_nm", "winding_c")
-        if not self._history:
-            return {k: np.empty((0, self.n)) for k in keys}
-        return {k: np.concatenate([h[i] for h in self._history]) for i, k in enumerate(keys)}
+        return {k: np.concatenate([h[i] for h in self._history]) if self._history else np.empty((0, self.n))
+                for i, k in enumerate(keys)}
 
     def nbytes(self) -> int:
-        arrays = [v for v in vars(self).values() if isinstance(v, np.ndarray)]
-        lists = sum(len(r) for r in self._residue + self._queued) + 3 * len(self._closed_count)
-        hist = sum(a.nbytes for h in self._history for a in h)
-        return sum(a.nbytes for a in arrays) + 8 * lists + hist
+        """Memory the ledger holds: its arrays (caches included), residues and queues, history."""
+        arrays = [v for v in [*vars(self).values(), *vars(self._hyst).values()] if isinstance(v, np.ndarray)]
+        points = sum(map(len, self._residue + self._queued)) + len(self._closed_count) * 2 + len(self._closed_damage)
+        return sum(a.nbytes for a in arrays) + 8 * points + sum(a.nbytes for h in self._history for a in h)
+
+    def _actuator(self, i: int, hours: float, budget: dict[str, float]) -> dict:
+        r, n = self.ratings[i], self.n
+        motion = self._closed_count[i] + sum(cyc[2] for cyc in self._open_cycles(i))
+        torque, damage, top = self._closed_count[n + i], self._closed_damage[i], self._closed_max[n + i]
+        for rng, _mean, count, _a, _b in self._open_cycles(n + i):
+            torque, top, damage = torque + count, max(top, rng), damage + self._damage(i, rng, count)
+        rms = math.sqrt(self._sums[1, i] / self._samples) if self._samples else 0.0
+        a = {"travel_rad": float(self._sums[0, i]), "reversals": int(self._reversals[i]), "motion_cycles": motion,
+             "torque_cycles": torque, "max_torque_range_nm": top, "miner_damage": damage,
+             "bearing_consumed": float(self._sums[2, i] * self.dt_s / self._bearing_norm[i]),
+             "rms_torque_nm": rms, "rms_torque_ratio": rms / r.rated_torque_nm,
+             "peak_winding_c": float(self._peak_w[i]),
+             "winding_c": float(r.ambient_c + self._out[i, 0] @ self._z[:, i]),
+             "housing_c": float(r.ambient_c + self._out[i, 1] @ self._z[:, i]),
+             "time_above_derate_s": int(self._above_derate[i]) * self.dt_s,
+             "time_above_limit_s": int(self._above_limit[i]) * self.dt_s,
+             "ambient_c": r.ambient_c, "derate_c": r.derate_c, "limit_c": r.limit_c}
+        rates = {k: a[k] / hours if hours > 0 else None for k in RESOURCES}
+        share = {k: v / budget[k] if v is not None else None for k, v in rates.items()}
+        lives = [1.0 / rates[k] for k in LIFE if rates[k]]
+        flags = [f for f, on in (("rms_over_rating", a["rms_torque_ratio"] > 1.0),
+                                 ("winding_above_derate", a["peak_winding_c"] > r.derate_c),
+                                 ("winding_above_limit", a["peak_winding_c"] > r.limit_c)) if on]
+        flags += [f"over_budget:{k}" for k, v in share.items() if v is not None and v > 1.0]
+        return {**a, "per_hour": rates, "budget_share": share,
+                "service_interval_h": min(lives) if lives else math.inf, "flags": flags}
 
     def summary(self, budget: WearBudget = WearBudget()) -> dict:
-        hours = self.elapsed_s / 3600.0
-        share_of = budget.per_hour()
-        z = self._z
-        actuators = {}
-        for i, (r, name) in enumerate(zip(self.ratings, self.names)):
-            motion = self._closed_count[i] + sum(cyc[2] for cyc in self._open_cycles(i))
-            torque, damage, top = self._closed_count[self.n + i], self._closed_damage[i], self._closed_max[self.n + i]
-            for rng, _mean, count, _a, _b in self._open_cycles(self.n + i):
-                torque, top = torque + count, max(top, rng)
-                damage += self._damage(i, rng, count)
-            rms = math.sqrt(self._sums[1, i] / self._samples) if self._samples else 0.0
-            a = {
-                "travel_rad": float(self._sums[0, i]), "reversals": int(self._reversals[i]),
-                "motion_cycles": motion, "torque_cycles": torque, "max_torque_range_nm": top,
-                "miner_damage": damage, "bearing_consumed": float(self._sums[2, i] * self.dt_s / self._bearing_norm[i]),
-                "rms_torque_nm": rms, "rms_torque_ratio": rms / r.rated_torque_nm,
-                "peak_winding_c": float(self._peak_w[i]),
-                "winding_c": float(r.ambient_c + self._out[i, 0] @ z[:, i]),
-                "housing_c": float(r.ambient_c + self._out[i, 1] @ z[:, i]),
-                "time_above_derate_s": int(self._above_derate[i]) * self.dt_s,
-                "time_above_limit_s": int(self._above_limit[i]) * self.dt_s,
-                "ambient_c": r.ambient_c, "derate_c": r.derate_c, "limit_c": r.limit_c,
-            }
-            rates = {k: (a[k] / hours if hours > 0 else None) for k in share_of}
-            a["per_hour"] = rates
-            a["budget_share"] = {k: (v / share_of[k] if v is not None else None) for k, v in rates.items()}
-            lives = [1.0 / rates[k] for k in LIFE_RESOURCES if rates[k]]
-            a["service_interval_h"] = min(lives) if lives else math.inf
-            a["flags"] = (["rms_over_rating"] * (a["rms_torque_ratio"] > 1.0)
-                          + ["winding_above_derate"] * (a["peak_winding_c"] > r.derate_c)
-                          + ["winding_above_limit"] * (a["peak_winding_c"] > r.limit_c)
-                          + [f"over_budget:{k}" for k, v in a["budget_share"].items() if v is not None and v > 1.0])
-            actuators[name] = a
-        return _json_ready({
-            "elapsed_s": self.elapsed_s, "dt_s": self.dt_s, "budget": asdict(budget),
-            "actuators": actuators, "total": _total(actuators), "assumptions": self._assumptions(),
-        })
+        """JSON-ready figures per actuator and in total; non-finite values (inf interval) become null."""
+        hours, per_hour = self.elapsed_s / 3600.0, budget.per_hour()
+        actuators = {name: self._actuator(i, hours, per_hour) for i, name in enumerate(self.names)}
+        return _json_ready({"elapsed_s": self.elapsed_s, "dt_s": self.dt_s, "budget": asdict(budget),
+                            "actuators": actuators, "total": _total(actuators), "assumptions": self._assumptions()})
 
     def _assumptions(self) -> list[str]:
         return [
-            f"Reversals and motion cycles ignore angle dithering below {self.angle_deadband_rad:g} rad (hysteresis).",
-            f"Torque rainflow ignores wiggles below {self.torque_deadband_frac:g} x rated torque.",
-            "Rainflow per ASTM E1049-85; unclosed residue counted as half cycles; the start point is a series point.",
-            "Miner damage with Basquin N(S) = N_ref (S_ref/S)^m (default m = 3, S_ref = 2 x rated torque, N_ref = 1e7).",
-            "Bearing life L = L_n (n_rated/n_avg)(T_rated/T_avg)^3, consumed = sum|qdot||tau|^3 dt / (n_r T_r^3 L_n).",
-            "Winding heat P = (|tau|/(G k_t))^2 R with lossless gearing; two-node RC model from ambient.",
-            "Service interval = hours until Miner damage or bearing life reaches 1 at the observed rate.",
+            f"Reversals and motion cycles ignore angle dithering below {self.angle_deadband_rad:g} rad (hysteresis);"
+            f" the torque rainflow ignores wiggles below {self.torque_deadband_frac:g} x rated torque.",
+            "Rainflow per ASTM E1049-85 (start point included, unclosed residue counted as half cycles).",
+            "Miner damage with Basquin N(S) = N_ref (S_ref/S)^m (defaults m = 3, S_ref = 2 x rated torque, N_ref = 1e7).",
+            "Gear/bearing life L = L_n (n_rated/n_avg)(T_rated/T_avg)^3.",
+            "Winding heat P = (|tau|/(G k_t))^2 R with lossless gearing, two-node RC model starting at ambient.",
+            "Service interval = hours of interviewing until Miner damage or bearing life reaches 1 at the observed rate.",
         ]
 
 
 def _total(actuators: dict[str, dict]) -> dict:
-    def worst_share(a: dict) -> float:
-        return max((v for v in a["budget_share"].values() if v is not None), default=-1.0)
-
-    names = list(actuators)
-    limiting = min(names, key=lambda k: actuators[k]["service_interval_h"])
-    worst = max(names, key=lambda k: worst_share(actuators[k]))
-    return {
-        "worst_actuator": worst if worst_share(actuators[worst]) > 0 else None,
-        "worst_budget_share": max(worst_share(actuators[worst]), 0.0),
-        "min_service_interval_h": actuators[limiting]["service_interval_h"],
-        "limiting_actuator": limiting if math.isfinite(actuators[limiting]["service_interval_h"]) else None,
-        **{k: sum(a[k] for a in actuators.values())
-           for k in ("travel_rad", "reversals", "motion_cycles", "torque_cycles")},
-        "max_miner_damage": max(a["miner_damage"] for a in actuators.values()),
-        "max_bearing_consumed": max(a["bearing_consumed"] for a in actuators.values()),
-        "peak_winding_c": max(a["peak_winding_c"] for a in actuators.values()),
-        "flagged": [k for k, a in actuators.items() if a["flags"]],
-    }
+    worst_share = lambda k: max((v for v in actuators[k]["budget_share"].values() if v is not None), default=0.0)  # noqa: E731
+    worst = max(actuators, key=worst_share)
+    limiting = min(actuators, key=lambda k: actuators[k]["service_interval_h"])
+    interval = actuators[limiting]["service_interval_h"]
+    values = list(actuators.values())
+    return {"worst_actuator": worst if worst_share(worst) > 0 else None, "worst_budget_share": worst_share(worst),
+            "min_service_interval_h": interval, "limiting_actuator": limiting if math.isfinite(interval) else None,
+            **{k: sum(a[k] for a in values) for k in ("travel_rad", "reversals", "motion_cycles", "torque_cycles")},
+            "max_miner_damage": max(a["miner_damage"] for a in values),
+            "max_bearing_consumed": max(a["bearing_consumed"] for a in values),
+            "peak_winding_c": max(a["peak_winding_c"] for a in values),
+            "flagged": [k for k, a in actuators.items() if a["flags"]]}
 
 
 def _json_ready(x):
@@ -479,66 +444,60 @@ def _fmt(v, spec: str = ".3g", none: str = "—") -> str:
 
 
 def _markdown(s: dict) -> str:
-    head = ("| actuator | travel rad | reversals | motion cyc | torque cyc | Miner /h | bearing /h "
-            "| RMS τ / rated | peak winding °C | service h | flags |")
+    head = ("| actuator | travel rad | reversals | motion cycles | torque cycles | Miner /h | bearing /h "
+            "| RMS τ / rated | peak winding °C | service interval h | flags |")
     rows = [head, "|" + "---|" * (head.count("|") - 1)]
     for name, a in s["actuators"].items():
         ph = a["per_hour"]
-        rows.append(f"| {name} | {a['travel_rad']:.3g} | {a['reversals']} | {a['motion_cycles']:g} "
+        rows.append(f"| {name} | {a['travel_rad']:.4g} | {a['reversals']} | {a['motion_cycles']:g} "
                     f"| {a['torque_cycles']:g} | {_fmt(ph['miner_damage'])} | {_fmt(ph['bearing_consumed'])} "
                     f"| {a['rms_torque_ratio']:.3f} | {a['peak_winding_c']:.1f} "
                     f"| {_fmt(a['service_interval_h'], '.4g', '∞')} | {', '.join(a['flags']) or 'ok'} |")
     t = s["total"]
-    rows.append(f"| **total** | {t['travel_rad']:.3g} | {t['reversals']} | {t['motion_cycles']:g} "
-                f"| {t['torque_cycles']:g} | max {t['max_miner_damage']:.3g} (abs) "
-                f"| max {t['max_bearing_consumed']:.3g} (abs) | | {t['peak_winding_c']:.1f} "
+    rows.append(f"| **total** | {t['travel_rad']:.4g} | {t['reversals']} | {t['motion_cycles']:g} "
+                f"| {t['torque_cycles']:g} | max damage {t['max_miner_damage']:.3g} "
+                f"| max consumed {t['max_bearing_consumed']:.3g} | | {t['peak_winding_c']:.1f} "
                 f"| {_fmt(t['min_service_interval_h'], '.4g', '∞')} | {len(t['flagged'])} flagged |")
-    lim = t["limiting_actuator"] or "none (nothing consumed)"
+    budget = ", ".join(f"{k} = {v:g}" for k, v in s["budget"].items())
     return "\n".join([
         "# Actuator wear ledger", "",
-        f"Elapsed: {s['elapsed_s']:.1f} s ({s['elapsed_s'] / 3600:.3f} h of interviewing) at dt = {s['dt_s']:g} s. "
-        f"Planned service interval: {s['budget']['service_interval_h']:g} h. "
-        f"Limiting actuator: {lim}; worst budget share: {t['worst_budget_share']:.3g} ({t['worst_actuator']}).", "",
+        f"Elapsed: {s['elapsed_s']:.1f} s ({s['elapsed_s'] / 3600:.3f} h of interviewing), dt = {s['dt_s']:g} s. "
+        f"Limiting actuator: {t['limiting_actuator'] or 'none (no life consumed)'}; "
+        f"worst budget share {t['worst_budget_share']:.3g} ({t['worst_actuator'] or 'none'}).", "",
         *rows, "",
         "## Assumptions", "",
-        " ".join(s.get("assumptions", [])) + " Budgets per hour: "
-        + ", ".join(f"{k} = {v:g}" for k, v in s["budget"].items()) + ".", "",
-    ])
+        " ".join(s.get("assumptions", [])) + f" Budget: {budget}.", ""])
 
 
 def _figure_png(s: dict) -> bytes:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg  # lazy: keep matplotlib off the hot path
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # lazy, and no global backend switch
     from matplotlib.figure import Figure
 
-    names = list(s["actuators"])
-    resources = LIFE_RESOURCES + COUNT_RESOURCES
-    n, y = len(names), np.arange(len(names))
-    fig = Figure(figsize=(13, max(3.0, 0.32 * n + 1.6)), constrained_layout=True)
+    acts = s["actuators"]
+    names, y = list(acts), np.arange(len(acts))
+    fig = Figure(figsize=(13, max(3.0, 0.32 * len(names) + 1.6)), constrained_layout=True)
     FigureCanvasAgg(fig)
     ax, axt = fig.subplots(1, 2, sharey=True, gridspec_kw={"width_ratios": [2, 1]})
-    height = 0.8 / len(resources)
-    shares = [[s["actuators"][k]["budget_share"][res] or 0.0 for k in names] for res in resources]
+    height = 0.8 / len(RESOURCES)
+    shares = [[acts[k]["budget_share"][res] or 0.0 for k in names] for res in RESOURCES]
+    for j, (res, row) in enumerate(zip(RESOURCES, shares)):
+        ax.barh(y - 0.4 + (j + 0.5) * height, row, height=height, label=res.replace("_", " "))
     positive = [v for row in shares for v in row if v > 0]
-    for j, (res, row) in enumerate(zip(resources, shares)):
-        ax.barh(y - 0.4 + (j + 0.5) * height, row, height=height, label=res)
-    if positive and max(positive) / min(positive) > 100:  # log scale only where values span decades
+    if positive and max(positive) / min(positive) > 100:  # log scale where the shares span decades
         ax.set_xscale("log")
         ax.set_xlim(left=min(positive) / 2)
-    ax.axvline(1.0, color="k", ls="--", lw=1, label="budget (1.0)")
+    ax.axvline(1.0, color="k", ls="--", lw=1, label="budget")
     ax.set_yticks(y, names)
     ax.invert_yaxis()
-    ax.set_xlabel("share of per-hour budget (1 = uses the budget exactly)")
-    ax.set_title("Wear rate vs budget")
-    ax.legend(fontsize=8, loc="lower right")
-    peak = [s["actuators"][k]["peak_winding_c"] for k in names]
+    ax.set(xlabel="share of the per-hour budget (1 = uses it exactly)", title="Wear rate vs budget")
+    ax.legend(fontsize=8, loc="best")
+    peak = [acts[k]["peak_winding_c"] for k in names]
     axt.barh(y, peak, color="tab:red", alpha=0.6, label="peak winding")
-    axt.scatter([s["actuators"][k]["derate_c"] for k in names], y, marker="|", s=200, c="orange", label="derate")
-    axt.scatter([s["actuators"][k]["limit_c"] for k in names], y, marker="|", s=200, c="darkred", label="limit")
-    axt.set_xlim(min(s["actuators"][k]["ambient_c"] for k in names) - 5,
-                 max(peak + [s["actuators"][k]["limit_c"] for k in names]) + 5)
-    axt.set_xlabel("°C")
-    axt.set_title("Peak winding temperature")
-    axt.legend(fontsize=8, loc="lower right")
+    axt.scatter([acts[k]["derate_c"] for k in names], y, marker="|", s=200, c="orange", label="derate")
+    axt.scatter([acts[k]["limit_c"] for k in names], y, marker="|", s=200, c="darkred", label="limit")
+    axt.set_xlim(min(acts[k]["ambient_c"] for k in names) - 5, max(peak + [acts[k]["limit_c"] for k in names]) + 5)
+    axt.set(xlabel="°C", title="Peak winding temperature")
+    axt.legend(fontsize=8, loc="best")
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
     return buf.getvalue()
@@ -546,10 +505,7 @@ def _figure_png(s: dict) -> bytes:
 
 def write_report(summary: dict, out_dir: str | os.PathLike) -> dict[str, Path]:
     """Writes wear.json, wear.md, wear.png (matplotlib, Agg backend, imported lazily) atomically; returns the paths."""
-    out = Path(out_dir)
-    clean = _json_ready(summary)
-    return {
-        "json": atomic_write_text(out / "wear.json", json.dumps(clean, indent=2, allow_nan=False) + "\n"),
-        "md": atomic_write_text(out / "wear.md", _markdown(clean)),
-        "png": atomic_write_bytes(out / "wear.png", _figure_png(clean)),
-    }
+    out, clean = Path(out_dir), _json_ready(summary)
+    return {"json": atomic_write_text(out / "wear.json", json.dumps(clean, indent=2, allow_nan=False) + "\n"),
+            "md": atomic_write_text(out / "wear.md", _markdown(clean)),
+            "png": atomic_write_bytes(out / "wear.png", _figure_png(clean))}

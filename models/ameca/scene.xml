@@ -1,30 +1,33 @@
 <mujoco model="ameca_head scene">
   <include file="ameca_head.xml"/>
 
-  <statistic center="0.1 0 1.15" extent="0.45"/>
+  <statistic center="0.05 0 1.18" extent="0.45"/>
 
   <visual>
-    <headlight diffuse="0.5 0.5 0.5" ambient="0.25 0.25 0.25" specular="0 0 0"/>
-    <rgba haze="0.15 0.25 0.35 1"/>
+    <!-- Calm studio lighting: a weak headlight for ambient only; key, fill and rim lights
+         below do the shaping. -->
+    <headlight diffuse="0.12 0.12 0.13" ambient="0.16 0.17 0.19" specular="0 0 0"/>
+    <rgba haze="0.13 0.16 0.21 1"/>
     <global azimuth="160" elevation="-10" offwidth="1920" offheight="1080"/>
-    <quality shadowsize="2048"/>
+    <quality shadowsize="4096"/>
+    <map haze="0.6"/>
   </visual>
 
   <asset>
-    <texture type="skybox" builtin="gradient" rgb1="0.35 0.4 0.45" rgb2="0.08 0.09 0.1"
+    <texture type="skybox" builtin="gradient" rgb1="0.20 0.24 0.30" rgb2="0.05 0.06 0.08"
              width="512" height="512"/>
-    <texture type="2d" name="floor" builtin="checker" mark="edge" rgb1="0.3 0.32 0.34"
-             rgb2="0.22 0.24 0.26" markrgb="0.6 0.6 0.6" width="300" height="300"/>
-    <material name="floor" texture="floor" texuniform="true" texrepeat="5 5" reflectance="0.1"/>
+    <material name="floor" rgba="0.10 0.12 0.15 1" specular="0" reflectance="0"/>
   </asset>
 
   <worldbody>
-    <light name="key" pos="1.2 0.6 2.2" dir="-0.6 -0.3 -0.75" directional="false"
-           diffuse="0.7 0.7 0.7" specular="0.3 0.3 0.3" castshadow="true"/>
-    <light name="fill" pos="1.0 -1.0 1.6" dir="-0.6 0.6 -0.4" diffuse="0.3 0.3 0.32"
-           specular="0 0 0" castshadow="false"/>
+    <light name="key" pos="1.3 0.75 2.1" dir="-1.25 -0.75 -0.9" cutoff="40" exponent="2"
+           diffuse="0.62 0.61 0.59" specular="0.25 0.25 0.25" castshadow="true"/>
+    <light name="fill" pos="1.2 -1.0 1.35" dir="-1.15 1.0 -0.15" cutoff="50" exponent="1"
+           diffuse="0.28 0.29 0.32" specular="0.05 0.05 0.05" castshadow="false"/>
+    <light name="rim" pos="-1.0 -0.55 1.75" dir="1.0 0.55 -0.5" cutoff="40" exponent="2"
+           diffuse="0.45 0.47 0.52" specular="0.3 0.3 0.3" castshadow="false"/>
     <geom name="floor" type="plane" size="0 0 0.05" material="floor" contype="0" conaffinity="0"/>
-    <camera name="face_front" pos="0.75 0 1.17" xyaxes="0 1 0 -0.08 0 1" fovy="28"/>
+    <camera name="face_front" pos="1.15 0 1.21" xyaxes="0 1 0 -0.02 0 1" fovy="26"/>
     <camera name="three_quarter" pos="0.62 0.42 1.22" xyaxes="-0.56 0.83 0 -0.1 -0.07 1" fovy="32"/>
     <camera name="profile" pos="0.1 0.8 1.15" xyaxes="-1 0 0 0 0 1" fovy="32"/>
   </worldbody>
