@@ -68,7 +68,7 @@ class Twin:
         rng: np.random.Generator,
         control_hz: float = 100.0,
         log_hz: float | None = 100.0,
-        flush_ticks: int = 10,
+        flush_ticks: int = 50,
     ) -> None:
         substeps = round(1.0 / (control_hz * model.opt.timestep))
         if substeps < 1 or abs(substeps * control_hz * model.opt.timestep - 1.0) > 1e-9:
@@ -107,14 +107,18 @@ class Twin:
         self._ff_acc = inertia / kp
         self._ff_bias = 1.0 / kp
 
-        # Reference position, velocity and acceleration at the current tick, and the servo's
-        # input over the next tick: the reference at mid-tick (Hermite interpolation between
-        # the tick's ends) and the bias force the feed-forward cancels, as one matrix so the
-        # setpoint is one multiply and one sum.
-        self._ref_state = np.zeros((3, n))
+        # The servo holds, over each tick, the reference at mid-tick (Hermite interpolation
+        # between the tick's two ends) plus the feed-forward; that is linear in
+        # X = [r0, v0, a0, r1, v1, a1, bias], so the setpoint is one weighted column sum.
+        # Holding the mid-tick reference rather than the end's halves the hold error and removes
+        # its lag: it cut blink tracking error from 0.79 to 0.10 deg RMS.
+        self._servo_x = np.zeros((7, n))
+        self._ref_state = self._servo_x[3:6]
         self.reference, self.ref_velocity, self.ref_acceleration = self._ref_state
-        self._servo_in = np.zeros((4, n))
-        self._servo_gain = np.stack([np.ones(n), self._ff_vel, self._ff_acc, self._ff_bias])
+        h = self.dt_tick / 8.0
+        fv, fa, fb = self._ff_vel, self._ff_acc, self._ff_bias
+        self._servo_gain = np.stack([np.full(n, 0.5), h + 0.5 * fv, fv * h + 0.5 * fa,
+                                     np.full(n, 0.5), -h + 0.5 * fv, -fv * h + 0.5 * fa, fb])
         self.reference[:] = np.clip(np.zeros(n), self.soft_lo, self.soft_hi)
         self.data.qpos[self._qpos] = self.reference
         self.data.ctrl[self._act] = self.reference
@@ -250,20 +254,15 @@ class Twin:
             self._apply(heapq.heappop(self._keyframes)[2])
         if self.gaze_target is not None:
             self._track_gaze()
-        ref, servo_in = self._ref_state, self._servo_in
-        previous = ref.copy()
+        x = self._servo_x
+        x[:3] = x[3:6]
         for group in self.groups:
             if group.working or group.moving:
                 group.update()
-                ref[:, group.slice] = group.state
-        # Holding the mid-tick reference (not the end's) halves the hold error of the 100 Hz
-        # setpoint and removes its lag; it cut blink tracking error from 0.79 to 0.10 deg RMS.
-        np.add(previous, ref, out=servo_in[:3])
-        servo_in[:3] *= 0.5
-        servo_in[:2] += (previous[1:] - ref[1:]) * (self.dt_tick / 8.0)
+                x[3:6, group.slice] = group.state
         d = self.data
-        servo_in[3] = d.qfrc_bias[self._dof]
-        d.ctrl[self._act] = (self._servo_gain * servo_in).sum(axis=0)
+        x[6] = d.qfrc_bias[self._dof]
+        d.ctrl[self._act] = (self._servo_gain * x).sum(axis=0)
         mujoco.mj_step(self.model, d, nstep=self.substeps)
         self.tick += 1
         self._record()
@@ -371,11 +370,13 @@ class Twin:
         self._eye_joints = [self.index[f"eye_{s}_{a}"] for s in ("left", "right") for a in ("yaw", "pitch")]
         self._eye_group = self._group_of[self._eye_joints[0]]
         self._neck_group = self._group_of[self.index["neck_yaw"]]
+        self._eye_lo = self._eye_group.soft_lo.tolist()
+        self._eye_hi = self._eye_group.soft_hi.tolist()
         self._gaze_fresh = False
         if list(self._eye_group.indices) != self._eye_joints:
             raise ValueError("eye joints must be ordered left yaw, left pitch, right yaw, right pitch")
 
-    def _eye_angles_for(self, target: np.ndarray) -> np.ndarray:
+    def _eye_angles_for(self, target: np.ndarray) -> list[float]:
         """Eye-in-head angles [left yaw, left pitch, right yaw, right pitch] that point both
         eyes at ``target`` from the current head pose."""
         d = self.data
@@ -390,32 +391,37 @@ class Twin:
             vy = r[1] * wx + r[4] * wy + r[7] * wz
             vz = r[2] * wx + r[5] * wy + r[8] * wz
             angles += (math.atan2(vy, vx), math.atan2(-vz, math.hypot(vx, vy)))
-        return np.array(angles)
+        return angles
 
     def _track_gaze(self) -> None:
         """Vestibulo-ocular tracking: keep the eyes on the gaze target as the head moves.
 
         The eye references are re-planned only when the geometric target strays from where
-        the last plan expects it (a moving target is followed at its velocity in between)."""
+        the last plan expects it (a moving target is followed at its velocity in between).
+        Runs every tick, so it works on Python floats: four numbers, no numpy call overhead."""
         group = self._eye_group
         if not (self._neck_group.working or self._neck_group.moving or group.working
                 or self._gaze_fresh):
             return  # head still and eyes settled: nothing to compensate
         self._gaze_fresh = False
-        idx = group.indices
+        sl = group.slice
         angles = self._eye_angles_for(self.gaze_target)
-        self.layers["base"][idx] = angles
-        wanted = angles + self.layers["gesture"][idx] + self.layers["idle"][idx]
+        self.layers["base"][sl] = angles
+        offsets = (self.layers["gesture"][sl] + self.layers["idle"][sl]).tolist()
+        wanted = [a + o for a, o in zip(angles, offsets)]
         previous, self._eye_prev = self._eye_prev, wanted
         if previous is None:
             self._retarget(group)
             return
-        velocity = (wanted - previous) / self.dt_tick
         # Aim one tick ahead: the head pose read here is a tick old when the eyes act on it.
-        ahead = wanted + velocity * self.dt_tick
-        stray = np.abs(np.clip(ahead, group.soft_lo, group.soft_hi) - group.predicted_target())
-        if stray.max() >= GAZE_REPLAN_RAD:
-            self._retarget(group, None, velocity, wanted=ahead)
+        ahead = [2.0 * w - p for w, p in zip(wanted, previous)]
+        elapsed = group.time_s - group.target_time_s
+        stray = max(abs(min(max(a, lo), hi) - (t + v * elapsed))
+                    for a, lo, hi, t, v in zip(ahead, self._eye_lo, self._eye_hi,
+                                               group.target.tolist(), group.target_velocity.tolist()))
+        if stray >= GAZE_REPLAN_RAD:
+            velocity = [(w - p) / self.dt_tick for w, p in zip(wanted, previous)]
+            self._retarget(group, None, np.array(velocity), wanted=np.array(ahead))
 
     def _start_gaze(self, point: np.ndarray, now: float) -> None:
         self.gaze_target = point

@@ -71,6 +71,11 @@ class JointGroup:
         self._inp.max_velocity = self.max_velocity.tolist()
         self._inp.max_acceleration = self.max_acceleration.tolist()
         self._inp.max_jerk = self.max_jerk.tolist()
+        # Python-float copies for the per-call arithmetic of set_target.
+        self._lo, self._hi = self.soft_lo.tolist(), self.soft_hi.tolist()
+        self._amax = self.max_acceleration.tolist()
+        self._half_a_over_j = (self.max_acceleration / (2.0 * self.max_jerk)).tolist()
+        self._vcap = (_TARGET_VELOCITY_SHARE * self.max_velocity).tolist()
         self.state = np.zeros((3, n))
         self.position, self.velocity, self.acceleration = self.state  # views, updated in place
         start = np.clip(np.asarray(initial_position, dtype=float), self.soft_lo, self.soft_hi)
@@ -87,65 +92,76 @@ class JointGroup:
 
     def set_target(
         self,
-        position: np.ndarray,
-        velocity: np.ndarray | None = None,
+        position: Sequence[float],
+        velocity: Sequence[float] | None = None,
         min_duration_s: float | None = None,
     ) -> np.ndarray:
         """Re-target from the current reference state; returns the clamped target.
 
         Non-finite values raise ``ValueError``; positions outside the soft range are clamped
         (the documented policy), and a target velocity is zeroed where its position was clamped.
+        Works on Python floats: groups hold 1-12 joints, where numpy's per-call cost dominates.
         """
-        position = np.asarray(position, dtype=float)
-        if position.shape != (self.size,) or not np.isfinite(position).all():
+        position = [float(p) for p in position]
+        if len(position) != self.size or not all(map(math.isfinite, position)):
             raise ValueError(f"{self.name}: target position must be {self.size} finite values")
-        clamped = np.clip(position, self.soft_lo, self.soft_hi)
+        clamped = [min(max(p, lo), hi) for p, lo, hi in zip(position, self._lo, self._hi)]
         if velocity is None:
-            target_velocity = np.zeros(self.size)
+            target_velocity = [0.0] * self.size
         else:
-            target_velocity = np.asarray(velocity, dtype=float)
-            if target_velocity.shape != (self.size,) or not np.isfinite(target_velocity).all():
+            target_velocity = [float(v) for v in velocity]
+            if len(target_velocity) != self.size or not all(map(math.isfinite, target_velocity)):
                 raise ValueError(f"{self.name}: target velocity must be {self.size} finite values")
             # A moving target must be stoppable before the soft range ends: ruckig cannot
             # plan with position limits (community edition), so the speed is capped instead.
-            limit = np.minimum(_TARGET_VELOCITY_SHARE * self.max_velocity,
-                               self._stoppable_speed(clamped, target_velocity))
-            target_velocity = np.clip(target_velocity, -limit, limit)
-            target_velocity[(clamped != position) | (np.abs(target_velocity) < _AT_REST_VEL)] = 0.0
+            target_velocity = [
+                0.0 if c != p or abs(v) < _AT_REST_VEL
+                else math.copysign(min(abs(v), vmax, self._stoppable(c, v, k)), v)
+                for k, (v, c, p, vmax) in enumerate(zip(target_velocity, clamped, position, self._vcap))
+            ]
         if min_duration_s is not None and not (math.isfinite(min_duration_s) and min_duration_s >= 0):
             raise ValueError(f"{self.name}: minimum duration must be finite and >= 0")
-        self.target = clamped
-        self.target_velocity = target_velocity
+        self.target = np.array(clamped)
+        self.target_velocity = np.array(target_velocity)
         self.target_time_s = self.time_s
-        arrived = (
-            np.abs(clamped - self.position).max() < _AT_TARGET_POS
-            and np.abs(target_velocity - self.velocity).max() < _AT_REST_VEL
-            and np.abs(self.acceleration).max() < _AT_REST_ACC
+        current = self.state.tolist()
+        arrived = all(
+            abs(c - q) < _AT_TARGET_POS and abs(tv - v) < _AT_REST_VEL and abs(a) < _AT_REST_ACC
+            for c, q, tv, v, a in zip(clamped, current[0], target_velocity, current[1], current[2])
         )
         if arrived:
             # Already there: planning a ~zero motion has made ruckig raise; snap instead.
-            self._snap(clamped, target_velocity)
-            return clamped
+            self._snap(self.target, self.target_velocity)
+            return self.target
         # The reference state is the one truth: dead reckoning moves it without ruckig.
-        self._inp.current_position = self.position.tolist()
-        self._inp.current_velocity = self.velocity.tolist()
-        self._inp.current_acceleration = self.acceleration.tolist()
-        self._inp.target_position = clamped.tolist()
-        self._inp.target_velocity = target_velocity.tolist()
-        self._inp.minimum_duration = min_duration_s
+        inp = self._inp
+        inp.current_position, inp.current_velocity, inp.current_acceleration = current
+        inp.target_position = clamped
+        inp.target_velocity = target_velocity
+        inp.minimum_duration = min_duration_s
         self.working = True
         self.moving = True
-        return clamped
+        return self.target
 
-    def _stoppable_speed(self, position: np.ndarray, velocity: np.ndarray) -> np.ndarray:
-        """Largest speed from which each joint, moving in the direction of ``velocity``, can
-        stop before its soft range ends, under the acceleration and jerk limits:
-        stopping distance d(v) = v^2 / (2a) + v a / (2j), solved for v."""
-        room = np.where(velocity >= 0, self.soft_hi - position, position - self.soft_lo)
-        room = np.maximum(room, 0.0)
-        a, j = self.max_acceleration, self.max_jerk
-        c = a / (2.0 * j)
-        return a * (np.sqrt(c * c + 2.0 * room / a) - c)
+    def _stoppable(self, position: float, velocity: float, k: int) -> float:
+        """Largest speed from which joint ``k``, moving in the direction of ``velocity``, can
+        stop before its soft range ends under its acceleration and jerk limits: the stopping
+        distance d(v) = v^2 / (2a) + v a / (2j), solved for v."""
+        room = max(0.0, self._hi[k] - position if velocity >= 0 else position - self._lo[k])
+        a, c = self._amax[k], self._half_a_over_j[k]
+        return a * (math.sqrt(c * c + 2.0 * room / a) - c)
+
+    def _brake_time(self) -> float:
+        """Group time by which dead reckoning must hand over to a braking plan."""
+        earliest = math.inf
+        for k, (q, v) in enumerate(zip(self.position.tolist(), self.velocity.tolist())):
+            if v:
+                speed = abs(v)
+                a, c = self._amax[k], self._half_a_over_j[k]
+                room = max(0.0, self._hi[k] - q if v > 0 else q - self._lo[k])
+                stop = speed * speed / (2.0 * a) + speed * c
+                earliest = min(earliest, (room - stop) / speed)
+        return self.time_s + earliest - self.dt_s
 
     def predicted_target(self) -> np.ndarray:
         """Where the last target is now, moving at its target velocity."""
@@ -156,7 +172,7 @@ class JointGroup:
         if not self.working and self.moving:
             # A reached target that moves on is dead-reckoned at its velocity until re-targeted;
             # once the soft range's end comes within stopping distance, a braking plan takes over.
-            if np.any(np.abs(self.velocity) > self._stoppable_speed(self.position, self.velocity)):
+            if self.time_s >= self._brake_by_s:
                 self.set_target(self.predicted_target())
             else:
                 self.time_s += self.dt_s
@@ -176,9 +192,7 @@ class JointGroup:
             self.working = False
             raise TrajectoryError(f"{self.name}: ruckig returned {result!r} for target {self.target}")
         out = self._out
-        self.state[0] = out.new_position
-        self.state[1] = out.new_velocity
-        self.state[2] = out.new_acceleration
+        self.state[:] = (out.new_position, out.new_velocity, out.new_acceleration)
         out.pass_to_input(self._inp)
         if result == Result.Finished:
             # ruckig has carried each joint on at its target velocity past its own plan's end;
@@ -208,6 +222,7 @@ class JointGroup:
         self._inp.minimum_duration = None
         self.working = False
         self.moving = bool(self.velocity.any())
+        self._brake_by_s = self._brake_time() if self.moving else math.inf
 
 
 def _as_slice(indices: np.ndarray) -> slice | np.ndarray:

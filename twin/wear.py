@@ -1,8 +1,7 @@
 """Online wear ledger per actuator: travel, reversals, rainflow fatigue, RMS torque, winding heat, bearing life.
 
-The ledger sits on the hot path of a 500 Hz simulation: every per-sample figure is a numpy
-reduction over a (T, n_actuators) chunk, and Python only touches the actuators whose chunk
-confirms a new turning point. State is O(n_actuators) plus the rainflow residues.
+Hot path of a 500 Hz simulation: per-sample figures are numpy reductions over a (T, n) chunk; Python
+touches only actuators whose chunk confirms a turning point. State: O(n) plus the rainflow residues.
 """
 
 from __future__ import annotations
@@ -11,9 +10,9 @@ import io
 import json
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 import rainflow
@@ -149,24 +148,19 @@ class _Hysteresis:
     def start(self, x0: np.ndarray) -> None:
         self.r[:], self.m[:] = x0, x0
 
-    def pending(self, c: int) -> float | None:
-        """The extreme still being tracked, once it lies outside the start deadband."""
-        v = float(self.s[c] * self.m[c])
-        return v if not self.fresh[c] or abs(v - self.r[c]) > self.h[c] else None
-
     def scan(self, x: np.ndarray) -> dict[int, list[float]]:
         """Confirmed turning points of a (T, m) chunk: {column: values in time order}."""
         y = x * self.s
         run = np.maximum.accumulate(y, axis=0)
         np.maximum(run, self.m, out=run)
         trig = run - y > self.h
-        hit = trig.any(axis=0)
         self.m[:] = run[-1]
-        if not hit.any():  # the common case: nothing turned in this chunk
+        if not trig.any():  # the common case: nothing turned in this chunk
             return {}
-        k = np.flatnonzero(hit)
+        k = np.flatnonzero(trig.any(axis=0))
         first = trig[:, k].argmax(axis=0)
-        return {c: self._follow(x[:, c], c, t, v) for c, t, v in zip(k.tolist(), first.tolist(), run[first, k].tolist())}
+        turns = zip(k.tolist(), first.tolist(), run[first, k].tolist(), strict=True)
+        return {c: self._follow(x[:, c], c, t, v) for c, t, v in turns}
 
     def _follow(self, x: np.ndarray, c: int, t: int | None, peak: float) -> list[float]:
         """Column c turned at sample t from signed extreme `peak`: follow it to the chunk end,
@@ -197,7 +191,8 @@ class WearLedger:
     """Accumulates wear per actuator from chunks of (q, qdot, tau) sampled every dt_s."""
 
     def __init__(self, ratings: Sequence[ActuatorRating], dt_s: float, *, keep_history: bool = False,
-                 angle_deadband_rad: float = ANGLE_DEADBAND_RAD, torque_deadband_frac: float = TORQUE_DEADBAND_FRAC) -> None:
+                 angle_deadband_rad: float = ANGLE_DEADBAND_RAD,
+                 torque_deadband_frac: float = TORQUE_DEADBAND_FRAC) -> None:
         ratings = list(ratings)
         if not ratings:
             raise ValueError("ratings is empty: the ledger needs at least one actuator")
@@ -217,7 +212,7 @@ class WearLedger:
                                                                               "derate_c", "limit_c"))
         # P = I^2 R with I = |tau| / (G k_t). Assumption: lossless gearing (fold the gear
         # efficiency into k_t where it matters).
-        self._p_gain = col("winding_resistance_ohm") / (col("gear_ratio") * col("torque_constant_nm_per_a")) ** 2
+        self._p_gain = col("winding_resistance_ohm") / (col("gear_ratio") * col("torque_constant_nm_per_a"))**2
         self._bearing_norm = col("rated_speed_rad_s") * self._rated ** 3 * col("rated_life_h") * 3600.0
         self._sn = [(r.s_ref_nm, r.sn_exponent, r.sn_cycles_ref) for r in ratings]
         self._init_thermal(*(col(a) for a in ("c_winding_j_per_k", "c_housing_j_per_k",
@@ -267,11 +262,14 @@ class WearLedger:
             self._gpow = self._g[:, None, :] / self._pow
             self._cpow = self._out[:, 0, :].T[:, None, :] * self._pow
         # z_k = lambda^k (z_0 + sum_{j<k} lambda^-(j+1) g P_j): the recurrence as one running sum.
-        acc = np.add.accumulate(power * self._gpow[:, :T], axis=1)
+        acc = power * self._gpow[:, :T]
+        np.add.accumulate(acc, axis=1, out=acc)
         acc += self._z[:, None, :]
         self._z = self._pow[:, T - 1] * acc[:, -1]
-        c = self._cpow[:, :T]
-        return c[0] * acc[0] + c[1] * acc[1] + self._amb
+        acc *= self._cpow[:, :T]
+        out = acc[0] + acc[1]
+        out += self._amb
+        return out
 
     def _shape(self, name: str, a: np.ndarray) -> np.ndarray:
         a = np.asarray(a, dtype=float)
@@ -281,21 +279,21 @@ class WearLedger:
 
     def update(self, q_rad: np.ndarray, qdot_rad_s: np.ndarray, tau_nm: np.ndarray) -> None:
         """A chunk of T samples, each array shape (T, n_actuators), spaced dt_s apart, in time order across calls."""
-        q, qd, tau = self._shape("q_rad", q_rad), self._shape("qdot_rad_s", qdot_rad_s), self._shape("tau_nm", tau_nm)
+        q, qd, tau = (self._shape(*a) for a in (("q_rad", q_rad), ("qdot_rad_s", qdot_rad_s), ("tau_nm", tau_nm)))
         if not q.shape == qd.shape == tau.shape:
             raise ValueError(f"chunk shapes differ: q {q.shape}, qdot {qd.shape}, tau {tau.shape}")
         T = q.shape[0]
         if T == 0:
             return
         # Increments first, state second: their sum doubles as the finiteness check (a NaN or
-        # inf anywhere makes it non-finite), so a rejected chunk leaves no trace.
+        # inf anywhere makes it non-finite), so a rejected chunk leaves no trace. (No errstate
+        # guard: it costs as much as a sum; an inf sample may warn before the ValueError.)
         inc = self._inc
-        with np.errstate(invalid="ignore", over="ignore"):
-            qq = np.concatenate([q[:1] if self._samples == 0 else self._q_last[None], q])
-            np.abs(qq[1:] - qq[:-1]).sum(axis=0, out=inc[0])
-            tau2 = tau * tau
-            tau2.sum(axis=0, out=inc[1])
-            (np.abs(qd * tau) * tau2).sum(axis=0, out=inc[2])
+        qq = np.concatenate([q[:1] if self._samples == 0 else self._q_last[None], q])
+        np.abs(qq[1:] - qq[:-1]).sum(axis=0, out=inc[0])
+        tau2 = tau * tau
+        tau2.sum(axis=0, out=inc[1])
+        (np.abs(qd * tau) * tau2).sum(axis=0, out=inc[2])
         if not math.isfinite(inc.sum()):
             for name, a in (("q_rad", q), ("qdot_rad_s", qd), ("tau_nm", tau)):
                 if not np.isfinite(a).all():
@@ -341,7 +339,9 @@ class WearLedger:
 
     def _open_cycles(self, c: int) -> list[tuple]:
         """Cycles of residue + queue + pending extreme, counted without touching the state."""
-        v = self._hyst.pending(c)
+        h = self._hyst  # the extreme still tracked, once it lies outside the start deadband
+        v = float(h.s[c] * h.m[c])
+        v = v if not h.fresh[c] or abs(v - h.r[c]) > h.h[c] else None
         series = self._residue[c] + self._queued[c] + ([] if v is None else [v])
         return _cycles(series) if len(series) > 1 else []
 
@@ -360,7 +360,7 @@ class WearLedger:
     def nbytes(self) -> int:
         """Memory the ledger holds: its arrays (caches included), residues and queues, history."""
         arrays = [v for v in [*vars(self).values(), *vars(self._hyst).values()] if isinstance(v, np.ndarray)]
-        points = sum(map(len, self._residue + self._queued)) + len(self._closed_count) * 2 + len(self._closed_damage)
+        points = sum(map(len, self._residue + self._queued)) + 2 * len(self._closed_count) + self.n
         return sum(a.nbytes for a in arrays) + 8 * points + sum(a.nbytes for h in self._history for a in h)
 
     def _actuator(self, i: int, hours: float, budget: dict[str, float]) -> dict:
@@ -402,15 +402,20 @@ class WearLedger:
             f"Reversals and motion cycles ignore angle dithering below {self.angle_deadband_rad:g} rad (hysteresis);"
             f" the torque rainflow ignores wiggles below {self.torque_deadband_frac:g} x rated torque.",
             "Rainflow per ASTM E1049-85 (start point included, unclosed residue counted as half cycles).",
-            "Miner damage with Basquin N(S) = N_ref (S_ref/S)^m (defaults m = 3, S_ref = 2 x rated torque, N_ref = 1e7).",
-            "Gear/bearing life L = L_n (n_rated/n_avg)(T_rated/T_avg)^3.",
+            "Miner damage with Basquin N(S) = N_ref (S_ref/S)^m (defaults m = 3, S_ref = 2 x rated torque,"
+            " N_ref = 1e7).",
+            "Gear/bearing life L = L_n (n_rated/n_avg)(T_rated/T_avg)^3. Travel is the raw sum |dq| (sensor"
+            " noise adds to it); RMS torque is over all samples.",
             "Winding heat P = (|tau|/(G k_t))^2 R with lossless gearing, two-node RC model starting at ambient.",
-            "Service interval = hours of interviewing until Miner damage or bearing life reaches 1 at the observed rate.",
+            "Service interval = hours of interviewing until Miner damage or bearing life reaches 1"
+            " at the observed rate.",
         ]
 
 
 def _total(actuators: dict[str, dict]) -> dict:
-    worst_share = lambda k: max((v for v in actuators[k]["budget_share"].values() if v is not None), default=0.0)  # noqa: E731
+    def worst_share(k: str) -> float:
+        return max((v for v in actuators[k]["budget_share"].values() if v is not None), default=0.0)
+
     worst = max(actuators, key=worst_share)
     limiting = min(actuators, key=lambda k: actuators[k]["service_interval_h"])
     interval = actuators[limiting]["service_interval_h"]
@@ -430,13 +435,9 @@ def _json_ready(x):
         return {str(k): _json_ready(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
         return [_json_ready(v) for v in x]
-    if isinstance(x, (bool, np.bool_)):
-        return bool(x)
-    if isinstance(x, (int, np.integer)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        return float(x) if math.isfinite(x) else None
-    return x
+    if isinstance(x, np.generic):
+        x = x.item()
+    return (x if math.isfinite(x) else None) if isinstance(x, float) else x
 
 
 def _fmt(v, spec: str = ".3g", none: str = "—") -> str:
@@ -480,7 +481,7 @@ def _figure_png(s: dict) -> bytes:
     ax, axt = fig.subplots(1, 2, sharey=True, gridspec_kw={"width_ratios": [2, 1]})
     height = 0.8 / len(RESOURCES)
     shares = [[acts[k]["budget_share"][res] or 0.0 for k in names] for res in RESOURCES]
-    for j, (res, row) in enumerate(zip(RESOURCES, shares)):
+    for j, (res, row) in enumerate(zip(RESOURCES, shares, strict=True)):
         ax.barh(y - 0.4 + (j + 0.5) * height, row, height=height, label=res.replace("_", " "))
     positive = [v for row in shares for v in row if v > 0]
     if positive and max(positive) / min(positive) > 100:  # log scale where the shares span decades
@@ -495,7 +496,7 @@ def _figure_png(s: dict) -> bytes:
     axt.barh(y, peak, color="tab:red", alpha=0.6, label="peak winding")
     axt.scatter([acts[k]["derate_c"] for k in names], y, marker="|", s=200, c="orange", label="derate")
     axt.scatter([acts[k]["limit_c"] for k in names], y, marker="|", s=200, c="darkred", label="limit")
-    axt.set_xlim(min(acts[k]["ambient_c"] for k in names) - 5, max(peak + [acts[k]["limit_c"] for k in names]) + 5)
+    axt.set_xlim(min(a["ambient_c"] for a in acts.values()) - 5, max(peak + [a["limit_c"] for a in acts.values()]) + 5)
     axt.set(xlabel="°C", title="Peak winding temperature")
     axt.legend(fontsize=8, loc="best")
     buf = io.BytesIO()

@@ -17,19 +17,19 @@
   <asset>
     <!-- Ameca look: light, slightly bluish grey rubber face skin over a darker grey shell and
          exposed dark mechanics on the sides, back and neck. Speculars stay low (matte rubber). -->
-    <material name="skin" rgba="0.68 0.71 0.75 1" specular="0.22" shininess="0.35"/>
+    <material name="skin" rgba="0.68 0.71 0.75 1" specular="0.2" shininess="0.3"/>
     <material name="skin_dark" rgba="0.50 0.52 0.56 1" specular="0.15" shininess="0.3"/>
     <material name="shell" rgba="0.36 0.38 0.41 1" specular="0.3" shininess="0.5"/>
-    <material name="body_shell" rgba="0.52 0.54 0.57 1" specular="0.3" shininess="0.5"/>
-    <material name="mech" rgba="0.17 0.18 0.20 1" specular="0.35" shininess="0.6"/>
+    <material name="body_shell" rgba="0.50 0.52 0.55 1" specular="0.3" shininess="0.5"/>
+    <material name="mech" rgba="0.16 0.17 0.19 1" specular="0.35" shininess="0.6"/>
     <material name="metal" rgba="0.30 0.31 0.33 1" specular="0.5" shininess="0.7"/>
     <material name="socket" rgba="0.10 0.10 0.11 1" specular="0.1"/>
     <material name="sclera" rgba="0.86 0.86 0.84 1" specular="0.4" shininess="0.8"/>
-    <material name="iris" rgba="0.30 0.50 0.66 1" specular="0.4" shininess="0.8"/>
+    <material name="iris" rgba="0.30 0.50 0.66 1" specular="0.5" shininess="0.9"/>
     <material name="pupil" rgba="0.02 0.02 0.03 1" specular="0.6" shininess="0.9"/>
-    <material name="lid" rgba="0.64 0.67 0.71 1" specular="0.2" shininess="0.35"/>
+    <material name="lid" rgba="0.66 0.69 0.73 1" specular="0.2" shininess="0.3"/>
     <material name="brow" rgba="0.26 0.27 0.30 1" specular="0.1"/>
-    <material name="lip" rgba="0.55 0.53 0.57 1" specular="0.25" shininess="0.45"/>
+    <material name="lip" rgba="0.56 0.56 0.60 1" specular="0.25" shininess="0.45"/>
     <material name="mouth" rgba="0.09 0.06 0.06 1" specular="0.05"/>
     <material name="teeth" rgba="0.80 0.80 0.78 1" specular="0.3" shininess="0.6"/>
   </asset>
@@ -75,13 +75,13 @@
   <worldbody>
     <body name="base" pos="0 0 1.0" childclass="ameca">
       <!-- Fixed torso and shoulder shell the neck stands on. -->
-      <geom name="torso" size="0.11 0.16 0.16" pos="-0.025 0 -0.14" material="body_shell"/>
-      <geom name="shoulder_left" size="0.075 0.085 0.052" pos="-0.025 0.14 -0.05"
+      <geom name="torso" size="0.11 0.16 0.16" pos="-0.025 0 -0.13" material="body_shell"/>
+      <geom name="shoulder_left" size="0.07 0.09 0.05" pos="-0.025 0.135 -0.025"
             material="body_shell"/>
-      <geom name="shoulder_right" size="0.075 0.085 0.052" pos="-0.025 -0.14 -0.05"
+      <geom name="shoulder_right" size="0.07 0.09 0.05" pos="-0.025 -0.135 -0.025"
             material="body_shell"/>
-      <geom name="neck_base" size="0.075 0.1 0.035" pos="-0.02 0 -0.005" material="mech"/>
-      <geom name="collar" type="cylinder" size="0.05 0.02" pos="0 0 0.02" material="metal"/>
+      <geom name="neck_base" size="0.07 0.095 0.03" pos="-0.02 0 0.0" material="mech"/>
+      <geom name="collar" type="cylinder" size="0.045 0.015" pos="0 0 0.03" material="metal"/>
       <body name="neck_lower_pitch_link" pos="0 0 0.04">
         <inertial pos="0 0 0.025" mass="0.65" diaginertia="7e-4 7e-4 4e-4"/>
         <joint name="neck_lower_pitch" class="neck" axis="0 1 0" range="-0.35 0.35"/>
@@ -90,11 +90,11 @@
           <inertial pos="0 0 0.05" mass="0.4" diaginertia="5e-4 5e-4 2e-4"/>
           <joint name="neck_yaw" class="neck" axis="0 0 1" range="-1.2 1.2"/>
           <geom name="neck" type="capsule" size="0.028" fromto="0 0 0 0 0 0.1" material="metal"/>
-          <geom name="neck_cable_left" type="capsule" size="0.007" fromto="-0.012 0.026 0.0 -0.016 0.03 0.1"
-                material="mech"/>
-          <geom name="neck_cable_right" type="capsule" size="0.007" fromto="-0.012 -0.026 0.0 -0.016 -0.03 0.1"
-                material="mech"/>
-          <geom name="neck_front" type="capsule" size="0.012" fromto="0.024 0 0.005 0.03 0 0.085"
+          <geom name="neck_cable_left" type="capsule" size="0.007"
+                fromto="-0.012 0.024 0.0 -0.016 0.03 0.1" material="mech"/>
+          <geom name="neck_cable_right" type="capsule" size="0.007"
+                fromto="-0.012 -0.024 0.0 -0.016 -0.03 0.1" material="mech"/>
+          <geom name="neck_front" type="capsule" size="0.012" fromto="0.022 0 0.005 0.028 0 0.085"
                 material="mech"/>
           <body name="head" pos="0 0 0.11">
             <inertial pos="0.03 0 0.08" mass="2.8" diaginertia="0.013 0.014 0.010"/>
@@ -112,18 +112,16 @@
                   euler="0 -0.2 0" material="mech"/>
             <geom name="ear_inner_right" size="0.009 0.004 0.015" pos="-0.004 -0.087 0.083"
                   euler="0 -0.2 0" material="mech"/>
-            <!-- Face skin: forehead, mid face, brow ridge, cheekbones, cheeks, upper lip. -->
-            <geom name="forehead" size="0.072 0.071 0.07" pos="0.038 0 0.13"/>
-            <geom name="face_plate" size="0.066 0.07 0.06" pos="0.045 0 0.085"/>
-            <geom name="brow_ridge" size="0.038 0.068 0.013" pos="0.07 0 0.118"/>
-            <geom name="cheekbone_left" size="0.026 0.024 0.018" pos="0.075 0.046 0.077"/>
-            <geom name="cheekbone_right" size="0.026 0.024 0.018" pos="0.075 -0.046 0.077"/>
-            <geom name="cheek_left" size="0.03 0.026 0.032" pos="0.058 0.046 0.046"/>
-            <geom name="cheek_right" size="0.03 0.026 0.032" pos="0.058 -0.046 0.046"/>
-            <geom name="muzzle" size="0.037 0.038 0.022" pos="0.075 0 0.05"/>
-            <geom name="socket_left" size="0.008 0.019 0.0125" pos="0.1 0.032 0.097"
+            <!-- Face skin: one egg-shaped mask carrying low relief for the brow ridge,
+                 cheekbones and the upper lip. -->
+            <geom name="face_plate" size="0.076 0.072 0.1" pos="0.035 0 0.085"/>
+            <geom name="brow_ridge" size="0.05 0.066 0.02" pos="0.06 0 0.122"/>
+            <geom name="cheekbone_left" size="0.026 0.024 0.018" pos="0.072 0.047 0.08"/>
+            <geom name="cheekbone_right" size="0.026 0.024 0.018" pos="0.072 -0.047 0.08"/>
+            <geom name="muzzle" size="0.036 0.034 0.024" pos="0.075 0 0.05"/>
+            <geom name="socket_left" size="0.009 0.0175 0.0115" pos="0.099 0.032 0.097"
                   material="socket"/>
-            <geom name="socket_right" size="0.008 0.019 0.0125" pos="0.1 -0.032 0.097"
+            <geom name="socket_right" size="0.009 0.0175 0.0115" pos="0.099 -0.032 0.097"
                   material="socket"/>
             <geom name="mouth_cavity" size="0.012 0.022 0.009" pos="0.094 0 0.033"
                   material="mouth"/>
@@ -138,10 +136,10 @@
               <joint name="eye_left_yaw" class="eye" axis="0 0 1" range="-0.6 0.6"/>
               <joint name="eye_left_pitch" class="eye" axis="0 1 0" range="-0.45 0.45"/>
               <geom name="eye_left_sclera" type="sphere" size="0.0125" material="sclera"/>
-              <geom name="eye_left_iris" type="cylinder" size="0.0062 0.0012"
-                    pos="0.0115 0 0" euler="0 1.5708 0" material="iris"/>
-              <geom name="eye_left_pupil" type="cylinder" size="0.0028 0.0006"
-                    pos="0.0125 0 0" euler="0 1.5708 0" material="pupil"/>
+              <geom name="eye_left_iris" size="0.0048 0.0075 0.0075" pos="0.0082 0 0"
+                    material="iris"/>
+              <geom name="eye_left_pupil" size="0.0006 0.0029 0.0029" pos="0.0126 0 0"
+                    material="pupil"/>
               <site name="eye_left_gaze" pos="0 0 0"/>
               <camera name="eye_left" pos="0.013 0 0" xyaxes="0 -1 0 0 0 1" fovy="70"/>
             </body>
@@ -150,10 +148,10 @@
               <joint name="eye_right_yaw" class="eye" axis="0 0 1" range="-0.6 0.6"/>
               <joint name="eye_right_pitch" class="eye" axis="0 1 0" range="-0.45 0.45"/>
               <geom name="eye_right_sclera" type="sphere" size="0.0125" material="sclera"/>
-              <geom name="eye_right_iris" type="cylinder" size="0.0062 0.0012"
-                    pos="0.0115 0 0" euler="0 1.5708 0" material="iris"/>
-              <geom name="eye_right_pupil" type="cylinder" size="0.0028 0.0006"
-                    pos="0.0125 0 0" euler="0 1.5708 0" material="pupil"/>
+              <geom name="eye_right_iris" size="0.0048 0.0075 0.0075" pos="0.0082 0 0"
+                    material="iris"/>
+              <geom name="eye_right_pupil" size="0.0006 0.0029 0.0029" pos="0.0126 0 0"
+                    material="pupil"/>
               <site name="eye_right_gaze" pos="0 0 0"/>
               <camera name="eye_right" pos="0.013 0 0" xyaxes="0 -1 0 0 0 1" fovy="70"/>
             </body>
@@ -163,26 +161,26 @@
             <body name="lid_upper_left_link" pos="0.098 0.032 0.097">
               <inertial pos="0.01 0 0.008" mass="0.004" diaginertia="2e-7 2e-7 2e-7"/>
               <joint name="lid_upper_left" class="lid" range="-0.1 0.95"/>
-              <geom name="lid_upper_left" size="0.0032 0.016 0.012" pos="0.0095 0 0.0115"
-                    euler="0 -0.88 0" material="lid"/>
+              <geom name="lid_upper_left" size="0.0024 0.0165 0.0078" pos="0.00792 0 0.0113"
+                    euler="0 -0.9599 0" material="lid"/>
             </body>
             <body name="lid_lower_left_link" pos="0.098 0.032 0.097">
               <inertial pos="0.01 0 -0.008" mass="0.003" diaginertia="2e-7 2e-7 2e-7"/>
               <joint name="lid_lower_left" class="lid" axis="0 -1 0" range="-0.1 0.5"/>
-              <geom name="lid_lower_left" size="0.003 0.015 0.009" pos="0.0105 0 -0.0108"
-                    euler="0 0.8 0" material="lid"/>
+              <geom name="lid_lower_left" size="0.0022 0.016 0.0068" pos="0.00741 0 -0.01141"
+                    euler="0 0.9948 0" material="lid"/>
             </body>
             <body name="lid_upper_right_link" pos="0.098 -0.032 0.097">
               <inertial pos="0.01 0 0.008" mass="0.004" diaginertia="2e-7 2e-7 2e-7"/>
               <joint name="lid_upper_right" class="lid" range="-0.1 0.95"/>
-              <geom name="lid_upper_right" size="0.0032 0.016 0.012" pos="0.0095 0 0.0115"
-                    euler="0 -0.88 0" material="lid"/>
+              <geom name="lid_upper_right" size="0.0024 0.0165 0.0078" pos="0.00792 0 0.0113"
+                    euler="0 -0.9599 0" material="lid"/>
             </body>
             <body name="lid_lower_right_link" pos="0.098 -0.032 0.097">
               <inertial pos="0.01 0 -0.008" mass="0.003" diaginertia="2e-7 2e-7 2e-7"/>
               <joint name="lid_lower_right" class="lid" axis="0 -1 0" range="-0.1 0.5"/>
-              <geom name="lid_lower_right" size="0.003 0.015 0.009" pos="0.0105 0 -0.0108"
-                    euler="0 0.8 0" material="lid"/>
+              <geom name="lid_lower_right" size="0.0022 0.016 0.0068" pos="0.00741 0 -0.01141"
+                    euler="0 0.9948 0" material="lid"/>
             </body>
 
             <!-- Brows: each half is a lever pivoting 5 cm behind it; a negative angle raises it. -->
@@ -190,36 +188,36 @@
               <inertial pos="0.05 0 0" mass="0.005" diaginertia="1e-6 1e-6 1e-6"/>
               <joint name="brow_inner_left" class="brow" range="-0.18 0.12"/>
               <geom name="brow_inner_left" type="capsule" size="0.0035"
-                    fromto="0.048 0.002 0 0.044 0.02 0.002" material="brow"/>
+                    fromto="0.052 0.002 0 0.046 0.02 0.002" material="brow"/>
             </body>
             <body name="brow_outer_left_link" pos="0.06 0.044 0.121">
               <inertial pos="0.045 0 0" mass="0.005" diaginertia="1e-6 1e-6 1e-6"/>
               <joint name="brow_outer_left" class="brow" range="-0.18 0.12"/>
               <geom name="brow_outer_left" type="capsule" size="0.0035"
-                    fromto="0.044 -0.002 0.002 0.034 0.014 -0.003" material="brow"/>
+                    fromto="0.045 -0.002 0.002 0.034 0.014 -0.003" material="brow"/>
             </body>
             <body name="brow_inner_right_link" pos="0.06 -0.02 0.121">
               <inertial pos="0.05 0 0" mass="0.005" diaginertia="1e-6 1e-6 1e-6"/>
               <joint name="brow_inner_right" class="brow" range="-0.18 0.12"/>
               <geom name="brow_inner_right" type="capsule" size="0.0035"
-                    fromto="0.048 -0.002 0 0.044 -0.02 0.002" material="brow"/>
+                    fromto="0.052 -0.002 0 0.046 -0.02 0.002" material="brow"/>
             </body>
             <body name="brow_outer_right_link" pos="0.06 -0.044 0.121">
               <inertial pos="0.045 0 0" mass="0.005" diaginertia="1e-6 1e-6 1e-6"/>
               <joint name="brow_outer_right" class="brow" range="-0.18 0.12"/>
               <geom name="brow_outer_right" type="capsule" size="0.0035"
-                    fromto="0.044 0.002 0.002 0.034 -0.014 -0.003" material="brow"/>
+                    fromto="0.045 0.002 0.002 0.034 -0.014 -0.003" material="brow"/>
             </body>
 
             <!-- Nose: a lever from the bridge; a negative angle wrinkles (lifts) the tip. -->
             <body name="nose_link" pos="0.09 0 0.09">
               <inertial pos="0.025 0 -0.02" mass="0.006" diaginertia="1e-6 1e-6 1e-6"/>
               <joint name="nose_wrinkle" class="nose" range="-0.15 0.05"/>
-              <geom name="nose" size="0.009 0.0085 0.024" pos="0.031 0 -0.015" euler="0 -0.5 0"/>
-              <geom name="nose_tip" size="0.01 0.011 0.009" pos="0.037 0 -0.03"/>
-              <geom name="nose_ala_left" size="0.008 0.007 0.007" pos="0.029 0.012 -0.034"/>
-              <geom name="nose_ala_right" size="0.008 0.007 0.007" pos="0.029 -0.012 -0.034"/>
-              <geom name="nostrils" size="0.006 0.011 0.003" pos="0.034 0 -0.038"
+              <geom name="nose" size="0.009 0.0075 0.022" pos="0.0235 0 -0.0122" euler="0 -0.485 0"/>
+              <geom name="nose_tip" size="0.0095 0.0105 0.0085" pos="0.034 0 -0.028"/>
+              <geom name="nose_ala_left" size="0.008 0.0065 0.0075" pos="0.023 0.0125 -0.034"/>
+              <geom name="nose_ala_right" size="0.008 0.0065 0.0075" pos="0.023 -0.0125 -0.034"/>
+              <geom name="nostrils" size="0.006 0.01 0.0025" pos="0.029 0 -0.0365"
                     material="socket"/>
             </body>
 
@@ -269,8 +267,8 @@
               <inertial pos="0.045 0 -0.04" mass="0.09" diaginertia="8e-5 8e-5 8e-5"/>
               <joint name="jaw_pitch" class="jaw" axis="0 1 0" range="-0.05 0.35"/>
               <joint name="jaw_yaw" class="jaw" axis="0 0 1" range="-0.08 0.08"/>
-              <geom name="chin" size="0.016 0.024 0.017" pos="0.06 0 -0.056"/>
-              <geom name="mandible" size="0.052 0.058 0.035" pos="0.02 0 -0.045"/>
+              <geom name="chin" size="0.016 0.022 0.016" pos="0.058 0 -0.054"/>
+              <geom name="mandible" size="0.062 0.052 0.04" pos="0.01 0 -0.04"/>
               <geom name="jaw_inner" size="0.014 0.02 0.005" pos="0.053 0 -0.032"
                     material="mouth"/>
               <geom name="teeth_lower" size="0.007 0.015 0.003" pos="0.058 0 -0.029"

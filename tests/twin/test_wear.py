@@ -1,4 +1,4 @@
-"""Tests for twin.wear: counts, thermal model, life formulas, chunk independence, memory, report, bad input."""
+"""Tests for twin.wear: counts, thermal model, life formulas, chunk independence, memory, report, input."""
 
 from __future__ import annotations
 
@@ -14,7 +14,8 @@ from twin.wear import ActuatorRating, WearBudget, WearLedger, write_report
 
 
 def rating(name: str = "a0", **kw) -> ActuatorRating:
-    base = dict(rated_torque_nm=2.0, gear_ratio=100.0, torque_constant_nm_per_a=0.02, winding_resistance_ohm=2.0,
+    base = dict(rated_torque_nm=2.0, gear_ratio=100.0, torque_constant_nm_per_a=0.02,
+                winding_resistance_ohm=2.0,
                 c_winding_j_per_k=2.0, c_housing_j_per_k=20.0, r_winding_housing_k_per_w=1.5,
                 r_housing_ambient_k_per_w=3.0, rated_life_h=10000.0, rated_speed_rad_s=5.0)
     base.update(kw)
@@ -55,7 +56,8 @@ def test_sine_counts(chunked):
     tau = np.stack([periodic(n, N, np.cos) * At, periodic(n, N, np.sin) * At], axis=1)
     q2 = np.stack([q, q], axis=1)
     led = WearLedger([rating("cos"), rating("sin")], dt)
-    feed(led, q2, np.gradient(q2, dt, axis=0), tau, sizes=37, rng=np.random.default_rng(1) if chunked else None)
+    rng = np.random.default_rng(1) if chunked else None
+    feed(led, q2, np.gradient(q2, dt, axis=0), tau, sizes=37, rng=rng)
     s = led.summary()["actuators"]
     r = rating()
     n_of = lambda S: r.sn_cycles_ref * (r.s_ref_nm / S) ** r.sn_exponent  # noqa: E731
@@ -141,7 +143,8 @@ def test_thermal_step_response_analytic():
     ones = np.ones((T, 1))
     feed(led, 0 * ones, 0 * ones, tau0 * ones, sizes=50, rng=np.random.default_rng(5))
     P = (tau0 / (r.gear_ratio * r.torque_constant_nm_per_a)) ** 2 * r.winding_resistance_ohm
-    cw, ch, rwh, rha = r.c_winding_j_per_k, r.c_housing_j_per_k, r.r_winding_housing_k_per_w, r.r_housing_ambient_k_per_w
+    cw, ch = r.c_winding_j_per_k, r.c_housing_j_per_k
+    rwh, rha = r.r_winding_housing_k_per_w, r.r_housing_ambient_k_per_w
     A = np.array([[-1 / (cw * rwh), 1 / (cw * rwh)], [1 / (ch * rwh), -(1 / rwh + 1 / rha) / ch]])
     x_ss = np.array([P * (rwh + rha), P * rha])
     mu, V = np.linalg.eig(A)
@@ -246,7 +249,7 @@ def test_memory_flat():
     n, dt, chunk, T = 32, 0.01, 50, 360_000  # 1 h at 100 Hz
     led = WearLedger([rating(f"a{i:02d}") for i in range(n)], dt)
     rng = np.random.default_rng(11)
-    f = rng.uniform(0.05, 0.5, size=(2, n))
+    f = rng.uniform(0.05, 0.3, size=(2, n))  # head motion: a few seconds per gesture
     ph = rng.uniform(0, 6, size=(2, n))
     t0 = np.arange(chunk)[:, None] * dt
     marks = {}
@@ -255,6 +258,10 @@ def test_memory_flat():
         q = 0.3 * np.sin(2 * np.pi * f[0] * t + ph[0]) + 0.1 * np.sin(2 * np.pi * f[1] * t)
         q += rng.normal(0, 2e-4, q.shape)
         tau = np.sin(2 * np.pi * f[1] * t + ph[1]) + 0.3 * np.sin(2 * np.pi * 2.3 * f[0] * t)
+        # Two actuators repeat a 2 s nod bit-for-bit: a steady oscillation must not grow the
+        # residue (ASTM's start-point half cycles are final, not residue).
+        nod = np.sin(2 * np.pi * ((k * chunk + np.arange(chunk)) % 200) / 200)
+        q[:, :2], tau[:, :2] = 0.2 * nod[:, None], 1.5 * nod[:, None]
         led.update(q, np.cos(2 * np.pi * f[0] * t), tau)
         if k + 1 in (T // chunk // 10, T // chunk):
             marks[k + 1] = led.nbytes()
@@ -297,8 +304,9 @@ def test_write_report(tmp_path):
     assert data["budget"]["service_interval_h"] == 1000.0
     a0 = data["actuators"]["joint_0"]  # static: consumes nothing
     assert a0["service_interval_h"] is None and a0["miner_damage"] == 0
-    assert set(a0) >= {"travel_rad", "reversals", "motion_cycles", "torque_cycles", "miner_damage", "rms_torque_nm",
-                       "rms_torque_ratio", "peak_winding_c", "time_above_derate_s", "bearing_consumed", "per_hour",
+    assert set(a0) >= {"travel_rad", "reversals", "motion_cycles", "torque_cycles", "miner_damage",
+                       "rms_torque_nm", "rms_torque_ratio", "peak_winding_c", "time_above_derate_s",
+                       "bearing_consumed", "per_hour",
                        "budget_share", "service_interval_h", "flags"}
     assert data["total"]["min_service_interval_h"] > 0
     assert "joint_2" in data["total"]["flagged"]
@@ -317,6 +325,7 @@ def test_report_before_any_update(tmp_path):
 
 
 # 8. Bad input.
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # inf * 0 may warn before the ValueError
 def test_bad_input():
     led = WearLedger([rating("a"), rating("b")], 0.01)
     z = np.zeros((10, 2))
