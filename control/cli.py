@@ -99,8 +99,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="run time in seconds (default: the script's duration)")
     run.add_argument("--out", required=True, help="output folder")
     run.add_argument("--seed", type=int, default=0)
-    run.add_argument("--log-hz", type=_positive_float, default=100.0,
-                     help="log decimation rate, at most the 100 Hz control rate")
+    run.add_argument("--log-hz", type=_positive_float, default=None,
+                     help="log rate, at most the 100 Hz control rate (default: 100 Hz, "
+                          "decimated for runs over ~20 minutes to keep the log under ~200 MB)")
     run.set_defaults(func=_cmd_twin_run)
 
     bench = sub.add_parser("bench", help="speed benchmarks").add_subparsers(

@@ -16,6 +16,14 @@ from twin.behaviours import load_script
 from twin.runtime import Twin
 from twin.wear import WearBudget, write_report
 
+# The in-memory log is kept under this many rows (6 x 32 float64 each, ~200 MB), so long
+# runs are decimated automatically: an 8-hour run logs at 4.5 Hz unless told otherwise.
+MAX_LOG_ROWS = 130_000
+
+
+def auto_log_hz(seconds: float, control_hz: float = 100.0) -> float:
+    return min(control_hz, MAX_LOG_ROWS / seconds)
+
 
 def limit_usage(log: dict[str, np.ndarray], twin: Twin) -> dict[str, dict[str, float]]:
     """Peak |velocity|, |acceleration| and |jerk| of the references as shares of the limits.
@@ -41,18 +49,22 @@ def run_script_to_dir(
     *,
     seconds: float | None = None,
     seed: int = 0,
-    log_hz: float = 100.0,
+    log_hz: float | None = None,
     budget: WearBudget = WearBudget(),
     progress: Callable[[float, float], None] | None = None,
 ) -> dict:
     """Run ``script`` (a built-in name or a JSON path) and write into ``out_dir``:
     ``config.json``, ``log.npz``, ``events.jsonl``, ``tracking.json`` and the wear report
-    (``wear.json``, ``wear.md``, ``wear.png``). Returns the tracking summary."""
-    twin = Twin.create(seed=seed, log_hz=log_hz)
+    (``wear.json``, ``wear.md``, ``wear.png``). The log rate defaults to the 100 Hz control
+    rate, decimated for long runs (see ``MAX_LOG_ROWS``); tracking statistics and the wear
+    ledger always use every control tick. Returns the tracking summary."""
+    twin = Twin.create(seed=seed)
     parsed = load_script(script, frozenset(twin.names))
     duration = parsed.duration_s if seconds is None else float(seconds)
     if not (math.isfinite(duration) and duration > 0):
         raise ValueError(f"--seconds must be a positive number, got {seconds!r}")
+    log_hz = auto_log_hz(duration) if log_hz is None else log_hz
+    twin.set_log_hz(log_hz)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     config = {"script": parsed.name, "script_source": parsed.source, "seconds": duration,

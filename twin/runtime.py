@@ -95,6 +95,15 @@ class Twin:
         self.limits = lim
         self.soft_lo, self.soft_hi = lim["soft_lo"], lim["soft_hi"]
 
+        # Views into MjData's persistent buffers, made once: the hot loop reads and writes
+        # through them instead of re-wrapping MjData fields on every tick.
+        d = self.data
+        self._v_qpos, self._v_qvel = d.qpos[self._qpos], d.qvel[self._dof]
+        self._v_force, self._v_bias = d.actuator_force[self._act], d.qfrc_bias[self._dof]
+        if not all(isinstance(i, slice) for i in (self._qpos, self._dof, self._act)):
+            raise ValueError("the twin's joints, dofs and actuators must each be contiguous")
+        self._v_ctrl = d.ctrl[self._act]
+
         # Servo model the feed-forward assumes (nominal values, read from the model).
         mujoco.mj_forward(model, self.data)
         dofs = np.asarray([model.jnt_dofadr[j] for j in joint_ids])
@@ -113,6 +122,7 @@ class Twin:
         # Holding the mid-tick reference rather than the end's halves the hold error and removes
         # its lag: it cut blink tracking error from 0.79 to 0.10 deg RMS.
         self._servo_x = np.zeros((7, n))
+        self._servo_terms = np.zeros((7, n))
         self._ref_state = self._servo_x[3:6]
         self.reference, self.ref_velocity, self.ref_acceleration = self._ref_state
         h = self.dt_tick / 8.0
@@ -147,7 +157,7 @@ class Twin:
         self._init_gaze_geometry()
 
         self.wear = WearLedger([s.rating for s in specs], self.dt_tick)
-        self.log_every = 0 if not log_hz else max(1, round(control_hz / log_hz))
+        self.set_log_hz(log_hz)
         self._flush_ticks = flush_ticks
         self._buf = np.zeros((flush_ticks, 6, n))  # ref, ref_v, ref_a, q, qd, tau per tick
         self._buf_t = np.zeros(flush_ticks)
@@ -260,19 +270,19 @@ class Twin:
             if group.working or group.moving:
                 group.update()
                 x[3:6, group.slice] = group.state
-        d = self.data
-        x[6] = d.qfrc_bias[self._dof]
-        d.ctrl[self._act] = (self._servo_gain * x).sum(axis=0)
-        mujoco.mj_step(self.model, d, nstep=self.substeps)
+        x[6] = self._v_bias
+        np.multiply(self._servo_gain, x, out=self._servo_terms)
+        self._servo_terms.sum(axis=0, out=self._v_ctrl)
+        mujoco.mj_step(self.model, self.data, nstep=self.substeps)
         self.tick += 1
         self._record()
 
     def _record(self) -> None:
-        i, row, d = self._buf_fill, self._buf[self._buf_fill], self.data
+        i, row = self._buf_fill, self._buf[self._buf_fill]
         row[:3] = self._ref_state
-        row[3] = d.qpos[self._qpos]
-        row[4] = d.qvel[self._dof]
-        row[5] = d.actuator_force[self._act]
+        row[3] = self._v_qpos
+        row[4] = self._v_qvel
+        row[5] = self._v_force
         self._buf_t[i] = self.time
         self._buf_fill += 1
         if self._buf_fill == self._flush_ticks:
@@ -295,6 +305,16 @@ class Twin:
         self._buf_fill = 0
 
     LOG_FIELDS = ("ref", "ref_v", "ref_a", "q", "qd", "tau")
+
+    def set_log_hz(self, log_hz: float | None) -> None:
+        """Log every control tick at 100 Hz, every k-th tick below, or nothing for None / 0."""
+        if log_hz is not None and not (math.isfinite(log_hz) and log_hz >= 0):
+            raise ValueError(f"log rate must be finite and >= 0, got {log_hz!r}")
+        self.log_every = 0 if not log_hz else max(1, round(1.0 / (self.dt_tick * log_hz)))
+
+    def nbytes(self) -> int:
+        """Memory held by the log and the wear ledger."""
+        return sum(c.nbytes for c in self._log_chunks) + sum(c.nbytes for c in self._log_t) + self.wear.nbytes()
 
     def log(self) -> dict[str, np.ndarray]:
         """The decimated log: ``t`` (s), and per actuator ``ref``, ``ref_v``, ``ref_a`` (rad,
@@ -355,7 +375,9 @@ class Twin:
             if not command.enabled:
                 self._key(now, "idle", {n: 0.0 for n in self.names if n.startswith("neck")}, 0.8)
         elif isinstance(command, bh.SetJoint):
-            if command.actuator.startswith("eye"):
+            if command.actuator.startswith("eye") and self.gaze_target is not None:
+                # Stop tracking; the other eye joints hold where tracking left them.
+                self.layers["base"][self._eye_group.slice] = self._eye_group.target
                 self.gaze_target = None
             self._key(now, "base", {command.actuator: command.target_rad}, command.duration_s)
 
@@ -366,6 +388,8 @@ class Twin:
         self._eye_bodies = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"eye_{s}")
                             for s in ("left", "right")]
         self._head_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "head")
+        self._v_head_xmat = self.data.xmat[self._head_body]
+        self._v_eye_xpos = [self.data.xpos[b] for b in self._eye_bodies]
         self._neck_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "neck_lower_pitch_link")
         self._eye_joints = [self.index[f"eye_{s}_{a}"] for s in ("left", "right") for a in ("yaw", "pitch")]
         self._eye_group = self._group_of[self._eye_joints[0]]
@@ -379,13 +403,12 @@ class Twin:
     def _eye_angles_for(self, target: np.ndarray) -> list[float]:
         """Eye-in-head angles [left yaw, left pitch, right yaw, right pitch] that point both
         eyes at ``target`` from the current head pose."""
-        d = self.data
         # Scalar math: for two 3-vectors it is several times faster than numpy calls.
-        r = d.xmat[self._head_body].tolist()
+        r = self._v_head_xmat.tolist()
         tx, ty, tz = target.tolist()
         angles = []
-        for body in self._eye_bodies:
-            ex, ey, ez = d.xpos[body].tolist()
+        for eye in self._v_eye_xpos:
+            ex, ey, ez = eye.tolist()
             wx, wy, wz = tx - ex, ty - ey, tz - ez
             vx = r[0] * wx + r[3] * wy + r[6] * wz
             vy = r[1] * wx + r[4] * wy + r[7] * wz
@@ -404,14 +427,11 @@ class Twin:
                 or self._gaze_fresh):
             return  # head still and eyes settled: nothing to compensate
         self._gaze_fresh = False
-        sl = group.slice
-        angles = self._eye_angles_for(self.gaze_target)
-        self.layers["base"][sl] = angles
-        offsets = (self.layers["gesture"][sl] + self.layers["idle"][sl]).tolist()
-        wanted = [a + o for a, o in zip(angles, offsets)]
+        # Under tracking the eyes' reference is purely geometric (no gesture or idle layer).
+        wanted = self._eye_angles_for(self.gaze_target)
         previous, self._eye_prev = self._eye_prev, wanted
         if previous is None:
-            self._retarget(group)
+            self._retarget(group, wanted=np.array(wanted))
             return
         # Aim one tick ahead: the head pose read here is a tick old when the eyes act on it.
         ahead = [2.0 * w - p for w, p in zip(wanted, previous)]

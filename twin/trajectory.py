@@ -84,6 +84,7 @@ class JointGroup:
         self.target_time_s = 0.0  # group time at which ``target`` was set
         self.time_s = 0.0
         self._inp.target_acceleration = [0.0] * n
+        self._moving_target = False
         self._snap(start, np.zeros(n))
 
     @property
@@ -138,6 +139,7 @@ class JointGroup:
         inp.current_position, inp.current_velocity, inp.current_acceleration = current
         inp.target_position = clamped
         inp.target_velocity = target_velocity
+        self._moving_target = any(target_velocity)
         inp.minimum_duration = min_duration_s
         self.working = True
         self.moving = True
@@ -182,11 +184,12 @@ class JointGroup:
         if not self.working:
             return
         result = self._ruckig_update()
-        if self._out.new_calculation and any(self._inp.target_velocity) and self._leaves_range():
+        if self._out.new_calculation and self._moving_target and self._leaves_range():
             # Matching a fast target's velocity can need a run-up that leaves the joint range;
             # plan to the target at rest instead (the tracker re-targets next tick anyway).
             self.target_velocity = np.zeros(self.size)
             self._inp.target_velocity = [0.0] * self.size
+            self._moving_target = False
             result = self._ruckig_update()
         if result != Result.Working and result != Result.Finished:
             self.working = False

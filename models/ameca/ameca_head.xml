@@ -115,9 +115,9 @@
             <!-- Face skin: one egg-shaped mask carrying low relief for the brow ridge,
                  cheekbones and the upper lip. -->
             <geom name="face_plate" size="0.076 0.072 0.1" pos="0.035 0 0.085"/>
-            <geom name="brow_ridge" size="0.05 0.066 0.02" pos="0.06 0 0.122"/>
-            <geom name="cheekbone_left" size="0.026 0.024 0.018" pos="0.072 0.047 0.08"/>
-            <geom name="cheekbone_right" size="0.026 0.024 0.018" pos="0.072 -0.047 0.08"/>
+            <geom name="brow_ridge" size="0.066 0.066 0.028" pos="0.05 0 0.118"/>
+            <geom name="cheekbone_left" size="0.03 0.019 0.016" pos="0.072 0.042 0.079"/>
+            <geom name="cheekbone_right" size="0.03 0.019 0.016" pos="0.072 -0.042 0.079"/>
             <geom name="muzzle" size="0.036 0.034 0.024" pos="0.075 0 0.05"/>
             <geom name="socket_left" size="0.009 0.0175 0.0115" pos="0.099 0.032 0.097"
                   material="socket"/>
@@ -136,7 +136,7 @@
               <joint name="eye_left_yaw" class="eye" axis="0 0 1" range="-0.6 0.6"/>
               <joint name="eye_left_pitch" class="eye" axis="0 1 0" range="-0.45 0.45"/>
               <geom name="eye_left_sclera" type="sphere" size="0.0125" material="sclera"/>
-              <geom name="eye_left_iris" size="0.0048 0.0075 0.0075" pos="0.0082 0 0"
+              <geom name="eye_left_iris" size="0.0045 0.0068 0.0068" pos="0.0085 0 0"
                     material="iris"/>
               <geom name="eye_left_pupil" size="0.0006 0.0029 0.0029" pos="0.0126 0 0"
                     material="pupil"/>
@@ -148,7 +148,7 @@
               <joint name="eye_right_yaw" class="eye" axis="0 0 1" range="-0.6 0.6"/>
               <joint name="eye_right_pitch" class="eye" axis="0 1 0" range="-0.45 0.45"/>
               <geom name="eye_right_sclera" type="sphere" size="0.0125" material="sclera"/>
-              <geom name="eye_right_iris" size="0.0048 0.0075 0.0075" pos="0.0082 0 0"
+              <geom name="eye_right_iris" size="0.0045 0.0068 0.0068" pos="0.0085 0 0"
                     material="iris"/>
               <geom name="eye_right_pupil" size="0.0006 0.0029 0.0029" pos="0.0126 0 0"
                     material="pupil"/>
@@ -161,26 +161,26 @@
             <body name="lid_upper_left_link" pos="0.098 0.032 0.097">
               <inertial pos="0.01 0 0.008" mass="0.004" diaginertia="2e-7 2e-7 2e-7"/>
               <joint name="lid_upper_left" class="lid" range="-0.1 0.95"/>
-              <geom name="lid_upper_left" size="0.0024 0.0165 0.0078" pos="0.00792 0 0.0113"
-                    euler="0 -0.9599 0" material="lid"/>
+              <geom name="lid_upper_left" size="0.0065 0.019 0.00994" pos="0.00181 0 0.00851"
+                    euler="0 -1.3614 0" material="lid"/>
             </body>
             <body name="lid_lower_left_link" pos="0.098 0.032 0.097">
               <inertial pos="0.01 0 -0.008" mass="0.003" diaginertia="2e-7 2e-7 2e-7"/>
               <joint name="lid_lower_left" class="lid" axis="0 -1 0" range="-0.1 0.5"/>
-              <geom name="lid_lower_left" size="0.0022 0.016 0.0068" pos="0.00741 0 -0.01141"
-                    euler="0 0.9948 0" material="lid"/>
+              <geom name="lid_lower_left" size="0.0055 0.018 0.00902" pos="0.00272 0 -0.00889"
+                    euler="0 1.2741 0" material="lid"/>
             </body>
             <body name="lid_upper_right_link" pos="0.098 -0.032 0.097">
               <inertial pos="0.01 0 0.008" mass="0.004" diaginertia="2e-7 2e-7 2e-7"/>
               <joint name="lid_upper_right" class="lid" range="-0.1 0.95"/>
-              <geom name="lid_upper_right" size="0.0024 0.0165 0.0078" pos="0.00792 0 0.0113"
-                    euler="0 -0.9599 0" material="lid"/>
+              <geom name="lid_upper_right" size="0.0065 0.019 0.00994" pos="0.00181 0 0.00851"
+                    euler="0 -1.3614 0" material="lid"/>
             </body>
             <body name="lid_lower_right_link" pos="0.098 -0.032 0.097">
               <inertial pos="0.01 0 -0.008" mass="0.003" diaginertia="2e-7 2e-7 2e-7"/>
               <joint name="lid_lower_right" class="lid" axis="0 -1 0" range="-0.1 0.5"/>
-              <geom name="lid_lower_right" size="0.0022 0.016 0.0068" pos="0.00741 0 -0.01141"
-                    euler="0 0.9948 0" material="lid"/>
+              <geom name="lid_lower_right" size="0.0055 0.018 0.00902" pos="0.00272 0 -0.00889"
+                    euler="0 1.2741 0" material="lid"/>
             </body>
 
             <!-- Brows: each half is a lever pivoting 5 cm behind it; a negative angle raises it. -->
@@ -188,36 +188,37 @@
               <inertial pos="0.05 0 0" mass="0.005" diaginertia="1e-6 1e-6 1e-6"/>
               <joint name="brow_inner_left" class="brow" range="-0.18 0.12"/>
               <geom name="brow_inner_left" type="capsule" size="0.0035"
-                    fromto="0.052 0.002 0 0.046 0.02 0.002" material="brow"/>
+                    fromto="0.052 0.0 0 0.043 0.02 0.002" material="brow"/>
             </body>
             <body name="brow_outer_left_link" pos="0.06 0.044 0.121">
               <inertial pos="0.045 0 0" mass="0.005" diaginertia="1e-6 1e-6 1e-6"/>
               <joint name="brow_outer_left" class="brow" range="-0.18 0.12"/>
               <geom name="brow_outer_left" type="capsule" size="0.0035"
-                    fromto="0.045 -0.002 0.002 0.034 0.014 -0.003" material="brow"/>
+                    fromto="0.042 -0.002 0.002 0.029 0.014 -0.003" material="brow"/>
             </body>
             <body name="brow_inner_right_link" pos="0.06 -0.02 0.121">
               <inertial pos="0.05 0 0" mass="0.005" diaginertia="1e-6 1e-6 1e-6"/>
               <joint name="brow_inner_right" class="brow" range="-0.18 0.12"/>
               <geom name="brow_inner_right" type="capsule" size="0.0035"
-                    fromto="0.052 -0.002 0 0.046 -0.02 0.002" material="brow"/>
+                    fromto="0.052 -0 0 0.043 -0.02 0.002" material="brow"/>
             </body>
             <body name="brow_outer_right_link" pos="0.06 -0.044 0.121">
               <inertial pos="0.045 0 0" mass="0.005" diaginertia="1e-6 1e-6 1e-6"/>
               <joint name="brow_outer_right" class="brow" range="-0.18 0.12"/>
               <geom name="brow_outer_right" type="capsule" size="0.0035"
-                    fromto="0.045 0.002 0.002 0.034 -0.014 -0.003" material="brow"/>
+                    fromto="0.042 0.002 0.002 0.029 -0.014 -0.003" material="brow"/>
             </body>
 
             <!-- Nose: a lever from the bridge; a negative angle wrinkles (lifts) the tip. -->
             <body name="nose_link" pos="0.09 0 0.09">
               <inertial pos="0.025 0 -0.02" mass="0.006" diaginertia="1e-6 1e-6 1e-6"/>
               <joint name="nose_wrinkle" class="nose" range="-0.15 0.05"/>
-              <geom name="nose" size="0.009 0.0075 0.022" pos="0.0235 0 -0.0122" euler="0 -0.485 0"/>
-              <geom name="nose_tip" size="0.0095 0.0105 0.0085" pos="0.034 0 -0.028"/>
-              <geom name="nose_ala_left" size="0.008 0.0065 0.0075" pos="0.023 0.0125 -0.034"/>
-              <geom name="nose_ala_right" size="0.008 0.0065 0.0075" pos="0.023 -0.0125 -0.034"/>
-              <geom name="nostrils" size="0.006 0.01 0.0025" pos="0.029 0 -0.0365"
+              <geom name="nose" size="0.009 0.0066 0.019" pos="0.0255 0 -0.0055" euler="0 -0.45 0"/>
+              <geom name="nose_body" size="0.012 0.0115 0.016" pos="0.0235 0 -0.021" euler="0 -0.3 0"/>
+              <geom name="nose_tip" size="0.0088 0.0098 0.008" pos="0.0345 0 -0.0285"/>
+              <geom name="nose_ala_left" size="0.0075 0.0068 0.0065" pos="0.026 0.0122 -0.033"/>
+              <geom name="nose_ala_right" size="0.0075 0.0068 0.0065" pos="0.026 -0.0122 -0.033"/>
+              <geom name="nostrils" size="0.006 0.0095 0.0025" pos="0.0305 0 -0.0362"
                     material="socket"/>
             </body>
 
@@ -250,15 +251,15 @@
               <inertial pos="0.035 0.03 0" mass="0.004" diaginertia="5e-7 5e-7 5e-7"/>
               <joint name="lip_corner_left_stretch" class="lip" axis="0 0 1" range="-0.12 0.2"/>
               <joint name="lip_corner_left_raise" class="lip" axis="1 0 0" range="-0.3 0.35"/>
-              <geom name="lip_corner_left" type="sphere" size="0.0048" pos="0.037 0.029 0"
-                    material="lip"/>
+              <geom name="lip_corner_left" type="capsule" size="0.0042"
+                    fromto="0.039 0.021 0.0005 0.0365 0.0285 0" material="lip"/>
             </body>
             <body name="lip_corner_right_stretch_link" pos="0.06 0.0 0.037">
               <inertial pos="0.035 -0.03 0" mass="0.004" diaginertia="5e-7 5e-7 5e-7"/>
               <joint name="lip_corner_right_stretch" class="lip" axis="0 0 -1" range="-0.12 0.2"/>
               <joint name="lip_corner_right_raise" class="lip" axis="-1 0 0" range="-0.3 0.35"/>
-              <geom name="lip_corner_right" type="sphere" size="0.0048" pos="0.037 -0.029 0"
-                    material="lip"/>
+              <geom name="lip_corner_right" type="capsule" size="0.0042"
+                    fromto="0.039 -0.021 0.0005 0.0365 -0.0285 0" material="lip"/>
             </body>
 
             <!-- Jaw: opens about the temporomandibular axis and slides sideways (yaw); it

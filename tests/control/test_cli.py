@@ -1,0 +1,80 @@
+"""The ameca-sim command line: files written, one-line errors with exit status 2."""
+
+import json
+import resource
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from control.cli import main
+from twin.run import MAX_LOG_ROWS, auto_log_hz, run_script_to_dir
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "control.cli", *args], capture_output=True, text=True)
+
+
+def test_twin_run_writes_logs_and_wear_report(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["twin", "run", "--script", "speaking", "--seconds", "4", "--out", str(out)]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert {"config.json", "log.npz", "events.jsonl", "tracking.json", "wear.json", "wear.md", "wear.png"} <= names
+    assert not [n for n in names if n.endswith(".tmp")]
+    log = np.load(out / "log.npz")
+    assert log["q"].shape == (400, 32) and len(log["names"]) == 32
+    tracking = json.loads((out / "tracking.json").read_text())
+    assert tracking["tracking_rms_deg_max"] < 0.5
+    wear = json.loads((out / "wear.json").read_text())
+    assert set(wear["actuators"]) == set(log["names"].tolist())
+    assert "tracking_rms_deg_max:" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["twin", "run", "--script", "dancing", "--out", "x"], "unknown script 'dancing'"),
+        (["twin", "run", "--script", "listening", "--seconds", "-3", "--out", "x"], "expected a positive finite number"),
+        (["twin", "run", "--script", "listening", "--seconds", "inf", "--out", "x"], "expected a positive finite number"),
+        (["twin", "fly"], "invalid choice: 'fly'"),
+        (["render3d"], "invalid choice: 'render3d'"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(args, message, tmp_path):
+    result = subprocess.run([sys.executable, "-m", "control.cli", *args], capture_output=True, text=True,
+                            cwd=tmp_path)
+    assert result.returncode == 2
+    lines = [line for line in result.stderr.splitlines() if line.strip() and "GLFWError" not in line
+             and "warnings.warn" not in line]
+    assert len(lines) == 1 and message in lines[0], result.stderr
+
+
+def test_malformed_script_file_names_the_command(tmp_path):
+    script = tmp_path / "bad.json"
+    script.write_text(json.dumps({"commands": [{"t": 0, "cmd": "nod", "count": "two"}]}))
+    result = run_cli("twin", "run", "--script", str(script), "--out", str(tmp_path / "o"))
+    assert result.returncode == 2
+    assert "command #0 (nod): count must be an integer" in result.stderr
+    assert not (tmp_path / "o" / "wear.json").exists()
+
+
+def test_bench_twin_prints_name_value_lines(capsys):
+    assert main(["bench", "twin", "--seconds", "1", "--repeats", "1"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    values = dict(line.split(": ") for line in lines)
+    assert {"twin_real_time_factor", "raw_rollout_real_time_factor", "full_loop_cost_vs_raw_physics"} <= set(values)
+    assert all(float(v) > 0 for v in values.values())
+
+
+def test_long_runs_decimate_the_log():
+    assert auto_log_hz(60.0) == 100.0
+    eight_hours = 8 * 3600.0
+    assert auto_log_hz(eight_hours) * eight_hours <= MAX_LOG_ROWS + 1
+
+
+@pytest.mark.slow
+def test_eight_hour_listening_run_stays_under_one_gigabyte(tmp_path):
+    run_script_to_dir("listening", tmp_path, seconds=8 * 3600.0)
+    peak_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    assert peak_kib < 1024 * 1024, f"peak resident memory {peak_kib / 1024:.0f} MiB"
