@@ -48,6 +48,31 @@ def _cmd_twin_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_twin_snapshot(args: argparse.Namespace) -> int:
+    from twin import behaviours as bh
+    from twin.render import render_views, write_png
+    from twin.runtime import Twin
+
+    twin = Twin.create(seed=args.seed)
+    twin.schedule(bh.GazeAt(0.0, (1.1, 0.0, 1.17)))
+    twin.run(1.0)
+    width, height = _size(args.size)
+    image = render_views(twin.model, twin.data, args.cameras.split(","), width, height)
+    write_png(args.out, image)
+    print(f"wrote {args.out} ({image.shape[1]}x{image.shape[0]})")
+    return 0
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"--size must look like 640x480, got {text!r}") from None
+    if not (16 <= width <= 4096 and 16 <= height <= 4096):
+        raise ValueError(f"--size must be between 16x16 and 4096x4096, got {text!r}")
+    return width, height
+
+
 def _cmd_bench_twin(args: argparse.Namespace) -> int:
     from twin.bench import bench_twin
 
@@ -103,6 +128,14 @@ def build_parser() -> argparse.ArgumentParser:
                      help="log rate, at most the 100 Hz control rate (default: 100 Hz, "
                           "decimated for runs over ~20 minutes to keep the log under ~200 MB)")
     run.set_defaults(func=_cmd_twin_run)
+
+    snap = twin.add_parser("snapshot", help="render the head at rest to a PNG")
+    snap.add_argument("--out", required=True, help="PNG path")
+    snap.add_argument("--size", default="480x400", help="per-view size, WIDTHxHEIGHT")
+    snap.add_argument("--cameras", default="face_front,three_quarter",
+                      help="comma-separated camera names")
+    snap.add_argument("--seed", type=int, default=0)
+    snap.set_defaults(func=_cmd_twin_snapshot)
 
     bench = sub.add_parser("bench", help="speed benchmarks").add_subparsers(
         dest="bench_command", required=True, parser_class=_Parser)

@@ -27,7 +27,7 @@ import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Union
+from typing import Any
 
 BACKCHANNEL_KINDS = ("nod", "brow_raise", "smile")
 
@@ -84,7 +84,7 @@ class SetJoint:
     duration_s: float | None = None
 
 
-Command = Union[GazeAt, Nod, Backchannel, Blink, Speak, Idle, SetJoint]
+Command = GazeAt | Nod | Backchannel | Blink | Speak | Idle | SetJoint
 
 _COMMANDS: dict[str, type] = {
     "gaze_at": GazeAt,

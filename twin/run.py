@@ -50,7 +50,7 @@ def run_script_to_dir(
     seconds: float | None = None,
     seed: int = 0,
     log_hz: float | None = None,
-    budget: WearBudget = WearBudget(),
+    budget: WearBudget | None = None,
     progress: Callable[[float, float], None] | None = None,
 ) -> dict:
     """Run ``script`` (a built-in name or a JSON path) and write into ``out_dir``:
@@ -100,5 +100,5 @@ def run_script_to_dir(
         "clamp_events": sum(e["event"] == "clamp" for e in twin.events),
     }
     atomic_write_text(out / "tracking.json", json.dumps(tracking, indent=2) + "\n")
-    write_report(twin.wear.summary(budget), out)
+    write_report(twin.wear.summary(budget or WearBudget()), out)
     return tracking

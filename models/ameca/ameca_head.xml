@@ -116,8 +116,8 @@
                  cheekbones and the upper lip. -->
             <geom name="face_plate" size="0.076 0.072 0.1" pos="0.035 0 0.085"/>
             <geom name="brow_ridge" size="0.066 0.066 0.028" pos="0.05 0 0.118"/>
-            <geom name="cheekbone_left" size="0.03 0.019 0.016" pos="0.072 0.042 0.079"/>
-            <geom name="cheekbone_right" size="0.03 0.019 0.016" pos="0.072 -0.042 0.079"/>
+            <geom name="cheekbone_left" size="0.0065 0.017 0.014" pos="0.0925 0.0435 0.08" euler="0 0 0.7"/>
+            <geom name="cheekbone_right" size="0.0065 0.017 0.014" pos="0.0925 -0.0435 0.08" euler="0 0 -0.7"/>
             <geom name="muzzle" size="0.036 0.034 0.024" pos="0.075 0 0.05"/>
             <geom name="socket_left" size="0.009 0.0175 0.0115" pos="0.099 0.032 0.097"
                   material="socket"/>
@@ -215,9 +215,9 @@
               <joint name="nose_wrinkle" class="nose" range="-0.15 0.05"/>
               <geom name="nose" size="0.009 0.0066 0.019" pos="0.0255 0 -0.0055" euler="0 -0.45 0"/>
               <geom name="nose_body" size="0.012 0.0115 0.016" pos="0.0235 0 -0.021" euler="0 -0.3 0"/>
-              <geom name="nose_tip" size="0.0088 0.0098 0.008" pos="0.0345 0 -0.0285"/>
-              <geom name="nose_ala_left" size="0.0075 0.0068 0.0065" pos="0.026 0.0122 -0.033"/>
-              <geom name="nose_ala_right" size="0.0075 0.0068 0.0065" pos="0.026 -0.0122 -0.033"/>
+              <geom name="nose_tip" size="0.0085 0.0092 0.0078" pos="0.0345 0 -0.0285"/>
+              <geom name="nose_ala_left" size="0.009 0.0062 0.0062" pos="0.023 0.0125 -0.033"/>
+              <geom name="nose_ala_right" size="0.009 0.0062 0.0062" pos="0.023 -0.0125 -0.033"/>
               <geom name="nostrils" size="0.006 0.0095 0.0025" pos="0.0305 0 -0.0362"
                     material="socket"/>
             </body>
@@ -229,20 +229,17 @@
               <body name="lip_upper_left_link" pos="0 0.014 0">
                 <inertial pos="0.036 0 -0.022" mass="0.004" diaginertia="5e-7 5e-7 5e-7"/>
                 <joint name="lip_upper_left" class="lip" axis="0 1 0" range="-0.2 0.15"/>
-                <geom name="lip_upper_left" type="capsule" size="0.0042"
-                      fromto="0.037 -0.005 -0.022 0.031 0.012 -0.024" material="lip"/>
+                <geom name="lip_upper_left" size="0.0038 0.0115 0.0041" pos="0.034 0.0035 -0.023" euler="0 0 0.34" material="lip"/>
               </body>
               <body name="lip_upper_center_link">
                 <inertial pos="0.038 0 -0.022" mass="0.004" diaginertia="5e-7 5e-7 5e-7"/>
                 <joint name="lip_upper_center" class="lip" axis="0 1 0" range="-0.2 0.15"/>
-                <geom name="lip_upper_center" type="capsule" size="0.0045"
-                      fromto="0.038 -0.009 -0.022 0.038 0.009 -0.022" material="lip"/>
+                <geom name="lip_upper_center" size="0.0042 0.0125 0.0045" pos="0.038 0 -0.022" material="lip"/>
               </body>
               <body name="lip_upper_right_link" pos="0 -0.014 0">
                 <inertial pos="0.036 0 -0.022" mass="0.004" diaginertia="5e-7 5e-7 5e-7"/>
                 <joint name="lip_upper_right" class="lip" axis="0 1 0" range="-0.2 0.15"/>
-                <geom name="lip_upper_right" type="capsule" size="0.0042"
-                      fromto="0.037 0.005 -0.022 0.031 -0.012 -0.024" material="lip"/>
+                <geom name="lip_upper_right" size="0.0038 0.0115 0.0041" pos="0.034 -0.0035 -0.023" euler="0 0 -0.34" material="lip"/>
               </body>
             </body>
 
@@ -268,8 +265,8 @@
               <inertial pos="0.045 0 -0.04" mass="0.09" diaginertia="8e-5 8e-5 8e-5"/>
               <joint name="jaw_pitch" class="jaw" axis="0 1 0" range="-0.05 0.35"/>
               <joint name="jaw_yaw" class="jaw" axis="0 0 1" range="-0.08 0.08"/>
-              <geom name="chin" size="0.016 0.022 0.016" pos="0.058 0 -0.054"/>
-              <geom name="mandible" size="0.062 0.052 0.04" pos="0.01 0 -0.04"/>
+              <geom name="chin" size="0.013 0.02 0.014" pos="0.057 0 -0.056"/>
+              <geom name="mandible" size="0.062 0.036 0.04" pos="0.01 0 -0.042"/>
               <geom name="jaw_inner" size="0.014 0.02 0.005" pos="0.053 0 -0.032"
                     material="mouth"/>
               <geom name="teeth_lower" size="0.007 0.015 0.003" pos="0.058 0 -0.029"
@@ -280,20 +277,17 @@
                 <body name="lip_lower_left_link" pos="0 0.014 0">
                   <inertial pos="0.034 0 -0.008" mass="0.004" diaginertia="5e-7 5e-7 5e-7"/>
                   <joint name="lip_lower_left" class="lip" axis="0 -1 0" range="-0.2 0.15"/>
-                  <geom name="lip_lower_left" type="capsule" size="0.0045"
-                        fromto="0.035 -0.005 -0.007 0.03 0.012 -0.005" material="lip"/>
+                  <geom name="lip_lower_left" size="0.004 0.0118 0.0045" pos="0.0325 0.0035 -0.006" euler="0 0 0.29" material="lip"/>
                 </body>
                 <body name="lip_lower_center_link">
                   <inertial pos="0.036 0 -0.008" mass="0.004" diaginertia="5e-7 5e-7 5e-7"/>
                   <joint name="lip_lower_center" class="lip" axis="0 -1 0" range="-0.2 0.15"/>
-                  <geom name="lip_lower_center" type="capsule" size="0.005"
-                        fromto="0.036 -0.009 -0.008 0.036 0.009 -0.008" material="lip"/>
+                  <geom name="lip_lower_center" size="0.0045 0.013 0.005" pos="0.036 0 -0.008" material="lip"/>
                 </body>
                 <body name="lip_lower_right_link" pos="0 -0.014 0">
                   <inertial pos="0.034 0 -0.008" mass="0.004" diaginertia="5e-7 5e-7 5e-7"/>
                   <joint name="lip_lower_right" class="lip" axis="0 -1 0" range="-0.2 0.15"/>
-                  <geom name="lip_lower_right" type="capsule" size="0.0045"
-                        fromto="0.035 0.005 -0.007 0.03 -0.012 -0.005" material="lip"/>
+                  <geom name="lip_lower_right" size="0.004 0.0118 0.0045" pos="0.0325 -0.0035 -0.006" euler="0 0 -0.29" material="lip"/>
                 </body>
               </body>
             </body>

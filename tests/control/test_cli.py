@@ -78,3 +78,19 @@ def test_eight_hour_listening_run_stays_under_one_gigabyte(tmp_path):
     run_script_to_dir("listening", tmp_path, seconds=8 * 3600.0)
     peak_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     assert peak_kib < 1024 * 1024, f"peak resident memory {peak_kib / 1024:.0f} MiB"
+
+
+def test_snapshot_renders_or_skips(tmp_path):
+    from twin.render import RenderUnavailable, check_gl
+
+    try:
+        check_gl()
+    except RenderUnavailable as exc:
+        pytest.skip(f"rendering impossible here: {exc}")
+    out = tmp_path / "head.png"
+    assert main(["twin", "snapshot", "--out", str(out), "--size", "160x120"]) == 0
+    import imageio.v3 as iio
+
+    image = iio.imread(out)
+    assert image.shape == (120, 320, 3)
+    assert image.std() > 10  # not a blank frame
