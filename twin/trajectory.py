@@ -126,14 +126,19 @@ class JointGroup:
         self.target_velocity = np.array(target_velocity)
         self.target_time_s = self.time_s
         current = self.state.tolist()
-        arrived = all(
+        arrived = [
             abs(c - q) < _AT_TARGET_POS and abs(tv - v) < _AT_REST_VEL and abs(a) < _AT_REST_ACC
             for c, q, tv, v, a in zip(clamped, current[0], target_velocity, current[1], current[2])
-        )
-        if arrived:
+        ]
+        if all(arrived):
             # Already there: planning a ~zero motion has made ruckig raise; snap instead.
             self._snap(self.target, self.target_velocity)
             return self.target
+        for k in (k for k, done in enumerate(arrived) if done):
+            # Same for single joints: an exactly equal state plans fine, a near-equal one may not.
+            current[0][k], current[1][k], current[2][k] = clamped[k], target_velocity[k], 0.0
+        if any(arrived):
+            self.state[:] = current
         # The reference state is the one truth: dead reckoning moves it without ruckig.
         inp = self._inp
         inp.current_position, inp.current_velocity, inp.current_acceleration = current

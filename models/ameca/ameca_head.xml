@@ -17,7 +17,7 @@
   <asset>
     <!-- Ameca look: light, slightly bluish grey rubber face skin over a darker grey shell and
          exposed dark mechanics on the sides, back and neck. Speculars stay low (matte rubber). -->
-    <material name="skin" rgba="0.68 0.71 0.75 1" specular="0.2" shininess="0.3"/>
+    <material name="skin" rgba="0.70 0.73 0.78 1" specular="0.18" shininess="0.3"/>
     <material name="skin_dark" rgba="0.50 0.52 0.56 1" specular="0.15" shininess="0.3"/>
     <material name="shell" rgba="0.36 0.38 0.41 1" specular="0.3" shininess="0.5"/>
     <material name="body_shell" rgba="0.50 0.52 0.55 1" specular="0.3" shininess="0.5"/>
@@ -29,7 +29,7 @@
     <material name="pupil" rgba="0.02 0.02 0.03 1" specular="0.6" shininess="0.9"/>
     <material name="lid" rgba="0.66 0.69 0.73 1" specular="0.2" shininess="0.3"/>
     <material name="brow" rgba="0.26 0.27 0.30 1" specular="0.1"/>
-    <material name="lip" rgba="0.56 0.56 0.60 1" specular="0.25" shininess="0.45"/>
+    <material name="lip" rgba="0.55 0.55 0.60 1" specular="0.12" shininess="0.35"/>
     <material name="mouth" rgba="0.09 0.06 0.06 1" specular="0.05"/>
     <material name="teeth" rgba="0.80 0.80 0.78 1" specular="0.3" shininess="0.6"/>
   </asset>
@@ -80,8 +80,9 @@
             material="body_shell"/>
       <geom name="shoulder_right" size="0.07 0.09 0.05" pos="-0.025 -0.135 -0.025"
             material="body_shell"/>
-      <geom name="neck_base" size="0.07 0.095 0.03" pos="-0.02 0 0.0" material="mech"/>
-      <geom name="collar" type="cylinder" size="0.045 0.015" pos="0 0 0.03" material="metal"/>
+      <geom name="trapezius" size="0.075 0.13 0.05" pos="-0.03 0 0.0" material="body_shell"/>
+      <geom name="neck_base" size="0.055 0.07 0.03" pos="-0.015 0 0.03" material="mech"/>
+      <geom name="collar" type="cylinder" size="0.045 0.012" pos="0 0 0.048" material="metal"/>
       <body name="neck_lower_pitch_link" pos="0 0 0.04">
         <inertial pos="0 0 0.025" mass="0.65" diaginertia="7e-4 7e-4 4e-4"/>
         <joint name="neck_lower_pitch" class="neck" axis="0 1 0" range="-0.35 0.35"/>
@@ -89,21 +90,18 @@
         <body name="neck_yaw_link">
           <inertial pos="0 0 0.05" mass="0.4" diaginertia="5e-4 5e-4 2e-4"/>
           <joint name="neck_yaw" class="neck" axis="0 0 1" range="-1.2 1.2"/>
-          <geom name="neck" type="capsule" size="0.028" fromto="0 0 0 0 0 0.1" material="metal"/>
-          <geom name="neck_cable_left" type="capsule" size="0.007"
-                fromto="-0.012 0.024 0.0 -0.016 0.03 0.1" material="mech"/>
-          <geom name="neck_cable_right" type="capsule" size="0.007"
-                fromto="-0.012 -0.024 0.0 -0.016 -0.03 0.1" material="mech"/>
-          <geom name="neck_front" type="capsule" size="0.012" fromto="0.022 0 0.005 0.028 0 0.085"
-                material="mech"/>
+          <geom name="neck" type="capsule" size="0.032" fromto="0 0 0 0 0 0.1" material="metal"/>
+          <geom name="neck_cable_left" type="capsule" size="0.008" fromto="-0.004 0.03 0.0 0.0 0.027 0.095" material="mech"/>
+          <geom name="neck_cable_right" type="capsule" size="0.008" fromto="-0.004 -0.03 0.0 0.0 -0.027 0.095" material="mech"/>
+          <geom name="neck_front" type="capsule" size="0.009" fromto="0.03 0 0.0 0.033 0 0.08" material="mech"/>
           <body name="head" pos="0 0 0.11">
             <inertial pos="0.03 0 0.08" mass="2.8" diaginertia="0.013 0.014 0.010"/>
             <joint name="neck_upper_pitch" class="neck" axis="0 1 0" range="-0.45 0.45"/>
             <joint name="neck_upper_roll" class="neck" axis="1 0 0" range="-0.3 0.3"/>
             <site name="head_frame" pos="0 0 0"/>
             <!-- Shell: darker grey cranium and exposed mechanics at the sides and back. -->
-            <geom name="skull" size="0.098 0.081 0.108" pos="-0.012 0 0.1" material="shell"/>
-            <geom name="skull_back" size="0.07 0.072 0.07" pos="-0.045 0 0.055" material="mech"/>
+            <geom name="skull" size="0.1 0.081 0.108" pos="-0.005 0 0.1" material="shell"/>
+            <geom name="skull_back" size="0.05 0.058 0.045" pos="-0.04 0 0.035" material="mech"/>
             <geom name="ear_left" size="0.017 0.01 0.028" pos="-0.006 0.078 0.085"
                   euler="0 -0.2 0" material="shell"/>
             <geom name="ear_right" size="0.017 0.01 0.028" pos="-0.006 -0.078 0.085"
@@ -114,18 +112,19 @@
                   euler="0 -0.2 0" material="mech"/>
             <!-- Face skin: one egg-shaped mask carrying low relief for the brow ridge,
                  cheekbones and the upper lip. -->
+            <geom name="forehead" size="0.076 0.069 0.052" pos="0.032 0 0.125"/>
             <geom name="face_plate" size="0.076 0.072 0.1" pos="0.035 0 0.085"/>
-            <geom name="brow_ridge" size="0.066 0.066 0.028" pos="0.05 0 0.118"/>
-            <geom name="cheekbone_left" size="0.0065 0.017 0.014" pos="0.0925 0.0435 0.08" euler="0 0 0.7"/>
-            <geom name="cheekbone_right" size="0.0065 0.017 0.014" pos="0.0925 -0.0435 0.08" euler="0 0 -0.7"/>
-            <geom name="muzzle" size="0.036 0.034 0.024" pos="0.075 0 0.05"/>
+            <geom name="brow_ridge" size="0.063 0.058 0.026" pos="0.047 0 0.118"/>
+            <geom name="cheekbone_left" size="0.012 0.02 0.016" pos="0.0874 0.0392 0.08" euler="0 0 0.7"/>
+            <geom name="cheekbone_right" size="0.012 0.02 0.016" pos="0.0874 -0.0392 0.08" euler="0 0 -0.7"/>
+            <geom name="muzzle" size="0.036 0.04 0.024" pos="0.075 0 0.05"/>
             <geom name="socket_left" size="0.009 0.0175 0.0115" pos="0.099 0.032 0.097"
                   material="socket"/>
             <geom name="socket_right" size="0.009 0.0175 0.0115" pos="0.099 -0.032 0.097"
                   material="socket"/>
-            <geom name="mouth_cavity" size="0.012 0.022 0.009" pos="0.094 0 0.033"
+            <geom name="mouth_cavity" size="0.027 0.03 0.011" pos="0.075 0 0.031"
                   material="mouth"/>
-            <geom name="teeth_upper" size="0.008 0.017 0.004" pos="0.096 0 0.032"
+            <geom name="teeth_upper" size="0.007 0.015 0.0025" pos="0.098 0 0.0335"
                   material="teeth"/>
             <site name="gaze_origin" pos="0.098 0 0.097"/>
             <camera name="head_forward" pos="0.12 0 0.097" xyaxes="0 -1 0 0 0 1" fovy="60"/>
@@ -188,36 +187,36 @@
               <inertial pos="0.05 0 0" mass="0.005" diaginertia="1e-6 1e-6 1e-6"/>
               <joint name="brow_inner_left" class="brow" range="-0.18 0.12"/>
               <geom name="brow_inner_left" type="capsule" size="0.0035"
-                    fromto="0.052 0.0 0 0.043 0.02 0.002" material="brow"/>
+                    fromto="0.0467 0.0 0 0.0349 0.02 0.002" material="brow"/>
             </body>
             <body name="brow_outer_left_link" pos="0.06 0.044 0.121">
               <inertial pos="0.045 0 0" mass="0.005" diaginertia="1e-6 1e-6 1e-6"/>
               <joint name="brow_outer_left" class="brow" range="-0.18 0.12"/>
               <geom name="brow_outer_left" type="capsule" size="0.0035"
-                    fromto="0.042 -0.002 0.002 0.029 0.014 -0.003" material="brow"/>
+                    fromto="0.0332 -0.002 0.002 0.0151 0.013 -0.003" material="brow"/>
             </body>
             <body name="brow_inner_right_link" pos="0.06 -0.02 0.121">
               <inertial pos="0.05 0 0" mass="0.005" diaginertia="1e-6 1e-6 1e-6"/>
               <joint name="brow_inner_right" class="brow" range="-0.18 0.12"/>
               <geom name="brow_inner_right" type="capsule" size="0.0035"
-                    fromto="0.052 -0 0 0.043 -0.02 0.002" material="brow"/>
+                    fromto="0.0467 -0 0 0.0349 -0.02 0.002" material="brow"/>
             </body>
             <body name="brow_outer_right_link" pos="0.06 -0.044 0.121">
               <inertial pos="0.045 0 0" mass="0.005" diaginertia="1e-6 1e-6 1e-6"/>
               <joint name="brow_outer_right" class="brow" range="-0.18 0.12"/>
               <geom name="brow_outer_right" type="capsule" size="0.0035"
-                    fromto="0.042 0.002 0.002 0.029 -0.014 -0.003" material="brow"/>
+                    fromto="0.0332 0.002 0.002 0.0151 -0.013 -0.003" material="brow"/>
             </body>
 
             <!-- Nose: a lever from the bridge; a negative angle wrinkles (lifts) the tip. -->
             <body name="nose_link" pos="0.09 0 0.09">
               <inertial pos="0.025 0 -0.02" mass="0.006" diaginertia="1e-6 1e-6 1e-6"/>
               <joint name="nose_wrinkle" class="nose" range="-0.15 0.05"/>
-              <geom name="nose" size="0.009 0.0066 0.019" pos="0.0255 0 -0.0055" euler="0 -0.45 0"/>
-              <geom name="nose_body" size="0.012 0.0115 0.016" pos="0.0235 0 -0.021" euler="0 -0.3 0"/>
-              <geom name="nose_tip" size="0.0085 0.0092 0.0078" pos="0.0345 0 -0.0285"/>
-              <geom name="nose_ala_left" size="0.009 0.0062 0.0062" pos="0.023 0.0125 -0.033"/>
-              <geom name="nose_ala_right" size="0.009 0.0062 0.0062" pos="0.023 -0.0125 -0.033"/>
+              <geom name="nose" size="0.014 0.0068 0.022" pos="0.02 0 -0.0133" euler="0 -0.464 0"/>
+              <geom name="nose_body" size="0.013 0.0125 0.014" pos="0.021 0 -0.024" euler="0 -0.3 0"/>
+              <geom name="nose_tip" size="0.0078 0.009 0.0074" pos="0.0338 0 -0.0282"/>
+              <geom name="nose_ala_left" size="0.0085 0.0058 0.0056" pos="0.019 0.0113 -0.031"/>
+              <geom name="nose_ala_right" size="0.0085 0.0058 0.0056" pos="0.019 -0.0113 -0.031"/>
               <geom name="nostrils" size="0.006 0.0095 0.0025" pos="0.0305 0 -0.0362"
                     material="socket"/>
             </body>
@@ -229,17 +228,17 @@
               <body name="lip_upper_left_link" pos="0 0.014 0">
                 <inertial pos="0.036 0 -0.022" mass="0.004" diaginertia="5e-7 5e-7 5e-7"/>
                 <joint name="lip_upper_left" class="lip" axis="0 1 0" range="-0.2 0.15"/>
-                <geom name="lip_upper_left" size="0.0038 0.0115 0.0041" pos="0.034 0.0035 -0.023" euler="0 0 0.34" material="lip"/>
+                <geom name="lip_upper_left" size="0.0038 0.0125 0.0041" pos="0.0305 0.0035 -0.023" euler="0 0 0.34" material="lip"/>
               </body>
               <body name="lip_upper_center_link">
                 <inertial pos="0.038 0 -0.022" mass="0.004" diaginertia="5e-7 5e-7 5e-7"/>
                 <joint name="lip_upper_center" class="lip" axis="0 1 0" range="-0.2 0.15"/>
-                <geom name="lip_upper_center" size="0.0042 0.0125 0.0045" pos="0.038 0 -0.022" material="lip"/>
+                <geom name="lip_upper_center" size="0.0042 0.0135 0.0045" pos="0.037 0 -0.022" material="lip"/>
               </body>
               <body name="lip_upper_right_link" pos="0 -0.014 0">
                 <inertial pos="0.036 0 -0.022" mass="0.004" diaginertia="5e-7 5e-7 5e-7"/>
                 <joint name="lip_upper_right" class="lip" axis="0 1 0" range="-0.2 0.15"/>
-                <geom name="lip_upper_right" size="0.0038 0.0115 0.0041" pos="0.034 -0.0035 -0.023" euler="0 0 -0.34" material="lip"/>
+                <geom name="lip_upper_right" size="0.0038 0.0125 0.0041" pos="0.0305 -0.0035 -0.023" euler="0 0 -0.34" material="lip"/>
               </body>
             </body>
 
@@ -269,25 +268,24 @@
               <geom name="mandible" size="0.062 0.036 0.04" pos="0.01 0 -0.042"/>
               <geom name="jaw_inner" size="0.014 0.02 0.005" pos="0.053 0 -0.032"
                     material="mouth"/>
-              <geom name="teeth_lower" size="0.007 0.015 0.003" pos="0.058 0 -0.029"
-                    material="teeth"/>
+
               <body name="lip_pucker_lower_link" pos="0.035 0 -0.02">
                 <inertial pos="0.035 0 -0.005" mass="0.01" diaginertia="2e-6 2e-6 2e-6"/>
                 <joint name="lip_pucker_lower" class="lip" axis="0 -1 0" range="-0.15 0.2"/>
                 <body name="lip_lower_left_link" pos="0 0.014 0">
                   <inertial pos="0.034 0 -0.008" mass="0.004" diaginertia="5e-7 5e-7 5e-7"/>
                   <joint name="lip_lower_left" class="lip" axis="0 -1 0" range="-0.2 0.15"/>
-                  <geom name="lip_lower_left" size="0.004 0.0118 0.0045" pos="0.0325 0.0035 -0.006" euler="0 0 0.29" material="lip"/>
+                  <geom name="lip_lower_left" size="0.004 0.0128 0.0045" pos="0.0295 0.0035 -0.006" euler="0 0 0.29" material="lip"/>
                 </body>
                 <body name="lip_lower_center_link">
                   <inertial pos="0.036 0 -0.008" mass="0.004" diaginertia="5e-7 5e-7 5e-7"/>
                   <joint name="lip_lower_center" class="lip" axis="0 -1 0" range="-0.2 0.15"/>
-                  <geom name="lip_lower_center" size="0.0045 0.013 0.005" pos="0.036 0 -0.008" material="lip"/>
+                  <geom name="lip_lower_center" size="0.0045 0.014 0.005" pos="0.036 0 -0.008" material="lip"/>
                 </body>
                 <body name="lip_lower_right_link" pos="0 -0.014 0">
                   <inertial pos="0.034 0 -0.008" mass="0.004" diaginertia="5e-7 5e-7 5e-7"/>
                   <joint name="lip_lower_right" class="lip" axis="0 -1 0" range="-0.2 0.15"/>
-                  <geom name="lip_lower_right" size="0.004 0.0118 0.0045" pos="0.0325 -0.0035 -0.006" euler="0 0 -0.29" material="lip"/>
+                  <geom name="lip_lower_right" size="0.004 0.0128 0.0045" pos="0.0295 -0.0035 -0.006" euler="0 0 -0.29" material="lip"/>
                 </body>
               </body>
             </body>

@@ -6,7 +6,7 @@
   <visual>
     <!-- Calm studio lighting: a weak headlight for ambient only; key, fill and rim lights
          below do the shaping. -->
-    <headlight diffuse="0.12 0.12 0.13" ambient="0.16 0.17 0.19" specular="0 0 0"/>
+    <headlight diffuse="0.12 0.12 0.13" ambient="0.15 0.16 0.18" specular="0 0 0"/>
     <rgba haze="0.13 0.16 0.21 1"/>
     <global azimuth="160" elevation="-10" offwidth="1920" offheight="1080"/>
     <quality shadowsize="4096"/>
@@ -21,14 +21,15 @@
 
   <worldbody>
     <light name="key" pos="1.3 0.75 2.1" dir="-1.25 -0.75 -0.9" cutoff="40" exponent="2"
-           diffuse="0.62 0.61 0.59" specular="0.25 0.25 0.25" castshadow="true"/>
+           diffuse="0.68 0.67 0.65" specular="0.22 0.22 0.22" castshadow="true"/>
     <light name="fill" pos="1.2 -1.0 1.35" dir="-1.15 1.0 -0.15" cutoff="50" exponent="1"
-           diffuse="0.28 0.29 0.32" specular="0.05 0.05 0.05" castshadow="false"/>
+           diffuse="0.30 0.31 0.35" specular="0.04 0.04 0.04" castshadow="false"/>
     <light name="rim" pos="-1.0 -0.55 1.75" dir="1.0 0.55 -0.5" cutoff="40" exponent="2"
            diffuse="0.45 0.47 0.52" specular="0.3 0.3 0.3" castshadow="false"/>
     <geom name="floor" type="plane" size="0 0 0.05" material="floor" contype="0" conaffinity="0"/>
-    <camera name="face_front" pos="1.15 0 1.21" xyaxes="0 1 0 -0.02 0 1" fovy="26"/>
-    <camera name="three_quarter" pos="0.62 0.42 1.22" xyaxes="-0.56 0.83 0 -0.1 -0.07 1" fovy="32"/>
-    <camera name="profile" pos="0.1 0.8 1.15" xyaxes="-1 0 0 0 0 1" fovy="32"/>
+    <camera name="face_front" pos="1.05 0 1.215" xyaxes="0 1 0 -0.025 0 1" fovy="22"/>
+    <camera name="three_quarter" pos="0.73 0.523 1.27" xyaxes="-0.6157 0.788 0 -0.0463 -0.0362 0.9983"
+            fovy="26"/>
+    <camera name="profile" pos="0.02 0.85 1.22" xyaxes="-1 0 0 0 -0.006 1" fovy="26"/>
   </worldbody>
 </mujoco>
