@@ -95,6 +95,108 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_score(args: argparse.Namespace) -> int:
+    import json
+
+    from dialogue.instruments import score
+
+    try:
+        items = [None if v.strip().lower() in ("", "na", "none") else int(v) for v in args.items.split(",")]
+    except ValueError:
+        raise ValueError(f"--items must be comma-separated integers (NA for a missing item), got {args.items!r}") from None
+    result = score(args.instrument, items, args.cutpoint, prorate=args.prorate).to_dict()
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for key, value in result.items():
+            print(f"{key}: {value}")
+    return 0
+
+
+def _cmd_interpret(args: argparse.Namespace) -> int:
+    import json
+
+    from dialogue.interpreter import interpret
+
+    result = interpret(args.text, args.instrument).to_dict()
+    if args.json:
+        print(json.dumps(result))
+    else:
+        posterior = ", ".join(f"{p:.2f}" for p in result["posterior"])
+        print(f"level: {result['level']}")
+        print(f"confidence: {result['confidence']:.3f}")
+        print(f"posterior: [{posterior}]")
+        print(f"crisis: {result['crisis']}")
+    return 0
+
+
+def _load_cohort(source: str, path: str | None, seed: int):
+    if source not in ("synthetic", "edaic"):
+        raise ValueError(f"--source must be synthetic or edaic PATH, got {source!r}")
+    if source == "synthetic":
+        from dialogue.cohort import generate_cohort
+
+        return generate_cohort(seed=seed)
+    if not path:
+        raise ValueError("--source edaic needs the path of the release: --source edaic PATH")
+    from dialogue.edaic import load_edaic
+
+    return load_edaic(path, seed=seed)
+
+
+def _cmd_cohort(args: argparse.Namespace) -> int:
+    import json
+
+    from twin.atomic import atomic_write_text
+
+    cohort = _load_cohort(args.source[0], args.source[1] if len(args.source) > 1 else None, args.seed)
+    out = Path(args.out)
+    atomic_write_text(out / "cohort.json", json.dumps(cohort.to_json(), indent=1) + "\n")
+    print(f"wrote {out / 'cohort.json'}: {len(cohort.patients)} patients "
+          f"({len(cohort.train())} train, {len(cohort.heldout())} held out)")
+    return 0
+
+
+def _cmd_interview(args: argparse.Namespace) -> int:
+    import json
+
+    import numpy as np
+
+    from dialogue.cohort import generate_cohort
+    from dialogue.interview import Interview
+    from dialogue.patient import PatientAgent
+    from twin.atomic import atomic_write_text
+
+    cohort = generate_cohort(seed=args.cohort_seed)
+    patient = cohort.get(args.patient)
+    rng = np.random.default_rng(args.seed)
+    interview = Interview(PatientAgent(patient, rng), rng)
+    result = interview.run()
+    out = Path(args.out)
+    atomic_write_text(out / "transcript.md", interview.transcript_markdown(patient.id))
+    atomic_write_text(out / "result.json", json.dumps({"patient": patient.id, "seed": args.seed, **result},
+                                                     indent=2) + "\n")
+    atomic_write_text(out / "audit.jsonl", "".join(json.dumps(e) + "\n" for e in interview.audit))
+    phq, pcl = result["screening"]["phq8"], result["screening"]["pclc"]
+    print(f"wrote {out}/: transcript.md result.json audit.jsonl")
+    print(f"items covered: {result['items_covered']} of 25; probes: {result['probes']}; "
+          f"safety events: {len(result['safety_events'])}")
+    print(f"PHQ-8 expected total {phq['expected_total']:.1f} (true {patient.phq8_total}), "
+          f"P(>= {phq['cutpoint']}) = {phq['p_positive']:.2f}")
+    print(f"PCL-C expected total {pcl['expected_total']:.1f} (true {patient.pclc_total}), "
+          f"P(>= {pcl['cutpoint']}) = {pcl['p_positive']:.2f}")
+    return 0
+
+
+def _cmd_bench_dialogue(args: argparse.Namespace) -> int:
+    from dialogue.bench import bench_interviews
+
+    result = bench_interviews(args.interviews, seed=args.seed)
+    print(f"text_interviews_per_second: {result['interviews_per_second']:.2f}")
+    print(f"mean_interview_duration_s: {result['mean_duration_s']:.1f}")
+    return 0
+
+
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
@@ -137,6 +239,34 @@ def build_parser() -> argparse.ArgumentParser:
     snap.add_argument("--seed", type=int, default=0)
     snap.set_defaults(func=_cmd_twin_snapshot)
 
+    score = sub.add_parser("score", help="score a PHQ-8 or PCL-C by hand")
+    score.add_argument("--instrument", required=True, choices=["phq8", "pclc"])
+    score.add_argument("--items", required=True, help="comma-separated answers, NA for a missing item")
+    score.add_argument("--cutpoint", type=int, default=None, help="default 10 (PHQ-8) or 44 (PCL-C)")
+    score.add_argument("--prorate", action="store_true", help="prorate up to a quarter of missing items")
+    score.add_argument("--json", action="store_true")
+    score.set_defaults(func=_cmd_score)
+
+    interp = sub.add_parser("interpret", help="interpret one answer")
+    interp.add_argument("--instrument", required=True, choices=["phq8", "pclc"])
+    interp.add_argument("text", help="the answer text")
+    interp.add_argument("--json", action="store_true")
+    interp.set_defaults(func=_cmd_interpret)
+
+    cohort = sub.add_parser("cohort", help="write the patient cohort as JSON")
+    cohort.add_argument("--out", required=True, help="output folder")
+    cohort.add_argument("--source", nargs="+", default=["synthetic"], metavar="synthetic|edaic PATH",
+                        help="synthetic (default) or edaic PATH to a licensed E-DAIC release")
+    cohort.add_argument("--seed", type=int, default=0)
+    cohort.set_defaults(func=_cmd_cohort)
+
+    interview = sub.add_parser("interview", help="run one text interview under the rule timing policy")
+    interview.add_argument("--patient", required=True, help="patient id, e.g. S012 (see `ameca-sim cohort`)")
+    interview.add_argument("--seed", type=int, default=0)
+    interview.add_argument("--cohort-seed", type=int, default=0)
+    interview.add_argument("--out", required=True, help="output folder")
+    interview.set_defaults(func=_cmd_interview)
+
     bench = sub.add_parser("bench", help="speed benchmarks").add_subparsers(
         dest="bench_command", required=True, parser_class=_Parser)
     bench_twin = bench.add_parser("twin", help="full twin loop vs raw mujoco.rollout")
@@ -144,6 +274,10 @@ def build_parser() -> argparse.ArgumentParser:
     bench_twin.add_argument("--script", default="listening")
     bench_twin.add_argument("--repeats", type=int, default=3)
     bench_twin.set_defaults(func=_cmd_bench_twin)
+    bench_dialogue = bench.add_parser("dialogue", help="text interviews per second (event timing only)")
+    bench_dialogue.add_argument("--interviews", type=int, default=50)
+    bench_dialogue.add_argument("--seed", type=int, default=0)
+    bench_dialogue.set_defaults(func=_cmd_bench_dialogue)
     return parser
 
 
@@ -151,9 +285,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, OSError, RuntimeError) as exc:
+    except (ValueError, KeyError, OSError, RuntimeError) as exc:
         # Library errors carry a message naming the file, command or value at fault.
-        message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        text = str(exc.args[0]) if isinstance(exc, KeyError) and exc.args else str(exc)
+        message = text.strip().splitlines()[0] if text.strip() else type(exc).__name__
         print(f"ameca-sim: error: {message}", file=sys.stderr)
         return 2
 

@@ -91,9 +91,12 @@
           <inertial pos="0 0 0.05" mass="0.4" diaginertia="5e-4 5e-4 2e-4"/>
           <joint name="neck_yaw" class="neck" axis="0 0 1" range="-1.2 1.2"/>
           <geom name="neck" type="capsule" size="0.032" fromto="0 0 0 0 0 0.1" material="metal"/>
-          <geom name="neck_cable_left" type="capsule" size="0.008" fromto="-0.004 0.03 0.0 0.0 0.027 0.095" material="mech"/>
-          <geom name="neck_cable_right" type="capsule" size="0.008" fromto="-0.004 -0.03 0.0 0.0 -0.027 0.095" material="mech"/>
-          <geom name="neck_front" type="capsule" size="0.009" fromto="0.03 0 0.0 0.033 0 0.08" material="mech"/>
+          <geom name="neck_cable_left" type="capsule" size="0.008"
+                fromto="-0.004 0.03 0.0 0.0 0.027 0.095" material="mech"/>
+          <geom name="neck_cable_right" type="capsule" size="0.008"
+                fromto="-0.004 -0.03 0.0 0.0 -0.027 0.095" material="mech"/>
+          <geom name="neck_front" type="capsule" size="0.009"
+                fromto="0.03 0 0.0 0.033 0 0.08" material="mech"/>
           <body name="head" pos="0 0 0.11">
             <inertial pos="0.03 0 0.08" mass="2.8" diaginertia="0.013 0.014 0.010"/>
             <joint name="neck_upper_pitch" class="neck" axis="0 1 0" range="-0.45 0.45"/>
@@ -110,13 +113,16 @@
                   euler="0 -0.2 0" material="mech"/>
             <geom name="ear_inner_right" size="0.009 0.004 0.015" pos="-0.004 -0.087 0.083"
                   euler="0 -0.2 0" material="mech"/>
-            <!-- Face skin: one egg-shaped mask carrying low relief for the brow ridge,
-                 cheekbones and the upper lip. -->
+            <!-- Face skin: an egg-shaped mask plus forehead, with low relief for the brow ridge,
+                 cheekbones and upper lip; the jaw carries the chin and lower face. The mouth
+                 cavity sits behind the closed lips and shows only when the jaw opens. -->
             <geom name="forehead" size="0.076 0.069 0.052" pos="0.032 0 0.125"/>
             <geom name="face_plate" size="0.076 0.072 0.1" pos="0.035 0 0.085"/>
             <geom name="brow_ridge" size="0.063 0.058 0.026" pos="0.047 0 0.118"/>
-            <geom name="cheekbone_left" size="0.012 0.02 0.016" pos="0.0874 0.0392 0.08" euler="0 0 0.7"/>
-            <geom name="cheekbone_right" size="0.012 0.02 0.016" pos="0.0874 -0.0392 0.08" euler="0 0 -0.7"/>
+            <geom name="cheekbone_left" size="0.012 0.02 0.016"
+                  pos="0.0874 0.0392 0.08" euler="0 0 0.7"/>
+            <geom name="cheekbone_right" size="0.012 0.02 0.016"
+                  pos="0.0874 -0.0392 0.08" euler="0 0 -0.7"/>
             <geom name="muzzle" size="0.036 0.04 0.024" pos="0.075 0 0.05"/>
             <geom name="socket_left" size="0.009 0.0175 0.0115" pos="0.099 0.032 0.097"
                   material="socket"/>
@@ -156,7 +162,8 @@
             </body>
 
             <!-- Eyelids pivot on the eyeball centre; a positive angle closes the lid. At 0 the
-                 upper lid rests above the iris and the lower lid below it. -->
+                 upper lid rests above the iris and the lower lid below it. Each lid is a thick
+                 shell whose outer face follows the eyeball, so the closed lids meet over it. -->
             <body name="lid_upper_left_link" pos="0.098 0.032 0.097">
               <inertial pos="0.01 0 0.008" mass="0.004" diaginertia="2e-7 2e-7 2e-7"/>
               <joint name="lid_upper_left" class="lid" range="-0.1 0.95"/>
@@ -187,7 +194,7 @@
               <inertial pos="0.05 0 0" mass="0.005" diaginertia="1e-6 1e-6 1e-6"/>
               <joint name="brow_inner_left" class="brow" range="-0.18 0.12"/>
               <geom name="brow_inner_left" type="capsule" size="0.0035"
-                    fromto="0.0467 0.0 0 0.0349 0.02 0.002" material="brow"/>
+                    fromto="0.0467 0 0 0.0349 0.02 0.002" material="brow"/>
             </body>
             <body name="brow_outer_left_link" pos="0.06 0.044 0.121">
               <inertial pos="0.045 0 0" mass="0.005" diaginertia="1e-6 1e-6 1e-6"/>
@@ -199,7 +206,7 @@
               <inertial pos="0.05 0 0" mass="0.005" diaginertia="1e-6 1e-6 1e-6"/>
               <joint name="brow_inner_right" class="brow" range="-0.18 0.12"/>
               <geom name="brow_inner_right" type="capsule" size="0.0035"
-                    fromto="0.0467 -0 0 0.0349 -0.02 0.002" material="brow"/>
+                    fromto="0.0467 0 0 0.0349 -0.02 0.002" material="brow"/>
             </body>
             <body name="brow_outer_right_link" pos="0.06 -0.044 0.121">
               <inertial pos="0.045 0 0" mass="0.005" diaginertia="1e-6 1e-6 1e-6"/>
@@ -213,7 +220,8 @@
               <inertial pos="0.025 0 -0.02" mass="0.006" diaginertia="1e-6 1e-6 1e-6"/>
               <joint name="nose_wrinkle" class="nose" range="-0.15 0.05"/>
               <geom name="nose" size="0.014 0.0068 0.022" pos="0.02 0 -0.0133" euler="0 -0.464 0"/>
-              <geom name="nose_body" size="0.013 0.0125 0.014" pos="0.021 0 -0.024" euler="0 -0.3 0"/>
+              <geom name="nose_body" size="0.013 0.0125 0.014"
+                    pos="0.021 0 -0.024" euler="0 -0.3 0"/>
               <geom name="nose_tip" size="0.0078 0.009 0.0074" pos="0.0338 0 -0.0282"/>
               <geom name="nose_ala_left" size="0.0085 0.0058 0.0056" pos="0.019 0.0113 -0.031"/>
               <geom name="nose_ala_right" size="0.0085 0.0058 0.0056" pos="0.019 -0.0113 -0.031"/>
@@ -228,17 +236,20 @@
               <body name="lip_upper_left_link" pos="0 0.014 0">
                 <inertial pos="0.036 0 -0.022" mass="0.004" diaginertia="5e-7 5e-7 5e-7"/>
                 <joint name="lip_upper_left" class="lip" axis="0 1 0" range="-0.2 0.15"/>
-                <geom name="lip_upper_left" size="0.0038 0.0125 0.0041" pos="0.0305 0.0035 -0.023" euler="0 0 0.34" material="lip"/>
+                <geom name="lip_upper_left" size="0.0038 0.0125 0.0041"
+                      pos="0.0305 0.0035 -0.023" euler="0 0 0.34" material="lip"/>
               </body>
               <body name="lip_upper_center_link">
                 <inertial pos="0.038 0 -0.022" mass="0.004" diaginertia="5e-7 5e-7 5e-7"/>
                 <joint name="lip_upper_center" class="lip" axis="0 1 0" range="-0.2 0.15"/>
-                <geom name="lip_upper_center" size="0.0042 0.0135 0.0045" pos="0.037 0 -0.022" material="lip"/>
+                <geom name="lip_upper_center" size="0.0042 0.0135 0.0045"
+                      pos="0.037 0 -0.022" material="lip"/>
               </body>
               <body name="lip_upper_right_link" pos="0 -0.014 0">
                 <inertial pos="0.036 0 -0.022" mass="0.004" diaginertia="5e-7 5e-7 5e-7"/>
                 <joint name="lip_upper_right" class="lip" axis="0 1 0" range="-0.2 0.15"/>
-                <geom name="lip_upper_right" size="0.0038 0.0125 0.0041" pos="0.0305 -0.0035 -0.023" euler="0 0 -0.34" material="lip"/>
+                <geom name="lip_upper_right" size="0.0038 0.0125 0.0041"
+                      pos="0.0305 -0.0035 -0.023" euler="0 0 -0.34" material="lip"/>
               </body>
             </body>
 
@@ -248,14 +259,14 @@
               <joint name="lip_corner_left_stretch" class="lip" axis="0 0 1" range="-0.12 0.2"/>
               <joint name="lip_corner_left_raise" class="lip" axis="1 0 0" range="-0.3 0.35"/>
               <geom name="lip_corner_left" type="capsule" size="0.0042"
-                    fromto="0.039 0.021 0.0005 0.0365 0.0285 0" material="lip"/>
+                    fromto="0.0395 0.017 0.0005 0.036 0.0295 0" material="lip"/>
             </body>
             <body name="lip_corner_right_stretch_link" pos="0.06 0.0 0.037">
               <inertial pos="0.035 -0.03 0" mass="0.004" diaginertia="5e-7 5e-7 5e-7"/>
               <joint name="lip_corner_right_stretch" class="lip" axis="0 0 -1" range="-0.12 0.2"/>
               <joint name="lip_corner_right_raise" class="lip" axis="-1 0 0" range="-0.3 0.35"/>
               <geom name="lip_corner_right" type="capsule" size="0.0042"
-                    fromto="0.039 -0.021 0.0005 0.0365 -0.0285 0" material="lip"/>
+                    fromto="0.0395 -0.017 0.0005 0.036 -0.0295 0" material="lip"/>
             </body>
 
             <!-- Jaw: opens about the temporomandibular axis and slides sideways (yaw); it
@@ -264,28 +275,30 @@
               <inertial pos="0.045 0 -0.04" mass="0.09" diaginertia="8e-5 8e-5 8e-5"/>
               <joint name="jaw_pitch" class="jaw" axis="0 1 0" range="-0.05 0.35"/>
               <joint name="jaw_yaw" class="jaw" axis="0 0 1" range="-0.08 0.08"/>
-              <geom name="chin" size="0.013 0.02 0.014" pos="0.057 0 -0.056"/>
-              <geom name="mandible" size="0.062 0.036 0.04" pos="0.01 0 -0.042"/>
+              <geom name="chin" size="0.0118 0.02 0.014" pos="0.057 0 -0.056"/>
+              <geom name="mandible" size="0.062 0.039 0.04" pos="0.01 0 -0.042"/>
               <geom name="jaw_inner" size="0.014 0.02 0.005" pos="0.053 0 -0.032"
                     material="mouth"/>
-
               <body name="lip_pucker_lower_link" pos="0.035 0 -0.02">
                 <inertial pos="0.035 0 -0.005" mass="0.01" diaginertia="2e-6 2e-6 2e-6"/>
                 <joint name="lip_pucker_lower" class="lip" axis="0 -1 0" range="-0.15 0.2"/>
                 <body name="lip_lower_left_link" pos="0 0.014 0">
                   <inertial pos="0.034 0 -0.008" mass="0.004" diaginertia="5e-7 5e-7 5e-7"/>
                   <joint name="lip_lower_left" class="lip" axis="0 -1 0" range="-0.2 0.15"/>
-                  <geom name="lip_lower_left" size="0.004 0.0128 0.0045" pos="0.0295 0.0035 -0.006" euler="0 0 0.29" material="lip"/>
+                  <geom name="lip_lower_left" size="0.004 0.0128 0.0048"
+                        pos="0.0295 0.0035 -0.0065" euler="0 0 0.29" material="lip"/>
                 </body>
                 <body name="lip_lower_center_link">
                   <inertial pos="0.036 0 -0.008" mass="0.004" diaginertia="5e-7 5e-7 5e-7"/>
                   <joint name="lip_lower_center" class="lip" axis="0 -1 0" range="-0.2 0.15"/>
-                  <geom name="lip_lower_center" size="0.0045 0.014 0.005" pos="0.036 0 -0.008" material="lip"/>
+                  <geom name="lip_lower_center" size="0.0045 0.014 0.005"
+                        pos="0.036 0 -0.008" material="lip"/>
                 </body>
                 <body name="lip_lower_right_link" pos="0 -0.014 0">
                   <inertial pos="0.034 0 -0.008" mass="0.004" diaginertia="5e-7 5e-7 5e-7"/>
                   <joint name="lip_lower_right" class="lip" axis="0 -1 0" range="-0.2 0.15"/>
-                  <geom name="lip_lower_right" size="0.004 0.0128 0.0045" pos="0.0295 -0.0035 -0.006" euler="0 0 -0.29" material="lip"/>
+                  <geom name="lip_lower_right" size="0.004 0.0128 0.0048"
+                        pos="0.0295 -0.0035 -0.0065" euler="0 0 -0.29" material="lip"/>
                 </body>
               </body>
             </body>

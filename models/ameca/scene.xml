@@ -1,11 +1,11 @@
 <mujoco model="ameca_head scene">
   <include file="ameca_head.xml"/>
 
-  <statistic center="0.05 0 1.18" extent="0.45"/>
+  <statistic center="0.1 0 1.15" extent="0.45"/>
 
   <visual>
-    <!-- Calm studio lighting: a weak headlight for ambient only; key, fill and rim lights
-         below do the shaping. -->
+    <!-- Calm studio lighting: a weak headlight adds ambient; the key (shadows), fill and rim
+         lights below do the shaping. Background: dark blue-grey gradient, plain floor. -->
     <headlight diffuse="0.12 0.12 0.13" ambient="0.15 0.16 0.18" specular="0 0 0"/>
     <rgba haze="0.13 0.16 0.21 1"/>
     <global azimuth="160" elevation="-10" offwidth="1920" offheight="1080"/>
@@ -20,7 +20,7 @@
   </asset>
 
   <worldbody>
-    <light name="key" pos="1.3 0.75 2.1" dir="-1.25 -0.75 -0.9" cutoff="40" exponent="2"
+    <light name="key" pos="1.5 0.6 2.2" dir="-1.45 -0.6 -1.0" cutoff="35" exponent="2"
            diffuse="0.68 0.67 0.65" specular="0.22 0.22 0.22" castshadow="true"/>
     <light name="fill" pos="1.2 -1.0 1.35" dir="-1.15 1.0 -0.15" cutoff="50" exponent="1"
            diffuse="0.30 0.31 0.35" specular="0.04 0.04 0.04" castshadow="false"/>
@@ -28,8 +28,8 @@
            diffuse="0.45 0.47 0.52" specular="0.3 0.3 0.3" castshadow="false"/>
     <geom name="floor" type="plane" size="0 0 0.05" material="floor" contype="0" conaffinity="0"/>
     <camera name="face_front" pos="1.05 0 1.215" xyaxes="0 1 0 -0.025 0 1" fovy="22"/>
-    <camera name="three_quarter" pos="0.73 0.523 1.27" xyaxes="-0.6157 0.788 0 -0.0463 -0.0362 0.9983"
-            fovy="26"/>
+    <camera name="three_quarter" pos="0.73 0.523 1.27"
+            xyaxes="-0.6157 0.788 0 -0.0463 -0.0362 0.9983" fovy="26"/>
     <camera name="profile" pos="0.02 0.85 1.22" xyaxes="-1 0 0 0 -0.006 1" fovy="26"/>
   </worldbody>
 </mujoco>
