@@ -211,7 +211,29 @@ class JointGroup:
         try:
             return self._otg.update(self._inp, self._out)
         except RuckigError as exc:
+            # ruckig's planner is ill-conditioned for motions tiny against the limits (for
+            # example 1e-8 rad with 1e-4 rad/s to shed). Such joints are snapped onto their
+            # target state, by a step that even as a finite difference stays within a fifth of
+            # the jerk limit, and the plan is retried once.
+            if not self._snap_tiny_motions():
+                raise TrajectoryError(f"{self.name}: ruckig failed for target {self.target}: {exc}") from None
+        try:
+            return self._otg.update(self._inp, self._out)
+        except RuckigError as exc:
             raise TrajectoryError(f"{self.name}: ruckig failed for target {self.target}: {exc}") from None
+
+    def _snap_tiny_motions(self) -> bool:
+        dt, snapped = self.dt_s, False
+        current = [list(self._inp.current_position), list(self._inp.current_velocity),
+                   list(self._inp.current_acceleration)]
+        for k, (p, v, tp, tv, j) in enumerate(zip(current[0], current[1], self.target.tolist(),
+                                                  self.target_velocity.tolist(), self.max_jerk.tolist())):
+            if abs(tp - p) <= 0.2 * j * dt**3 and abs(tv - v) <= 0.2 * j * dt**2:
+                current[0][k], current[1][k], current[2][k] = tp, tv, 0.0
+                snapped = True
+        if snapped:
+            self._inp.current_position, self._inp.current_velocity, self._inp.current_acceleration = current
+        return snapped
 
     def _leaves_range(self) -> bool:
         extrema = self._out.trajectory.position_extrema

@@ -64,3 +64,16 @@ def test_recorded_near_equal_state_that_made_ruckig_raise():
                      [-0.0001003769016620637, -0.003165897417328756, 0.0, -0.00316852314180549])
     group.update()
     assert np.all(np.isfinite(group.state))
+
+
+def test_second_recorded_failure_is_recovered_by_a_jerk_safe_snap():
+    # Seen in an 8-hour run: joint 1 is 1e-8 rad from its target, 1e-4 rad/s to shed.
+    group = eye_group()
+    group._snap(np.array([-0.0259616522287102, 0.0879887674128587, 0.03787825461663973, 0.0879554508749933]),
+                np.array([-0.002924919753366506, 0.0001005846361867846, -0.002924288363210376, 0.0001168892017844314]))
+    group.set_target([-0.02586100651012882, 0.08798875600567091, 0.03797885404503399, 0.08795489180571975],
+                     [0.003049754111995179, 0.0, 0.003047746927128253, 0.0])
+    before = group.state.copy()
+    group.update()
+    jerk = np.abs(np.diff(np.vstack([before[2], group.state[2]]), axis=0)) / 0.01
+    assert np.all(jerk <= 3e4)
