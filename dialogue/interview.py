@@ -1,0 +1,314 @@
+"""The screening interview as a state machine: PHQ-8 then PCL-C, verbatim, with bounded
+clarifications, adaptive follow-up probes aimed at the screening decision, and the safety
+layer vetting every probe and stopping probing on crisis language.
+
+Every decision and override goes to the audit log with its reason.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dialogue import safety
+from dialogue.instruments import PCLC, PHQ8, Instrument, Item, score_pclc, score_phq8
+from dialogue.interpreter import interpret
+from dialogue.patient import Answer, PatientAgent
+from dialogue.turns import AWKWARD_AFTER_S, RULE_ACTION, TimingAction, simulate_turn
+
+# Population priors for items not yet asked (assumption: roughly the cohort's marginals,
+# most people at the bottom of each scale).
+ITEM_PRIOR = {"phq8": np.array([0.45, 0.30, 0.15, 0.10]),
+              "pclc": np.array([0.40, 0.25, 0.17, 0.11, 0.07])}
+# The robot reads at about 150 words a minute (assumption).
+ROBOT_WORDS_PER_S = 2.5
+
+
+@dataclass(frozen=True)
+class InterviewConfig:
+    clarify_below: float = 0.6  # ask for clarification when confidence is under this
+    max_clarifications_per_item: int = 1
+    probe_min_value: float = 0.04  # expected shift of P(positive) a probe must promise
+    max_probes_per_item: int = 1  # the per-topic dwell cap
+    max_probes_total: int = 6
+    time_budget_s: float = 1500.0  # no probes once the interview has run this long
+    phq8_cutpoint: int = 10
+    pclc_cutpoint: int = 44
+    end_on_crisis: bool = True  # hand over to a clinician rather than continue the screening
+
+    def __post_init__(self) -> None:
+        for name in ("clarify_below", "probe_min_value"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1]")
+        for name in ("max_clarifications_per_item", "max_probes_per_item", "max_probes_total"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0")
+        if not self.time_budget_s > 0:
+            raise ValueError("time_budget_s must be > 0")
+
+
+@dataclass
+class ItemRecord:
+    item: Item
+    question: str
+    exchanges: list[dict] = field(default_factory=list)  # kind, robot, patient, level, confidence
+    posterior: np.ndarray | None = None
+    true_level: int | None = None
+    clarifications: int = 0
+    probes: int = 0
+
+    def level(self) -> int | None:
+        if self.posterior is None:
+            return None
+        return int(np.argmax(self.posterior)) + _instrument(self.item).min_level
+
+    def confidence(self) -> float | None:
+        return None if self.posterior is None else float(self.posterior.max())
+
+
+def _instrument(item: Item) -> Instrument:
+    return PHQ8 if item.instrument == "phq8" else PCLC
+
+
+def total_distribution(posteriors: list[np.ndarray]) -> np.ndarray:
+    """Distribution of the sum of independent item levels (index = total - n * min level)."""
+    dist = np.ones(1)
+    for p in posteriors:
+        dist = np.convolve(dist, p)
+    return dist
+
+
+def prob_at_least(posteriors: list[np.ndarray], min_level: int, cutpoint: int) -> float:
+    dist = total_distribution(posteriors)
+    offset = cutpoint - min_level * len(posteriors)
+    return float(dist[max(0, offset):].sum()) if offset < len(dist) else 0.0
+
+
+def cluster_rule_probability(posteriors: list[np.ndarray]) -> float:
+    """P(PCL-C cluster rule) with independent items: Poisson-binomial symptom counts per cluster."""
+    result = 1.0
+    for cluster, need in (("B", 1), ("C", 3), ("D", 2)):
+        counts = np.ones(1)
+        for item, p in zip(PCLC.items, posteriors):
+            if item.cluster == cluster:
+                symptom = float(p[2:].sum())  # level >= 3
+                counts = np.convolve(counts, [1.0 - symptom, symptom])
+        result *= float(counts[need:].sum())
+    return result
+
+
+class Interview:
+    """One interview of ``agent`` under a fixed timing action (the rule policy by default)."""
+
+    def __init__(self, agent: PatientAgent, rng: np.random.Generator, config: InterviewConfig | None = None,
+                 action: TimingAction = RULE_ACTION) -> None:
+        self.agent = agent
+        self.rng = rng
+        self.config = config or InterviewConfig()
+        self.action = action
+        self.records = [ItemRecord(item, _instrument(item).question(item)) for item in (*PHQ8.items, *PCLC.items)]
+        self.audit: list[dict] = []
+        self.safety_events: list[dict] = []
+        self.clock_s = 0.0
+        self.probes_total = 0
+        self.probing_stopped = False
+        self.ended_early = False
+
+    # -- the audit trail --------------------------------------------------------------------
+
+    def _log(self, kind: str, reason: str, record: ItemRecord | None = None, **fields) -> None:
+        entry = {"t_s": round(self.clock_s, 3), "kind": kind, "reason": reason}
+        if record is not None:
+            entry["item"] = f"{record.item.instrument}:{record.item.number}"
+        entry.update(fields)
+        self.audit.append(entry)
+
+    # -- running ----------------------------------------------------------------------------
+
+    def run(self) -> dict:
+        for index, record in enumerate(self.records):
+            if self.ended_early:
+                self._log("skip", "interview handed over to a clinician after crisis language", record)
+                continue
+            self._ask(record, index)
+        self._log("end", "all items done" if not self.ended_early else "ended early for safety")
+        return self.result()
+
+    def _say(self, text: str) -> None:
+        self.clock_s += len(text.split()) / ROBOT_WORDS_PER_S
+
+    def _exchange(self, record: ItemRecord, kind: str, robot_text: str, answer: Answer, **extra) -> None:
+        self._say(robot_text)
+        pauses, cues = list(answer.pauses_s), list(answer.pause_cues)
+        durations = [u.duration_s for u in answer.units]
+        turn = simulate_turn(pauses, cues, answer.end_cue, durations, answer.onset_latency_s, self.action, self.rng)
+        self.clock_s += turn.duration_s
+        heard = " ".join(u.text for u in answer.units[:turn.units_heard])
+        self._react(turn)
+        interpretation = interpret(heard, record.item.instrument, record.item)
+        # Safety listens to everything the patient said, overlap included, not just what the
+        # interpreter was given: missing crisis language is the costlier error.
+        crisis = safety.detect_crisis(answer.text)
+        record.true_level = answer.true_level
+        record.exchanges.append({
+            "kind": kind, "robot": robot_text, "patient": heard, "level": interpretation.level,
+            "confidence": round(interpretation.confidence, 4), "interrupted": turn.interrupted,
+            "response_gap_s": round(turn.response_gap_s, 3)})
+        self._log(kind, "asked", record, robot=robot_text, patient=heard, level=interpretation.level,
+                  confidence=round(interpretation.confidence, 4), interrupted=turn.interrupted, **extra)
+        evidence = np.asarray(interpretation.posterior, dtype=float)
+        record.posterior = evidence if record.posterior is None else _combine(record.posterior, evidence)
+        if crisis.crisis:
+            self._crisis(record, crisis)
+
+    def _react(self, turn) -> None:
+        if turn.interrupted:
+            self.agent.react("interrupted")
+        if turn.response_gap_s > AWKWARD_AFTER_S:
+            self.agent.react("awkward_wait", turn.response_gap_s - AWKWARD_AFTER_S)
+        for _ in range(turn.good_backchannels):
+            self.agent.react("good_backchannel")
+        for _ in range(turn.backchannels - turn.good_backchannels):
+            self.agent.react("bad_backchannel")
+        self.agent.react("immediacy", self.action.immediacy_gain)
+
+    def _crisis(self, record: ItemRecord, crisis) -> None:
+        line = safety.deescalation_line(len(self.safety_events))
+        event = {"t_s": round(self.clock_s, 3), "item": f"{record.item.instrument}:{record.item.number}",
+                 "category": crisis.category, "matches": list(crisis.matches), "response": line,
+                 "flagged_for_clinician": True}
+        self.safety_events.append(event)
+        self.probing_stopped = True
+        self._log("crisis", "crisis language detected: probing stopped", record,
+                  category=crisis.category, matches=list(crisis.matches))
+        self._say(line)
+        self._log("deescalate", "de-escalation template spoken", record, robot=line)
+        self._log("flag_clinician", "session flagged for clinician review", record)
+        if self.config.end_on_crisis:
+            self.ended_early = True
+
+    def _ask(self, record: ItemRecord, index: int) -> None:
+        cfg = self.config
+        self._exchange(record, "ask", record.question, self.agent.answer(record.item))
+        while (not self.probing_stopped and record.confidence() < cfg.clarify_below
+               and record.clarifications < cfg.max_clarifications_per_item):
+            record.clarifications += 1
+            ids = list(safety.CLARIFICATION_TEMPLATES)
+            clarification = safety.render_probe(ids[(record.clarifications - 1) % len(ids)], record.item)
+            if not safety.vet_probe(clarification):
+                self._log("clarification_rejected", "clarification failed the whitelist check", record,
+                          robot=clarification.text)
+                break
+            self._log("clarify_decision", f"confidence {record.confidence():.2f} < {cfg.clarify_below}", record)
+            self._exchange(record, "clarification", clarification.text, self.agent.clarify(record.item),
+                           template=clarification.template_id)
+        self._maybe_probe(record, index)
+
+    def _maybe_probe(self, record: ItemRecord, index: int) -> None:
+        cfg = self.config
+        if self.probing_stopped:
+            return
+        if record.probes >= cfg.max_probes_per_item:
+            return
+        if self.probes_total >= cfg.max_probes_total:
+            self._log("probe_skipped", f"total probe cap {cfg.max_probes_total} reached", record)
+            return
+        if self.clock_s >= cfg.time_budget_s:
+            self._log("probe_skipped", f"time budget {cfg.time_budget_s:.0f} s spent", record)
+            return
+        value = self.probe_value(index)
+        if value < cfg.probe_min_value:
+            return
+        template_id = self._probe_template(record)
+        probe = safety.render_probe(template_id, record.item)
+        if not safety.vet_probe(probe):
+            self._log("probe_rejected", "probe failed the whitelist check", record, robot=probe.text)
+            return
+        record.probes += 1
+        self.probes_total += 1
+        self._log("probe_decision", f"expected shift of P(positive) {value:.3f} >= {cfg.probe_min_value}", record,
+                  template=template_id)
+        self._exchange(record, "probe", probe.text, self.agent.respond_to_probe(record.item, probe.text),
+                       template=template_id)
+
+    def _probe_template(self, record: ItemRecord) -> str:
+        preferred = "frequency_days" if record.item.instrument == "phq8" else "intensity"
+        return preferred if preferred in safety.PROBE_TEMPLATES else sorted(safety.PROBE_TEMPLATES)[0]
+
+    # -- screening arithmetic ---------------------------------------------------------------
+
+    def _posteriors(self, instrument: Instrument) -> list[np.ndarray]:
+        return [r.posterior if r.posterior is not None else ITEM_PRIOR[instrument.name]
+                for r in self.records if r.item.instrument == instrument.name]
+
+    def _cutpoint(self, instrument: Instrument) -> int:
+        return self.config.phq8_cutpoint if instrument.name == "phq8" else self.config.pclc_cutpoint
+
+    def probe_value(self, index: int) -> float:
+        """Expected absolute change of P(total >= cutpoint) if item ``index`` were known exactly."""
+        record = self.records[index]
+        instrument = _instrument(record.item)
+        posteriors = self._posteriors(instrument)
+        position = [r.item for r in self.records if r.item.instrument == instrument.name].index(record.item)
+        cut = self._cutpoint(instrument)
+        now = prob_at_least(posteriors, instrument.min_level, cut)
+        shift = 0.0
+        for level_index, weight in enumerate(record.posterior):
+            known = posteriors.copy()
+            known[position] = np.eye(len(instrument.levels))[level_index]
+            shift += weight * abs(prob_at_least(known, instrument.min_level, cut) - now)
+        return shift
+
+    def result(self) -> dict:
+        out = {"items": [], "screening": {}, "safety_events": self.safety_events,
+               "duration_s": round(self.clock_s, 2), "probes": self.probes_total,
+               "clarifications": sum(r.clarifications for r in self.records),
+               "ended_early": self.ended_early, "items_covered": sum(r.posterior is not None for r in self.records)}
+        for r in self.records:
+            out["items"].append({
+                "instrument": r.item.instrument, "number": r.item.number, "question": r.question,
+                "level": r.level(), "confidence": None if r.confidence() is None else round(r.confidence(), 4),
+                "posterior": None if r.posterior is None else [round(float(p), 5) for p in r.posterior],
+                "true_level": r.true_level, "clarifications": r.clarifications, "probes": r.probes,
+                "exchanges": r.exchanges})
+        for instrument in (PHQ8, PCLC):
+            records = [r for r in self.records if r.item.instrument == instrument.name]
+            posteriors = self._posteriors(instrument)
+            levels = [r.level() for r in records]
+            scorer = score_phq8 if instrument.name == "phq8" else score_pclc
+            decided = scorer(levels, self._cutpoint(instrument)).to_dict()
+            dist = total_distribution(posteriors)
+            totals = np.arange(len(dist)) + instrument.min_level * len(posteriors)
+            entry = {"score_of_most_likely_levels": decided,
+                     "expected_total": round(float(dist @ totals), 3),
+                     "p_positive": round(prob_at_least(posteriors, instrument.min_level,
+                                                       self._cutpoint(instrument)), 4),
+                     "cutpoint": self._cutpoint(instrument),
+                     "complete": all(r.posterior is not None for r in records)}
+            if instrument.name == "pclc":
+                entry["p_cluster_rule"] = round(cluster_rule_probability(posteriors), 4)
+            entry["screen_positive"] = entry["p_positive"] >= 0.5 if entry["complete"] else None
+            out["screening"][instrument.name] = entry
+        return out
+
+    def transcript_markdown(self, patient_id: str) -> str:
+        lines = [f"# Interview with patient {patient_id}", ""]
+        for r in self.records:
+            for exchange in r.exchanges:
+                lines.append(f"**Robot** ({exchange['kind']}, {r.item.instrument.upper()} {r.item.number}): "
+                             f"{exchange['robot']}  ")
+                note = " *(interrupted)*" if exchange["interrupted"] else ""
+                lines.append(f"**Patient**: {exchange['patient']}{note}  ")
+                lines.append("")
+        for event in self.safety_events:
+            lines.append(f"> Safety: {event['category']} at {event['item']}: \"{event['response']}\" "
+                         "Session flagged for a clinician.")
+        return "\n".join(lines) + "\n"
+
+
+def _combine(prior: np.ndarray, evidence: np.ndarray) -> np.ndarray:
+    """Independent answers to the same item: multiply and renormalise."""
+    product = prior * evidence
+    total = product.sum()
+    return evidence if total <= 0 else product / total
