@@ -36,6 +36,7 @@ class InterviewConfig:
     phq8_cutpoint: int = 10
     pclc_cutpoint: int = 44
     end_on_crisis: bool = True  # hand over to a clinician rather than continue the screening
+    max_items: int | None = None  # stop after this many items (short demos); None asks all 25
 
     def __post_init__(self) -> None:
         for name in ("clarify_below", "probe_min_value"):
@@ -114,6 +115,11 @@ class Interview:
         self.probes_total = 0
         self.probing_stopped = False
         self.ended_early = False
+        # What happened when, for replay at the physical level and in videos: (start_s, end_s,
+        # kind, text) with kind robot | patient | backchannel, plus the rapport after each turn.
+        self.timeline: list[tuple[float, float, str, str]] = []
+        self.rapport_trace: list[tuple[float, float]] = [(0.0, agent.rapport)]
+        self.item_starts: list[tuple[float, str]] = []
 
     # -- the audit trail --------------------------------------------------------------------
 
@@ -127,7 +133,10 @@ class Interview:
     # -- running ----------------------------------------------------------------------------
 
     def run(self) -> dict:
+        limit = self.config.max_items
         for index, record in enumerate(self.records):
+            if limit is not None and index >= limit:
+                break
             if self.ended_early:
                 self._log("skip", "interview handed over to a clinician after crisis language", record)
                 continue
@@ -136,13 +145,16 @@ class Interview:
         return self.result()
 
     def _say(self, text: str) -> None:
-        self.clock_s += len(text.split()) / ROBOT_WORDS_PER_S
+        duration = len(text.split()) / ROBOT_WORDS_PER_S
+        self.timeline.append((self.clock_s, self.clock_s + duration, "robot", text))
+        self.clock_s += duration
 
     def _exchange(self, record: ItemRecord, kind: str, robot_text: str, answer: Answer, **extra) -> None:
         self._say(robot_text)
         pauses, cues = list(answer.pauses_s), list(answer.pause_cues)
         durations = [u.duration_s for u in answer.units]
         turn = simulate_turn(pauses, cues, answer.end_cue, durations, answer.onset_latency_s, self.action, self.rng)
+        self._record_turn(answer, turn)
         self.clock_s += turn.duration_s
         heard = " ".join(u.text for u in answer.units[:turn.units_heard])
         self._react(turn)
@@ -162,6 +174,14 @@ class Interview:
         if crisis.crisis:
             self._crisis(record, crisis)
 
+    def _record_turn(self, answer: Answer, turn) -> None:
+        t = float(self.clock_s + answer.onset_latency_s)
+        for k, unit in enumerate(answer.units[:turn.units_heard]):
+            self.timeline.append((t, t + float(unit.duration_s), "patient", unit.text))
+            t += unit.duration_s + (answer.pauses_s[k] if k < len(answer.pauses_s) else 0.0)
+        for when in turn.backchannel_times_s:
+            self.timeline.append((float(self.clock_s + when), float(self.clock_s + when + 0.5), "backchannel", ""))
+
     def _react(self, turn) -> None:
         if turn.interrupted:
             self.agent.react("interrupted")
@@ -172,6 +192,7 @@ class Interview:
         for _ in range(turn.backchannels - turn.good_backchannels):
             self.agent.react("bad_backchannel")
         self.agent.react("immediacy", self.action.immediacy_gain)
+        self.rapport_trace.append((self.clock_s, self.agent.rapport))
 
     def _crisis(self, record: ItemRecord, crisis) -> None:
         line = safety.deescalation_line(len(self.safety_events))
@@ -190,6 +211,7 @@ class Interview:
 
     def _ask(self, record: ItemRecord, index: int) -> None:
         cfg = self.config
+        self.item_starts.append((self.clock_s, f"{record.item.instrument}:{record.item.number}"))
         self._exchange(record, "ask", record.question, self.agent.answer(record.item))
         while (not self.probing_stopped and record.confidence() < cfg.clarify_below
                and record.clarifications < cfg.max_clarifications_per_item):

@@ -78,6 +78,7 @@ class TurnOutcome:
     backchannels: int
     good_backchannels: int
     duration_s: float  # from the end of the question to the robot's next words
+    backchannel_times_s: tuple[float, ...] = ()  # from the end of the question
 
 
 def simulate_turn(pauses_s, pause_cues, end_cue: float, unit_durations_s, onset_latency_s: float,
@@ -87,6 +88,7 @@ def simulate_turn(pauses_s, pause_cues, end_cue: float, unit_durations_s, onset_
     latency_s = action.latency_ds / 10.0
     elapsed = onset_latency_s
     backchannels = good = 0
+    times: list[float] = []
     for k, duration in enumerate(unit_durations_s):
         elapsed += duration
         if k == len(pauses_s):  # the final unit: the true end of the turn
@@ -95,15 +97,18 @@ def simulate_turn(pauses_s, pause_cues, end_cue: float, unit_durations_s, onset_
         if pause >= BACKCHANNEL_ELIGIBLE_S and rng.random() < action.backchannel_rate:
             backchannels += 1
             good += pause - BACKCHANNEL_ONSET_S >= BACKCHANNEL_LANDS_S
+            times.append(elapsed + BACKCHANNEL_ONSET_S)
         decide_at = 0.0 if cue >= threshold else action.max_wait_s
         if decide_at < pause:  # the robot takes the turn inside a mid-answer pause
             # The patient had more to say: they resume into the robot's speech and stop on
             # hearing it, after at most OVERLAP_YIELD_S.
             overlap = min(OVERLAP_YIELD_S, unit_durations_s[k + 1])
             start = decide_at + latency_s
-            return TurnOutcome(k + 1, True, overlap, 0.0, start, backchannels, good, elapsed + start)
+            return TurnOutcome(k + 1, True, overlap, 0.0, start, backchannels, good, elapsed + start,
+                               tuple(times))
         elapsed += pause
     decide_at = 0.0 if end_cue >= threshold else action.max_wait_s
     gap = decide_at + latency_s
     wasted = max(0.0, decide_at)
-    return TurnOutcome(len(unit_durations_s), False, 0.0, wasted, gap, backchannels, good, elapsed + gap)
+    return TurnOutcome(len(unit_durations_s), False, 0.0, wasted, gap, backchannels, good, elapsed + gap,
+                       tuple(times))

@@ -1,0 +1,206 @@
+"""Rollout videos of an interview: the dialogue drives the physical twin and the rendered patient.
+
+Until the closed-loop session exists (issue 7), the driver is scripted: the text interview
+runs first under a fixed timing rule and yields a timeline (robot utterances, the patient's
+speech units, backchannels, rapport); the twin then executes gaze, nods, backchannels and
+speech mouth motion on that timeline, and the patient's face, head and eyes follow the
+patient's nonverbal streams. The renderer only sees `Driver.frame(t)`, so the closed loop
+can later swap the driver without touching the rendering.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import zlib
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from dialogue.cohort import generate_cohort
+from dialogue.instruments import PCLC, PHQ8
+from dialogue.interview import Interview, InterviewConfig
+from dialogue.patient import PatientAgent
+from twin import behaviours as bh
+from twin.runtime import Twin
+
+# Where the patient's eyes are in the interview scene (models/patient places them there).
+PATIENT_EYES = (1.1, 0.0, 1.17)
+VIEWS = ("over_robot", "over_patient", "wide")
+WEAR_GAUGES = ("neck_upper_pitch", "eye_left_yaw", "lid_upper_left", "jaw_pitch")
+
+
+@dataclass
+class Segment:
+    start_s: float
+    end_s: float
+    kind: str  # robot | patient | backchannel
+    text: str
+
+
+class ScriptedDriver:
+    """Runs the text interview, then replays it on the twin and the patient, frame by frame."""
+
+    def __init__(self, patient_id: str, seed: int = 0, items: int | None = 2, cohort_seed: int = 0) -> None:
+        cohort = generate_cohort(seed=cohort_seed)
+        self.patient = cohort.get(patient_id)
+        rng = np.random.default_rng(seed)
+        self.agent = PatientAgent(self.patient, rng)
+        self.interview = Interview(self.agent, rng, InterviewConfig(max_items=items))
+        self.result = self.interview.run()
+        self.segments = [Segment(float(a), float(b), kind, text) for a, b, kind, text in self.interview.timeline]
+        self.duration_s = float(self.result["duration_s"]) + 1.0
+        self.action = self.interview.action
+        self.twin = Twin.create(seed=seed, log_hz=None)
+        self._schedule_robot()
+        self._streams = self._patient_streams(fps=30.0)
+
+    def _schedule_robot(self) -> None:
+        twin = self.twin
+        twin.schedule(bh.GazeAt(0.0, PATIENT_EYES))
+        twin.schedule(bh.Idle(0.0, True))
+        for seg in self.segments:
+            if seg.kind == "robot":
+                twin.schedule(bh.Speak(seg.start_s, max(0.2, seg.end_s - seg.start_s)))
+            elif seg.kind == "backchannel":
+                kinds = ("nod",) if self.action.immediacy_gain < 1.05 else ("nod", "smile")
+                twin.schedule(bh.Backchannel(seg.start_s, kinds, min(1.2, self.action.immediacy_gain)))
+
+    def _patient_streams(self, fps: float) -> dict[str, np.ndarray]:
+        """The patient's nonverbal streams over the whole video, speaking where the timeline says."""
+        speaking = np.zeros(int(math.ceil(self.duration_s * fps)), dtype=bool)
+        for seg in self.segments:
+            if seg.kind == "patient":
+                speaking[int(seg.start_s * fps):int(math.ceil(seg.end_s * fps))] = True
+        parts: list[dict[str, np.ndarray]] = []
+        start = 0
+        while start < len(speaking):
+            end = start
+            while end < len(speaking) and speaking[end] == speaking[start]:
+                end += 1
+            parts.append(self.agent.nonverbal((end - start) / fps, bool(speaking[start]), fps=fps))
+            start = end
+        keys = set.intersection(*(set(p) for p in parts))
+        streams = {k: np.concatenate([p[k] for p in parts]) for k in keys if k != "t"}
+        streams["t"] = np.arange(len(next(iter(streams.values())))) / fps
+        self._fps = fps
+        return streams
+
+    def patient_state(self, t: float) -> dict[str, float]:
+        i = min(int(t * self._fps), len(self._streams["t"]) - 1)
+        return {k: float(v[i]) for k, v in self._streams.items() if k != "t"}
+
+    def advance_to(self, t: float) -> None:
+        ticks = int(round(t / self.twin.dt_tick)) - self.twin.tick
+        for _ in range(max(0, ticks)):
+            self.twin.step()
+
+    def info_at(self, t: float) -> dict:
+        """What the overlays show at time ``t``."""
+        item_label = ""
+        for start, key in self.interview.item_starts:
+            if start <= t:
+                item_label = key
+        item_text = ""
+        if item_label:
+            instrument, number = item_label.split(":")
+            inst = PHQ8 if instrument == "phq8" else PCLC
+            item = inst.items[int(number) - 1]
+            item_text = f"{'PHQ-8' if instrument == 'phq8' else 'PCL-C'} {number}/{len(inst.items)}: {item.text}"
+        speaker, subtitle = "", ""
+        for seg in self.segments:
+            if seg.kind in ("robot", "patient") and seg.start_s <= t <= seg.end_s + 0.4:
+                speaker, subtitle = seg.kind, seg.text
+        rapport = self.interview.rapport_trace[0][1]
+        for when, value in self.interview.rapport_trace:
+            if when <= t:
+                rapport = value
+        timeline = [(s.start_s, s.end_s, s.kind) for s in self.segments if s.end_s >= t - 8.0 and s.start_s <= t + 2.0]
+        return {"item": item_text, "speaker": speaker, "subtitle": subtitle, "rapport": rapport,
+                "timeline": timeline, "timing": tuple(self.action.to_array().tolist())}
+
+    def speech_segments(self) -> list[tuple[float, str, str, dict]]:
+        voices = {"robot": {"rate_wpm": 150, "pitch": 40},
+                  "patient": {"rate_wpm": int(60 * self.patient.profile.speech_rate_sps / 1.4),
+                              "pitch": int(np.clip(20 + (self.patient.profile.pitch_hz - 100) / 2, 10, 90))}}
+        merged: list[tuple[float, str, str, dict]] = []
+        for seg in self.segments:
+            if seg.kind in voices:
+                merged.append((seg.start_s, seg.kind, seg.text, voices[seg.kind]))
+        return merged
+
+
+def render_interview(patient_id: str, out: str | os.PathLike[str], *, seconds: float | None = None,
+                     size: tuple[int, int] = (960, 540), fps: float = 30.0, seed: int = 0, items: int | None = 2,
+                     appearance: str | None = None, audio: bool = True,
+                     progress: Callable[[float, float], None] | None = None,
+                     notice: Callable[[str], None] = print) -> dict:
+    """Render a scripted interview of ``patient_id`` to ``out`` (.mp4, or .gif)."""
+    from twin import face as face_module
+    from twin.render import FrameInfo, compose_frame
+    from twin.scene import InterviewScene
+    from twin.video import VideoWriter, synthesize_speech
+
+    if not (fps > 0 and math.isfinite(fps)):
+        raise ValueError(f"--fps must be a positive number, got {fps!r}")
+    driver = ScriptedDriver(patient_id, seed=seed, items=items)
+    duration = driver.duration_s if seconds is None else min(float(seconds), driver.duration_s)
+    if not duration > 0:
+        raise ValueError(f"--seconds must be positive, got {seconds!r}")
+    scene = InterviewScene()
+    face = face_module.PatientFace(scene.model)
+    # A stable per-patient default look (str hash is salted per process, crc32 is not).
+    key = appearance or sorted(face_module.APPEARANCES)[zlib.crc32(patient_id.encode()) % len(face_module.APPEARANCES)]
+    if key not in face_module.APPEARANCES:
+        raise ValueError(f"unknown appearance {key!r}; choose from {sorted(face_module.APPEARANCES)}")
+    face_module.apply_appearance(scene.model, face_module.APPEARANCES[key])
+    scene.before_render.append(face.upload)
+
+    audio_path = None
+    if audio and str(out).endswith(".mp4"):
+        handle, name = tempfile.mkstemp(suffix=".wav")
+        os.close(handle)
+        if synthesize_speech(driver.speech_segments(), duration, Path(name)):
+            audio_path = Path(name)
+        else:
+            Path(name).unlink(missing_ok=True)
+            notice("espeak-ng is not installed: the video is silent, with subtitles")
+    n_frames = int(round(duration * fps))
+    width, height = size
+    main_w, main_h = width, height
+    inset_w, inset_h = width // 4, height // 4
+    try:
+        with VideoWriter(out, fps=fps, size=size, audio=audio_path) as writer:
+            for k in range(n_frames):
+                t = k / fps
+                driver.advance_to(t)
+                state = driver.patient_state(t)
+                scene.set_robot(driver.twin.names, driver.twin.joint_angles())
+                face.set_weights(face_module.weights_from_aus({a: state[a] for a in face_module.AU_TO_BLENDSHAPES
+                                                               if a in state}))
+                face.set_pose(scene.data, head_yaw=state.get("head_yaw", 0.0),
+                              head_pitch=state.get("head_pitch", 0.0), head_roll=state.get("head_roll", 0.0),
+                              gaze_yaw=state.get("gaze_yaw", 0.0), gaze_pitch=state.get("gaze_pitch", 0.0),
+                              posture=state.get("posture", 0.0))
+                scene.forward()
+                views = {VIEWS[0]: scene.render(VIEWS[0], main_w, main_h),
+                         VIEWS[1]: scene.render(VIEWS[1], inset_w, inset_h),
+                         VIEWS[2]: scene.render(VIEWS[2], inset_w, inset_h)}
+                if k % max(1, int(fps)) == 0:  # the ledger summary is not free: once a second
+                    wear = driver.twin.wear.summary()["actuators"]
+                    gauges = {name: max((v for v in wear[name]["budget_share"].values() if v is not None), default=0.0)
+                              for name in WEAR_GAUGES}
+                info = driver.info_at(t)
+                frame = compose_frame(views, FrameInfo(t_s=t, title=f"patient {patient_id}", wear=gauges, **info),
+                                      size=size)
+                writer.write(frame)
+                if progress and (k % 10 == 0 or k == n_frames - 1):
+                    progress(k + 1, n_frames)
+    finally:
+        if audio_path:
+            audio_path.unlink(missing_ok=True)
+    return {"frames": n_frames, "fps": fps, "duration_s": n_frames / fps, "audio": audio_path is not None,
+            "appearance": key, "interview": driver.result}
