@@ -92,6 +92,22 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     print(f"demo: twin ran 'listening' for {tracking['seconds']:.0f} s; "
           f"worst joint tracking RMS {tracking['tracking_rms_deg_max']:.3f} deg")
     print(f"demo: logs and wear report in {out / 'twin_listening'}/ (wear.md, wear.png)")
+    from twin.render import RenderUnavailable
+
+    try:
+        from control.video import render_interview
+
+        video = out / "interview.mp4"
+        result = render_interview(args.patient, video, items=2, fps=15.0, seed=args.seed,
+                                  progress=_progress("demo: rendering the interview"),
+                                  notice=lambda line: print(f"demo: {line}"))
+    except RenderUnavailable as exc:
+        print(f"demo: no video: {exc}")
+        return 0
+    screening = result["interview"]["screening"]["phq8"]
+    print(f"demo: rendered {video} ({result['frames']} frames, {result['duration_s']:.0f} s) of patient "
+          f"{args.patient}: first 2 items, "
+          f"PHQ-8 P(positive) so far {screening['p_positive']:.2f}")
     return 0
 
 
@@ -197,6 +213,29 @@ def _cmd_bench_dialogue(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_render(args: argparse.Namespace) -> int:
+    from control.video import render_interview
+
+    result = render_interview(args.patient, args.out, seconds=args.seconds, size=_size(args.size), fps=args.fps,
+                              seed=args.seed, items=args.items, appearance=args.appearance,
+                              audio=not args.no_audio, progress=_progress(f"render {args.patient}"),
+                              notice=lambda line: print(f"ameca-sim: {line}", file=sys.stderr))
+    print(f"wrote {args.out}: {result['frames']} frames at {result['fps']:g} fps "
+          f"({result['duration_s']:.1f} s, appearance {result['appearance']}, "
+          f"{'with' if result['audio'] else 'without'} speech)")
+    return 0
+
+
+def _cmd_bench_render(args: argparse.Namespace) -> int:
+    from twin.bench import bench_render
+
+    result = bench_render(frames=args.frames, size=_size(args.size))
+    print(f"composite_frames_per_second: {result['composite_fps']:.2f}")
+    print(f"bare_renderer_frames_per_second: {result['bare_fps']:.2f}")
+    print(f"pipeline_cost_vs_bare_render: {result['ratio']:.3f}")
+    return 0
+
+
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
@@ -215,6 +254,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", default="renders/demo", help="output folder (default renders/demo)")
     demo.add_argument("--seconds", type=_positive_float, default=60.0)
     demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--patient", default="S012", help="patient of the rendered interview")
     demo.set_defaults(func=_cmd_demo)
 
     twin = sub.add_parser("twin", help="the physical twin").add_subparsers(
@@ -267,6 +307,18 @@ def build_parser() -> argparse.ArgumentParser:
     interview.add_argument("--out", required=True, help="output folder")
     interview.set_defaults(func=_cmd_interview)
 
+    render = sub.add_parser("render", help="render a scripted interview to a video")
+    render.add_argument("--patient", required=True, help="patient id, e.g. S012")
+    render.add_argument("--seconds", type=_positive_float, default=None, help="cut the video at this length")
+    render.add_argument("--items", type=int, default=2, help="questionnaire items to play (default 2; 25 for all)")
+    render.add_argument("--size", default="960x540", help="WIDTHxHEIGHT (default 960x540)")
+    render.add_argument("--fps", type=_positive_float, default=30.0)
+    render.add_argument("--seed", type=int, default=0)
+    render.add_argument("--appearance", default=None, help="patient look preset (default: one per patient)")
+    render.add_argument("--no-audio", action="store_true", help="skip espeak-ng speech even where installed")
+    render.add_argument("--out", required=True, help="output .mp4 (or .gif)")
+    render.set_defaults(func=_cmd_render)
+
     bench = sub.add_parser("bench", help="speed benchmarks").add_subparsers(
         dest="bench_command", required=True, parser_class=_Parser)
     bench_twin = bench.add_parser("twin", help="full twin loop vs raw mujoco.rollout")
@@ -278,6 +330,10 @@ def build_parser() -> argparse.ArgumentParser:
     bench_dialogue.add_argument("--interviews", type=int, default=50)
     bench_dialogue.add_argument("--seed", type=int, default=0)
     bench_dialogue.set_defaults(func=_cmd_bench_dialogue)
+    bench_render = bench.add_parser("render", help="composite video pipeline vs a bare mujoco.Renderer loop")
+    bench_render.add_argument("--frames", type=int, default=60)
+    bench_render.add_argument("--size", default="960x540")
+    bench_render.set_defaults(func=_cmd_bench_render)
     return parser
 
 

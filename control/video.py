@@ -29,7 +29,8 @@ from twin.runtime import Twin
 
 # Where the patient's eyes are in the interview scene (models/patient places them there).
 PATIENT_EYES = (1.1, 0.0, 1.17)
-VIEWS = ("over_robot", "over_patient", "wide")
+# Main view first (the two-shot), then the insets: the robot's face and the patient's face.
+VIEWS = ("wide", "over_patient", "over_robot")
 WEAR_GAUGES = ("neck_upper_pitch", "eye_left_yaw", "lid_upper_left", "jaw_pitch")
 
 
@@ -140,7 +141,7 @@ def render_interview(patient_id: str, out: str | os.PathLike[str], *, seconds: f
                      notice: Callable[[str], None] = print) -> dict:
     """Render a scripted interview of ``patient_id`` to ``out`` (.mp4, or .gif)."""
     from twin import face as face_module
-    from twin.render import FrameInfo, compose_frame
+    from twin.render import FrameInfo, compose_frame, view_slots
     from twin.scene import InterviewScene
     from twin.video import VideoWriter, synthesize_speech
 
@@ -169,9 +170,7 @@ def render_interview(patient_id: str, out: str | os.PathLike[str], *, seconds: f
             Path(name).unlink(missing_ok=True)
             notice("espeak-ng is not installed: the video is silent, with subtitles")
     n_frames = int(round(duration * fps))
-    width, height = size
-    main_w, main_h = width, height
-    inset_w, inset_h = width // 4, height // 4
+    slots = view_slots(size, len(VIEWS))
     try:
         with VideoWriter(out, fps=fps, size=size, audio=audio_path) as writer:
             for k in range(n_frames):
@@ -186,9 +185,7 @@ def render_interview(patient_id: str, out: str | os.PathLike[str], *, seconds: f
                               gaze_yaw=state.get("gaze_yaw", 0.0), gaze_pitch=state.get("gaze_pitch", 0.0),
                               posture=state.get("posture", 0.0))
                 scene.forward()
-                views = {VIEWS[0]: scene.render(VIEWS[0], main_w, main_h),
-                         VIEWS[1]: scene.render(VIEWS[1], inset_w, inset_h),
-                         VIEWS[2]: scene.render(VIEWS[2], inset_w, inset_h)}
+                views = {camera: scene.render(camera, w, h) for camera, (_, _, w, h) in zip(VIEWS, slots)}
                 if k % max(1, int(fps)) == 0:  # the ledger summary is not free: once a second
                     wear = driver.twin.wear.summary()["actuators"]
                     gauges = {name: max((v for v in wear[name]["budget_share"].values() if v is not None), default=0.0)
