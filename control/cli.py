@@ -98,7 +98,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         from control.video import render_interview
 
         video = out / "interview.mp4"
-        result = render_interview(args.patient, video, items=2, fps=15.0, seed=args.seed,
+        # Two items, 12 fps, at most 20 s: about two minutes of software rendering on 2 cores.
+        result = render_interview(args.patient, video, items=2, fps=12.0, seconds=20.0, seed=args.seed,
                                   progress=_progress("demo: rendering the interview"),
                                   notice=lambda line: print(f"demo: {line}"))
     except RenderUnavailable as exc:

@@ -52,7 +52,8 @@ class ScriptedDriver:
         self.agent = PatientAgent(self.patient, rng)
         self.interview = Interview(self.agent, rng, InterviewConfig(max_items=items))
         self.result = self.interview.run()
-        self.segments = [Segment(float(a), float(b), kind, text) for a, b, kind, text in self.interview.timeline]
+        self.segments = sorted((Segment(float(a), float(b), kind, text) for a, b, kind, text in self.interview.timeline),
+                               key=lambda seg: seg.start_s)
         self.duration_s = float(self.result["duration_s"]) + 1.0
         self.action = self.interview.action
         self.twin = Twin.create(seed=seed, log_hz=None)
@@ -115,6 +116,16 @@ class ScriptedDriver:
         for seg in self.segments:
             if seg.kind in ("robot", "patient") and seg.start_s <= t <= seg.end_s + 0.4:
                 speaker, subtitle = seg.kind, seg.text
+        if speaker == "patient":  # the answer so far, not only its latest speech unit
+            answer: list[str] = []
+            for seg in self.segments:
+                if seg.start_s > t:
+                    break
+                if seg.kind == "robot":
+                    answer = []
+                elif seg.kind == "patient":
+                    answer.append(seg.text)
+            subtitle = " ".join(answer[-4:])
         rapport = self.interview.rapport_trace[0][1]
         for when, value in self.interview.rapport_trace:
             if when <= t:

@@ -87,7 +87,7 @@ def bench_render(frames: int = 60, size: tuple[int, int] = (960, 540)) -> dict[s
     data = mujoco.MjData(scene.model)
 
     def bare() -> None:
-        for k in range(frames):
+        for _ in range(frames):
             mujoco.mj_kinematics(scene.model, data)
             mujoco.mj_camlight(scene.model, data)
             for camera, (_, _, w, h) in zip(cameras, slots):

@@ -94,3 +94,49 @@ def test_snapshot_renders_or_skips(tmp_path):
     image = iio.imread(out)
     assert image.shape == (120, 320, 3)
     assert image.std() > 10  # not a blank frame
+
+
+def _skip_without_gl():
+    from twin.render import RenderUnavailable, check_gl
+
+    try:
+        check_gl()
+    except RenderUnavailable as exc:
+        pytest.skip(f"rendering impossible here: {exc}")
+
+
+def test_render_writes_a_decodable_deterministic_video(tmp_path, capsys):
+    _skip_without_gl()
+    import imageio.v3 as iio
+
+    outs = []
+    for name in ("a.mp4", "b.mp4"):
+        out = tmp_path / name
+        assert main(["render", "--patient", "S012", "--seconds", "1.5", "--fps", "8", "--size", "320x180",
+                     "--seed", "4", "--out", str(out)]) == 0
+        outs.append(out)
+    frames = [np.stack(list(iio.imiter(o))) for o in outs]
+    assert frames[0].shape == (12, 180, 320, 3)
+    assert frames[0].std() > 10  # not blank
+    np.testing.assert_array_equal(frames[0], frames[1])  # same seed, same frames
+    assert "12 frames at 8 fps" in capsys.readouterr().out
+
+
+def test_render_without_gl_fails_with_the_clear_error(tmp_path, monkeypatch):
+    import twin.render as render
+
+    def no_gl(model, width, height):
+        raise render.RenderUnavailable("no OpenGL context for off-screen rendering (tried egl: x; osmesa: y)")
+
+    monkeypatch.setattr(render, "make_renderer", no_gl)
+    result_code = main(["render", "--patient", "S012", "--seconds", "0.5", "--fps", "4", "--size", "320x180",
+                        "--out", str(tmp_path / "x.mp4")])
+    assert result_code == 2
+    assert not (tmp_path / "x.mp4").exists()
+
+
+def test_bench_render_prints_the_ratio(capsys):
+    _skip_without_gl()
+    assert main(["bench", "render", "--frames", "3", "--size", "320x180"]) == 0
+    values = dict(line.split(": ") for line in capsys.readouterr().out.strip().splitlines())
+    assert {"composite_frames_per_second", "bare_renderer_frames_per_second", "pipeline_cost_vs_bare_render"} <= set(values)

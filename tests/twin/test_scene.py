@@ -62,13 +62,13 @@ def test_builds_and_steps_without_warnings(model, capfd):
 
 def test_robot_names_match_the_robot_model(model):
     robot = mujoco.MjModel.from_xml_path(str(ROBOT_XML))
-    O = mujoco.mjtObj
-    for obj, n, n_scene in ((O.mjOBJ_ACTUATOR, robot.nu, model.nu), (O.mjOBJ_SITE, robot.nsite, model.nsite)):
+    obj_type = mujoco.mjtObj
+    for obj, n, n_scene in ((obj_type.mjOBJ_ACTUATOR, robot.nu, model.nu), (obj_type.mjOBJ_SITE, robot.nsite, model.nsite)):
         assert _names(model, obj, n_scene) == _names(robot, obj, n)
-    robot_joints = _names(robot, O.mjOBJ_JOINT, robot.njnt)
-    scene_joints = _names(model, O.mjOBJ_JOINT, model.njnt)
+    robot_joints = _names(robot, obj_type.mjOBJ_JOINT, robot.njnt)
+    scene_joints = _names(model, obj_type.mjOBJ_JOINT, model.njnt)
     assert [j for j in scene_joints if not j.startswith("patient_")] == robot_joints
-    assert set(_names(robot, O.mjOBJ_CAMERA, robot.ncam)) <= set(_names(model, O.mjOBJ_CAMERA, model.ncam))
+    assert set(_names(robot, obj_type.mjOBJ_CAMERA, robot.ncam)) <= set(_names(model, obj_type.mjOBJ_CAMERA, model.ncam))
     # same joint ranges, so angles copied from the twin stay valid
     for j in robot_joints:
         a, b = robot.joint(j), model.joint(j)
