@@ -63,18 +63,8 @@ FACE_SHIFT = 0.003      # the face sits this much behind the eyes' nominal depth
 CAVITY["pos"] = (CAVITY["pos"][0] + FACE_SHIFT, *CAVITY["pos"][1:])
 TEETH["pos"] = (TEETH["pos"][0] + FACE_SHIFT, *TEETH["pos"][1:])
 
-NAMES = (
-    "browDownLeft", "browDownRight", "browInnerUp", "browOuterUpLeft", "browOuterUpRight",
-    "cheekSquintLeft", "cheekSquintRight", "eyeBlinkLeft", "eyeBlinkRight",
-    "eyeSquintLeft", "eyeSquintRight", "eyeWideLeft", "eyeWideRight",
-    "noseSneerLeft", "noseSneerRight", "jawOpen", "mouthClose",
-    "mouthSmileLeft", "mouthSmileRight", "mouthFrownLeft", "mouthFrownRight",
-    "mouthDimpleLeft", "mouthDimpleRight", "mouthStretchLeft", "mouthStretchRight",
-    "mouthUpperUpLeft", "mouthUpperUpRight", "mouthLowerDownLeft", "mouthLowerDownRight",
-    "mouthShrugLower", "mouthShrugUpper", "mouthFunnel", "mouthPucker",
-    "mouthRollLower", "mouthRollUpper",
-)
-
+# The shape list lives once, in twin.face (which reads what this script writes).
+from twin.face import BLENDSHAPES as NAMES  # noqa: E402
 
 # ----------------------------------------------------------------------------------------------
 # Signed-distance primitives (vectorised over (..., 3) arrays)
