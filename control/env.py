@@ -1,0 +1,368 @@
+"""The event-level RL environment of DESIGN.md ("Decision problem"): one screening interview,
+one item per step, the robot choosing a 5-D timing rule for each turn.
+
+Every metric comes from what happened in the turn, played by the shared patient model
+(``dialogue.patient.PatientAgent``), the turn-taking simulator (``dialogue.turns.simulate_turn``)
+and the interpreter (``dialogue.interpreter.interpret``): interruptions, awkward waits, good or
+bad backchannels and immediacy fit move the patient's latent rapport; rapport changes disclosure
+(vague answers, under-reporting); vague or truncated answers lower the interpreter's confidence,
+which triggers clarifications and, in the end, changes the screening outcome.
+
+Importing this module registers ``AmecaInterview-v0`` with Gymnasium.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from dialogue.cohort import Cohort, generate_cohort
+from dialogue.instruments import PCLC, PCLC_CUTPOINT, PHQ8, PHQ8_CUTPOINT, Item
+from dialogue.interpreter import interpret
+from dialogue.patient import RAPPORT_GAZE_GAIN, RAPPORT_SMILE_GAIN, Answer, PatientAgent, count_syllables
+from dialogue.turns import ACTION_HIGH, ACTION_LOW, AWKWARD_AFTER_S, OVERLAP_YIELD_S, TimingAction, simulate_turn
+
+ENV_ID = "AmecaInterview-v0"
+ITEMS: tuple[Item, ...] = PHQ8.items + PCLC.items  # 8 + 17 = 25 steps
+N_STEPS = len(ITEMS)
+METRIC_NAMES = ("coverage", "rapport", "balance", "pace", "wait_efficiency", "latency_alignment",
+                "overlap_free", "clarity", "cut_consistency", "backchannel_precision")
+FEATURE_NAMES = ("onset_latency", "mean_pause", "speech_rate", "affect", "gaze_aversion", "head_motion",
+                 "pitch_variability", "confidence", "rapport_proxy", "progress")
+# Which features a dropped modality blanks (confidence comes from the text, progress from the
+# interview: never masked; the rapport proxy is read from the face: smiles and gaze).
+MODALITIES = {"audio": (0, 1, 2, 6), "face": (3, 4, 8), "pose": (5,)}
+
+# --- Assumptions (each named once) ---------------------------------------------------------------
+CLARIFY_BELOW = 0.6  # the interview's rule: ask again when the interpreter is less sure than this
+ROBOT_WORDS_PER_S = 2.5  # as dialogue.interview
+CLARIFY_PROMPT = "Could you tell me a little more precisely how much that has been the case?"
+COMFORTABLE_GAP_S = 1.0  # pace target: the full answer plus a comfortable 1 s gap
+LATENCY_FLOOR_S = 0.2  # shortest gap humans produce between turns (~0.2 s)
+LATENCY_SCALE_S = 0.75  # alignment falls to 1/e at this mismatch from the patient's own latency
+# Feature noise: what a perception stack gets wrong after one turn.
+AFFECT_NOISE_SD = 0.15  # AU units
+GAZE_NOISE_SD = 0.05  # share of time
+LOG_NOISE_SD = 0.15  # multiplicative (lognormal sigma) noise on head-motion energy, pitch variability
+RAPPORT_PROXY_SD = 0.08
+# Normalisation ranges, mapping each feature onto [0, 1] (clipped).
+ONSET_MAX_S, PAUSE_MAX_S = 3.0, 2.0
+RATE_RANGE_SPS = (2.0, 6.5)
+AFFECT_RANGE = (-1.0, 1.0)  # AU12 - AU04
+LOG10_HEAD_RANGE = (-4.0, 0.0)  # rad^2/s^2
+PITCH_VAR_MAX_ST = 6.0
+
+
+@lru_cache(maxsize=8)
+def _cohort(n: int, seed: int) -> Cohort:
+    return generate_cohort(n, seed)
+
+
+def _unit(x: float, lo: float, hi: float) -> float:
+    return min(1.0, max(0.0, (float(x) - lo) / (hi - lo)))
+
+
+@lru_cache(maxsize=1 << 16)
+def _read(text: str, instrument: str, item: Item):
+    """``interpret`` is a pure function of its arguments and answers reuse phrase banks: cache it."""
+    return interpret(text, instrument, item)
+
+
+def _combine(prior: np.ndarray, evidence: np.ndarray) -> np.ndarray:
+    product = prior * evidence
+    total = product.sum()
+    return evidence if total <= 0 else product / total
+
+
+class AmecaInterviewEnv(gym.Env):
+    """A PHQ-8 + PCL-C screening interview with a simulated patient, one item per step.
+
+    Each step plays one item at event level: the patient answers in speech units
+    (``PatientAgent.answer``), the robot handles the turn with the step's timing rule
+    (``simulate_turn``), the patient reacts (interruption, awkward wait beyond 1.5 s, good and bad
+    backchannels, immediacy fit move its latent rapport), the interpreter reads the words the
+    robot heard, and when its confidence is under 0.6 one clarification is asked (a second
+    exchange under the same rule; its time counts and ``clarity`` drops to 0).
+
+    Action space
+        ``Box(low=[10, 3, 0.40, 0.00, 0.85], high=[24, 9, 0.85, 0.70, 1.15], (5,), float32)``:
+        target response latency (deciseconds), maximum wait before intervening (s), backchannel
+        rate, interruption tolerance, immediacy gain. Actions outside the box are clipped to it
+        (the clipped action is ``info["action"]``); an action with a NaN or infinite entry, or
+        of the wrong shape, raises ``ValueError``.
+
+    Observation space
+        ``Box(0, 1, (20,), float32)`` = ``[x_t ‖ w]``. ``x_t`` (``FEATURE_NAMES``), what a robot
+        perceives after the turn, each mapped onto [0, 1] and clipped: onset latency of this
+        answer (/3 s); mean pause between its heard units (/2 s; the last value is kept when the
+        answer had no pause); speech rate ((sps - 2) / 4.5); affect, AU12 - AU04 of the
+        patient's profile with the rapport-driven smile shift and noise ((a + 1) / 2); gaze
+        aversion (profile share plus the rapport-driven part, noisy); head-motion energy
+        ((log10 + 4) / 4, noisy); pitch variability (/6 st, noisy); interpreter confidence on
+        the last answer; a rapport proxy (rapport + N(0, 0.08)); progress t/25. At ``reset`` the
+        features are those of a greeting exchange: noisy draws around the patient's profile,
+        confidence 0, progress 0. ``w``: the 10 preference weights (sum 1).
+
+    Reward
+        ``r_t = <w, m_t>`` with ``m_t`` the 10 metrics of ``METRIC_NAMES``, each in [0, 1]:
+
+        * coverage: 1 when the item ends with a usable level (interpreter ``level`` not None), else 0.
+        * rapport: the patient's latent rapport after the item.
+        * balance: 1 - |E[level | posterior] - true level| / (scale range): severity read neither
+          low (under-reporting, vague answers) nor high.
+        * pace: min(1, T* / T), T = time from the end of the question to the robot's next words
+          (plus the clarification exchange, if any), T* = the full answer (onset, all units and
+          pauses) plus a comfortable 1 s gap.
+        * wait_efficiency: 1 - wasted wait / max wait (mean over the item's exchanges).
+        * latency_alignment: exp(-|gap - tau| / 0.75 s), gap the robot's response gap, tau the
+          patient's own onset latency on that answer (floored at 0.2 s): partners converge on
+          each other's timing, ~0.2-1 s in fluent talk, longer with slow speakers.
+        * overlap_free: 1 - overlap / 0.6 s (the longest the patient talks over the robot).
+        * clarity: 0 if a clarification had to be asked, else 1.
+        * cut_consistency: share of the item's exchanges the robot did not interrupt mid-answer.
+        * backchannel_precision: well-timed backchannels / all backchannels (1 when none).
+
+    Episode end
+        ``terminated`` after the 25th item (PHQ-8 items 1-8, then PCL-C items 1-17); never
+        truncated. The last ``info`` adds ``"screening"``: the PHQ-8 and PCL-C totals of the
+        per-item most likely levels against the true totals and the screening decision
+        (positive at PHQ-8 >= 10, PCL-C >= 44) against the truth.
+
+    Arguments
+        split: "train" (default) or "heldout": which cohort patients are sampled.
+        preference: "dirichlet" (default, w ~ Dirichlet(1) each episode), "fixed" (uniform
+            0.1) or an array of 10 non-negative weights (normalised to sum 1).
+        modality_dropout: p in [0, 1]; at each step each of audio / face / pose is dropped with
+            probability p: its features are 0 and ``info["kappa"][modality]`` is 0 (1 otherwise).
+        cohort: a ``Cohort`` to draw from (default ``generate_cohort(n_patients, cohort_seed)``).
+        reset options: ``{"split": ..., "modality_dropout": ..., "patient_id": ...}`` override
+        the arguments for that episode.
+
+    ``info`` carries every metric by name, the metric vector, ``wasted_wait_s``, ``overlap_s``,
+    ``clarification`` (bool), ``interrupted``, ``response_gap_s``, ``rapport``, ``kappa``,
+    ``item`` and ``patient_id``. ``reset(seed=...)`` fully determines the episode: every draw
+    comes from generators spawned from ``self.np_random``.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, split: str = "train", preference="dirichlet", modality_dropout: float = 0.0,
+                 cohort: Cohort | None = None, n_patients: int = 276, cohort_seed: int = 0) -> None:
+        super().__init__()
+        self.cohort = cohort if cohort is not None else _cohort(int(n_patients), int(cohort_seed))
+        self.split = self._check_split(split)
+        self.modality_dropout = self._check_p(modality_dropout)
+        self._preference = self._check_preference(preference)
+        self.action_space = spaces.Box(ACTION_LOW.astype(np.float32), ACTION_HIGH.astype(np.float32), dtype=np.float32)
+        self.observation_space = spaces.Box(0.0, 1.0, shape=(20,), dtype=np.float32)
+        self._pools = {"train": self.cohort.train(), "heldout": self.cohort.heldout()}
+        self.patient = None
+        self.agent: PatientAgent | None = None
+        self.t = 0
+
+    # -- argument checks ---------------------------------------------------------------------------
+
+    @staticmethod
+    def _check_split(split: str) -> str:
+        if split not in ("train", "heldout"):
+            raise ValueError(f"split must be 'train' or 'heldout', got {split!r}")
+        return split
+
+    @staticmethod
+    def _check_p(p) -> float:
+        p = float(p)
+        if not (math.isfinite(p) and 0.0 <= p <= 1.0):
+            raise ValueError(f"modality_dropout must be in [0, 1], got {p!r}")
+        return p
+
+    @staticmethod
+    def _check_preference(preference):
+        if isinstance(preference, str):
+            if preference not in ("dirichlet", "fixed"):
+                raise ValueError(f"preference must be 'dirichlet', 'fixed' or 10 weights, got {preference!r}")
+            return preference
+        w = np.asarray(preference, dtype=float)
+        if w.shape != (10,) or not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() <= 0:
+            raise ValueError("preference weights must be 10 finite non-negative numbers, not all 0")
+        return w / w.sum()
+
+    # -- gymnasium API ---------------------------------------------------------------------------
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        split = self._check_split(options.get("split", self.split))
+        self._p_drop = self._check_p(options.get("modality_dropout", self.modality_dropout))
+        if "patient_id" in options:
+            self.patient = self.cohort.get(options["patient_id"])
+        else:
+            pool = self._pools[split]
+            if not pool:
+                raise ValueError(f"the cohort has no {split} patients")
+            self.patient = pool[int(self.np_random.integers(len(pool)))]
+        patient_rng, self._turn_rng, self._obs_rng, self._drop_rng = self.np_random.spawn(4)
+        self.agent = PatientAgent(self.patient, patient_rng)
+        if isinstance(self._preference, str):
+            self.w = (np.full(10, 0.1) if self._preference == "fixed"
+                      else self.np_random.dirichlet(np.ones(10)))
+        else:
+            self.w = self._preference.copy()
+        self.t = 0
+        self._posteriors: list[np.ndarray] = []
+        prof = self.patient.profile
+        rng = self._obs_rng
+        pauses = rng.lognormal(math.log(max(prof.pause_s, 1e-3)), 0.2)
+        self._last_pause = float(pauses)
+        greeting = {"onset": prof.onset_latency_s * rng.lognormal(0.0, 0.2), "pause": self._last_pause,
+                    "rate": prof.speech_rate_sps * rng.lognormal(0.0, 0.08), "confidence": 0.0}
+        obs, kappa = self._observe(greeting)
+        return obs, {"patient_id": self.patient.id, "kappa": kappa, "w": self.w.copy()}
+
+    def step(self, action):
+        if self.agent is None:
+            raise RuntimeError("call reset() before step()")
+        if self.t >= N_STEPS:
+            raise RuntimeError("the episode has ended; call reset()")
+        values = np.asarray(action, dtype=float)
+        if values.shape != (5,):
+            raise ValueError(f"an action is 5 numbers, got shape {values.shape}")
+        if not np.all(np.isfinite(values)):
+            raise ValueError(f"an action must be finite, got {values.tolist()}")
+        rule = TimingAction.from_array(values)  # clips into the box
+        item = ITEMS[self.t]
+        instrument = PHQ8 if item.instrument == "phq8" else PCLC
+
+        first = self._exchange(item, self.agent.answer(item), rule)
+        exchanges = [first]
+        posterior = first["posterior"]
+        clarification = first["confidence"] < CLARIFY_BELOW
+        if clarification:
+            second = self._exchange(item, self.agent.clarify(item), rule)
+            second["duration_s"] += len(CLARIFY_PROMPT.split()) / ROBOT_WORDS_PER_S
+            exchanges.append(second)
+            posterior = _combine(posterior, second["posterior"])
+        self._posteriors.append(posterior)
+        last = exchanges[-1]
+        levels = np.asarray(instrument.levels, dtype=float)
+        true = float(first["true_level"])
+        usable = last["level"] is not None or (clarification and first["level"] is not None)
+        target = sum(e["natural_s"] for e in exchanges) + COMFORTABLE_GAP_S * len(exchanges)
+        spent = sum(e["duration_s"] for e in exchanges)
+        good = sum(e["good_backchannels"] for e in exchanges)
+        total_bc = sum(e["backchannels"] for e in exchanges)
+        wasted = sum(e["wasted_wait_s"] for e in exchanges)
+        overlap = sum(e["overlap_s"] for e in exchanges)
+        metrics = np.array([
+            1.0 if usable else 0.0,
+            self.agent.rapport,
+            1.0 - abs(float(posterior @ levels) - true) / (levels[-1] - levels[0]),
+            min(1.0, target / spent) if spent > 0 else 1.0,
+            1.0 - wasted / (rule.max_wait_s * len(exchanges)),
+            float(np.mean([math.exp(-abs(e["response_gap_s"] - max(e["onset_s"], LATENCY_FLOOR_S))
+                                    / LATENCY_SCALE_S) for e in exchanges])),
+            1.0 - overlap / (OVERLAP_YIELD_S * len(exchanges)),
+            0.0 if clarification else 1.0,
+            float(np.mean([0.0 if e["interrupted"] else 1.0 for e in exchanges])),
+            good / total_bc if total_bc else 1.0,
+        ])
+        metrics = np.clip(metrics, 0.0, 1.0)
+        reward = float(self.w @ metrics)
+        self.t += 1
+        obs, kappa = self._observe({"onset": last["onset_s"], "pause": last["mean_pause_s"],
+                                    "rate": last["rate_sps"], "confidence": float(np.max(posterior))})
+        terminated = self.t >= N_STEPS
+        info = {name: float(v) for name, v in zip(METRIC_NAMES, metrics)}
+        info.update(metrics=metrics, wasted_wait_s=float(wasted), overlap_s=float(overlap),
+                    clarification=bool(clarification), interrupted=any(e["interrupted"] for e in exchanges),
+                    response_gap_s=float(last["response_gap_s"]), rapport=float(self.agent.rapport),
+                    kappa=kappa, item=f"{item.instrument}:{item.number}", patient_id=self.patient.id,
+                    action=rule.to_array())
+        if terminated:
+            info["screening"] = self._screening()
+        return obs, reward, terminated, False, info
+
+    # -- one exchange -----------------------------------------------------------------------------
+
+    def _exchange(self, item: Item, answer: Answer, rule: TimingAction) -> dict:
+        durations = [u.duration_s for u in answer.units]
+        turn = simulate_turn(answer.pauses_s, answer.pause_cues, answer.end_cue, durations,
+                             answer.onset_latency_s, rule, self._turn_rng)
+        agent = self.agent
+        if turn.interrupted:
+            agent.react("interrupted")
+        if turn.response_gap_s > AWKWARD_AFTER_S:
+            agent.react("awkward_wait", turn.response_gap_s - AWKWARD_AFTER_S)
+        for _ in range(turn.good_backchannels):
+            agent.react("good_backchannel")
+        for _ in range(turn.backchannels - turn.good_backchannels):
+            agent.react("bad_backchannel")
+        agent.react("immediacy", rule.immediacy_gain)
+        heard_units = answer.units[:turn.units_heard]
+        heard = " ".join(u.text for u in heard_units)
+        reading = _read(heard, item.instrument, item)
+        heard_pauses = answer.pauses_s[:max(turn.units_heard - 1, 0)]
+        speech_s = sum(u.duration_s for u in heard_units)
+        return {"posterior": np.asarray(reading.posterior, dtype=float), "confidence": reading.confidence,
+                "level": reading.level, "true_level": answer.true_level, "interrupted": turn.interrupted,
+                "overlap_s": turn.overlap_s, "wasted_wait_s": turn.wasted_wait_s,
+                "response_gap_s": turn.response_gap_s, "backchannels": turn.backchannels,
+                "good_backchannels": turn.good_backchannels, "duration_s": turn.duration_s,
+                "natural_s": answer.onset_latency_s + sum(durations) + sum(answer.pauses_s),
+                "onset_s": answer.onset_latency_s,
+                "mean_pause_s": float(np.mean(heard_pauses)) if heard_pauses else None,
+                "rate_sps": sum(count_syllables(u.text) for u in heard_units) / speech_s if speech_s > 0 else None}
+
+    # -- observation ------------------------------------------------------------------------------
+
+    def _observe(self, heard: dict) -> tuple[np.ndarray, dict]:
+        prof, agent, rng = self.patient.profile, self.agent, self._obs_rng
+        shift = agent.rapport - agent.baseline_rapport
+        if heard["pause"] is not None:
+            self._last_pause = heard["pause"]
+        rate = heard["rate"] if heard["rate"] is not None else prof.speech_rate_sps
+        affect = prof.au_mean["AU12"] - prof.au_mean["AU04"] + RAPPORT_SMILE_GAIN * shift \
+            + rng.normal(0.0, AFFECT_NOISE_SD)
+        gaze = prof.gaze_aversion - RAPPORT_GAZE_GAIN * shift + rng.normal(0.0, GAZE_NOISE_SD)
+        head = max(prof.head_motion_energy, 1e-6) * rng.lognormal(0.0, LOG_NOISE_SD)
+        pitch = prof.pitch_variability_st * rng.lognormal(0.0, LOG_NOISE_SD)
+        proxy = agent.rapport + rng.normal(0.0, RAPPORT_PROXY_SD)
+        x = np.array([_unit(heard["onset"], 0.0, ONSET_MAX_S), _unit(self._last_pause, 0.0, PAUSE_MAX_S),
+                      _unit(rate, *RATE_RANGE_SPS), _unit(affect, *AFFECT_RANGE), _unit(gaze, 0.0, 1.0),
+                      _unit(math.log10(head), *LOG10_HEAD_RANGE), _unit(pitch, 0.0, PITCH_VAR_MAX_ST),
+                      float(np.clip(heard["confidence"], 0.0, 1.0)), _unit(proxy, 0.0, 1.0), self.t / N_STEPS])
+        drops = self._drop_rng.random(len(MODALITIES)) < self._p_drop
+        kappa = {}
+        for dropped, (name, index) in zip(drops, MODALITIES.items()):
+            kappa[name] = 0.0 if dropped else 1.0
+            if dropped:
+                x[list(index)] = 0.0
+        obs = np.concatenate([x, self.w]).astype(np.float32)
+        return np.clip(obs, 0.0, 1.0), kappa
+
+    # -- screening outcome ------------------------------------------------------------------------
+
+    def _screening(self) -> dict:
+        out = {}
+        for instrument, truth, cut, start in ((PHQ8, self.patient.phq8, PHQ8_CUTPOINT, 0),
+                                              (PCLC, self.patient.pclc, PCLC_CUTPOINT, len(PHQ8.items))):
+            posteriors = self._posteriors[start:start + len(instrument.items)]
+            levels = np.asarray(instrument.levels)
+            total = int(sum(levels[int(np.argmax(p))] for p in posteriors))
+            true_total = int(sum(truth))
+            out[instrument.name] = {"map_total": total, "true_total": true_total, "error": total - true_total,
+                                    "cutpoint": cut, "positive": total >= cut, "true_positive": true_total >= cut,
+                                    "correct": (total >= cut) == (true_total >= cut)}
+        return out
+
+
+def register() -> None:
+    """Register ``AmecaInterview-v0`` once (importing this module does it)."""
+    if ENV_ID not in gym.envs.registry:
+        gym.register(id=ENV_ID, entry_point="control.env:AmecaInterviewEnv", max_episode_steps=None)
+
+
+register()
