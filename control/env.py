@@ -24,7 +24,14 @@ from dialogue.cohort import Cohort, generate_cohort
 from dialogue.instruments import PCLC, PCLC_CUTPOINT, PHQ8, PHQ8_CUTPOINT, Item
 from dialogue.interpreter import interpret
 from dialogue.patient import RAPPORT_GAZE_GAIN, RAPPORT_SMILE_GAIN, Answer, PatientAgent, count_syllables
-from dialogue.turns import ACTION_HIGH, ACTION_LOW, AWKWARD_AFTER_S, OVERLAP_YIELD_S, TimingAction, simulate_turn
+from dialogue.turns import (
+    ACTION_HIGH,
+    ACTION_LOW,
+    AWKWARD_AFTER_S,
+    OVERLAP_YIELD_S,
+    TimingAction,
+    simulate_turn,
+)
 
 ENV_ID = "AmecaInterview-v0"
 ITEMS: tuple[Item, ...] = PHQ8.items + PCLC.items  # 8 + 17 = 25 steps

@@ -16,9 +16,10 @@ How the reference reads the patient model (``dialogue.turns`` / ``dialogue.patie
   their end cues are weaker and a strict threshold leaves the robot waiting out the maximum.
 * Maximum wait. Only a pause longer than the maximum wait (>= 3 s) or a missed end cue
   reaches it: kept at 3 s, longer for patients whose mean pause is long.
-* Latency. Matched to the patient's observed onset latency (slow patients: longer latency).
-* Backchannel rate. A backchannel lands only in pauses >= 0.5 s: high for long pausers, low
-  for brisk ones.
+* Latency. Half-way toward the patient's observed onset latency above 1 s (slow patients:
+  longer latency; the pace metric charges every extra tenth, so only half the way).
+* Backchannel rate. A backchannel lands only in pauses >= 0.5 s: raised only for patients
+  whose mean pause is well above that (>= 0.8 s), low otherwise.
 * Immediacy. Gaze-avoidant patients (estimated from observed gaze aversion, the cohort's
   percentile definition) prefer less; offering a little less than preferred is the safer side.
 """
@@ -30,7 +31,7 @@ from collections.abc import Callable
 import numpy as np
 from scipy.special import ndtr
 
-from control.env import MODALITIES, PAUSE_MAX_S, PITCH_VAR_MAX_ST, ONSET_MAX_S
+from control.env import MODALITIES, ONSET_MAX_S, PAUSE_MAX_S, PITCH_VAR_MAX_ST
 from dialogue.cohort import model_feature_moments
 from dialogue.turns import ACTION_HIGH, ACTION_LOW, CUE_THRESHOLD_AT_ZERO, CUE_THRESHOLD_SLOPE, RULE_ACTION
 
@@ -57,8 +58,8 @@ def reference_action(obs) -> np.ndarray:
     threshold = 0.5 + 0.175 * contrast + 0.015 * long_pauser
     tolerance = (CUE_THRESHOLD_AT_ZERO - threshold) / CUE_THRESHOLD_SLOPE
     max_wait = 3.0 + 3.0 * max(0.0, f["pause"] - 0.9)
-    latency_ds = 10.0 * f["onset"]
-    rate = 0.40 + 0.45 * float(np.clip((f["pause"] - 0.45) / 0.35, 0.0, 1.0))
+    latency_ds = 10.0 + 5.0 * max(0.0, f["onset"] - 1.0)  # pace penalises every 0.1 s above 1 s
+    rate = 0.45 + 0.40 * float(np.clip((f["pause"] - 0.8) / 0.5, 0.0, 1.0))
     ga_mean, ga_sd = model_feature_moments("gaze_aversion")
     gaze_avoidant = float(ndtr((f["gaze"] - ga_mean) / ga_sd))
     preferred = MEAN_PREFERRED_IMMEDIACY - 0.25 * (gaze_avoidant - 0.5)
@@ -125,3 +126,28 @@ def best_constant_action(env_factory: Callable, n_episodes: int = 16, seed: int 
                     best, best_score = trial, s
         step = step / 2
     return best.astype(np.float32), best_score
+
+
+def compare(n_train: int = 24, n_candidates: int = 48, n_heldout: int = 200, seed: int = 0) -> dict:
+    """The DESIGN.md check: reference vs best constant (searched on train) on held-out patients,
+    same episode seeds for both (paired), means with standard errors."""
+    from control.env import AmecaInterviewEnv
+
+    action, train_score = best_constant_action(AmecaInterviewEnv, n_train, seed + 100, n_candidates)
+    ref = episode_returns(reference_action, AmecaInterviewEnv, n_heldout, seed + 10_000, "heldout")
+    con = episode_returns(constant(action), AmecaInterviewEnv, n_heldout, seed + 10_000, "heldout")
+
+    def se(x: np.ndarray) -> float:
+        return float(x.std(ddof=1) / np.sqrt(len(x)))
+
+    return {"best_constant_action": action.tolist(), "best_constant_train_mean": train_score,
+            "reference_mean": float(ref.mean()), "reference_se": se(ref),
+            "constant_mean": float(con.mean()), "constant_se": se(con),
+            "paired_difference": float((ref - con).mean()), "paired_difference_se": se(ref - con),
+            "n_heldout_episodes": n_heldout}
+
+
+if __name__ == "__main__":  # python -m control.reference
+    import json
+
+    print(json.dumps(compare(), indent=2))

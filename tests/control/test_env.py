@@ -46,7 +46,7 @@ def test_25_steps_then_terminated_with_screening():
         obs, _, terminated, truncated, info = env.step(MID)
         assert env.observation_space.contains(obs)
         assert terminated == (t == N_STEPS - 1) and not truncated
-        assert info["item"] == ("phq8:%d" % (t + 1) if t < 8 else "pclc:%d" % (t - 7))
+        assert info["item"] == (f"phq8:{t + 1}" if t < 8 else f"pclc:{t - 7}")
     assert obs[9] == pytest.approx(1.0)
     screening = info["screening"]
     assert set(screening) == {"phq8", "pclc"}
