@@ -4,24 +4,24 @@ model, a search for the best constant action, and an evaluator.
 DESIGN.md asks that the reference policy beat the best constant action on held-out patients by
 a clear margin (otherwise the environment, not the learners, is wrong).
 
-How the reference reads the patient model (``dialogue.turns`` / ``dialogue.patient``):
+How the reference reads the patient model (``dialogue.turns`` / ``dialogue.patient``); the
+coefficients (``REFERENCE_PARAMS``) were tuned by coordinate search on TRAIN episodes only:
 
-* Interruption tolerance. The robot takes the turn on a prosodic cue above
-  ``0.95 - tolerance * 0.5 / 0.7``. Mid-answer pause cues lie at most at ``0.5 + 0.15 c`` and
-  end-of-turn cues at least at ``0.5 + 0.20 c``, c the prosodic contrast
-  ``clip(pitch variability / 3 st, 0.6, 1)``. The reference puts the threshold between the two
-  at the contrast it estimates from the observed pitch variability (plus a margin when the
-  patient pauses long and often, where one missed cut costs more than a slow take-over). So a
-  flat-voiced (depressed) patient gets a *higher* tolerance than a brisk, expressive one:
-  their end cues are weaker and a strict threshold leaves the robot waiting out the maximum.
-* Maximum wait. Only a pause longer than the maximum wait (>= 3 s) or a missed end cue
-  reaches it: kept at 3 s, longer for patients whose mean pause is long.
-* Latency. Half-way toward the patient's observed onset latency above 1 s (slow patients:
-  longer latency; the pace metric charges every extra tenth, so only half the way).
-* Backchannel rate. A backchannel lands only in pauses >= 0.5 s: raised only for patients
-  whose mean pause is well above that (>= 0.8 s), low otherwise.
-* Immediacy. Gaze-avoidant patients (estimated from observed gaze aversion, the cohort's
-  percentile definition) prefer less; offering a little less than preferred is the safer side.
+* Interruption tolerance. Cue noise grows as the voice flattens (pitch variability below 3 st),
+  so pause and end cues overlap for flat-voiced, depressed patients; a strict threshold then
+  waits out the maximum on most ends. Tolerance = t0 + t1 * flatness.
+* Maximum wait. Long "thinking" pauses (3-8 s for severe depression) become more frequent and
+  longer as the mean pause grows: max wait = m0 + m1 * slowness (slowness from the observed
+  mean pause), so a slow pauser is not cut off while a brisk one is not kept waiting.
+* Latency. Part of the way toward the observed onset latency above 1 s (latency alignment
+  rewards matching it, pace charges the extra time).
+* Backchannel rate. Low (0.40): backchannels too close together or too many per answer are bad.
+* Immediacy. Preferred immediacy estimated from the observed features by a least-squares fit
+  on TRAIN episodes (gaze aversion carries most of it); gaze-avoidant / vigilant patients are
+  hurt more by an over-immediate robot.
+
+Full comparison: ``python -m control.reference`` (best constant searched on train, 200 held-out
+episodes, paired).
 """
 
 from __future__ import annotations
@@ -29,11 +29,9 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from scipy.special import ndtr
 
 from control.env import MODALITIES, ONSET_MAX_S, PAUSE_MAX_S, PITCH_VAR_MAX_ST
-from dialogue.cohort import model_feature_moments
-from dialogue.turns import ACTION_HIGH, ACTION_LOW, CUE_THRESHOLD_AT_ZERO, CUE_THRESHOLD_SLOPE, RULE_ACTION
+from dialogue.turns import ACTION_HIGH, ACTION_LOW, RULE_ACTION
 
 # Population defaults used when a modality is masked (roughly the cohort's means).
 DEFAULT_ONSET_S, DEFAULT_PAUSE_S, DEFAULT_PITCH_VAR_ST, DEFAULT_GAZE = 1.0, 0.5, 2.7, 0.25
@@ -50,20 +48,30 @@ def _decode(obs: np.ndarray) -> dict:
             "gaze": obs[4] if face else DEFAULT_GAZE}
 
 
-def reference_action(obs) -> np.ndarray:
+# Coefficients of the reference rule, tuned by coordinate search on TRAIN episodes only (seeds
+# 500..539, split "train"); the DESIGN.md comparison is on held-out patients.
+IMMEDIACY_FIT = np.array([0.7092, -0.1213, -0.1088, 0.2331, -0.0349, -0.6923, 0.0375, 0.1892, -0.0601])
+IMMEDIACY_FEATURE_MEANS = np.array([0.36, 0.26, 0.48, 0.53, 0.30, 0.65, 0.45, 0.57])  # train means, for masked inputs
+REFERENCE_PARAMS = {"t0": 0.475, "t1": 0.15, "m0": 5.0, "m1": 5.0, "l1": 2.25, "r1": 0.0, "g0": 0.025, "g1": 0.85}
+
+
+def reference_action(obs, params: dict | None = None) -> np.ndarray:
     """The hand-written timing rule for the patient the observation shows (see module docstring)."""
+    p = REFERENCE_PARAMS if params is None else {**REFERENCE_PARAMS, **params}
     f = _decode(obs)
-    contrast = float(np.clip(f["pitch_var"] / 3.0, 0.6, 1.0))
-    long_pauser = float(np.clip((f["pause"] - 0.5) / 0.7, 0.0, 1.0))
-    threshold = 0.5 + 0.175 * contrast + 0.015 * long_pauser
-    tolerance = (CUE_THRESHOLD_AT_ZERO - threshold) / CUE_THRESHOLD_SLOPE
-    max_wait = 3.0 + 3.0 * max(0.0, f["pause"] - 0.9)
-    latency_ds = 10.0 + 5.0 * max(0.0, f["onset"] - 1.0)  # pace penalises every 0.1 s above 1 s
-    rate = 0.45 + 0.40 * float(np.clip((f["pause"] - 0.8) / 0.5, 0.0, 1.0))
-    ga_mean, ga_sd = model_feature_moments("gaze_aversion")
-    gaze_avoidant = float(ndtr((f["gaze"] - ga_mean) / ga_sd))
-    preferred = MEAN_PREFERRED_IMMEDIACY - 0.25 * (gaze_avoidant - 0.5)
-    gain = 0.85 + 0.30 * float(np.clip(preferred - 0.05, 0.0, 1.0))
+    flat = 1.0 - float(np.clip(f["pitch_var"] / 3.0, 0.0, 1.0))  # cue noise grows with flatness
+    slow = float(np.clip((f["pause"] - 0.4) / 0.6, 0.0, 1.5))  # thinking pauses grow with the mean pause
+    tolerance = p["t0"] + p["t1"] * flat
+    max_wait = p["m0"] + p["m1"] * slow
+    latency_ds = 10.0 + p["l1"] * max(0.0, f["onset"] - 1.0)
+    rate = 0.40 + p["r1"] * slow
+    # Preferred immediacy estimated from the observed features: a least-squares fit on TRAIN
+    # episodes (seeds 3000..3059, 25 steps each; R^2 0.28, gaze aversion carries most of it).
+    # Masked modalities fall back to the population means.
+    x = np.asarray(obs, dtype=float)[[0, 1, 2, 3, 4, 5, 6, 8]]
+    preferred = float(IMMEDIACY_FIT[0] + IMMEDIACY_FIT[1:] @ np.where(x == 0.0, IMMEDIACY_FEATURE_MEANS, x))
+    offered = 0.5 + p["g1"] * (preferred - p["g0"] - 0.5)
+    gain = 0.85 + 0.30 * offered
     action = np.array([latency_ds, max_wait, rate, tolerance, gain])
     return np.clip(action, ACTION_LOW, ACTION_HIGH).astype(np.float32)
 

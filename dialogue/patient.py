@@ -31,22 +31,28 @@ if TYPE_CHECKING:  # only for annotations: the agent reads a Patient, it never b
 
 # --- Rapport dynamics (assumptions: step sizes per event, chosen so a handful of bad events in
 # one interview moves rapport by a few tenths while the baseline still dominates) ---------------
-RAPPORT_RELAXATION_PER_TURN = 0.08  # share of the gap to baseline closed at each answer (half-life ~8 turns)
+# Share of the gap to baseline closed at each answer: 0.05 (half-life ~14 answers, about half an
+# interview), so what the robot did a few items ago still colours how open the patient is now.
+RAPPORT_RELAXATION_PER_TURN = 0.05
 INTERRUPTION_STEP = -0.08  # being cut off mid-answer is the strongest single face threat
 AWKWARD_WAIT_STEP_PER_S = -0.015  # per second of wasted wait after the patient finished
 AWKWARD_WAIT_MAX_STEP = -0.05  # a long silence hurts, but less than being cut off
 GOOD_BACKCHANNEL_STEP = 0.025
 BAD_BACKCHANNEL_STEP = -0.04  # mistimed feedback reads as not listening; negatives weigh more
 IMMEDIACY_GAIN_RANGE = (0.85, 1.15)  # the action bound of DESIGN.md, mapped onto 0..1
-IMMEDIACY_STEP = 0.02  # per turn (the interview reports immediacy at every exchange)
+IMMEDIACY_STEP = 0.07  # per exchange (immediacy is felt at every exchange): rapport per unit of fit
 IMMEDIACY_TOLERANCE = 0.15  # mismatch below this still feels right and nudges rapport up
 # Gaze-avoidant / vigilant patients feel an over-immediate robot more: the mismatch is
-# amplified up to (1 + this) when the robot is more immediate than they prefer.
-IMMEDIACY_THREAT_SENSITIVITY = 1.0
+# amplified up to (1 + this) when the robot is more immediate than they prefer (2.0: for a wary
+# patient staring and nodding hard reads as a threat, Kleinke 1986; PTSD hypervigilance).
+IMMEDIACY_THREAT_SENSITIVITY = 2.0
+# A wary patient also warms more to well-matched immediacy (the fit term scales by 1 + wary * this).
+IMMEDIACY_WARY_GAIN = 1.0
+IMMEDIACY_MAX_LOSS = -0.08  # bound per exchange: even a glaring mismatch hurts less than being cut off
 
 # --- Disclosure (assumptions: at openness 0.9 about 90 % of answers are exact; at openness 0.15
 # about a third are vague and a third of the rest shade severity down one step) -----------------
-OPENNESS_RAPPORT_WEIGHT = 0.6  # openness = 0.6 * rapport + 0.4 * disclosure trait
+OPENNESS_RAPPORT_WEIGHT = 0.75  # openness = 0.75 * rapport + 0.25 * disclosure trait (rapport drives disclosure)
 VAGUE_FLOOR = 0.02  # even an open patient sometimes says "hard to say"
 VAGUE_SLOPE = 0.40  # p(vague) = floor + slope * (1 - openness)
 UNDER_REPORT_SLOPE = 0.45  # p(one step lower | not vague, level above minimum) = slope * (1 - openness)
@@ -85,6 +91,25 @@ SENTENCE_END_PAUSE_CUE_BONUS = 0.15
 # Flat prosody (low pitch variability, e.g. depression) weakens every cue toward 0.5.
 REFERENCE_PITCH_VARIABILITY_ST = 3.0  # typical conversational F0 SD in semitones
 MIN_PROSODIC_CONTRAST = 0.6
+# ... and makes it less reliable: each cue gets Gaussian noise of SD
+# CUE_NOISE_SD + CUE_NOISE_FLAT_SD * (1 - clip(pitch variability / 3 st, 0, 1)), plus
+# CUE_NOISE_PER_DEPRESSION per unit of the depression drive softplus(d) above the healthy ~0.5
+# (psychomotor retardation blurs final lengthening too). Assumption: an expressive patient
+# (>= 3 st) gives cues with SD 0.02 that a single threshold separates; a flat, severely depressed
+# one (~1.9 st, drive ~2.1) SD ~0.17, so pause and end cues overlap and the best threshold
+# and maximum wait depend on the patient.
+CUE_NOISE_SD = 0.02
+CUE_NOISE_FLAT_SD = 0.20
+CUE_NOISE_PER_DEPRESSION = 0.05
+# Heavy-tailed pauses (assumption): depressed speakers produce occasional long "thinking"
+# pauses (Mundt et al. 2012; Cannizzaro et al. 2004 report longer, more variable pauses with
+# severity). Each mid-answer pause is, with probability
+# clip(THINK_P_PER_S * (pause_s - THINK_FROM_S), 0, THINK_P_MAX), a thinking pause drawn
+# lognormal with median THINK_MEDIAN_PER_PAUSE_S * pause_s and sigma THINK_SIGMA, carrying a
+# level (non-final) cue: ~2 % of pauses for a healthy 0.4 s pauser (median 2 s), ~25 % for a
+# severe 1.0 s pauser (median 5 s, mostly 3-8 s).
+THINK_P_PER_S, THINK_FROM_S, THINK_P_MAX = 0.4, 0.35, 0.35
+THINK_MEDIAN_PER_PAUSE_S, THINK_SIGMA = 5.0, 0.3
 
 # --- Nonverbal streams (assumptions) ---------------------------------------------------------------
 AU_TAU_S = 1.5  # AU intensities drift on a seconds scale (Ornstein-Uhlenbeck time constant)
@@ -301,7 +326,9 @@ class PatientAgent:
         if offered > preferred:  # too much eye contact and nodding threatens a vigilant patient
             wary = max(self.patient.traits["gaze_avoidant"], self.patient.traits["vigilance"])
             mismatch *= 1.0 + IMMEDIACY_THREAT_SENSITIVITY * wary
-        return IMMEDIACY_STEP * (IMMEDIACY_TOLERANCE - mismatch)
+        wary = max(self.patient.traits["gaze_avoidant"], self.patient.traits["vigilance"])
+        step = IMMEDIACY_STEP * (1.0 + IMMEDIACY_WARY_GAIN * wary) * (IMMEDIACY_TOLERANCE - mismatch)
+        return max(step, IMMEDIACY_MAX_LOSS)
 
     def _relax(self) -> None:
         self.rapport += RAPPORT_RELAXATION_PER_TURN * (self.baseline_rapport - self.rapport)
@@ -433,15 +460,26 @@ class PatientAgent:
         texts = self._split_units(text)
         rates = profile.speech_rate_sps * _lognormal(rng, 1.0, UNIT_RATE_JITTER, len(texts))
         units = tuple(SpeechUnit(t, max(count_syllables(t) / r, MIN_UNIT_S)) for t, r in zip(texts, rates))
-        pauses = tuple(float(p) for p in _lognormal(rng, profile.pause_s, profile.pause_sd_s, len(units) - 1))
+        n_pauses = len(units) - 1
+        pauses = _lognormal(rng, profile.pause_s, profile.pause_sd_s, n_pauses)
+        p_think = float(np.clip(THINK_P_PER_S * (profile.pause_s - THINK_FROM_S), 0.0, THINK_P_MAX))
+        thinking = rng.random(n_pauses) < p_think
+        long_pauses = rng.lognormal(math.log(max(THINK_MEDIAN_PER_PAUSE_S * profile.pause_s, 1e-3)), THINK_SIGMA,
+                                    n_pauses)
+        pauses = tuple(float(p) for p in np.where(thinking, np.maximum(long_pauses, pauses), pauses))
         onset = float(_lognormal(rng, profile.onset_latency_s, profile.onset_latency_sd_s))
-        contrast = float(np.clip(profile.pitch_variability_st / REFERENCE_PITCH_VARIABILITY_ST,
-                                 MIN_PROSODIC_CONTRAST, 1.0))
-        end_cue = 0.5 + (rng.uniform(*END_CUE_RANGE) - 0.5) * contrast
+        ratio = profile.pitch_variability_st / REFERENCE_PITCH_VARIABILITY_ST
+        contrast = float(np.clip(ratio, MIN_PROSODIC_CONTRAST, 1.0))
+        drive = float(np.logaddexp(0.0, self.patient.depression))  # softplus, as the cohort
+        noise_sd = CUE_NOISE_SD + CUE_NOISE_FLAT_SD * (1.0 - float(np.clip(ratio, 0.0, 1.0))) \
+            + CUE_NOISE_PER_DEPRESSION * max(0.0, drive - 0.5)
+        noise = rng.normal(0.0, noise_sd, n_pauses + 1)
+        end_cue = float(np.clip(0.5 + (rng.uniform(*END_CUE_RANGE) - 0.5) * contrast + noise[-1], 0.0, 1.0))
         cues = []
-        for t in texts[:-1]:
-            cue = rng.uniform(*PAUSE_CUE_RANGE) + (SENTENCE_END_PAUSE_CUE_BONUS if t[-1] in ".?!" else 0.0)
-            cues.append(float(0.5 + (cue - 0.5) * contrast))
+        for k, t in enumerate(texts[:-1]):
+            bonus = SENTENCE_END_PAUSE_CUE_BONUS if t[-1] in ".?!" and not thinking[k] else 0.0
+            cue = rng.uniform(*PAUSE_CUE_RANGE) + bonus
+            cues.append(float(np.clip(0.5 + (cue - 0.5) * contrast + noise[k], 0.0, 1.0)))
         return Answer(text=" ".join(texts), units=units, pauses_s=pauses, onset_latency_s=onset,
                       end_cue=float(end_cue), pause_cues=tuple(cues), true_level=true, reported_level=reported,
                       vague=reported is None, crisis=crisis, kind=kind)

@@ -6,7 +6,9 @@ a threshold set by the interruption tolerance, or when the silence reaches the m
 wait, and speaks after its target latency. Taking the turn in a mid-answer pause is an
 interruption (the rest of the answer is lost; an overlap when the patient resumes after the
 robot starts). Backchannels are drawn at eligible pauses at the backchannel rate; one placed
-in a pause the patient ends quickly is mistimed.
+in a pause the patient ends quickly is mistimed, and so is one that comes too soon after the
+previous one (within BACKCHANNEL_MIN_GAP_S) or beyond MAX_BACKCHANNELS_PER_ANSWER in one answer:
+"too many in a row" (DESIGN.md) reads as mechanical, not as listening.
 """
 
 from __future__ import annotations
@@ -25,6 +27,10 @@ ACTION_HIGH = np.array([24.0, 9.0, 0.85, 0.70, 1.15])
 BACKCHANNEL_ELIGIBLE_S = 0.35
 BACKCHANNEL_LANDS_S = 0.30
 BACKCHANNEL_ONSET_S = 0.20  # listener reaction time to a pause (Ward & Tsukahara 2000 style)
+# Assumptions: listeners space backchannels by several seconds (Ward & Tsukahara 2000 find
+# ~1 per 5-10 s of speech); one within 1.5 s of the previous, or a third in one answer, is bad.
+BACKCHANNEL_MIN_GAP_S = 1.5
+MAX_BACKCHANNELS_PER_ANSWER = 2
 # The cue threshold falls from 0.95 (tolerance 0: wait for an unmistakable cue) to 0.45
 # (tolerance 0.7: take the turn on a modest cue).
 CUE_THRESHOLD_AT_ZERO = 0.95
@@ -61,9 +67,9 @@ class TimingAction:
 
 
 # The rule the text interview uses by default: its cue threshold (0.66) sits between the
-# patient model's mid-answer pause cues (at most 0.65) and end-of-turn cues (at least 0.70), so it
-# neither interrupts nor waits out the maximum on clear prosody; flat-voiced patients still
-# blur the two.
+# patient model's noise-free mid-answer pause cues (at most 0.65) and end-of-turn cues (at least
+# 0.70), so it rarely interrupts or waits out the maximum on clear prosody; flat-voiced,
+# depressed patients' noisier cues overlap, and their long thinking pauses outlast 3.5 s.
 RULE_ACTION = TimingAction(latency_ds=12.0, max_wait_s=3.5, backchannel_rate=0.6,
                            interruption_tolerance=0.4, immediacy_gain=1.0)
 
@@ -95,9 +101,12 @@ def simulate_turn(pauses_s, pause_cues, end_cue: float, unit_durations_s, onset_
             break
         pause, cue = pauses_s[k], pause_cues[k]
         if pause >= BACKCHANNEL_ELIGIBLE_S and rng.random() < action.backchannel_rate:
+            at = elapsed + BACKCHANNEL_ONSET_S
             backchannels += 1
-            good += pause - BACKCHANNEL_ONSET_S >= BACKCHANNEL_LANDS_S
-            times.append(elapsed + BACKCHANNEL_ONSET_S)
+            spaced = not times or at - times[-1] >= BACKCHANNEL_MIN_GAP_S
+            good += (pause - BACKCHANNEL_ONSET_S >= BACKCHANNEL_LANDS_S and spaced
+                     and backchannels <= MAX_BACKCHANNELS_PER_ANSWER)
+            times.append(at)
         decide_at = 0.0 if cue >= threshold else action.max_wait_s
         if decide_at < pause:  # the robot takes the turn inside a mid-answer pause
             # The patient had more to say: they resume into the robot's speech and stop on

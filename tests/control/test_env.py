@@ -170,3 +170,19 @@ def test_reference_and_constant_search_run():
     assert np.all(a >= ACTION_LOW - 1e-6) and np.all(a <= ACTION_HIGH + 1e-6)
     assert np.all(np.isfinite(reference_action(np.zeros(20, np.float32))))  # everything masked
     assert 0 < evaluate(reference_action, factory, n_episodes=2, seed=0, split="heldout") <= N_STEPS
+
+
+def test_reference_beats_good_constant_actions_on_heldout_patients():
+    """DESIGN.md: a state-dependent rule must beat constant actions on held-out patients by a clear
+    margin. Fast, deterministic version (60 held-out episodes, common seeds); the full comparison
+    (best constant searched on train, 200 held-out episodes) is ``python -m control.reference``."""
+    from control.reference import constant, episode_returns
+    from dialogue.turns import RULE_ACTION
+
+    ref = episode_returns(reference_action, AmecaInterviewEnv, 60, seed=20_000, split="heldout")
+    good = np.array([10.0, 4.25, 0.4875, 0.44, 0.98], np.float32)  # the train search's usual optimum
+    for action in (MID, RULE_ACTION.to_array(), good):
+        con = episode_returns(constant(action), AmecaInterviewEnv, 60, seed=20_000, split="heldout")
+        diff = ref - con
+        se = diff.std(ddof=1) / np.sqrt(len(diff))
+        assert diff.mean() > 3 * se and diff.mean() > 0.01 * con.mean()

@@ -400,3 +400,46 @@ def test_asking_for_streams_does_not_change_what_the_patient_says(cohort):
     for item in ITEMS:
         filmed.nonverbal(1.7, speaking=False)
         assert plain.answer(item) == filmed.answer(item)
+
+
+# -- heavy-tailed pauses, patient-specific cue overlap, backchannel runs --------------------------
+
+def test_severe_patients_make_long_thinking_pauses_and_healthy_ones_rarely(cohort):
+    severe = [p for p in cohort.patients if p.phq8_total >= 15]
+    healthy = [p for p in cohort.patients if p.phq8_total <= 4]
+    long_share = {}
+    for label, group in (("severe", severe), ("healthy", healthy)):
+        pauses = [x for p in group for a in interview_answers(p, 0) for x in a.pauses_s]
+        long_share[label] = float(np.mean(np.array(pauses) > 3.0))
+    assert long_share["severe"] > 0.05 and long_share["healthy"] < 0.02
+
+
+def test_flat_voiced_patients_give_overlapping_cues_expressive_ones_clear_cues(cohort):
+    def overlap(p):
+        ends, mids = [], []
+        for seed in range(3):
+            for a in interview_answers(p, seed):
+                ends.append(a.end_cue)
+                mids.extend(a.pause_cues)
+        return float(np.mean(np.array(mids) >= np.quantile(ends, 0.1)))
+    ranked = sorted(cohort.patients, key=lambda p: p.profile.pitch_variability_st)
+    flat = np.mean([overlap(p) for p in ranked[:5]])
+    expressive = np.mean([overlap(p) for p in ranked[-5:]])
+    assert flat > expressive + 0.03
+
+
+def test_backchannels_too_close_or_too_many_are_bad():
+    from dialogue.turns import MAX_BACKCHANNELS_PER_ANSWER, TimingAction, simulate_turn
+    rule = TimingAction(12.0, 9.0, 0.85, 0.0, 1.0)
+    rng = np.random.default_rng(0)
+    # Pauses long enough to land, units short: the robot would backchannel every 0.9 s.
+    n = 6
+    out = None
+    for _ in range(50):
+        out = simulate_turn([0.8] * (n - 1), [0.2] * (n - 1), 0.9, [0.1] * n, 0.5, rule, rng)
+        if out.backchannels >= 3:
+            break
+    assert out.backchannels >= 3
+    assert out.good_backchannels <= 1  # each follows the previous within 1.5 s
+    spaced = simulate_turn([0.8] * 5, [0.2] * 5, 0.9, [2.0] * 6, 0.5, rule, np.random.default_rng(1))
+    assert spaced.good_backchannels <= MAX_BACKCHANNELS_PER_ANSWER
