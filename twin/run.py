@@ -72,9 +72,7 @@ def run_script_to_dir(
               "control_hz": round(1.0 / twin.dt_tick), "log_hz": log_hz}
     atomic_write_text(out / "config.json", json.dumps(config, indent=2) + "\n")
 
-    start = twin.time
-    for command in parsed.commands:
-        twin.schedule(type(command)(**{**command.__dict__, "t": start + command.t}))
+    twin.schedule_script(parsed)
     chunk_s = 1.0
     done = 0.0
     while done < duration - 1e-9:

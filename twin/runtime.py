@@ -238,10 +238,13 @@ class Twin:
         when = self.time + command.t if relative else command.t
         heapq.heappush(self._commands, (max(when, self.time), next(self._seq), command))
 
-    def run_script(self, script: bh.Script, seconds: float | None = None) -> None:
-        start = self.time
+    def schedule_script(self, script: bh.Script) -> None:
+        """Queue every command of ``script``, its times counted from now."""
         for command in script.commands:
-            self.schedule(type(command)(**{**command.__dict__, "t": start + command.t}))
+            self.schedule(command, relative=True)
+
+    def run_script(self, script: bh.Script, seconds: float | None = None) -> None:
+        self.schedule_script(script)
         self.run(script.duration_s if seconds is None else seconds)
 
     def run(self, seconds: float) -> None:
