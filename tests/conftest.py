@@ -1,3 +1,11 @@
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+from hypothesis import settings  # noqa: E402
+
+# CI replays the same property-test examples on every run (reproducible results); local runs
+# keep drawing new ones, which is where new edge cases get found.
+settings.register_profile("ci", derandomize=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
