@@ -46,60 +46,6 @@ def default_robot_xml() -> Path:
     return models_dir() / "ameca" / "ameca_head.xml"
 
 
-def standin_patient_xml() -> str:
-    """A simple seated patient with the real patient model's root body and joint names.
-
-    Used by the tests and, with a warning, by ``write_scene_xml`` while
-    ``models/patient/patient.xml`` does not exist yet. It faces -x with its eye midpoint at
-    local (0, 0, 1.17). It deliberately reuses the asset name ``skin`` (as the robot does) to
-    exercise the name-clash handling in ``build_scene``."""
-    return """
-<mujoco model="patient_standin">
-  <compiler angle="degree"/>
-  <asset>
-    <material name="skin" rgba="0.80 0.62 0.52 1"/>
-    <material name="shirt" rgba="0.28 0.40 0.55 1"/>
-    <material name="trousers" rgba="0.20 0.21 0.25 1"/>
-    <material name="hair" rgba="0.18 0.12 0.08 1"/>
-    <material name="eye" rgba="0.95 0.95 0.95 1"/>
-  </asset>
-  <worldbody>
-    <body name="patient">
-      <geom name="patient_thigh_l" type="capsule" size="0.07" fromto="0.22 0.11 0.50 -0.18 0.11 0.52" material="trousers" contype="0" conaffinity="0"/>
-      <geom name="patient_thigh_r" type="capsule" size="0.07" fromto="0.22 -0.11 0.50 -0.18 -0.11 0.52" material="trousers" contype="0" conaffinity="0"/>
-      <geom name="patient_shin_l" type="capsule" size="0.05" fromto="-0.2 0.11 0.5 -0.24 0.11 0.06" material="trousers" contype="0" conaffinity="0"/>
-      <geom name="patient_shin_r" type="capsule" size="0.05" fromto="-0.2 -0.11 0.5 -0.24 -0.11 0.06" material="trousers" contype="0" conaffinity="0"/>
-      <body name="patient_torso" pos="0.2 0 0.52">
-        <joint name="patient_torso_pitch" type="hinge" axis="0 1 0" range="-20 20" damping="5"/>
-        <geom name="patient_chest" type="capsule" size="0.15" fromto="0 0 0.12 -0.04 0 0.34" material="shirt" contype="0" conaffinity="0"/>
-        <geom name="patient_shoulders" type="capsule" size="0.06" fromto="-0.04 0.19 0.42 -0.04 -0.19 0.42" material="shirt" contype="0" conaffinity="0"/>
-        <geom name="patient_arm_l" type="capsule" size="0.045" fromto="-0.04 0.21 0.42 -0.12 0.2 0.1" material="shirt" contype="0" conaffinity="0"/>
-        <geom name="patient_arm_r" type="capsule" size="0.045" fromto="-0.04 -0.21 0.42 -0.12 -0.2 0.1" material="shirt" contype="0" conaffinity="0"/>
-        <body name="patient_head" pos="-0.06 0 0.48">
-          <joint name="patient_neck_yaw" type="hinge" axis="0 0 1" range="-60 60" damping="1"/>
-          <joint name="patient_neck_pitch" type="hinge" axis="0 1 0" range="-30 40" damping="1"/>
-          <joint name="patient_neck_roll" type="hinge" axis="1 0 0" range="-25 25" damping="1"/>
-          <geom name="patient_neck" type="capsule" size="0.045" fromto="0 0 0 -0.02 0 0.08" material="skin" contype="0" conaffinity="0"/>
-          <geom name="patient_face" type="ellipsoid" size="0.095 0.078 0.115" pos="-0.06 0 0.18" material="skin" contype="0" conaffinity="0"/>
-          <geom name="patient_hair" type="ellipsoid" size="0.098 0.083 0.07" pos="-0.04 0 0.24" material="hair" contype="0" conaffinity="0"/>
-          <body name="patient_eye_left" pos="-0.14 0.032 0.17">
-            <joint name="patient_eye_left_yaw" type="hinge" axis="0 0 1" range="-35 35"/>
-            <joint name="patient_eye_left_pitch" type="hinge" axis="0 1 0" range="-25 25"/>
-            <geom name="patient_eye_left" type="sphere" size="0.012" material="eye" contype="0" conaffinity="0"/>
-          </body>
-          <body name="patient_eye_right" pos="-0.14 -0.032 0.17">
-            <joint name="patient_eye_right_yaw" type="hinge" axis="0 0 1" range="-35 35"/>
-            <joint name="patient_eye_right_pitch" type="hinge" axis="0 1 0" range="-25 25"/>
-            <geom name="patient_eye_right" type="sphere" size="0.012" material="eye" contype="0" conaffinity="0"/>
-          </body>
-        </body>
-      </body>
-    </body>
-  </worldbody>
-</mujoco>
-"""
-
-
 _EMPTY_PREFIX = "Attaching a spec with an empty prefix"
 
 
@@ -278,8 +224,7 @@ def _room(spec: mujoco.MjSpec) -> None:
         cam.alt.xyaxes = _look_at(pos, target)
 
 
-def build_spec(patient_xml: Path | None = None, robot_xml: Path | None = None,
-               *, patient_xml_string: str | None = None) -> mujoco.MjSpec:
+def build_spec(patient_xml: Path | None = None, robot_xml: Path | None = None) -> mujoco.MjSpec:
     """The interview room as an (uncompiled) ``MjSpec``; see ``build_scene``."""
     robot_xml = Path(robot_xml) if robot_xml is not None else default_robot_xml()
     spec = mujoco.MjSpec()
@@ -297,14 +242,11 @@ def build_spec(patient_xml: Path | None = None, robot_xml: Path | None = None,
         spec.attach(robot, frame=spec.worldbody.add_frame(name="robot_mount", pos=[0, 0, 0]),
                     prefix="")
 
-    if patient_xml_string is not None:
-        patient = mujoco.MjSpec.from_string(patient_xml_string)
-    else:
-        patient_xml = Path(patient_xml) if patient_xml is not None else default_patient_xml()
-        if not patient_xml.exists():
-            raise FileNotFoundError(f"patient model not found: {patient_xml}")
-        patient = mujoco.MjSpec.from_file(str(patient_xml))
-        _resolve_files(patient, patient_xml.resolve().parent)
+    patient_xml = Path(patient_xml) if patient_xml is not None else default_patient_xml()
+    if not patient_xml.exists():
+        raise FileNotFoundError(f"patient model not found: {patient_xml}")
+    patient = mujoco.MjSpec.from_file(str(patient_xml))
+    _resolve_files(patient, patient_xml.resolve().parent)
     _rename_clashing_assets(patient, _asset_names(spec), "patient_")
     if patient.body("patient") is None:
         raise ValueError("patient model has no body named 'patient'")
@@ -327,15 +269,9 @@ def build_scene(patient_xml: Path | None = None, robot_xml: Path | None = None) 
 def write_scene_xml(path: Path | None = None, patient_xml: Path | None = None) -> Path:
     """Save the composed room as one MJCF (default ``models/scene.xml``) for MuJoCo's viewer.
 
-    While the patient model does not exist yet a stand-in patient is used (with a warning).
     Asset files under the models folder are written relative to the output file."""
     path = Path(path) if path is not None else models_dir() / "scene.xml"
-    patient_xml = Path(patient_xml) if patient_xml is not None else default_patient_xml()
-    if patient_xml.exists():
-        spec = build_spec(patient_xml)
-    else:
-        warnings.warn(f"{patient_xml} not found: writing the scene with a stand-in patient", stacklevel=2)
-        spec = build_spec(patient_xml_string=standin_patient_xml())
+    spec = build_spec(patient_xml)
     out_dir = path.resolve().parent
     with _quiet_empty_prefix():
         xml = spec.to_xml()  # compiles with absolute asset paths

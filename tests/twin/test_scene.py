@@ -16,12 +16,62 @@ from twin.render import RenderUnavailable, check_gl
 
 ROBOT_XML = models_dir() / "ameca" / "ameca_head.xml"
 
+# A simple seated patient with the real patient model's root body and joint names, facing -x with
+# its eye midpoint at local (0, 0, 1.17). It reuses the asset name "skin" (as the robot does) to
+# exercise build_scene's asset-name clash handling.
+STANDIN_PATIENT_XML = """
+<mujoco model="patient_standin">
+  <compiler angle="degree"/>
+  <asset>
+    <material name="skin" rgba="0.80 0.62 0.52 1"/>
+    <material name="shirt" rgba="0.28 0.40 0.55 1"/>
+    <material name="trousers" rgba="0.20 0.21 0.25 1"/>
+    <material name="hair" rgba="0.18 0.12 0.08 1"/>
+    <material name="eye" rgba="0.95 0.95 0.95 1"/>
+  </asset>
+  <worldbody>
+    <body name="patient">
+      <geom name="patient_thigh_l" type="capsule" size="0.07" fromto="0.22 0.11 0.50 -0.18 0.11 0.52" material="trousers" contype="0" conaffinity="0"/>
+      <geom name="patient_thigh_r" type="capsule" size="0.07" fromto="0.22 -0.11 0.50 -0.18 -0.11 0.52" material="trousers" contype="0" conaffinity="0"/>
+      <geom name="patient_shin_l" type="capsule" size="0.05" fromto="-0.2 0.11 0.5 -0.24 0.11 0.06" material="trousers" contype="0" conaffinity="0"/>
+      <geom name="patient_shin_r" type="capsule" size="0.05" fromto="-0.2 -0.11 0.5 -0.24 -0.11 0.06" material="trousers" contype="0" conaffinity="0"/>
+      <body name="patient_torso" pos="0.2 0 0.52">
+        <joint name="patient_torso_pitch" type="hinge" axis="0 1 0" range="-20 20" damping="5"/>
+        <geom name="patient_chest" type="capsule" size="0.15" fromto="0 0 0.12 -0.04 0 0.34" material="shirt" contype="0" conaffinity="0"/>
+        <geom name="patient_shoulders" type="capsule" size="0.06" fromto="-0.04 0.19 0.42 -0.04 -0.19 0.42" material="shirt" contype="0" conaffinity="0"/>
+        <geom name="patient_arm_l" type="capsule" size="0.045" fromto="-0.04 0.21 0.42 -0.12 0.2 0.1" material="shirt" contype="0" conaffinity="0"/>
+        <geom name="patient_arm_r" type="capsule" size="0.045" fromto="-0.04 -0.21 0.42 -0.12 -0.2 0.1" material="shirt" contype="0" conaffinity="0"/>
+        <body name="patient_head" pos="-0.06 0 0.48">
+          <joint name="patient_neck_yaw" type="hinge" axis="0 0 1" range="-60 60" damping="1"/>
+          <joint name="patient_neck_pitch" type="hinge" axis="0 1 0" range="-30 40" damping="1"/>
+          <joint name="patient_neck_roll" type="hinge" axis="1 0 0" range="-25 25" damping="1"/>
+          <geom name="patient_neck" type="capsule" size="0.045" fromto="0 0 0 -0.02 0 0.08" material="skin" contype="0" conaffinity="0"/>
+          <geom name="patient_face" type="ellipsoid" size="0.095 0.078 0.115" pos="-0.06 0 0.18" material="skin" contype="0" conaffinity="0"/>
+          <geom name="patient_hair" type="ellipsoid" size="0.098 0.083 0.07" pos="-0.04 0 0.24" material="hair" contype="0" conaffinity="0"/>
+          <body name="patient_eye_left" pos="-0.14 0.032 0.17">
+            <joint name="patient_eye_left_yaw" type="hinge" axis="0 0 1" range="-35 35"/>
+            <joint name="patient_eye_left_pitch" type="hinge" axis="0 1 0" range="-25 25"/>
+            <geom name="patient_eye_left" type="sphere" size="0.012" material="eye" contype="0" conaffinity="0"/>
+          </body>
+          <body name="patient_eye_right" pos="-0.14 -0.032 0.17">
+            <joint name="patient_eye_right_yaw" type="hinge" axis="0 0 1" range="-35 35"/>
+            <joint name="patient_eye_right_pitch" type="hinge" axis="0 1 0" range="-25 25"/>
+            <geom name="patient_eye_right" type="sphere" size="0.012" material="eye" contype="0" conaffinity="0"/>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
 
 @pytest.fixture(scope="module")
 def patient_xml(tmp_path_factory) -> Path:
     """A stand-in patient (same root body and joint names as models/patient/patient.xml)."""
     path = tmp_path_factory.mktemp("patient") / "patient.xml"
-    path.write_text(sc.standin_patient_xml())
+    path.write_text(STANDIN_PATIENT_XML)
     return path
 
 
