@@ -273,6 +273,12 @@ def count_syllables(text: str) -> int:
     return total
 
 
+def unit_range(n_words: int, n_clause_ends: int) -> tuple[int, int]:
+    """Fewest and most inter-pausal units an answer of ``n_words`` words can be spoken in."""
+    most = max(1, min(MAX_UNITS, n_words // MIN_WORDS_PER_UNIT, n_clause_ends + 1 + MAX_HESITATION_CUTS))
+    return min(most, math.ceil(n_words / MAX_WORDS_PER_UNIT)), most
+
+
 def _ar1(rng: np.random.Generator, x0: float, mean: float, sd: float, tau_s: float, n: int, dt: float) -> np.ndarray:
     """n samples of an Ornstein-Uhlenbeck process (exact discretisation) continuing from x0."""
     if n == 0:
@@ -385,26 +391,39 @@ class PatientAgent:
             return true - 1
         return true
 
-    def _compose(self, item: Item, reported: int | None, kind: str) -> tuple[list[str], int]:
-        """Sentences [digression] core [elaborations] [digression], and the core's index."""
+    def _compose(self, item: Item, reported: int | None, kind: str, hedge: bool | None = None,
+                 structure: tuple[int, str] | None = None) -> tuple[list[str], int]:
+        """Sentences [digression] core [elaborations] [digression], and the core's index.
+
+        ``hedge`` and ``structure`` = (elaborations, digression "none" | "before" | "after") force
+        what is otherwise drawn (the event-level answer bank, ``control.answer_bank``, uses them)."""
         rng = self._speech_rng
         verbosity = float(self.patient.traits["verbosity"])
-        core = self._core_phrase(item, reported, kind)
-        n_extra = min(int(rng.poisson(ELABORATIONS_PER_VERBOSITY * verbosity)), MAX_ELABORATIONS)
+        core = self._core_phrase(item, reported, kind, hedge)
+        if structure is None:
+            n_extra = min(int(rng.poisson(ELABORATIONS_PER_VERBOSITY * verbosity)), MAX_ELABORATIONS)
+        else:
+            n_extra = structure[0]
         if kind != "answer":  # a precise follow-up answer rambles less
             n_extra = min(n_extra, 1)
         sentences = [_sentence(core)] + [_sentence(_pick(rng, _ELABORATIONS)) for _ in range(n_extra)]
         core_index = 0
-        if rng.random() < DIGRESSION_PROBABILITY_PER_VERBOSITY * verbosity:
+        if structure is None:
+            where = "none"
+            if rng.random() < DIGRESSION_PROBABILITY_PER_VERBOSITY * verbosity:
+                where = "before" if rng.random() < 0.5 else "after"
+        else:
+            where = structure[1]
+        if where != "none":
             digression = _sentence(_pick(rng, _DIGRESSIONS))
-            if rng.random() < 0.5:
+            if where == "before":
                 sentences.insert(0, digression)
                 core_index = 1
             else:
                 sentences.append(digression)
         return sentences, core_index
 
-    def _core_phrase(self, item: Item, reported: int | None, kind: str) -> str:
+    def _core_phrase(self, item: Item, reported: int | None, kind: str, hedge: bool | None = None) -> str:
         rng = self._speech_rng
         if reported is None:
             phrase = _pick(rng, _VAGUE)
@@ -412,7 +431,9 @@ class PatientAgent:
             return self._probe_phrase(item, reported)
         else:
             phrase = _pick(rng, LEVEL_PHRASES[item.instrument][reported])
-        if rng.random() < HEDGE_FLOOR + HEDGE_SLOPE * (1.0 - self.openness):
+        if hedge is None:
+            hedge = rng.random() < HEDGE_FLOOR + HEDGE_SLOPE * (1.0 - self.openness)
+        if hedge:
             at_minimum = reported == get_instrument(item.instrument).min_level
             if at_minimum or rng.random() < 0.5:  # "never, kind of" is not English: prefix only
                 phrase = f"{_pick(rng, _HEDGE_PREFIXES)} {phrase}"
@@ -440,15 +461,19 @@ class PatientAgent:
     def _unit_count(self, n_words: int, n_clause_ends: int) -> int:
         mean_units = max(float(self.patient.profile.units_per_answer), 1.0)
         wanted = 1 + int(self._speech_rng.poisson(mean_units - 1.0))
-        most = max(1, min(MAX_UNITS, n_words // MIN_WORDS_PER_UNIT, n_clause_ends + 1 + MAX_HESITATION_CUTS))
-        least = min(most, math.ceil(n_words / MAX_WORDS_PER_UNIT))
+        least, most = unit_range(n_words, n_clause_ends)
         return int(np.clip(wanted, least, most))
 
     def _split_units(self, text: str) -> list[str]:
         """Inter-pausal units: cut between words, preferably at sentence and clause ends."""
         words = text.split()
         weights = np.array([CUT_WEIGHTS.get(w[-1], 1.0) for w in words[:-1]])
-        k = self._unit_count(len(words), int(np.sum(weights > 1.0)))
+        return self._cut(text, self._unit_count(len(words), int(np.sum(weights > 1.0))))
+
+    def _cut(self, text: str, k: int) -> list[str]:
+        """``text`` cut into ``k`` units at word gaps drawn by CUT_WEIGHTS."""
+        words = text.split()
+        weights = np.array([CUT_WEIGHTS.get(w[-1], 1.0) for w in words[:-1]])
         if k == 1:
             return [text]
         cuts = np.sort(self._speech_rng.choice(len(words) - 1, size=k - 1, replace=False, p=weights / weights.sum()))

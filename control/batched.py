@@ -1,0 +1,535 @@
+"""The event-level interview, batched: many patients stepped at once in numpy.
+
+The same decision problem and the same patient model as the text level (``control.env`` with
+``engine="text"``): every draw the text patient makes (disclosure, hedges, answer structure,
+unit count, unit rates, pauses and thinking pauses, onset latency, prosodic cues) and every rule
+of the turn (``dialogue.turns.simulate_turn``), of rapport (``PatientAgent.react``) and of the
+metrics is reproduced here with the same constants, vectorised over patients. Only the words
+are not composed and read at run time: they come from the answer bank
+(``control.answer_bank``), which the text patient's composer and the real interpreter filled
+offline. ``tests/control/test_batched.py`` holds the two levels together statistically.
+
+Randomness: sub-environment i has its own ``numpy.random.Generator`` (``default_rng(seed + i)``
+at ``reset(seed=seed)``); at every episode start it draws the patient, the preference weights
+and a fixed-layout block of every uniform and normal the episode can need. So sub-environment i
+of a batch and a single environment (``AmecaInterviewEnv``, engine "fast", ``reset(seed=seed +
+i)``) produce the same numbers, episode after episode.
+
+All sub-environments run in lockstep (every episode is 25 steps). Autoreset is Gymnasium's
+SAME_STEP mode: at the step that ends the episodes, the returned observations already start the
+next ones, and ``infos["final_obs"]`` holds the last ones.
+"""
+
+from __future__ import annotations
+
+import math
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from control import answer_bank
+from control.spaces import (
+    AU_MAX,
+    HEAD_SPEED_MAX_RAD_S,
+    METRIC_NAMES,
+    MODALITIES,
+    SPEECH_DURATION_MAX_S,
+    SPEECH_PAUSE_MAX_S,
+    SPEECH_UNITS,
+    WINDOW,
+    observation_space,
+)
+from dialogue import patient as pm
+from dialogue.cohort import Cohort
+from dialogue.instruments import PCLC, PCLC_CUTPOINT, PHQ8, PHQ8_CUTPOINT
+from dialogue.turns import (
+    ACTION_HIGH,
+    ACTION_LOW,
+    AWKWARD_AFTER_S,
+    BACKCHANNEL_ELIGIBLE_S,
+    BACKCHANNEL_LANDS_S,
+    BACKCHANNEL_MIN_GAP_S,
+    BACKCHANNEL_ONSET_S,
+    CUE_THRESHOLD_AT_ZERO,
+    CUE_THRESHOLD_SLOPE,
+    MAX_BACKCHANNELS_PER_ANSWER,
+    OVERLAP_YIELD_S,
+)
+
+N_STEPS = 25
+N_PHQ = len(PHQ8.items)
+MAX_PAUSES = pm.MAX_UNITS - 1
+# Fixed layout of one exchange's draws (uniforms U, normals Z) and one observation's normals O.
+U_VAGUE, U_UNDER, U_EXTRA, U_DIGRESS, U_WHERE, U_HEDGE, U_ENTRY, U_UNITS = range(8)
+U_THINK = slice(8, 13)
+U_END_CUE = 13
+U_PAUSE_CUE = slice(14, 19)
+U_BACKCHANNEL = slice(19, 24)
+N_U = 24
+Z_RATE = slice(0, 6)
+Z_PAUSE = slice(6, 11)
+Z_LONG = slice(11, 16)
+Z_ONSET = 16
+Z_CUE = slice(17, 22)
+Z_END_CUE = 22
+N_Z = 23
+O_AFFECT, O_GAZE, O_HEAD, O_PITCH, O_PROXY, O_G_ONSET, O_G_PAUSE, O_G_RATE = range(8)
+O_FACE = slice(8, 8 + 3 * WINDOW)
+O_POSE = slice(8 + 3 * WINDOW, 8 + 6 * WINDOW)
+N_O = 8 + 6 * WINDOW
+CLARIFY_WORDS = len("Could you tell me a little more precisely how much that has been the case?".split())
+# Window assumptions (dict observation only): per-sample spread of the gaze-aversion share, and
+# the head-speed split over yaw, pitch, roll (dialogue.patient.HEAD_AXIS_SHARE).
+GAZE_SAMPLE_SD = 0.25
+
+
+def _lognormal_params(mean, sd):
+    """mu, sigma of the lognormal with this arithmetic mean and SD (as ``dialogue.patient._lognormal``)."""
+    mean = np.maximum(np.asarray(mean, float), 1e-3)
+    sigma2 = np.log1p((np.maximum(np.asarray(sd, float), 0.0) / mean) ** 2)
+    return np.log(mean) - sigma2 / 2, np.sqrt(sigma2)
+
+
+_TABLES: dict[int, tuple[Cohort, dict]] = {}
+
+
+def _patient_table(cohort: Cohort) -> dict[str, np.ndarray]:
+    """Every per-patient number the simulation reads, as arrays over ``cohort.patients`` (cached
+    per cohort object: a Cohort holds dicts, so it cannot be a cache key itself)."""
+    hit = _TABLES.get(id(cohort))
+    if hit is not None and hit[0] is cohort:
+        return hit[1]
+    if len(_TABLES) >= 8:
+        _TABLES.clear()
+    ps = cohort.patients
+    prof = [p.profile for p in ps]
+    t = {"baseline": np.array([p.traits["baseline_rapport"] for p in ps]),
+         "disclosure": np.array([p.traits["disclosure"] for p in ps]),
+         "verbosity": np.array([p.traits["verbosity"] for p in ps]),
+         "preferred": np.array([p.traits["preferred_immediacy"] for p in ps]),
+         "wary": np.array([max(p.traits["gaze_avoidant"], p.traits["vigilance"]) for p in ps]),
+         "rate": np.array([f.speech_rate_sps for f in prof]),
+         "pause_s": np.array([f.pause_s for f in prof]),
+         "onset_mean": np.array([f.onset_latency_s for f in prof]),
+         "units": np.array([f.units_per_answer for f in prof]),
+         "pitch_var": np.array([f.pitch_variability_st for f in prof]),
+         "gaze": np.array([f.gaze_aversion for f in prof]),
+         "head": np.array([f.head_motion_energy for f in prof]),
+         "au12": np.array([f.au_mean["AU12"] for f in prof]), "au04": np.array([f.au_mean["AU04"] for f in prof]),
+         "au12_sd": np.array([f.au_sd["AU12"] for f in prof]), "au04_sd": np.array([f.au_sd["AU04"] for f in prof])}
+    t["pause_mu"], t["pause_sigma"] = _lognormal_params(t["pause_s"], [f.pause_sd_s for f in prof])
+    t["onset_mu"], t["onset_sigma"] = _lognormal_params([f.onset_latency_s for f in prof],
+                                                        [f.onset_latency_sd_s for f in prof])
+    t["long_mu"] = np.log(np.maximum(pm.THINK_MEDIAN_PER_PAUSE_S * t["pause_s"], 1e-3))
+    t["p_think"] = np.clip(pm.THINK_P_PER_S * (t["pause_s"] - pm.THINK_FROM_S), 0.0, pm.THINK_P_MAX)
+    ratio = t["pitch_var"] / pm.REFERENCE_PITCH_VARIABILITY_ST
+    t["contrast"] = np.clip(ratio, pm.MIN_PROSODIC_CONTRAST, 1.0)
+    drive = np.logaddexp(0.0, np.array([p.depression for p in ps]))
+    t["cue_sd"] = pm.CUE_NOISE_SD + pm.CUE_NOISE_FLAT_SD * (1.0 - np.clip(ratio, 0.0, 1.0)) \
+        + pm.CUE_NOISE_PER_DEPRESSION * np.maximum(0.0, drive - 0.5)
+    # True level per item as an index into the item's scale (PHQ-8 0..3 -> 0..3, PCL-C 1..5 -> 0..4).
+    t["true_index"] = np.array([[lv - PHQ8.min_level for lv in p.phq8] + [lv - PCLC.min_level for lv in p.pclc]
+                                for p in ps])
+    t["phq8_total"] = np.array([p.phq8_total for p in ps])
+    t["pclc_total"] = np.array([p.pclc_total for p in ps])
+    t["index"] = {p.id: i for i, p in enumerate(ps)}
+    _TABLES[id(cohort)] = (cohort, t)
+    return t
+
+
+_JITTER_MU, _JITTER_SIGMA = (float(v) for v in _lognormal_params(1.0, pm.UNIT_RATE_JITTER))
+_N_LEVELS = np.array([len(PHQ8.levels)] * N_PHQ + [len(PCLC.levels)] * len(PCLC.items))
+_LEVEL_AXIS = np.arange(answer_bank.MAX_LEVELS)
+
+
+def _poisson_cdf(lam: np.ndarray, kmax: int) -> np.ndarray:
+    """P(N <= k) for k = 0..kmax-1, per row (for inverse-CDF draws from one uniform)."""
+    k = np.arange(kmax)
+    log_pmf = -lam[:, None] + k * np.log(np.maximum(lam[:, None], 1e-300)) - np.array([math.lgamma(i + 1) for i in k])
+    return np.cumsum(np.exp(log_pmf), axis=1)
+
+
+def _unit(x, lo, hi):
+    return np.clip((x - lo) / (hi - lo), 0.0, 1.0)
+
+
+class InterviewCore:
+    """The simulation itself, for ``n`` patients in lockstep (no Gymnasium API; see the classes below)."""
+
+    def __init__(self, n: int, cohort: Cohort, observation: str = "vector", split: str = "train",
+                 preference="dirichlet", modality_dropout: float = 0.0):
+        from control.env import AmecaInterviewEnv  # the argument checks live in one place
+
+        if int(n) < 1:
+            raise ValueError(f"num_envs must be >= 1, got {n}")
+        self.n = int(n)
+        self.cohort = cohort
+        observation_space(observation)  # ValueError on an unknown layout
+        self.observation = observation
+        self.split = AmecaInterviewEnv._check_split(split)
+        self.preference = AmecaInterviewEnv._check_preference(preference)
+        self.p_drop = AmecaInterviewEnv._check_p(modality_dropout)
+        self.bank = answer_bank.load()
+        self.table = _patient_table(cohort)
+        self.pools = {s: np.array([self.table["index"][p.id] for p in pool], dtype=np.int64)
+                      for s, pool in (("train", cohort.train()), ("heldout", cohort.heldout()))}
+        self.rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(self.n)]
+        self.t = 0
+
+    # -- episodes -----------------------------------------------------------------------------
+
+    def seed(self, seeds) -> None:
+        self.rngs = [np.random.default_rng(s) for s in seeds]
+
+    def start(self, split: str | None = None, modality_dropout: float | None = None, patient_index=None):
+        """Begin a new episode in every sub-environment; returns (obs, info)."""
+        from control.env import AmecaInterviewEnv
+
+        split = self.split if split is None else AmecaInterviewEnv._check_split(split)
+        self.p_episode = self.p_drop if modality_dropout is None else AmecaInterviewEnv._check_p(modality_dropout)
+        pool = self.pools[split]
+        if pool.size == 0:
+            raise ValueError(f"the cohort has no {split} patients")
+        n = self.n
+        self.patient = np.empty(n, np.int64)
+        self.w = np.empty((n, 10))
+        self.U = np.empty((n, N_STEPS, 2, N_U))
+        self.Z = np.empty((n, N_STEPS, 2, N_Z))
+        self.O = np.empty((n, N_STEPS + 1, N_O))
+        self.D = np.empty((n, N_STEPS + 1, len(MODALITIES)))
+        for i, g in enumerate(self.rngs):
+            pick = int(g.integers(pool.size))
+            self.patient[i] = pool[pick] if patient_index is None else patient_index
+            self.w[i] = g.dirichlet(np.ones(10)) if self.preference == "dirichlet" else \
+                (np.full(10, 0.1) if isinstance(self.preference, str) else self.preference)
+            self.U[i] = g.random((N_STEPS, 2, N_U))
+            self.Z[i] = g.standard_normal((N_STEPS, 2, N_Z))
+            self.O[i] = g.standard_normal((N_STEPS + 1, N_O))
+            self.D[i] = g.random((N_STEPS + 1, len(MODALITIES)))
+        tab = self.table
+        self.P = {k: v[self.patient] for k, v in tab.items() if isinstance(v, np.ndarray)}
+        self.rapport = self.P["baseline"].copy()
+        self.t = 0
+        self.posteriors = np.zeros((n, N_STEPS, answer_bank.MAX_LEVELS))
+        self.episode_return = np.zeros(n)
+        o = self.O[:, 0]
+        self.last_pause = np.exp(np.log(np.maximum(self.P["pause_s"], 1e-3)) + 0.2 * o[:, O_G_PAUSE])
+        heard = {"onset": self.P["onset_mean"] * np.exp(0.2 * o[:, O_G_ONSET]),
+                 "pause": self.last_pause, "rate": self.P["rate"] * np.exp(0.08 * o[:, O_G_RATE]),
+                 "confidence": np.zeros(n), "speech": None}
+        obs, kappa = self._observe(heard)
+        return obs, {"patient_index": self.patient.copy(), "kappa": kappa, "w": self.w.copy()}
+
+    # -- one step -------------------------------------------------------------------------------
+
+    def step(self, actions: np.ndarray):
+        a = np.asarray(actions, dtype=float)
+        if a.shape != (self.n, 5):
+            raise ValueError(f"actions must have shape ({self.n}, 5), got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError("actions must be finite (NaN or infinite entry)")
+        if self.t >= N_STEPS:
+            raise RuntimeError("the episode has ended; start a new one")
+        a = np.clip(a, ACTION_LOW, ACTION_HIGH)
+        t = self.t
+        n_levels = _N_LEVELS[t]
+        everyone = np.ones(self.n, bool)
+        first = self._exchange(a, 0, everyone)
+        clar = first["posterior"].max(1) < 0.6  # CLARIFY_BELOW of the text level
+        second = self._exchange(a, 1, clar)
+        second["duration"] = second["duration"] + CLARIFY_WORDS / 2.5  # ROBOT_WORDS_PER_S
+        product = first["posterior"] * second["posterior"]
+        total = product.sum(1, keepdims=True)
+        combined = np.where(total > 0, product / np.where(total > 0, total, 1.0), second["posterior"])
+        posterior = np.where(clar[:, None], combined, first["posterior"])
+        self.posteriors[:, t] = posterior
+        n_ex = 1.0 + clar
+        c = clar.astype(float)
+        usable = np.where(clar, (second["level"] >= 0) | (first["level"] >= 0), first["level"] >= 0)
+        true = self.P["true_index"][:, t]
+        target = first["natural"] + 1.0 + c * (second["natural"] + 1.0)  # COMFORTABLE_GAP_S
+        spent = first["duration"] + c * second["duration"]
+        good = first["good"] + c * second["good"]
+        bcs = first["bc"] + c * second["bc"]
+        wasted = first["wasted"] + c * second["wasted"]
+        overlap = first["overlap"] + c * second["overlap"]
+
+        def align(e):
+            return np.exp(-np.abs(e["gap"] - np.maximum(e["onset"], 0.2)) / 0.75)  # LATENCY_FLOOR/SCALE of env
+
+        metrics = np.stack([
+            usable.astype(float),
+            self.rapport,
+            1.0 - np.abs(posterior @ _LEVEL_AXIS - true) / (n_levels - 1),
+            np.where(spent > 0, np.minimum(1.0, target / np.where(spent > 0, spent, 1.0)), 1.0),
+            1.0 - wasted / (a[:, 1] * n_ex),
+            (align(first) + c * align(second)) / n_ex,
+            1.0 - overlap / (OVERLAP_YIELD_S * n_ex),
+            1.0 - c,
+            ((1.0 - first["cut"]) + c * (1.0 - second["cut"])) / n_ex,
+            np.where(bcs > 0, good / np.where(bcs > 0, bcs, 1.0), 1.0),
+        ], axis=1)
+        metrics = np.clip(metrics, 0.0, 1.0)
+        reward = np.einsum("ij,ij->i", self.w, metrics)
+        self.episode_return += reward
+        last = {k: np.where(clar, second[k], first[k]) if np.ndim(first[k]) == 1 else
+                np.where(clar[:, None], second[k], first[k]) for k in ("onset", "mean_pause", "rate", "speech")}
+        self.t += 1
+        obs, kappa = self._observe({"onset": last["onset"], "pause": last["mean_pause"], "rate": last["rate"],
+                                    "confidence": posterior.max(1), "speech": last["speech"]})
+        info = {name: metrics[:, k] for k, name in enumerate(METRIC_NAMES)}
+        info.update(metrics=metrics, wasted_wait_s=wasted, overlap_s=overlap, clarification=clar,
+                    interrupted=(first["cut"] > 0) | (clar & (second["cut"] > 0)),
+                    response_gap_s=np.where(clar, second["gap"], first["gap"]), rapport=self.rapport.copy(),
+                    kappa=kappa, item=t, patient_index=self.patient.copy(), action=a,
+                    backchannels=bcs, good_backchannels=good)
+        terminated = self.t >= N_STEPS
+        if terminated:
+            info.update(self._screening())
+            info["episode_return"] = self.episode_return.copy()
+        return obs, reward, terminated, info
+
+    def _exchange(self, a: np.ndarray, x: int, mask: np.ndarray) -> dict:
+        """One answer (x = 0) or clarification (x = 1) under the rule ``a``; rapport moves where ``mask``."""
+        t, P, bank = self.t, self.P, self.bank
+        U, Z = self.U[:, t, x], self.Z[:, t, x]
+        n = self.n
+        r = np.where(mask, self.rapport + pm.RAPPORT_RELAXATION_PER_TURN * (P["baseline"] - self.rapport),
+                     self.rapport)
+        closed = 1.0 - (pm.OPENNESS_RAPPORT_WEIGHT * r + (1 - pm.OPENNESS_RAPPORT_WEIGHT) * P["disclosure"])
+        vague_f, under_f = pm._FOLLOW_UP_FACTORS["answer" if x == 0 else "clarification"]
+        vague = U[:, U_VAGUE] < (pm.VAGUE_FLOOR + pm.VAGUE_SLOPE * closed) * vague_f
+        true = P["true_index"][:, t]
+        under = ~vague & (true > 0) & (U[:, U_UNDER] < pm.UNDER_REPORT_SLOPE * closed * under_f)
+        reported = np.where(vague, 0, 1 + true - under)
+        lam = pm.ELABORATIONS_PER_VERBOSITY * P["verbosity"]
+        extra = (U[:, U_EXTRA] > np.exp(-lam)).astype(int) + (U[:, U_EXTRA] > np.exp(-lam) * (1 + lam))
+        extra = np.minimum(extra, pm.MAX_ELABORATIONS if x == 0 else 1)
+        digress = U[:, U_DIGRESS] < pm.DIGRESSION_PROBABILITY_PER_VERBOSITY * P["verbosity"]
+        where = np.where(digress, np.where(U[:, U_WHERE] < 0.5, 1, 2), 0)
+        hedged = (U[:, U_HEDGE] < pm.HEDGE_FLOOR + pm.HEDGE_SLOPE * closed).astype(int)
+        cell = answer_bank.cell_index(t, x, reported, hedged, extra * 3 + where)
+        entry = np.minimum((U[:, U_ENTRY] * answer_bank.ENTRIES).astype(int), answer_bank.ENTRIES - 1)
+        least, most = bank["least"][cell, entry].astype(int), bank["most"][cell, entry].astype(int)
+        cdf = _poisson_cdf(np.maximum(P["units"], 1.0) - 1.0, pm.MAX_UNITS - 1)
+        wanted = 1 + (U[:, U_UNITS, None] > cdf).sum(1)
+        K = np.clip(wanted, least, most)
+        syllables = bank["syllables"][cell, entry, K - 1].astype(float)
+        sentence_end = bank["sentence_end"][cell, entry, K - 1]
+        units = np.arange(pm.MAX_UNITS)[None, :] < K[:, None]
+        pauses_on = np.arange(MAX_PAUSES)[None, :] < (K - 1)[:, None]
+        rates = P["rate"][:, None] * np.exp(_JITTER_MU + _JITTER_SIGMA * Z[:, Z_RATE])
+        dur = np.where(units, np.maximum(syllables / rates, pm.MIN_UNIT_S), 0.0)
+        pauses = np.exp(P["pause_mu"][:, None] + P["pause_sigma"][:, None] * Z[:, Z_PAUSE])
+        thinking = U[:, U_THINK] < P["p_think"][:, None]
+        long = np.exp(P["long_mu"][:, None] + pm.THINK_SIGMA * Z[:, Z_LONG])
+        pauses = np.where(pauses_on, np.where(thinking, np.maximum(long, pauses), pauses), 0.0)
+        onset = np.exp(P["onset_mu"] + P["onset_sigma"] * Z[:, Z_ONSET])
+        contrast, cue_sd = P["contrast"], P["cue_sd"]
+        lo, hi = pm.END_CUE_RANGE
+        end_cue = np.clip(0.5 + (lo + (hi - lo) * U[:, U_END_CUE] - 0.5) * contrast + cue_sd * Z[:, Z_END_CUE], 0, 1)
+        lo, hi = pm.PAUSE_CUE_RANGE
+        bonus = pm.SENTENCE_END_PAUSE_CUE_BONUS * (sentence_end[:, :MAX_PAUSES] & ~thinking)
+        cues = np.clip(0.5 + (lo + (hi - lo) * U[:, U_PAUSE_CUE] + bonus - 0.5) * contrast[:, None]
+                       + cue_sd[:, None] * Z[:, Z_CUE], 0, 1)
+
+        # The turn (dialogue.turns.simulate_turn, vectorised over patients).
+        threshold = CUE_THRESHOLD_AT_ZERO - CUE_THRESHOLD_SLOPE * a[:, 3]
+        latency, max_wait, rate = a[:, 0] / 10.0, a[:, 1], a[:, 2]
+        elapsed = onset.copy()
+        bc = np.zeros(n)
+        good = np.zeros(n)
+        last_bc = np.full(n, -np.inf)
+        cut = np.zeros(n, bool)
+        heard = K.copy()
+        overlap = np.zeros(n)
+        gap = np.zeros(n)
+        duration = np.zeros(n)
+        for k in range(MAX_PAUSES):
+            active = pauses_on[:, k] & ~cut
+            if not active.any():
+                break
+            elapsed = elapsed + np.where(active, dur[:, k], 0.0)
+            pause = pauses[:, k]
+            place = active & (pause >= BACKCHANNEL_ELIGIBLE_S) & (U[:, U_BACKCHANNEL][:, k] < rate)
+            at = elapsed + BACKCHANNEL_ONSET_S
+            bc = bc + place
+            spaced = (at - last_bc) >= BACKCHANNEL_MIN_GAP_S
+            good = good + (place & (pause - BACKCHANNEL_ONSET_S >= BACKCHANNEL_LANDS_S) & spaced
+                           & (bc <= MAX_BACKCHANNELS_PER_ANSWER))
+            last_bc = np.where(place, at, last_bc)
+            decide = np.where(cues[:, k] >= threshold, 0.0, max_wait)
+            now_cut = active & (decide < pause)
+            start = decide + latency
+            overlap = np.where(now_cut, np.minimum(OVERLAP_YIELD_S, dur[:, k + 1]), overlap)
+            gap = np.where(now_cut, start, gap)
+            duration = np.where(now_cut, elapsed + start, duration)
+            heard = np.where(now_cut, k + 1, heard)
+            cut = cut | now_cut
+            elapsed = elapsed + np.where(active & ~now_cut, pause, 0.0)
+        rows = np.arange(n)
+        finished = ~cut
+        elapsed = elapsed + np.where(finished, dur[rows, K - 1], 0.0)
+        decide_end = np.where(end_cue >= threshold, 0.0, max_wait)
+        gap = np.where(finished, decide_end + latency, gap)
+        wasted = np.where(finished, decide_end, 0.0)
+        duration = np.where(finished, elapsed + gap, duration)
+
+        # The patient reacts (PatientAgent.react, in its order, clipped after each event).
+        if mask.any():
+            r = np.where(mask & cut, np.clip(r + pm.INTERRUPTION_STEP, 0, 1), r)
+            awkward = mask & (gap > AWKWARD_AFTER_S)
+            step = np.maximum(pm.AWKWARD_WAIT_STEP_PER_S * (gap - AWKWARD_AFTER_S), pm.AWKWARD_WAIT_MAX_STEP)
+            r = np.where(awkward, np.clip(r + step, 0, 1), r)
+            for j in range(int(bc.max(initial=0))):
+                r = np.where(mask & (good > j), np.clip(r + pm.GOOD_BACKCHANNEL_STEP, 0, 1), r)
+            for j in range(int((bc - good).max(initial=0))):
+                r = np.where(mask & (bc - good > j), np.clip(r + pm.BAD_BACKCHANNEL_STEP, 0, 1), r)
+            g_lo, g_hi = pm.IMMEDIACY_GAIN_RANGE
+            offered = np.clip((a[:, 4] - g_lo) / (g_hi - g_lo), 0.0, 1.0)
+            mismatch = np.abs(offered - P["preferred"])
+            mismatch = np.where(offered > P["preferred"], mismatch * (1.0 + pm.IMMEDIACY_THREAT_SENSITIVITY * P["wary"]),
+                                mismatch)
+            step = pm.IMMEDIACY_STEP * (1.0 + pm.IMMEDIACY_WARY_GAIN * P["wary"]) * (pm.IMMEDIACY_TOLERANCE - mismatch)
+            r = np.where(mask, np.clip(r + np.maximum(step, pm.IMMEDIACY_MAX_LOSS), 0, 1), r)
+            self.rapport = r
+
+        # What the robot heard: the bank's reading of the first `heard` units.
+        posterior = bank["posterior"][cell, entry, K - 1, heard - 1]
+        level = bank["level"][cell, entry, K - 1, heard - 1]
+        heard_units = np.arange(pm.MAX_UNITS)[None, :] < heard[:, None]
+        heard_pauses = np.arange(MAX_PAUSES)[None, :] < (heard - 1)[:, None]
+        n_pauses = heard_pauses.sum(1)
+        mean_pause = np.where(n_pauses > 0, (pauses * heard_pauses).sum(1) / np.maximum(n_pauses, 1), np.nan)
+        speech_s = (dur * heard_units).sum(1)
+        rate_heard = np.where(speech_s > 0, (syllables * heard_units).sum(1) / np.where(speech_s > 0, speech_s, 1),
+                              np.nan)
+        out = {"posterior": posterior, "level": level, "cut": cut.astype(float), "overlap": overlap,
+               "wasted": wasted, "gap": gap, "bc": bc, "good": good, "duration": duration,
+               "natural": onset + dur.sum(1) + pauses.sum(1), "onset": onset, "mean_pause": mean_pause,
+               "rate": rate_heard}
+        if self.observation == "dict":
+            speech = np.zeros((n, SPEECH_UNITS, 4))
+            speech[:, :, 0] = np.where(heard_units, dur / SPEECH_DURATION_MAX_S, 0.0)
+            after = np.concatenate([pauses, np.zeros((n, 1))], 1)
+            speech[:, :, 1] = np.where(heard_units, after / SPEECH_PAUSE_MAX_S, 0.0)
+            cue_at = np.concatenate([cues, np.zeros((n, 1))], 1)
+            cue_at[rows, heard - 1] = np.where(cut, cues[rows, np.minimum(heard - 1, MAX_PAUSES - 1)], end_cue)
+            speech[:, :, 1][rows, heard - 1] = 0.0
+            speech[:, :, 2] = np.where(heard_units, cue_at, 0.0)
+            speech[:, :, 3] = heard_units
+            out["speech"] = np.clip(speech, 0.0, 1.0)
+        else:
+            out["speech"] = np.zeros((n, 1, 1))
+        return out
+
+    # -- observation ------------------------------------------------------------------------------
+
+    def _observe(self, heard: dict):
+        P, t, n = self.P, self.t, self.n
+        o = self.O[:, t]
+        shift = self.rapport - P["baseline"]
+        self.last_pause = np.where(np.isnan(heard["pause"]), self.last_pause, heard["pause"])
+        rate = np.where(np.isnan(heard["rate"]), P["rate"], heard["rate"])
+        affect = P["au12"] - P["au04"] + pm.RAPPORT_SMILE_GAIN * shift + 0.15 * o[:, O_AFFECT]  # AFFECT_NOISE_SD
+        gaze = P["gaze"] - pm.RAPPORT_GAZE_GAIN * shift + 0.05 * o[:, O_GAZE]  # GAZE_NOISE_SD
+        head = np.maximum(P["head"], 1e-6) * np.exp(0.15 * o[:, O_HEAD])  # LOG_NOISE_SD
+        pitch = P["pitch_var"] * np.exp(0.15 * o[:, O_PITCH])
+        proxy = self.rapport + 0.08 * o[:, O_PROXY]  # RAPPORT_PROXY_SD
+        x = np.stack([_unit(heard["onset"], 0.0, 3.0), _unit(self.last_pause, 0.0, 2.0), _unit(rate, 2.0, 6.5),
+                      _unit(affect, -1.0, 1.0), _unit(gaze, 0.0, 1.0), _unit(np.log10(head), -4.0, 0.0),
+                      _unit(pitch, 0.0, 6.0), np.clip(heard["confidence"], 0.0, 1.0), _unit(proxy, 0.0, 1.0),
+                      np.full(n, t / N_STEPS)], axis=1)
+        dropped = self.D[:, t] < self.p_episode
+        for m, index in enumerate(MODALITIES.values()):
+            x[:, list(index)] = np.where(dropped[:, m:m + 1], 0.0, x[:, list(index)])
+        kappa = (~dropped).astype(np.float32)
+        vector = np.clip(np.concatenate([x, self.w], 1), 0.0, 1.0).astype(np.float32)
+        if self.observation == "vector":
+            return vector, kappa
+        face_z = o[:, O_FACE].reshape(n, WINDOW, 3)
+        face = np.stack([(P["au12"][:, None] + pm.RAPPORT_SMILE_GAIN * shift[:, None]
+                          + P["au12_sd"][:, None] * face_z[:, :, 0]) / AU_MAX,
+                         (P["au04"][:, None] + P["au04_sd"][:, None] * face_z[:, :, 1]) / AU_MAX,
+                         gaze[:, None] + GAZE_SAMPLE_SD * face_z[:, :, 2]], axis=2)
+        share = np.sqrt(np.array(pm.HEAD_AXIS_SHARE))
+        pose = np.sqrt(head)[:, None, None] * share * np.abs(o[:, O_POSE].reshape(n, WINDOW, 3)) / HEAD_SPEED_MAX_RAD_S
+        speech = heard["speech"] if heard["speech"] is not None else np.zeros((n, SPEECH_UNITS, 4))
+        windows = {"speech": speech, "face": face, "pose": pose}
+        for m, name in enumerate(("speech", "face", "pose")):
+            windows[name] = np.where(dropped[:, m, None, None], 0.0, np.clip(windows[name], 0.0, 1.0))
+        obs = {"vector": vector, **{k: v.astype(np.float32) for k, v in windows.items()}, "kappa": kappa}
+        return obs, kappa
+
+    # -- screening outcome ------------------------------------------------------------------------
+
+    def _screening(self) -> dict:
+        map_index = self.posteriors.argmax(2)
+        phq = map_index[:, :N_PHQ].sum(1) + PHQ8.min_level * N_PHQ
+        pcl = map_index[:, N_PHQ:].sum(1) + PCLC.min_level * len(PCLC.items)
+        out = {}
+        for name, total, true, cut in (("phq8", phq, self.P["phq8_total"], PHQ8_CUTPOINT),
+                                       ("pclc", pcl, self.P["pclc_total"], PCLC_CUTPOINT)):
+            out.update({f"{name}_map_total": total, f"{name}_true_total": true, f"{name}_error": total - true,
+                        f"{name}_positive": total >= cut, f"{name}_true_positive": true >= cut,
+                        f"{name}_correct": (total >= cut) == (true >= cut)})
+        return out
+
+
+class BatchedInterviewEnv(VectorEnv):
+    """``num_envs`` screening interviews stepped together (Gymnasium vector API, SAME_STEP autoreset).
+
+    Arguments as ``AmecaInterviewEnv`` (split, preference, modality_dropout, cohort, n_patients,
+    cohort_seed) plus ``observation`` ("vector" or "dict"). ``reset(seed=s)`` seeds sub-env i
+    with ``s + i``; ``reset`` options: ``split``, ``modality_dropout``.
+
+    ``infos`` holds arrays over sub-environments: every metric by name, ``metrics`` (n, 10),
+    ``wasted_wait_s``, ``overlap_s``, ``clarification``, ``interrupted``, ``response_gap_s``,
+    ``rapport``, ``kappa`` (n, 3), ``action``, ``backchannels``, ``good_backchannels``; at the
+    step that ends the episodes also ``final_obs``, ``episode_return`` and the screening
+    outcome (``phq8_map_total``, ``phq8_true_total``, ``phq8_correct``, ... for ``pclc``).
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
+
+    def __init__(self, num_envs: int = 256, observation: str = "vector", split: str = "train",
+                 preference="dirichlet", modality_dropout: float = 0.0, cohort: Cohort | None = None,
+                 n_patients: int = 276, cohort_seed: int = 0):
+        from control.env import _cohort
+
+        cohort = cohort if cohort is not None else _cohort(int(n_patients), int(cohort_seed))
+        self.core = InterviewCore(num_envs, cohort, observation, split, preference, modality_dropout)
+        self.num_envs = self.core.n
+        self.single_observation_space = observation_space(observation)
+        self.single_action_space = spaces.Box(ACTION_LOW.astype(np.float32), ACTION_HIGH.astype(np.float32),
+                                              dtype=np.float32)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._options: dict = {}
+        self._started = False
+
+    def reset(self, *, seed=None, options=None):
+        if seed is not None:
+            seeds = list(seed) if isinstance(seed, (list, tuple)) else [int(seed) + i for i in range(self.num_envs)]
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"reset: {len(seeds)} seeds for {self.num_envs} environments")
+            self.core.seed(seeds)
+        options = dict(options or {})
+        unknown = set(options) - {"split", "modality_dropout"}
+        if unknown:
+            raise ValueError(f"reset: unknown option(s) {sorted(unknown)}; use 'split', 'modality_dropout'")
+        self._options = options
+        self._started = True
+        return self.core.start(**options)
+
+    def step(self, actions):
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        obs, reward, terminated, info = self.core.step(actions)
+        terminations = np.full(self.num_envs, terminated)
+        if terminated:
+            info["final_obs"] = obs
+            info["_final_obs"] = terminations.copy()
+            obs, _ = self.core.start(**self._options)
+        return obs, reward, terminations, np.zeros(self.num_envs, bool), info
