@@ -23,6 +23,7 @@ next ones, and ``infos["final_obs"]`` holds the last ones.
 from __future__ import annotations
 
 import math
+
 import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -192,21 +193,27 @@ class InterviewCore:
         if pool.size == 0:
             raise ValueError(f"the cohort has no {split} patients")
         n = self.n
-        self.patient = np.empty(n, np.int64)
         self.w = np.empty((n, 10))
-        self.U = np.empty((n, N_STEPS, 2, N_U))
-        self.Z = np.empty((n, N_STEPS, 2, N_Z))
-        self.O = np.empty((n, N_STEPS + 1, N_O))
-        self.D = np.empty((n, N_STEPS + 1, len(MODALITIES)))
+        # Two generator calls per sub-environment and episode (one block of uniforms, one of
+        # normals) keep resets cheap; the layout is fixed, so every draw has its place.
+        n_u, n_d = N_STEPS * 2 * N_U, (N_STEPS + 1) * len(MODALITIES)
+        n_z = N_STEPS * 2 * N_Z
+        uniforms = np.empty((n, 11 + n_u + n_d))
+        normals = np.empty((n, n_z + (N_STEPS + 1) * N_O))
         for i, g in enumerate(self.rngs):
-            pick = int(g.integers(pool.size))
-            self.patient[i] = pool[pick] if patient_index is None else patient_index
-            self.w[i] = g.dirichlet(np.ones(10)) if self.preference == "dirichlet" else \
-                (np.full(10, 0.1) if isinstance(self.preference, str) else self.preference)
-            self.U[i] = g.random((N_STEPS, 2, N_U))
-            self.Z[i] = g.standard_normal((N_STEPS, 2, N_Z))
-            self.O[i] = g.standard_normal((N_STEPS + 1, N_O))
-            self.D[i] = g.random((N_STEPS + 1, len(MODALITIES)))
+            uniforms[i] = g.random(uniforms.shape[1])
+            normals[i] = g.standard_normal(normals.shape[1])
+        pick = np.minimum((uniforms[:, 0] * pool.size).astype(np.int64), pool.size - 1)
+        self.patient = pool[pick] if patient_index is None else np.full(n, int(patient_index))
+        if isinstance(self.preference, str) and self.preference == "dirichlet":
+            e = -np.log1p(-uniforms[:, 1:11])  # Dirichlet(1, ..., 1) = normalised unit exponentials
+            self.w = e / e.sum(1, keepdims=True)
+        else:
+            self.w[:] = np.full(10, 0.1) if isinstance(self.preference, str) else self.preference
+        self.U = uniforms[:, 11:11 + n_u].reshape(n, N_STEPS, 2, N_U)
+        self.D = uniforms[:, 11 + n_u:].reshape(n, N_STEPS + 1, len(MODALITIES))
+        self.Z = normals[:, :n_z].reshape(n, N_STEPS, 2, N_Z)
+        self.O = normals[:, n_z:].reshape(n, N_STEPS + 1, N_O)
         tab = self.table
         self.P = {k: v[self.patient] for k, v in tab.items() if isinstance(v, np.ndarray)}
         self.rapport = self.P["baseline"].copy()
@@ -261,7 +268,7 @@ class InterviewCore:
         metrics = np.stack([
             usable.astype(float),
             self.rapport,
-            1.0 - np.abs(posterior @ _LEVEL_AXIS - true) / (n_levels - 1),
+            1.0 - np.abs((posterior * _LEVEL_AXIS).sum(1) - true) / (n_levels - 1),
             np.where(spent > 0, np.minimum(1.0, target / np.where(spent > 0, spent, 1.0)), 1.0),
             1.0 - wasted / (a[:, 1] * n_ex),
             (align(first) + c * align(second)) / n_ex,
@@ -271,10 +278,10 @@ class InterviewCore:
             np.where(bcs > 0, good / np.where(bcs > 0, bcs, 1.0), 1.0),
         ], axis=1)
         metrics = np.clip(metrics, 0.0, 1.0)
-        reward = np.einsum("ij,ij->i", self.w, metrics)
+        reward = (self.w * metrics).sum(1)  # row-wise sums: the same bits at any batch size
         self.episode_return += reward
-        last = {k: np.where(clar, second[k], first[k]) if np.ndim(first[k]) == 1 else
-                np.where(clar[:, None], second[k], first[k]) for k in ("onset", "mean_pause", "rate", "speech")}
+        last = {k: np.where(clar.reshape((-1,) + (1,) * (np.ndim(first[k]) - 1)), second[k], first[k])
+                for k in ("onset", "mean_pause", "rate", "speech")}
         self.t += 1
         obs, kappa = self._observe({"onset": last["onset"], "pause": last["mean_pause"], "rate": last["rate"],
                                     "confidence": posterior.max(1), "speech": last["speech"]})

@@ -20,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from control.spaces import FEATURE_NAMES, METRIC_NAMES, MODALITIES, observation_space  # noqa: F401
 from dialogue.cohort import Cohort, generate_cohort
 from dialogue.instruments import PCLC, PCLC_CUTPOINT, PHQ8, PHQ8_CUTPOINT, Item
 from dialogue.interpreter import interpret
@@ -36,13 +37,7 @@ from dialogue.turns import (
 ENV_ID = "AmecaInterview-v0"
 ITEMS: tuple[Item, ...] = PHQ8.items + PCLC.items  # 8 + 17 = 25 steps
 N_STEPS = len(ITEMS)
-METRIC_NAMES = ("coverage", "rapport", "balance", "pace", "wait_efficiency", "latency_alignment",
-                "overlap_free", "clarity", "cut_consistency", "backchannel_precision")
-FEATURE_NAMES = ("onset_latency", "mean_pause", "speech_rate", "affect", "gaze_aversion", "head_motion",
-                 "pitch_variability", "confidence", "rapport_proxy", "progress")
-# Which features a dropped modality blanks (confidence comes from the text, progress from the
-# interview: never masked; the rapport proxy is read from the face: smiles and gaze).
-MODALITIES = {"audio": (0, 1, 2, 6), "face": (3, 4, 8), "pose": (5,)}
+ENGINES = ("fast", "text")
 
 # --- Assumptions (each named once) ---------------------------------------------------------------
 CLARIFY_BELOW = 0.6  # the interview's rule: ask again when the interpreter is less sure than this
@@ -158,14 +153,27 @@ class AmecaInterviewEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, split: str = "train", preference="dirichlet", modality_dropout: float = 0.0,
-                 cohort: Cohort | None = None, n_patients: int = 276, cohort_seed: int = 0) -> None:
+                 cohort: Cohort | None = None, n_patients: int = 276, cohort_seed: int = 0,
+                 engine: str = "fast", observation: str = "vector") -> None:
         super().__init__()
         self.cohort = cohort if cohort is not None else _cohort(int(n_patients), int(cohort_seed))
         self.split = self._check_split(split)
         self.modality_dropout = self._check_p(modality_dropout)
         self._preference = self._check_preference(preference)
+        if engine not in ENGINES:
+            raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+        self.engine = engine
         self.action_space = spaces.Box(ACTION_LOW.astype(np.float32), ACTION_HIGH.astype(np.float32), dtype=np.float32)
-        self.observation_space = spaces.Box(0.0, 1.0, shape=(20,), dtype=np.float32)
+        self.observation_space = observation_space(observation)
+        self.observation = observation
+        self._core = None
+        if engine == "fast":
+            from control.batched import InterviewCore
+
+            self._core = InterviewCore(1, self.cohort, observation, split, preference, modality_dropout)
+            self._core_seeded = False
+        elif observation != "vector":
+            raise ValueError("the text engine produces the vector observation only; use engine='fast' for 'dict'")
         self._pools = {"train": self.cohort.train(), "heldout": self.cohort.heldout()}
         self.patient = None
         self.agent: PatientAgent | None = None
@@ -202,6 +210,11 @@ class AmecaInterviewEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         options = dict(options or {})
+        unknown = set(options) - {"split", "modality_dropout", "patient_id"}
+        if unknown:
+            raise ValueError(f"reset: unknown option(s) {sorted(unknown)}; use 'split', 'modality_dropout', 'patient_id'")
+        if self._core is not None:
+            return self._reset_fast(seed, options)
         split = self._check_split(options.get("split", self.split))
         self._p_drop = self._check_p(options.get("modality_dropout", self.modality_dropout))
         if "patient_id" in options:
@@ -239,6 +252,8 @@ class AmecaInterviewEnv(gym.Env):
             raise ValueError(f"an action is 5 numbers, got shape {values.shape}")
         if not np.all(np.isfinite(values)):
             raise ValueError(f"an action must be finite, got {values.tolist()}")
+        if self._core is not None:
+            return self._step_fast(values)
         rule = TimingAction.from_array(values)  # clips into the box
         item = ITEMS[self.t]
         instrument = PHQ8 if item.instrument == "phq8" else PCLC
@@ -291,6 +306,55 @@ class AmecaInterviewEnv(gym.Env):
         if terminated:
             info["screening"] = self._screening()
         return obs, reward, terminated, False, info
+
+    # -- the fast engine: a batch of one (control.batched) --------------------------------------
+
+    def _reset_fast(self, seed, options: dict):
+        core = self._core
+        if seed is not None:
+            core.seed([seed])
+            self._core_seeded = True
+        elif not self._core_seeded:
+            core.seed([int(self.np_random.integers(2**63 - 1))])
+            self._core_seeded = True
+        index = None
+        if "patient_id" in options:
+            self.cohort.get(options["patient_id"])  # KeyError naming the unknown id
+            index = core.table["index"][options["patient_id"]]
+        obs, info = core.start(options.get("split"), options.get("modality_dropout"), index)
+        self.patient = self.cohort.patients[int(core.patient[0])]
+        self.agent, self.t, self.w = True, 0, core.w[0].copy()
+        return self._first(obs), {"patient_id": self.patient.id, "kappa": self._kappa(info["kappa"][0]),
+                                  "w": self.w.copy()}
+
+    def _step_fast(self, values: np.ndarray):
+        obs, reward, terminated, raw = self._core.step(values[None])
+        self.t += 1
+        info = {name: float(raw[name][0]) for name in METRIC_NAMES}
+        info.update(metrics=raw["metrics"][0].copy(), wasted_wait_s=float(raw["wasted_wait_s"][0]),
+                    overlap_s=float(raw["overlap_s"][0]), clarification=bool(raw["clarification"][0]),
+                    interrupted=bool(raw["interrupted"][0]), response_gap_s=float(raw["response_gap_s"][0]),
+                    rapport=float(raw["rapport"][0]), kappa=self._kappa(raw["kappa"][0]),
+                    item=f"{ITEMS[self.t - 1].instrument}:{ITEMS[self.t - 1].number}", patient_id=self.patient.id,
+                    action=raw["action"][0].copy(), backchannels=int(raw["backchannels"][0]),
+                    good_backchannels=int(raw["good_backchannels"][0]))
+        if terminated:
+            info["screening"] = {
+                name: {"map_total": int(raw[f"{name}_map_total"][0]), "true_total": int(raw[f"{name}_true_total"][0]),
+                       "error": int(raw[f"{name}_error"][0]), "cutpoint": cut,
+                       "positive": bool(raw[f"{name}_positive"][0]),
+                       "true_positive": bool(raw[f"{name}_true_positive"][0]),
+                       "correct": bool(raw[f"{name}_correct"][0])}
+                for name, cut in (("phq8", PHQ8_CUTPOINT), ("pclc", PCLC_CUTPOINT))}
+        return self._first(obs), float(reward[0]), bool(terminated), False, info
+
+    @staticmethod
+    def _first(obs):
+        return {k: v[0] for k, v in obs.items()} if isinstance(obs, dict) else obs[0]
+
+    @staticmethod
+    def _kappa(row) -> dict:
+        return {name: float(v) for name, v in zip(MODALITIES, row)}
 
     # -- one exchange -----------------------------------------------------------------------------
 
