@@ -237,6 +237,25 @@ def _cmd_bench_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench_env(args: argparse.Namespace) -> int:
+    from control.bench import bench_env
+
+    result = bench_env(batch=args.batch, steps=args.steps, check=not args.no_check, seed=args.seed)
+    for key, value in result.items():
+        print(f"{key}: {value}")
+    return 0
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
@@ -335,6 +354,12 @@ def build_parser() -> argparse.ArgumentParser:
     bench_render.add_argument("--frames", type=int, default=60)
     bench_render.add_argument("--size", default="960x540")
     bench_render.set_defaults(func=_cmd_bench_render)
+    bench_env = bench.add_parser("env", help="batched vs single environments; reference vs best constant action")
+    bench_env.add_argument("--batch", type=_positive_int, default=256)
+    bench_env.add_argument("--steps", type=_positive_int, default=200)
+    bench_env.add_argument("--seed", type=int, default=0)
+    bench_env.add_argument("--no-check", action="store_true", help="skip the reference-vs-constant comparison")
+    bench_env.set_defaults(func=_cmd_bench_env)
     return parser
 
 

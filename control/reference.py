@@ -39,13 +39,14 @@ MEAN_PREFERRED_IMMEDIACY = 0.63  # cohort mean of the trait (0.75 minus the aver
 
 
 def _decode(obs: np.ndarray) -> dict:
-    obs = np.asarray(obs, dtype=float)
-    audio = not np.all(obs[list(MODALITIES["audio"])] == 0.0)
-    face = not np.all(obs[list(MODALITIES["face"])] == 0.0)
-    return {"onset": obs[0] * ONSET_MAX_S if audio else DEFAULT_ONSET_S,
-            "pause": obs[1] * PAUSE_MAX_S if audio else DEFAULT_PAUSE_S,
-            "pitch_var": obs[6] * PITCH_VAR_MAX_ST if audio else DEFAULT_PITCH_VAR_ST,
-            "gaze": obs[4] if face else DEFAULT_GAZE}
+    """Observed onset, pause, pitch variability and gaze, rows of (n, 20); population defaults
+    where a modality is masked."""
+    audio = ~np.all(obs[:, list(MODALITIES["audio"])] == 0.0, axis=1)
+    face = ~np.all(obs[:, list(MODALITIES["face"])] == 0.0, axis=1)
+    return {"onset": np.where(audio, obs[:, 0] * ONSET_MAX_S, DEFAULT_ONSET_S),
+            "pause": np.where(audio, obs[:, 1] * PAUSE_MAX_S, DEFAULT_PAUSE_S),
+            "pitch_var": np.where(audio, obs[:, 6] * PITCH_VAR_MAX_ST, DEFAULT_PITCH_VAR_ST),
+            "gaze": np.where(face, obs[:, 4], DEFAULT_GAZE)}
 
 
 # Coefficients of the reference rule, tuned by coordinate search on TRAIN episodes only (seeds
@@ -56,24 +57,30 @@ REFERENCE_PARAMS = {"t0": 0.475, "t1": 0.15, "m0": 5.0, "m1": 5.0, "l1": 2.25, "
 
 
 def reference_action(obs, params: dict | None = None) -> np.ndarray:
-    """The hand-written timing rule for the patient the observation shows (see module docstring)."""
+    """The hand-written timing rule for the patient the observation shows (see module docstring).
+
+    ``obs``: one 20-D vector, a batch (n, 20), or a Dict observation (its ``"vector"``)."""
     p = REFERENCE_PARAMS if params is None else {**REFERENCE_PARAMS, **params}
-    f = _decode(obs)
-    flat = 1.0 - float(np.clip(f["pitch_var"] / 3.0, 0.0, 1.0))  # cue noise grows with flatness
-    slow = float(np.clip((f["pause"] - 0.4) / 0.6, 0.0, 1.5))  # thinking pauses grow with the mean pause
+    x = np.asarray(obs["vector"] if isinstance(obs, dict) else obs, dtype=float)
+    single = x.ndim == 1
+    x = np.atleast_2d(x)
+    f = _decode(x)
+    flat = 1.0 - np.clip(f["pitch_var"] / 3.0, 0.0, 1.0)  # cue noise grows with flatness
+    slow = np.clip((f["pause"] - 0.4) / 0.6, 0.0, 1.5)  # thinking pauses grow with the mean pause
     tolerance = p["t0"] + p["t1"] * flat
     max_wait = p["m0"] + p["m1"] * slow
-    latency_ds = 10.0 + p["l1"] * max(0.0, f["onset"] - 1.0)
+    latency_ds = 10.0 + p["l1"] * np.maximum(0.0, f["onset"] - 1.0)
     rate = 0.40 + p["r1"] * slow
     # Preferred immediacy estimated from the observed features: a least-squares fit on TRAIN
     # episodes (seeds 3000..3059, 25 steps each; R^2 0.28, gaze aversion carries most of it).
     # Masked modalities fall back to the population means.
-    x = np.asarray(obs, dtype=float)[[0, 1, 2, 3, 4, 5, 6, 8]]
-    preferred = float(IMMEDIACY_FIT[0] + IMMEDIACY_FIT[1:] @ np.where(x == 0.0, IMMEDIACY_FEATURE_MEANS, x))
+    feats = x[:, [0, 1, 2, 3, 4, 5, 6, 8]]
+    preferred = IMMEDIACY_FIT[0] + np.where(feats == 0.0, IMMEDIACY_FEATURE_MEANS, feats) @ IMMEDIACY_FIT[1:]
     offered = 0.5 + p["g1"] * (preferred - p["g0"] - 0.5)
     gain = 0.85 + 0.30 * offered
-    action = np.array([latency_ds, max_wait, rate, tolerance, gain])
-    return np.clip(action, ACTION_LOW, ACTION_HIGH).astype(np.float32)
+    action = np.clip(np.stack([latency_ds, max_wait, rate, tolerance, gain], axis=1), ACTION_LOW, ACTION_HIGH)
+    action = action.astype(np.float32)
+    return action[0] if single else action
 
 
 def episode_returns(policy: Callable, env_factory: Callable, n_episodes: int, seed: int = 0,
@@ -159,3 +166,56 @@ if __name__ == "__main__":  # python -m control.reference
     import json
 
     print(json.dumps(compare(), indent=2))
+
+
+# --- The same check on the batched environment (many more episodes per candidate) ---------------
+
+
+def batched_returns(policy: Callable, env, seed: int, split: str) -> np.ndarray:
+    """One episode per sub-environment of ``env`` (a ``BatchedInterviewEnv``), seeds ``seed + i``:
+    the undiscounted return of each. ``policy`` maps a batch of observations to a batch of actions."""
+    obs, _ = env.reset(seed=seed, options={"split": split})
+    total = np.zeros(env.num_envs)
+    for _ in range(25):
+        obs, reward, terminated, _, _ = env.step(policy(obs))
+        total += reward
+    return total
+
+
+def compare_batched(n_train: int = 256, n_heldout: int = 1024, n_candidates: int = 96, refine_rounds: int = 4,
+                    seed: int = 0) -> dict:
+    """Reference vs the best constant action on held-out patients, on the batched environment.
+
+    The constant is searched on TRAIN patients (``n_candidates`` random actions plus the box
+    centre and the interview's rule, then coordinate refinement), every candidate scored on the
+    same ``n_train`` episodes; both policies then meet the same ``n_heldout`` held-out episodes."""
+    from control.batched import BatchedInterviewEnv
+
+    rng = np.random.default_rng(seed)
+    span = ACTION_HIGH - ACTION_LOW
+    train_env = BatchedInterviewEnv(n_train)
+
+    def score(a: np.ndarray) -> float:
+        return float(batched_returns(lambda obs: np.tile(a, (n_train, 1)), train_env, seed + 100, "train").mean())
+
+    candidates = [0.5 * (ACTION_LOW + ACTION_HIGH), RULE_ACTION.to_array()]
+    candidates += list(ACTION_LOW + rng.random((max(n_candidates - 2, 0), 5)) * span)
+    scores = [score(a) for a in candidates]
+    best, best_score = np.array(candidates[int(np.argmax(scores))]), float(np.max(scores))
+    step = 0.25 * span
+    for _ in range(refine_rounds):
+        for d in range(5):
+            for sign in (-1.0, 1.0):
+                trial = best.copy()
+                trial[d] = np.clip(trial[d] + sign * step[d], ACTION_LOW[d], ACTION_HIGH[d])
+                if not np.array_equal(trial, best) and (s := score(trial)) > best_score:
+                    best, best_score = trial, s
+        step = step / 2
+    env = BatchedInterviewEnv(n_heldout)
+    ref = batched_returns(reference_action, env, seed + 10_000, "heldout")
+    con = batched_returns(lambda obs: np.tile(best, (n_heldout, 1)), env, seed + 10_000, "heldout")
+    diff = ref - con
+    return {"best_constant_action": best.round(4).tolist(), "best_constant_train_mean": best_score,
+            "reference_mean": float(ref.mean()), "constant_mean": float(con.mean()),
+            "paired_difference": float(diff.mean()), "paired_difference_se": float(diff.std(ddof=1) / np.sqrt(diff.size)),
+            "n_heldout_episodes": n_heldout, "n_train_episodes": n_train}
