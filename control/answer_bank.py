@@ -34,7 +34,7 @@ import numpy as np
 
 from dialogue.instruments import PCLC, PHQ8
 from dialogue.interpreter import interpret
-from dialogue.patient import MAX_UNITS, CUT_WEIGHTS, PatientAgent, count_syllables, unit_range
+from dialogue.patient import CUT_WEIGHTS, MAX_UNITS, PatientAgent, count_syllables, unit_range
 
 BANK_PATH = Path(__file__).with_name("data") / "answer_bank.npz"
 FORMAT = "ameca-sim/answer-bank/1"

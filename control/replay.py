@@ -42,6 +42,24 @@ class ReplayBuffer:
         self.next_index = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
 
+    def add_batch(self, obs, action, reward, next_obs, done) -> None:
+        """Rows of transitions at once (a batched environment's step)."""
+        obs, next_obs = np.asarray(obs, np.float32), np.asarray(next_obs, np.float32)
+        action = np.asarray(action, np.float32)
+        n = obs.shape[0]
+        for name, value, width in (("obs", obs, self.obs_dim), ("next_obs", next_obs, self.obs_dim),
+                                   ("action", action, self.action_dim)):
+            if value.shape != (n, width):
+                raise ValueError(f"{name} has shape {value.shape}, expected ({n}, {width})")
+            if not np.all(np.isfinite(value)):
+                raise ValueError(f"{name} has a NaN or infinite entry")
+        idx = (self.next_index + np.arange(n)) % self.capacity
+        self.obs[idx], self.action[idx], self.next_obs[idx] = obs, action, next_obs
+        self.reward[idx] = np.asarray(reward, np.float32)
+        self.done[idx] = np.asarray(done, bool).astype(np.float32)
+        self.next_index = int((self.next_index + n) % self.capacity)
+        self.size = min(self.size + n, self.capacity)
+
     def sample(self, batch_size: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
         """``batch_size`` transitions drawn uniformly with replacement."""
         if self.size == 0:

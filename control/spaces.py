@@ -56,3 +56,28 @@ def observation_space(kind: str) -> spaces.Space:
 def vector_part(obs) -> np.ndarray:
     """The 20-D ``[x_t ‖ w]`` of either layout (single or batched)."""
     return np.asarray(obs["vector"] if isinstance(obs, dict) else obs)
+
+
+_FLAT_SIZES = {k: int(np.prod(s)) for k, s in DICT_SHAPES.items()}
+DICT_FLAT_DIM = sum(_FLAT_SIZES.values())
+
+
+def flatten(obs) -> np.ndarray:
+    """A batch of observations as rows of float32 (the dict layout's parts concatenated in
+    ``DICT_SHAPES`` order), for a replay buffer; the vector layout passes through."""
+    if not isinstance(obs, dict):
+        return np.asarray(obs, np.float32)
+    n = np.shape(obs["vector"])[0]
+    return np.concatenate([np.asarray(obs[k], np.float32).reshape(n, -1) for k in DICT_SHAPES], axis=1)
+
+
+def unflatten(flat: np.ndarray) -> dict[str, np.ndarray]:
+    """Inverse of ``flatten`` for the dict layout."""
+    flat = np.asarray(flat, np.float32)
+    if flat.ndim != 2 or flat.shape[1] != DICT_FLAT_DIM:
+        raise ValueError(f"flat dict observations are (n, {DICT_FLAT_DIM}), got {flat.shape}")
+    out, start = {}, 0
+    for key, shape in DICT_SHAPES.items():
+        out[key] = flat[:, start:start + _FLAT_SIZES[key]].reshape(-1, *shape)
+        start += _FLAT_SIZES[key]
+    return out

@@ -8,12 +8,22 @@ Noise scales are in units of the normalised [0, 1] action, so they are multiplie
 init, exploration and target-policy noise) and a ``numpy.random.Generator`` (warm-up actions,
 replay sampling, counterfactuals); nothing global is seeded.
 
-Beyond the paper (DESIGN.md): the counterfactual consistency loss λ_cf·‖π(s) − π(s′)‖², added
-to the actor loss, where s′ comes from a ``counterfactual(obs_batch, rng)`` callable passed to
-``train`` (the counterfactual generator of a later step; without one the loss is off). It is
-measured on the normalised [0, 1] action so every action channel weighs alike. Reliability-aware
-channel dropout needs the fusion encoder's per-channel reliabilities, which this learner does
-not have yet, so ``channel_dropout`` must stay 0.0 here.
+Beyond the paper (DESIGN.md):
+
+* Observations go through a ``control.fusion.FusionEncoder`` (the transformer fusion of the
+  Dict layout, its late-concatenation variant, or the plain vector), shared by actor and critics
+  as in DrQ (Yarats et al. 2021): the critic loss trains it, the actor reads its features
+  detached; the target networks have a Polyak-averaged copy. Any other 1-D Box environment
+  (Pendulum) gets the identity.
+* The counterfactual consistency loss λ_cf·‖π(s) − π(s′)‖², added to the actor loss, where s′
+  comes from a ``counterfactual(obs_batch, rng)`` callable (``control.counterfactual``); measured
+  on the normalised [0, 1] action so every action channel weighs alike.
+* Reliability-aware channel dropout (``control.fusion.channel_dropout``): in every update each
+  modality of each replayed observation is dropped with probability ``channel_dropout``, exactly
+  as the environment drops a sensor (features and window zeroed, κ = 0), so the policy learns
+  to lean on the channels κ says are there.
+* ``learn`` runs on the batched environment (``control.batched``): every step adds
+  ``num_envs`` transitions and makes ``updates_per_transition * num_envs`` updates.
 """
 
 from __future__ import annotations
@@ -32,7 +42,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from control.fusion import FusionEncoder, channel_dropout, is_single, obs_to_tensors
 from control.replay import ReplayBuffer
+from control.spaces import DICT_FLAT_DIM, OBSERVATIONS, VECTOR_DIM, flatten, unflatten
 
 CHECKPOINT_FORMAT = "ameca-sim/td3/1"
 
@@ -51,13 +63,18 @@ class TD3Config:
     policy_delay: int = 2  # critic updates per actor (and target) update
     learning_starts: int = 1000  # env steps of uniform random actions before the first update
     cf_weight: float = 0.0  # λ_cf of the counterfactual consistency loss (needs a counterfactual generator)
-    channel_dropout: float = 0.0  # reliability-aware channel dropout rate (needs the fusion encoder; 0 only)
+    channel_dropout: float = 0.0  # per-modality drop probability in updates (the environment's modality layouts only)
+    fusion: str = "transformer"  # dict observations: "transformer" (ours) or "concat" (the XF ablation)
+    d_model: int = 32  # fusion encoder width
+    updates_per_transition: float = 1.0  # gradient updates per stored transition in ``learn`` (the paper: 1)
 
     def __post_init__(self):
-        if self.channel_dropout != 0.0:
-            raise ValueError("channel_dropout needs the fusion encoder's channel reliabilities; only 0.0 is supported")
+        if not 0.0 <= self.channel_dropout <= 1.0:
+            raise ValueError(f"channel_dropout must be in [0, 1], got {self.channel_dropout}")
         if self.policy_delay < 1 or self.batch_size < 1 or self.replay_size < 1:
             raise ValueError("policy_delay, batch_size and replay_size must be >= 1")
+        if self.cf_weight < 0 or self.updates_per_transition <= 0:
+            raise ValueError("cf_weight must be >= 0 and updates_per_transition > 0")
 
 
 # --- Networks ------------------------------------------------------------------------------------
@@ -109,39 +126,83 @@ def _init_from(module: nn.Module, generator: torch.Generator) -> None:
 
 
 class TD3:
-    def __init__(self, obs_dim: int, action_low, action_high, config: TD3Config = TD3Config(), seed: int = 0):
-        self.obs_dim, self.config = int(obs_dim), config
+    """``observation``: an int (a plain 1-D Box of that size, identity encoder), "vector" or
+    "dict" (the interview's layouts, ``control.spaces``), or the single observation space."""
+
+    def __init__(self, observation, action_low, action_high, config: TD3Config = TD3Config(), seed: int = 0):
+        self.observation = _layout(observation)
+        self.config = config
         self.action_low = np.asarray(action_low, np.float32).reshape(-1)
         self.action_high = np.asarray(action_high, np.float32).reshape(-1)
         if self.action_low.shape != self.action_high.shape or not np.all(self.action_high > self.action_low):
             raise ValueError(f"action bounds must have equal shapes and high > low, got {action_low}, {action_high}")
+        if isinstance(self.observation, int) and config.channel_dropout > 0:
+            raise ValueError("channel_dropout needs the interview's modality layout ('vector' or 'dict')")
         self.action_dim = self.action_low.size
         self._low, self._span = torch.as_tensor(self.action_low), torch.as_tensor(self.action_high - self.action_low)
         self.generator = torch.Generator().manual_seed(seed)
+        self.encoder = self._make_encoder()
+        self.encoder_target = self._make_encoder()
+        self.encoder_target.load_state_dict(self.encoder.state_dict())
+        feat = self.encoder.out_dim
+        self.obs_dim = feat if isinstance(self.observation, int) else self.observation
         with torch.random.fork_rng(devices=[]):  # nn.Linear's own init draws from the global RNG; keep it untouched
-            self.actor = Actor(self.obs_dim, self.action_dim, config.hidden)
-            self.critic = TwinCritic(self.obs_dim, self.action_dim, config.hidden)
+            self.actor = Actor(feat, self.action_dim, config.hidden)
+            self.critic = TwinCritic(feat, self.action_dim, config.hidden)
+            self.actor_target = Actor(feat, self.action_dim, config.hidden)
+            self.critic_target = TwinCritic(feat, self.action_dim, config.hidden)
         _init_from(self.actor, self.generator)
         _init_from(self.critic, self.generator)
-        self.actor_target = Actor(self.obs_dim, self.action_dim, config.hidden)
-        self.critic_target = TwinCritic(self.obs_dim, self.action_dim, config.hidden)
         self.actor_target.load_state_dict(self.actor.state_dict())
         self.critic_target.load_state_dict(self.critic.state_dict())
         self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.learning_rate)
-        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.learning_rate)
+        self.critic_optimizer = torch.optim.Adam([*self.critic.parameters(), *self.encoder.parameters()],
+                                                 lr=config.learning_rate)
         self.updates = 0  # critic updates done; the actor moves every policy_delay-th
 
+    def _make_encoder(self) -> nn.Module:
+        if isinstance(self.observation, int):
+            return _Identity(self.observation)
+        return FusionEncoder(self.observation, self.config.fusion, self.config.d_model, generator=self.generator)
+
+    @property
+    def flat_obs_dim(self) -> int:
+        """Width of one observation in the replay buffer."""
+        if isinstance(self.observation, int):
+            return self.observation
+        return DICT_FLAT_DIM if self.observation == "dict" else VECTOR_DIM
+
+    def _tensors(self, obs):
+        if isinstance(self.observation, int):
+            obs_t = torch.as_tensor(np.asarray(obs, np.float32))
+            if obs_t.shape[-1:] != (self.observation,) or obs_t.ndim > 2:
+                raise ValueError(f"obs has shape {tuple(obs_t.shape)}, expected ({self.observation},) "
+                                 f"or (n, {self.observation})")
+            return obs_t.reshape(-1, self.observation)
+        return obs_to_tensors(obs)
+
+    def _features(self, obs, target: bool = False) -> torch.Tensor:
+        return (self.encoder_target if target else self.encoder)(self._tensors(obs))
+
     def act(self, obs, explore: bool) -> np.ndarray:
-        """The policy's action in [low, high] for one obs (obs_dim,) or a batch (n, obs_dim)."""
-        obs_t = torch.as_tensor(np.asarray(obs, np.float32))
-        if obs_t.shape[-1:] != (self.obs_dim,) or obs_t.ndim > 2:
-            raise ValueError(f"obs has shape {tuple(obs_t.shape)}, expected ({self.obs_dim},) or (n, {self.obs_dim})")
+        """The policy's action in [low, high] for one observation or a batch."""
+        single = is_single(obs) if not isinstance(self.observation, int) else np.ndim(obs) == 1
         with torch.no_grad():
-            action01 = self.actor(obs_t)
+            action01 = self.actor(self._features(obs))
             if explore:
                 noise = torch.randn(action01.shape, generator=self.generator) * self.config.exploration_noise
                 action01 = (action01 + noise).clamp(0.0, 1.0)
-        return self._to_env(action01).numpy()
+        action = self._to_env(action01).numpy()
+        return action[0] if single else action
+
+    def uncertainty(self, obs) -> np.ndarray:
+        """Disagreement of the twin critics at the policy's action, scaled so that 1 means they
+        differ by 10 % of their mean magnitude (an assumed scale for the turn manager's threshold)."""
+        with torch.no_grad():
+            f = self._features(obs)
+            q1, q2 = self.critic(f, self.actor(f))
+            scale = 0.1 * 0.5 * (q1.abs() + q2.abs()) + 1e-6
+            return ((q1 - q2).abs() / scale).clamp(0.0, 1.0).numpy()
 
     def _to_env(self, action01: torch.Tensor) -> torch.Tensor:
         return torch.minimum(torch.maximum(self._low + self._span * action01, self._low), self._low + self._span)
@@ -156,19 +217,24 @@ class TD3:
         is given and cf_weight > 0) only on the policy_delay-th update, when the actor moves.
         """
         cfg = self.config
-        obs, next_obs = (torch.as_tensor(batch[k], dtype=torch.float32) for k in ("obs", "next_obs"))
+        obs, next_obs = (self._batch_obs(batch[k]) for k in ("obs", "next_obs"))
+        if cfg.channel_dropout > 0.0:
+            obs = channel_dropout(obs, cfg.channel_dropout, self.generator)
+            next_obs = channel_dropout(next_obs, cfg.channel_dropout, self.generator)
         action01 = self._to_unit(torch.as_tensor(batch["action"], dtype=torch.float32))
         reward = torch.as_tensor(batch["reward"], dtype=torch.float32)
         done = torch.as_tensor(batch["done"], dtype=torch.float32)
 
         # Clipped double-Q target with target-policy smoothing (paper eq. 15 and 14).
         with torch.no_grad():
+            next_features = self.encoder_target(next_obs)
             noise = (torch.randn(action01.shape, generator=self.generator) * cfg.target_noise).clamp(
                 -cfg.target_noise_clip, cfg.target_noise_clip)
-            next_action01 = (self.actor_target(next_obs) + noise).clamp(0.0, 1.0)
-            target_q1, target_q2 = self.critic_target(next_obs, next_action01)
+            next_action01 = (self.actor_target(next_features) + noise).clamp(0.0, 1.0)
+            target_q1, target_q2 = self.critic_target(next_features, next_action01)
             y = reward + cfg.gamma * (1.0 - done) * torch.minimum(target_q1, target_q2)
-        q1, q2 = self.critic(obs, action01)
+        features = self.encoder(obs)
+        q1, q2 = self.critic(features, action01)
         critic_loss = F.mse_loss(q1, y) + F.mse_loss(q2, y)
         self.critic_optimizer.zero_grad()
         critic_loss.backward()
@@ -178,31 +244,41 @@ class TD3:
         if self.updates % cfg.policy_delay:
             return losses
 
-        # Delayed deterministic policy gradient through Q1, then Polyak-average both targets.
-        policy01 = self.actor(obs)
-        actor_loss = -self.critic(obs, policy01)[0].mean()
+        # Delayed deterministic policy gradient through Q1 (the encoder is the critic's: detached),
+        # then Polyak-average every target.
+        features = features.detach()
+        policy01 = self.actor(features)
+        actor_loss = -self.critic(features, policy01)[0].mean()
         total = actor_loss
         if cfg.cf_weight > 0.0 and "counterfactual_obs" in batch:
-            cf_obs = torch.as_tensor(batch["counterfactual_obs"], dtype=torch.float32)
-            cf_loss = (policy01 - self.actor(cf_obs)).pow(2).sum(-1).mean()
+            with torch.no_grad():
+                cf_features = self.encoder(self._batch_obs(batch["counterfactual_obs"]))
+            cf_loss = (policy01 - self.actor(cf_features)).pow(2).sum(-1).mean()
             total = actor_loss + cfg.cf_weight * cf_loss
             losses["cf_loss"] = cf_loss.item()
         self.actor_optimizer.zero_grad()
         total.backward()
         self.actor_optimizer.step()
         with torch.no_grad():
-            for net, target in ((self.actor, self.actor_target), (self.critic, self.critic_target)):
+            for net, target in ((self.actor, self.actor_target), (self.critic, self.critic_target),
+                                (self.encoder, self.encoder_target)):
                 for p, p_target in zip(net.parameters(), target.parameters()):
                     p_target.lerp_(p, cfg.tau)
         losses["actor_loss"] = actor_loss.item()
         return losses
+
+    def _batch_obs(self, flat):
+        """Replay rows (flattened observations) back into encoder input."""
+        if self.observation == "dict":
+            return obs_to_tensors(unflatten(flat))
+        return torch.as_tensor(np.asarray(flat, np.float32))
 
     # --- Checkpoints -----------------------------------------------------------------------------
 
     def save(self, path: str | Path) -> None:
         """Everything needed to resume: config, dims, bounds, weights, optimisers, RNG state (atomic write)."""
         state = {
-            "format": CHECKPOINT_FORMAT, "config": asdict(self.config), "obs_dim": self.obs_dim,
+            "format": CHECKPOINT_FORMAT, "config": asdict(self.config), "observation": self.observation,
             "action_low": self.action_low.tolist(), "action_high": self.action_high.tolist(),
             "updates": self.updates, "generator": self.generator.get_state(),
             **{name: getattr(self, name).state_dict() for name in self._MODULES},
@@ -217,26 +293,31 @@ class TD3:
             Path(tmp).unlink(missing_ok=True)
             raise
 
-    _MODULES = ("actor", "critic", "actor_target", "critic_target", "actor_optimizer", "critic_optimizer")
+    _MODULES = ("encoder", "encoder_target", "actor", "critic", "actor_target", "critic_target", "actor_optimizer",
+                "critic_optimizer")
 
     @classmethod
-    def load(cls, path: str | Path, obs_dim: int | None = None, action_low=None, action_high=None) -> TD3:
-        """Rebuilds a saved agent; given dims/bounds, refuses a checkpoint made for another problem."""
+    def load(cls, path: str | Path, observation=None, action_low=None, action_high=None, *,
+             obs_dim: int | None = None) -> TD3:
+        """Rebuilds a saved agent; given the observation layout (or ``obs_dim``) and bounds,
+        refuses a checkpoint made for another problem."""
         try:
             state = torch.load(path, map_location="cpu", weights_only=True)
         except Exception as error:  # torch.load raises many types for a truncated or foreign file
             raise ValueError(f"{path} is not a readable TD3 checkpoint ({type(error).__name__})") from None
         if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
             raise ValueError(f"{path} is not a TD3 checkpoint of format {CHECKPOINT_FORMAT}")
-        if obs_dim is not None and state["obs_dim"] != obs_dim:
-            raise ValueError(f"{path} was made for obs_dim {state['obs_dim']}, expected {obs_dim}")
-        for name, expected in (("action_low", action_low), ("action_high", action_high)):
-            if expected is not None and not np.allclose(np.asarray(expected, np.float32).reshape(-1), state[name]):
-                raise ValueError(f"{path} was made for {name} {state[name]}, expected {list(np.ravel(expected))}")
+        expected = observation if observation is not None else obs_dim
+        if expected is not None and state.get("observation") != _layout(expected):
+            raise ValueError(f"{path} was made for observation {state.get('observation')!r}, "
+                             f"expected {_layout(expected)!r}")
+        for name, bound in (("action_low", action_low), ("action_high", action_high)):
+            if bound is not None and not np.allclose(np.asarray(bound, np.float32).reshape(-1), state[name]):
+                raise ValueError(f"{path} was made for {name} {state[name]}, expected {list(np.ravel(bound))}")
         try:
             known = {f.name for f in fields(TD3Config)}
             config = TD3Config(**{k: v for k, v in state["config"].items() if k in known})
-            agent = cls(state["obs_dim"], state["action_low"], state["action_high"], config)
+            agent = cls(state["observation"], state["action_low"], state["action_high"], config)
             for name in cls._MODULES:
                 getattr(agent, name).load_state_dict(state[name])
             agent.generator.set_state(state["generator"])
@@ -244,6 +325,31 @@ class TD3:
         except (KeyError, RuntimeError, TypeError, ValueError) as error:
             raise ValueError(f"{path} does not match the TD3 networks ({type(error).__name__}: {error})") from None
         return agent
+
+
+class _Identity(nn.Module):
+    def __init__(self, dim: int):
+        super().__init__()
+        self.out_dim = int(dim)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return obs
+
+
+def _layout(observation):
+    """int (plain Box size), "vector" or "dict", from an int, a layout name or a space."""
+    if isinstance(observation, gym.spaces.Dict):
+        return "dict"
+    if isinstance(observation, gym.spaces.Box):
+        return "vector" if observation.shape == (VECTOR_DIM,) and float(observation.high.max()) == 1.0 \
+            and float(observation.low.min()) == 0.0 else int(np.prod(observation.shape))
+    if isinstance(observation, str):
+        if observation not in OBSERVATIONS:
+            raise ValueError(f"observation must be one of {OBSERVATIONS}, got {observation!r}")
+        return observation
+    if isinstance(observation, (int, np.integer)) and observation >= 1:
+        return "vector" if int(observation) == VECTOR_DIM else int(observation)
+    raise ValueError(f"observation must be a size, 'vector', 'dict' or a Box/Dict space, got {observation!r}")
 
 
 # --- The loop ------------------------------------------------------------------------------------
@@ -279,11 +385,10 @@ def train(env: gym.Env, total_steps: int, config: TD3Config = TD3Config(), seed:
         if env.spec is None:
             raise ValueError("pass eval_env: env has no spec to make an evaluation copy from")
         eval_env = gym.make(env.spec)
-    obs_dim = env.observation_space.shape[0]
     low, high = env.action_space.low, env.action_space.high
-    agent = TD3(obs_dim, low, high, config, seed)
+    agent = TD3(env.observation_space, low, high, config, seed)
     rng = np.random.default_rng(seed)
-    replay = ReplayBuffer(config.replay_size, obs_dim, low.size)
+    replay = ReplayBuffer(config.replay_size, agent.flat_obs_dim, low.size)
     evaluations, losses, start = [], [], time.perf_counter()
 
     obs, _ = env.reset(seed=seed)
@@ -311,3 +416,58 @@ def train(env: gym.Env, total_steps: int, config: TD3Config = TD3Config(), seed:
             if progress is not None:
                 progress(step, record)
     return {"agent": agent, "evaluations": evaluations, "losses": losses}
+
+
+def learn(agent: TD3, env, episodes: int, seed: int = 0, callback: Callable[[int, dict], None] | None = None,
+          counterfactual: Callable | None = None, replay: ReplayBuffer | None = None) -> ReplayBuffer:
+    """Trains ``agent`` on a batched environment (``control.batched.BatchedInterviewEnv``, or any
+    Gymnasium vector env with SAME_STEP autoreset) until ``episodes`` episodes have finished.
+
+    Each step stores ``num_envs`` transitions (the action the environment actually executed,
+    ``infos["action"]`` when given) and then makes ``updates_per_transition * num_envs`` updates
+    once ``learning_starts`` transitions are stored. ``callback(episodes_done, stats)`` is called
+    whenever episodes finish (stats: ``train_return`` of those episodes, mean losses since the
+    last call, ``transitions``). Returns the replay buffer (for checkpoints)."""
+    cfg = agent.config
+    rng = np.random.default_rng(seed)
+    n = env.num_envs
+    replay = replay or ReplayBuffer(cfg.replay_size, agent.flat_obs_dim, agent.action_dim)
+    obs, _ = env.reset(seed=seed)
+    episodes_done, transitions, debt = 0, len(replay), 0.0
+    returns = np.zeros(n)
+    losses: list[dict] = []
+    while episodes_done < episodes:
+        if transitions < cfg.learning_starts:
+            action = rng.uniform(agent.action_low, agent.action_high, (n, agent.action_dim)).astype(np.float32)
+        else:
+            action = agent.act(obs, explore=True)
+        next_obs, reward, terminated, truncated, info = env.step(action)
+        executed = np.asarray(info.get("action", action), np.float32)
+        final = info["final_obs"] if terminated.any() and "final_obs" in info else next_obs
+        replay.add_batch(flatten(obs), executed, reward, flatten(final), terminated)  # truncation bootstraps
+        transitions += n
+        returns += reward
+        obs = next_obs
+        if transitions >= cfg.learning_starts:
+            debt += cfg.updates_per_transition * n
+            while debt >= 1.0:
+                batch = replay.sample(cfg.batch_size, rng)
+                if counterfactual is not None and cfg.cf_weight > 0.0:
+                    cf = counterfactual(unflatten(batch["obs"]) if agent.observation == "dict" else batch["obs"], rng)
+                    batch["counterfactual_obs"] = flatten(cf)
+                losses.append(agent.update(batch))
+                debt -= 1.0
+        done = terminated | truncated
+        if done.any():
+            finished = int(done.sum())
+            episodes_done += finished
+            stats = {"train_return": float(returns[done].mean()), "transitions": transitions}
+            for key in ("critic_loss", "actor_loss", "cf_loss"):
+                values = [loss[key] for loss in losses if key in loss]
+                if values:
+                    stats[key] = float(np.mean(values))
+            returns[done] = 0.0
+            losses = []
+            if callback is not None:
+                callback(episodes_done, stats)
+    return replay

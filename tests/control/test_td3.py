@@ -113,9 +113,11 @@ def test_counterfactual_loss_is_reported_when_on():
     assert losses["cf_loss"] > 0.0
 
 
-def test_channel_dropout_is_refused_until_the_fusion_encoder_exists():
-    with pytest.raises(ValueError, match="fusion encoder"):
-        TD3Config(channel_dropout=0.1)
+def test_channel_dropout_needs_the_interview_layout():
+    with pytest.raises(ValueError, match="modality layout"):
+        TD3(3, [-2.0], [2.0], TD3Config(channel_dropout=0.1))  # Pendulum has no modalities
+    with pytest.raises(ValueError, match="channel_dropout"):
+        TD3Config(channel_dropout=1.5)
 
 
 def test_same_seed_gives_identical_first_500_training_losses():
@@ -160,7 +162,7 @@ def test_checkpoint_round_trip_gives_identical_actions(tmp_path):
 
 def test_corrupt_or_mismatched_checkpoint_raises_value_error(tmp_path):
     TD3(20, LOW, HIGH, SMALL, seed=0).save(tmp_path / "td3.pt")
-    with pytest.raises(ValueError, match="obs_dim 20, expected 3"):
+    with pytest.raises(ValueError, match="observation 'vector', expected 3"):
         TD3.load(tmp_path / "td3.pt", obs_dim=3)
     with pytest.raises(ValueError, match="action_high"):
         TD3.load(tmp_path / "td3.pt", action_high=HIGH + 1)

@@ -1,0 +1,443 @@
+"""PPO (Schulman, Wolski, Dhariwal, Radford & Klimov 2017, "Proximal Policy Optimization
+Algorithms") on the batched interview env, as DESIGN.md ("Learners") specifies it: a SiLU
+actor-critic, GAE (Schulman et al. 2016) with λ 0.92, the clipped surrogate with ε 0.2 and an
+entropy bonus of 0.004, γ 0.985.
+
+Reads top to bottom like the paper: config, the actor-critic, acting (Gaussian policy), the
+rollout with GAE advantages, the clipped-surrogate update (Algorithm 1, "PPO, Actor-Critic
+Style"), checkpoints.
+
+The policy is a Gaussian over the *normalised* action a01 ∈ [0, 1]^5 with a state-independent
+log-std; the env gets ``low + clip(a01, 0, 1) · (high − low)``. Why normalised: the five action
+channels have very different units and spans (deciseconds, counts, fractions), and in [0, 1]
+units one initial σ and one entropy coefficient fit all of them. Why clip outside the
+likelihood: the log-probability is that of the unclipped sample, so the importance ratio
+π_new/π_old stays exact (clipping is treated as part of the environment, as in the usual PPO
+implementations); the mean goes through a sigmoid so the deterministic action always lies
+inside the box and the mean cannot drift far outside it, where clipping would make the
+gradient vanish.
+
+Actor and critic each have their own ``FusionEncoder`` (not one shared trunk): with a shared
+trunk the value loss and the policy loss pull on one representation, need a tuned weighting,
+and Andrychowicz et al. 2021 ("What matters in on-policy RL") found separate networks better on
+continuous control; the encoders are small, so twice the encoder cost is affordable.
+
+Every episode of the batched env lasts exactly 25 steps and ends in a true termination: no
+bootstrap from the last state (the contract never truncates; a truncation would be treated as a
+termination too). All randomness comes from ``seed``: a local ``torch.Generator`` (init,
+sampling, minibatch order, channel dropout) and a ``numpy.random.Generator`` (env reset seeds);
+nothing global is seeded.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+from torch import nn
+
+from control.fusion import (
+    FUSIONS,
+    FusionEncoder,
+    batch_size,
+    channel_dropout,
+    index_obs,
+    init_from,
+    is_single,
+    obs_to_tensors,
+)
+from control.spaces import DICT_SHAPES, OBSERVATIONS, VECTOR_DIM
+
+CHECKPOINT_FORMAT = "ameca-sim/ppo/1"
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    hidden: int = 256  # width of the two SiLU hidden layers of the actor and of the critic (DESIGN.md)
+    learning_rate: float = 3e-4  # Adam step size (the paper's MuJoCo setting)
+    gamma: float = 0.985  # discount per step (DESIGN.md)
+    gae_lambda: float = 0.92  # GAE λ (DESIGN.md)
+    clip: float = 0.2  # ε of the clipped surrogate (DESIGN.md)
+    entropy_coef: float = 0.004  # c2, entropy bonus weight (DESIGN.md)
+    value_coef: float = 0.5  # c1, value-loss weight (separate networks, so it only rescales the critic's step)
+    max_grad_norm: float = 0.5  # global gradient-norm clip (the common PPO implementations' value)
+    rollout_steps: int = 25  # steps per sub-env per update: exactly one 25-step episode per sub-env
+    epochs: int = 10  # passes over each rollout (the paper's MuJoCo setting)
+    minibatch_size: int = 256  # samples per gradient step (the last one of an epoch may be smaller)
+    init_log_std: float = -1.6  # initial log σ of the policy, normalised units: σ ≈ 0.2 of the span
+    observation: str = "dict"  # "dict" (fusion encoder) or "vector" (the plain 20-D paper layout)
+    fusion: str = "transformer"  # "transformer" (ours) or "concat" (XF ablation); unused for "vector"
+    d_model: int = 16  # fusion encoder width (16 keeps a transformer forward+backward at batch 256 ≈ 4 ms on 1 CPU thread)
+    heads: int = 4  # attention heads of the transformer fusion
+    layers: int = 1  # transformer layers
+    channel_dropout: float = 0.0  # reliability-aware channel dropout rate applied to the rollout observations
+
+    def __post_init__(self):
+        if self.observation not in OBSERVATIONS:
+            raise ValueError(f"observation must be one of {OBSERVATIONS}, got {self.observation!r}")
+        if self.fusion not in FUSIONS:
+            raise ValueError(f"fusion must be one of {FUSIONS}, got {self.fusion!r}")
+        if not 0.0 <= self.channel_dropout <= 1.0:
+            raise ValueError(f"channel_dropout must be in [0, 1], got {self.channel_dropout}")
+        if min(self.rollout_steps, self.epochs, self.minibatch_size, self.hidden) < 1:
+            raise ValueError("rollout_steps, epochs, minibatch_size and hidden must be >= 1")
+
+
+# --- Shared helpers (also used by control.cem) ---------------------------------------------------
+
+
+def space_shapes(observation_space: gym.Space) -> dict[str, tuple[int, ...]]:
+    """``{part: shape}`` of a single-env observation space: ``{"vector": (20,)}`` for a Box."""
+    if isinstance(observation_space, gym.spaces.Dict):
+        return {k: tuple(s.shape) for k, s in observation_space.spaces.items()}
+    if isinstance(observation_space, gym.spaces.Box):
+        return {"vector": tuple(observation_space.shape)}
+    raise ValueError(f"observation space must be a Box or a Dict, got {type(observation_space).__name__}")
+
+
+def check_space(shapes: dict[str, tuple[int, ...]], observation: str) -> None:
+    """Refuses an observation space that is not ``observation``'s layout (a Dict may feed "vector")."""
+    expected = {"vector": (VECTOR_DIM,)} if observation == "vector" else DICT_SHAPES
+    if observation == "vector" and set(shapes) == set(DICT_SHAPES):
+        expected = DICT_SHAPES
+    if shapes != dict(expected):
+        raise ValueError(f"observation space has parts {shapes}, expected the {observation!r} layout {dict(expected)}")
+
+
+def space_from_shapes(shapes: dict[str, tuple[int, ...]]) -> gym.Space:
+    boxes = {k: gym.spaces.Box(0.0, 1.0, shape=tuple(s), dtype=np.float32) for k, s in shapes.items()}
+    return boxes["vector"] if set(boxes) == {"vector"} else gym.spaces.Dict(boxes)
+
+
+def check_bounds(action_low, action_high) -> tuple[np.ndarray, np.ndarray]:
+    low = np.asarray(action_low, np.float32).reshape(-1)
+    high = np.asarray(action_high, np.float32).reshape(-1)
+    if low.shape != high.shape or not np.all(high > low):
+        raise ValueError(f"action bounds must have equal shapes and high > low, got {action_low}, {action_high}")
+    return low, high
+
+
+def atomic_torch_save(state: dict, path: str | Path) -> None:
+    """``torch.save`` to a temporary file beside ``path``, then ``os.replace``: never a half file."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            torch.save(state, f)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def read_checkpoint(path: str | Path, fmt: str, what: str) -> dict:
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as error:  # torch.load raises many types for a truncated or foreign file
+        raise ValueError(f"{path} is not a readable {what} checkpoint ({type(error).__name__}: {error})") from None
+    if not isinstance(state, dict) or state.get("format") != fmt:
+        found = state.get("format") if isinstance(state, dict) else type(state).__name__
+        raise ValueError(f"{path} is not a {what} checkpoint of format {fmt} (found {found!r})")
+    return state
+
+
+def check_saved(path, state: dict, observation_space, action_low, action_high) -> None:
+    """Refuses a checkpoint made for another observation layout or other action bounds."""
+    saved = {k: tuple(v) for k, v in state["observation_shapes"].items()}
+    if observation_space is not None and space_shapes(observation_space) != saved:
+        raise ValueError(f"{path} was made for observation shapes {saved}, expected {space_shapes(observation_space)}")
+    for name, expected in (("action_low", action_low), ("action_high", action_high)):
+        if expected is None:
+            continue
+        expected = np.asarray(expected, np.float32).reshape(-1)
+        if expected.shape != np.shape(state[name]) or not np.allclose(expected, state[name]):
+            raise ValueError(f"{path} was made for {name} {state[name]}, expected {expected.tolist()}")
+
+
+def rng_state(rng: np.random.Generator) -> dict:
+    """The numpy generator's state with its big integers as strings (``weights_only`` loading)."""
+    state = rng.bit_generator.state
+    return {"bit_generator": state["bit_generator"], "state": {k: str(v) for k, v in state["state"].items()},
+            "has_uint32": int(state["has_uint32"]), "uinteger": int(state["uinteger"])}
+
+
+def set_rng_state(rng: np.random.Generator, state: dict) -> None:
+    rng.bit_generator.state = {**state, "state": {k: int(v) for k, v in state["state"].items()}}
+
+
+def check_env(env, action_low: np.ndarray, action_high: np.ndarray) -> None:
+    space = env.single_action_space
+    if not isinstance(space, gym.spaces.Box) or space.shape != action_low.shape \
+            or not (np.allclose(space.low, action_low) and np.allclose(space.high, action_high)):
+        raise ValueError(f"env's action space {space} does not match the learner's bounds "
+                         f"{action_low.tolist()}..{action_high.tolist()}")
+
+
+# --- The actor-critic ----------------------------------------------------------------------------
+
+
+def _mlp(in_dim: int, hidden: int, out_dim: int) -> nn.Sequential:
+    return nn.Sequential(nn.Linear(in_dim, hidden), nn.SiLU(), nn.Linear(hidden, hidden), nn.SiLU(),
+                         nn.Linear(hidden, out_dim))
+
+
+class Actor(nn.Module):
+    """FusionEncoder → Dense+SiLU ×2 → Dense(5) → Sigmoid: the mean of a01; plus a free log σ (5,)."""
+
+    def __init__(self, config: PPOConfig, action_dim: int, generator: torch.Generator):
+        super().__init__()
+        self.encoder = FusionEncoder(config.observation, config.fusion, config.d_model, config.heads, config.layers,
+                                     generator)
+        with torch.random.fork_rng(devices=[]):
+            self.head = _mlp(self.encoder.out_dim, config.hidden, action_dim)
+        init_from(self.head, generator)
+        with torch.no_grad():  # a small last layer: every mean starts near the centre of the box
+            self.head[-1].weight.mul_(0.01)
+            self.head[-1].bias.zero_()
+        self.log_std = nn.Parameter(torch.full((action_dim,), float(config.init_log_std)))
+
+    def forward(self, obs) -> torch.Tensor:
+        return torch.sigmoid(self.head(self.encoder(obs)))
+
+
+class Critic(nn.Module):
+    """FusionEncoder → Dense+SiLU ×2 → Dense(1): V(s)."""
+
+    def __init__(self, config: PPOConfig, generator: torch.Generator):
+        super().__init__()
+        self.encoder = FusionEncoder(config.observation, config.fusion, config.d_model, config.heads, config.layers,
+                                     generator)
+        with torch.random.fork_rng(devices=[]):
+            self.head = _mlp(self.encoder.out_dim, config.hidden, 1)
+        init_from(self.head, generator)
+
+    def forward(self, obs) -> torch.Tensor:
+        return self.head(self.encoder(obs)).squeeze(-1)
+
+
+def _log_prob(mean: torch.Tensor, log_std: torch.Tensor, action01: torch.Tensor) -> torch.Tensor:
+    """log N(a01; mean, σ²) summed over the action dims."""
+    z = (action01 - mean) * torch.exp(-log_std)
+    return (-0.5 * z.pow(2) - log_std - 0.5 * math.log(2.0 * math.pi)).sum(-1)
+
+
+# --- The agent -----------------------------------------------------------------------------------
+
+
+class PPO:
+    def __init__(self, observation_space: gym.Space, action_low, action_high, config: PPOConfig = PPOConfig(),
+                 seed: int = 0):
+        self.config = config
+        self.observation_shapes = space_shapes(observation_space)
+        check_space(self.observation_shapes, config.observation)
+        self.action_low, self.action_high = check_bounds(action_low, action_high)
+        self.action_dim = self.action_low.size
+        self._low, self._span = torch.as_tensor(self.action_low), torch.as_tensor(self.action_high - self.action_low)
+        self.generator = torch.Generator().manual_seed(seed)
+        self.rng = np.random.default_rng(seed)
+        self.actor = Actor(config, self.action_dim, self.generator)
+        self.critic = Critic(config, self.generator)
+        self.optimizer = torch.optim.Adam([*self.actor.parameters(), *self.critic.parameters()],
+                                          lr=config.learning_rate)
+        self.updates = 0  # rollout updates done
+        self.episodes_done = 0  # training episodes finished over all learn calls
+
+    # --- Acting ----------------------------------------------------------------------------------
+
+    def _to_env(self, action01: torch.Tensor) -> torch.Tensor:
+        return self._low + self._span * action01.clamp(0.0, 1.0)
+
+    def act(self, obs, explore: bool) -> np.ndarray:
+        """An env action in [low, high]: (5,) for one observation, (n, 5) for a batch.
+
+        ``explore=False`` gives the policy mean; ``explore=True`` a sample of the Gaussian policy.
+        """
+        obs_t = obs_to_tensors(obs)
+        with torch.no_grad():
+            action01 = self.actor(obs_t)
+            if explore:
+                noise = torch.randn(action01.shape, generator=self.generator)
+                action01 = action01 + noise * self.actor.log_std.exp()
+        action = self._to_env(action01).numpy()
+        return action[0] if is_single(obs) else action
+
+    def uncertainty(self, obs) -> np.ndarray:
+        """The policy's σ in normalised action units, mean over the action dims: (n,), or () for one obs.
+
+        The log-std is state-independent, so every observation gets the same value.
+        """
+        n = batch_size(obs_to_tensors(obs))
+        std = float(self.actor.log_std.detach().exp().mean())
+        values = np.full(n, std, np.float32)
+        return np.asarray(values[0]) if is_single(obs) else values
+
+    # --- Rollout and GAE -------------------------------------------------------------------------
+
+    def _rollout(self, env, obs_t, running: np.ndarray, finished: list[float]):
+        """``rollout_steps`` steps of every sub-env; returns the batch, the last obs and episode count."""
+        cfg, n = self.config, env.num_envs
+        observations, actions, log_probs, values, rewards, dones = [], [], [], [], [], []
+        episodes = 0
+        for _ in range(cfg.rollout_steps):
+            policy_obs = channel_dropout(obs_t, cfg.channel_dropout, self.generator)
+            with torch.no_grad():
+                mean, value = self.actor(policy_obs), self.critic(policy_obs)
+                log_std = self.actor.log_std
+                action01 = mean + torch.randn(mean.shape, generator=self.generator) * log_std.exp()
+                log_prob = _log_prob(mean, log_std, action01)
+            next_obs, reward, terminated, truncated, _ = env.step(self._to_env(action01).numpy())
+            reward = np.asarray(reward, np.float64).reshape(n)
+            done = np.asarray(terminated, bool).reshape(n) | np.asarray(truncated, bool).reshape(n)
+            observations.append(policy_obs)
+            actions.append(action01)
+            log_probs.append(log_prob)
+            values.append(value)
+            rewards.append(torch.as_tensor(reward, dtype=torch.float32))
+            dones.append(torch.as_tensor(done, dtype=torch.float32))
+            running += reward
+            for i in np.flatnonzero(done):
+                finished.append(float(running[i]))
+                running[i] = 0.0
+            episodes += int(done.sum())
+            obs_t = obs_to_tensors(next_obs)  # on a termination: already the next episode's first obs
+        with torch.no_grad():
+            last_value = self.critic(obs_t)
+        advantages = self._gae(torch.stack(rewards), torch.stack(values), torch.stack(dones), last_value)
+        returns = advantages + torch.stack(values)
+        stacked = (_stack_obs(observations), torch.cat(actions), torch.cat(log_probs), advantages.reshape(-1),
+                   returns.reshape(-1))
+        return stacked, obs_t, episodes
+
+    def _gae(self, rewards, values, dones, last_value) -> torch.Tensor:
+        """Generalised advantage estimates (T, n); a termination cuts both the bootstrap and the trace."""
+        cfg = self.config
+        advantages = torch.zeros_like(rewards)
+        trace = torch.zeros_like(last_value)
+        for t in reversed(range(rewards.shape[0])):
+            next_value = last_value if t == rewards.shape[0] - 1 else values[t + 1]
+            live = 1.0 - dones[t]
+            delta = rewards[t] + cfg.gamma * live * next_value - values[t]
+            trace = delta + cfg.gamma * cfg.gae_lambda * live * trace
+            advantages[t] = trace
+        return advantages
+
+    # --- The clipped-surrogate update ------------------------------------------------------------
+
+    def update(self, batch) -> dict[str, float]:
+        """``epochs`` passes of minibatch Adam on L^CLIP − c1·L^VF + c2·S over one rollout."""
+        cfg = self.config
+        obs, actions, old_log_probs, advantages, returns = batch
+        count = actions.shape[0]
+        totals = {"policy_loss": 0.0, "value_loss": 0.0, "entropy": 0.0, "approx_kl": 0.0, "clip_fraction": 0.0}
+        steps = 0
+        for _ in range(cfg.epochs):
+            order = torch.randperm(count, generator=self.generator)
+            for start in range(0, count, cfg.minibatch_size):
+                index = order[start:start + cfg.minibatch_size]
+                adv = advantages[index]
+                if adv.numel() > 1:
+                    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+                mb_obs = index_obs(obs, index)
+                log_std = self.actor.log_std
+                log_prob = _log_prob(self.actor(mb_obs), log_std, actions[index])
+                log_ratio = log_prob - old_log_probs[index]
+                ratio = log_ratio.exp()
+                policy_loss = -torch.minimum(ratio * adv, ratio.clamp(1.0 - cfg.clip, 1.0 + cfg.clip) * adv).mean()
+                value_loss = 0.5 * (self.critic(mb_obs) - returns[index]).pow(2).mean()
+                entropy = (log_std + 0.5 * math.log(2.0 * math.pi * math.e)).sum()  # of N(μ, σ²), any state
+                loss = policy_loss + cfg.value_coef * value_loss - cfg.entropy_coef * entropy
+                self.optimizer.zero_grad()
+                loss.backward()
+                nn.utils.clip_grad_norm_([*self.actor.parameters(), *self.critic.parameters()], cfg.max_grad_norm)
+                self.optimizer.step()
+                with torch.no_grad():
+                    totals["policy_loss"] += policy_loss.item()
+                    totals["value_loss"] += value_loss.item()
+                    totals["entropy"] += entropy.item()
+                    totals["approx_kl"] += ((ratio - 1.0) - log_ratio).mean().item()  # Schulman's k3 estimator
+                    totals["clip_fraction"] += ((ratio - 1.0).abs() > cfg.clip).float().mean().item()
+                steps += 1
+        self.updates += 1
+        return {k: v / steps for k, v in totals.items()}
+
+    def learn(self, env, episodes: int, callback: Callable[[int, dict], None] | None = None) -> dict:
+        """Trains on the batched ``env`` until at least ``episodes`` more training episodes have finished.
+
+        Resets ``env`` once (seeded from this agent's generator), then alternates rollouts of
+        ``rollout_steps`` steps per sub-env and updates. After every update calls
+        ``callback(episodes_done, stats)``: episodes finished in this call so far; ``stats`` has
+        ``mean_return`` (undiscounted, of the episodes finished since the last call; NaN if none),
+        ``episodes`` (that count), the mean losses of the update, ``std`` (mean policy σ) and
+        ``update``. Returns the last stats.
+        """
+        if episodes < 1:
+            raise ValueError(f"episodes must be >= 1, got {episodes}")
+        check_env(env, self.action_low, self.action_high)
+        obs, _ = env.reset(seed=int(self.rng.integers(2**31)))
+        obs_t = obs_to_tensors(obs)
+        running, finished = np.zeros(env.num_envs), []
+        done, stats = 0, {}
+        while done < episodes:
+            batch, obs_t, count = self._rollout(env, obs_t, running, finished)
+            losses = self.update(batch)
+            done += count
+            self.episodes_done += count
+            stats = {"mean_return": float(np.mean(finished)) if finished else float("nan"), "episodes": len(finished),
+                     **losses, "std": float(self.actor.log_std.detach().exp().mean()), "update": self.updates}
+            finished.clear()
+            if callback is not None:
+                callback(done, stats)
+        return stats
+
+    # --- Checkpoints -----------------------------------------------------------------------------
+
+    _MODULES = ("actor", "critic", "optimizer")
+
+    def save(self, path: str | Path) -> None:
+        """Everything needed to resume: config, layout, bounds, weights, optimiser, RNG states (atomic)."""
+        atomic_torch_save({
+            "format": CHECKPOINT_FORMAT, "config": asdict(self.config),
+            "observation_shapes": {k: list(v) for k, v in self.observation_shapes.items()},
+            "action_low": self.action_low.tolist(), "action_high": self.action_high.tolist(),
+            "updates": self.updates, "episodes_done": self.episodes_done,
+            "generator": self.generator.get_state(), "rng": rng_state(self.rng),
+            **{name: getattr(self, name).state_dict() for name in self._MODULES},
+        }, path)
+
+    @classmethod
+    def load(cls, path: str | Path, observation_space: gym.Space | None = None, action_low=None,
+             action_high=None) -> PPO:
+        """Rebuilds a saved agent; given a space/bounds, refuses a checkpoint made for another problem."""
+        state = read_checkpoint(path, CHECKPOINT_FORMAT, "PPO")
+        try:
+            check_saved(path, state, observation_space, action_low, action_high)
+            known = {f.name for f in fields(PPOConfig)}
+            config = PPOConfig(**{k: v for k, v in state["config"].items() if k in known})
+            shapes = {k: tuple(v) for k, v in state["observation_shapes"].items()}
+            agent = cls(space_from_shapes(shapes), state["action_low"], state["action_high"], config)
+            for name in cls._MODULES:
+                getattr(agent, name).load_state_dict(state[name])
+            agent.generator.set_state(state["generator"])
+            set_rng_state(agent.rng, state["rng"])
+            agent.updates, agent.episodes_done = int(state["updates"]), int(state["episodes_done"])
+        except ValueError as error:
+            if str(error).startswith(str(path)):
+                raise
+            raise ValueError(f"{path} does not match the PPO networks (ValueError: {error})") from None
+        except (KeyError, RuntimeError, TypeError, AttributeError) as error:
+            raise ValueError(f"{path} does not match the PPO networks ({type(error).__name__}: {error})") from None
+        return agent
+
+
+def _stack_obs(observations: list) -> torch.Tensor | dict[str, torch.Tensor]:
+    """T batched observations → one batch of T·n, time-major (matching the flattened advantages)."""
+    if isinstance(observations[0], dict):
+        return {k: torch.cat([o[k] for o in observations]) for k in observations[0]}
+    return torch.cat(observations)
