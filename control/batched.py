@@ -74,7 +74,8 @@ Z_LONG = slice(11, 16)
 Z_ONSET = 16
 Z_CUE = slice(17, 22)
 Z_END_CUE = 22
-N_Z = 23
+Z_NO_PROSODY = slice(23, 29)  # pause cues then the end cue, heard without prosody
+N_Z = 29
 O_AFFECT, O_GAZE, O_HEAD, O_PITCH, O_PROXY, O_G_ONSET, O_G_PAUSE, O_G_RATE = range(8)
 O_FACE = slice(8, 8 + 3 * WINDOW)
 O_POSE = slice(8 + 3 * WINDOW, 8 + 6 * WINDOW)
@@ -83,6 +84,9 @@ CLARIFY_WORDS = len("Could you tell me a little more precisely how much that has
 # Window assumptions (dict observation only): per-sample spread of the gaze-aversion share, and
 # the head-speed split over yaw, pitch, roll (dialogue.patient.HEAD_AXIS_SHARE).
 GAZE_SAMPLE_SD = 0.25
+# PR ablation (assumption): without prosody the robot judges turn ends from lexical and syntactic
+# completion alone, which keeps 40 % of the cue's contrast and adds noise of SD 0.15.
+NO_PROSODY_CONTRAST, NO_PROSODY_NOISE_SD = 0.4, 0.15
 
 
 def _lognormal_params(mean, sd):
@@ -159,7 +163,8 @@ class InterviewCore:
     """The simulation itself, for ``n`` patients in lockstep (no Gymnasium API; see the classes below)."""
 
     def __init__(self, n: int, cohort: Cohort, observation: str = "vector", split: str = "train",
-                 preference="dirichlet", modality_dropout: float = 0.0):
+                 preference="dirichlet", modality_dropout: float = 0.0, drop_rapport_reward: bool = False,
+                 prosody: bool = True):
         from control.env import AmecaInterviewEnv  # the argument checks live in one place
 
         if int(n) < 1:
@@ -177,6 +182,7 @@ class InterviewCore:
                       for s, pool in (("train", cohort.train()), ("heldout", cohort.heldout()))}
         self.rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(self.n)]
         self.t = 0
+        self.drop_rapport_reward, self.prosody = bool(drop_rapport_reward), bool(prosody)
 
     # -- episodes -----------------------------------------------------------------------------
 
@@ -210,6 +216,11 @@ class InterviewCore:
             self.w = e / e.sum(1, keepdims=True)
         else:
             self.w[:] = np.full(10, 0.1) if isinstance(self.preference, str) else self.preference
+        if self.drop_rapport_reward:  # TR ablation: rapport carries no weight; the rest renormalised
+            self.w[:, 1] = 0.0
+            total = self.w.sum(1, keepdims=True)
+            self.w = np.where(total > 0, self.w / np.where(total > 0, total, 1.0), 1.0 / 9.0)
+            self.w[:, 1] = 0.0
         self.U = uniforms[:, 11:11 + n_u].reshape(n, N_STEPS, 2, N_U)
         self.D = uniforms[:, 11 + n_u:].reshape(n, N_STEPS + 1, len(MODALITIES))
         self.Z = normals[:, :n_z].reshape(n, N_STEPS, 2, N_Z)
@@ -341,6 +352,11 @@ class InterviewCore:
         cues = np.clip(0.5 + (lo + (hi - lo) * U[:, U_PAUSE_CUE] + bonus - 0.5) * contrast[:, None]
                        + cue_sd[:, None] * Z[:, Z_CUE], 0, 1)
 
+        if not self.prosody:
+            cues = 0.5 + NO_PROSODY_CONTRAST * (cues - 0.5) + NO_PROSODY_NOISE_SD * Z[:, Z_NO_PROSODY][:, :MAX_PAUSES]
+            end_cue = 0.5 + NO_PROSODY_CONTRAST * (end_cue - 0.5) + NO_PROSODY_NOISE_SD * Z[:, Z_NO_PROSODY][:, -1]
+            cues, end_cue = np.clip(cues, 0, 1), np.clip(end_cue, 0, 1)
+
         # The turn (dialogue.turns.simulate_turn, vectorised over patients).
         threshold = CUE_THRESHOLD_AT_ZERO - CUE_THRESHOLD_SLOPE * a[:, 3]
         latency, max_wait, rate = a[:, 0] / 10.0, a[:, 1], a[:, 2]
@@ -448,6 +464,8 @@ class InterviewCore:
                       _unit(affect, -1.0, 1.0), _unit(gaze, 0.0, 1.0), _unit(np.log10(head), -4.0, 0.0),
                       _unit(pitch, 0.0, 6.0), np.clip(heard["confidence"], 0.0, 1.0), _unit(proxy, 0.0, 1.0),
                       np.full(n, t / N_STEPS)], axis=1)
+        if not self.prosody:
+            x[:, 6] = 0.0  # pitch variability is prosody
         dropped = self.D[:, t] < self.p_episode
         for m, index in enumerate(MODALITIES.values()):
             x[:, list(index)] = np.where(dropped[:, m:m + 1], 0.0, x[:, list(index)])
@@ -488,7 +506,10 @@ class BatchedInterviewEnv(VectorEnv):
     """``num_envs`` screening interviews stepped together (Gymnasium vector API, SAME_STEP autoreset).
 
     Arguments as ``AmecaInterviewEnv`` (split, preference, modality_dropout, cohort, n_patients,
-    cohort_seed) plus ``observation`` ("vector" or "dict"). ``reset(seed=s)`` seeds sub-env i
+    cohort_seed) plus ``observation`` ("vector" or "dict") and two ablation switches:
+    ``drop_rapport_reward`` (TR: w's rapport weight set to 0, the rest renormalised) and
+    ``prosody`` (PR off: turn-end cues lose most of their contrast and get noisier, pitch
+    variability reads 0). ``reset(seed=s)`` seeds sub-env i
     with ``s + i``; ``reset`` options: ``split``, ``modality_dropout``.
 
     ``infos`` holds arrays over sub-environments: every metric by name, ``metrics`` (n, 10),
@@ -502,11 +523,13 @@ class BatchedInterviewEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 256, observation: str = "vector", split: str = "train",
                  preference="dirichlet", modality_dropout: float = 0.0, cohort: Cohort | None = None,
-                 n_patients: int = 276, cohort_seed: int = 0):
+                 n_patients: int = 276, cohort_seed: int = 0, drop_rapport_reward: bool = False,
+                 prosody: bool = True):
         from control.env import _cohort
 
         cohort = cohort if cohort is not None else _cohort(int(n_patients), int(cohort_seed))
-        self.core = InterviewCore(num_envs, cohort, observation, split, preference, modality_dropout)
+        self.core = InterviewCore(num_envs, cohort, observation, split, preference, modality_dropout,
+                                  drop_rapport_reward, prosody)
         self.num_envs = self.core.n
         self.single_observation_space = observation_space(observation)
         self.single_action_space = spaces.Box(ACTION_LOW.astype(np.float32), ACTION_HIGH.astype(np.float32),

@@ -237,6 +237,38 @@ def _cmd_bench_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_train(args: argparse.Namespace) -> int:
+    import torch
+
+    from control.train import RunConfig, run
+
+    torch.set_num_threads(args.threads)
+    try:
+        cfg = RunConfig(algo=args.algo, episodes=args.episodes, seed=args.seed, observation=args.observation,
+                        envs=args.envs, eval_every=args.eval_every, eval_envs=args.eval_envs,
+                        eval_split=args.eval_split, modality_dropout=args.modality_dropout,
+                        cf=not args.no_cf, ua=not args.no_turn_manager, tr=not args.no_rapport_reward,
+                        xf=not args.late_fusion, pr=not args.no_prosody,
+                        updates_per_transition=args.updates_per_transition)
+    except ValueError as error:
+        print(f"ameca-sim: error: {error}", file=sys.stderr)
+        return 2
+    summary = run(cfg, args.out, progress=_progress(f"train {args.algo}"), log=lambda line: print(line, flush=True))
+    m = summary["metrics"]
+    print(f"wall_s: {summary['wall_s']}")
+    for name in ("reward", "coverage", "rapport", "balance", "pace"):
+        print(f"{name}_last_n: {m[name]['last_n']:.4f}  {name}_delta: {m[name]['delta']:+.4f}")
+    print(f"summary: {Path(args.out) / 'summary.json'}")
+    return 0
+
+
+def _unit_interval(text: str) -> float:
+    value = _positive_float(text) if text.strip() not in ("0", "0.0") else 0.0
+    if value > 1.0:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {value}")
+    return value
+
+
 def _cmd_bench_env(args: argparse.Namespace) -> int:
     from control.bench import bench_env
 
@@ -338,6 +370,26 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--no-audio", action="store_true", help="skip espeak-ng speech even where installed")
     render.add_argument("--out", required=True, help="output .mp4 (or .gif)")
     render.set_defaults(func=_cmd_render)
+
+    train = sub.add_parser("train", help="train a timing policy (TD3, PPO or CEM) on the batched interview")
+    train.add_argument("--algo", choices=("td3", "ppo", "cem"), default="td3")
+    train.add_argument("--episodes", type=_positive_int, default=3000)
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--out", required=True)
+    train.add_argument("--observation", choices=("dict", "vector"), default="dict")
+    train.add_argument("--envs", type=_positive_int, default=16, help="patients stepped together (not CEM)")
+    train.add_argument("--eval-every", type=_positive_int, default=100)
+    train.add_argument("--eval-envs", type=_positive_int, default=16)
+    train.add_argument("--eval-split", choices=("train", "heldout"), default="train")
+    train.add_argument("--modality-dropout", type=_unit_interval, default=0.0)
+    train.add_argument("--updates-per-transition", type=_positive_float, default=0.25, help="TD3 only")
+    train.add_argument("--threads", type=_positive_int, default=1, help="torch threads")
+    train.add_argument("--no-cf", action="store_true", help="ablation CF: no counterfactual consistency loss")
+    train.add_argument("--no-turn-manager", action="store_true", help="ablation UA: turn manager off")
+    train.add_argument("--no-rapport-reward", action="store_true", help="ablation TR: rapport dropped from the reward")
+    train.add_argument("--late-fusion", action="store_true", help="ablation XF: late concatenation, no transformer")
+    train.add_argument("--no-prosody", action="store_true", help="ablation PR: no prosodic turn-end cue")
+    train.set_defaults(func=_cmd_train)
 
     bench = sub.add_parser("bench", help="speed benchmarks").add_subparsers(
         dest="bench_command", required=True, parser_class=_Parser)

@@ -1,0 +1,318 @@
+"""``ameca-sim train``: one learner, one seed, one output folder.
+
+Writes into ``out``:
+
+* ``config.json``: the run's options (algorithm, seed, episodes, learner config, environment
+  options, ablation switches), written first;
+* ``train.csv``: one row per learner report (episodes done, mean training return, losses, wall s);
+* ``eval.csv``: the evaluation steps. Every ``eval_every`` training episodes (and before the
+  first) the deterministic policy plays one batched episode of ``eval_envs`` patients with fixed
+  seeds (so rounds differ only by the policy); each of its 25 steps is one evaluation step:
+  reward and the 10 metrics averaged over the patients, and the decision-quality figures
+  (wasted wait s, overlap s, clarification rate, cut consistency, backchannel precision);
+* ``checkpoint.pt``: the learner after the latest evaluation (atomic), ``final.pt`` at the end;
+* ``summary.json``: LastN (mean of the final 120 evaluation steps) and Δ (last 35-step window
+  minus the first) of Reward, Coverage, Rapport, Balance, Pace and the decision-quality
+  figures, wall time, episodes; ``curve.png``: the learning curve.
+
+Ablation switches (DESIGN.md): ``cf`` (counterfactual loss, TD3), ``ua`` (the turn manager),
+``tr`` (rapport in the reward), ``xf`` (transformer fusion; off = late concatenation), ``pr``
+(prosody: off = the robot hears no prosodic end-of-turn cue).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+ALGOS = ("td3", "ppo", "cem")
+SUMMARY_METRICS = ("reward", "coverage", "rapport", "balance", "pace")
+DECISION_QUALITY = ("wasted_wait_s", "overlap_s", "clarification_rate", "cut_consistency", "backchannel_precision")
+LAST_N, DELTA_WINDOW = 120, 35  # DESIGN.md "Reporting"
+EVAL_SEED_OFFSET = 1_000_000
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    algo: str = "td3"
+    episodes: int = 3000  # the paper's scale
+    seed: int = 0
+    observation: str = "dict"  # "dict" (fusion encoder) or "vector"; CEM always reads the vector
+    envs: int = 16  # parallel patients while training (CEM: its population, 64)
+    eval_every: int = 100  # training episodes between evaluation rounds
+    eval_envs: int = 16  # patients per evaluation round
+    eval_split: str = "train"  # "train" or "heldout" patients in the evaluation rounds
+    modality_dropout: float = 0.0  # environment sensor dropout while training and evaluating
+    # Ablation switches: True = the component is in (ours).
+    cf: bool = True
+    ua: bool = True
+    tr: bool = True
+    xf: bool = True
+    pr: bool = True
+    cf_weight: float = 0.1  # λ_cf (assumption: DESIGN.md names the loss, not its weight)
+    channel_dropout: float = 0.1  # reliability-aware channel dropout rate (assumption, as λ_cf)
+    updates_per_transition: float = 0.25  # TD3 gradient updates per transition (cost; see README)
+    learner: dict = field(default_factory=dict)  # extra learner config fields by name
+
+    def __post_init__(self):
+        if self.algo not in ALGOS:
+            raise ValueError(f"algo must be one of {ALGOS}, got {self.algo!r}")
+        if self.episodes < 1 or self.envs < 1 or self.eval_every < 1 or self.eval_envs < 1:
+            raise ValueError("episodes, envs, eval_every and eval_envs must be >= 1")
+        if self.eval_split not in ("train", "heldout"):
+            raise ValueError(f"eval_split must be 'train' or 'heldout', got {self.eval_split!r}")
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _csv_text(rows: list[dict]) -> str:
+    if not rows:
+        return ""
+    keys = list(dict.fromkeys(k for row in rows for k in row))
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=keys)
+    writer.writeheader()
+    writer.writerows(rows)
+    return buffer.getvalue()
+
+
+def env_options(cfg: RunConfig) -> dict:
+    """Keyword arguments of ``BatchedInterviewEnv`` for this run."""
+    return {"observation": "vector" if cfg.algo == "cem" else cfg.observation,
+            "modality_dropout": cfg.modality_dropout, "drop_rapport_reward": not cfg.tr, "prosody": cfg.pr}
+
+
+def make_learner(cfg: RunConfig, observation_space, low, high):
+    """The learner of ``cfg.algo`` with the run's switches applied to its config."""
+    fusion = "transformer" if cfg.xf else "concat"
+    if cfg.algo == "td3":
+        from control.td3 import TD3, TD3Config
+
+        config = TD3Config(cf_weight=cfg.cf_weight if cfg.cf else 0.0, channel_dropout=cfg.channel_dropout,
+                           fusion=fusion, d_model=16, updates_per_transition=cfg.updates_per_transition,
+                           **cfg.learner)
+        return TD3(observation_space, low, high, config, cfg.seed)
+    if cfg.algo == "ppo":
+        from control.ppo import PPO, PPOConfig
+
+        config = PPOConfig(observation=env_options(cfg)["observation"], fusion=fusion,
+                           channel_dropout=cfg.channel_dropout, **cfg.learner)
+        return PPO(observation_space, low, high, config, cfg.seed)
+    from control.cem import CEM, CEMConfig
+
+    return CEM(observation_space, low, high, CEMConfig(**cfg.learner), cfg.seed)
+
+
+def load_learner(path: str | Path, algo: str | None = None):
+    """A saved learner of any of the three algorithms (ValueError naming the problem)."""
+    import torch
+
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except FileNotFoundError:
+        raise ValueError(f"checkpoint {path} does not exist") from None
+    except Exception as error:
+        raise ValueError(f"{path} is not a readable checkpoint ({type(error).__name__})") from None
+    fmt = state.get("format", "") if isinstance(state, dict) else ""
+    found = next((a for a in ALGOS if fmt == f"ameca-sim/{a}/1"), None)
+    if found is None:
+        raise ValueError(f"{path} is not an ameca-sim learner checkpoint (format {fmt!r})")
+    if algo is not None and found != algo:
+        raise ValueError(f"{path} is a {found} checkpoint, expected {algo}")
+    module = __import__(f"control.{found}", fromlist=["x"])
+    return getattr(module, found.upper()).load(path)
+
+
+class ManagedEnv:
+    """The batched environment seen through the turn manager: the learner's actions are adjusted
+    (minimum / maximum dwell, backchannels when the learner is uncertain, overlap regulation)
+    before the environment executes them; ``infos["action"]`` is what was executed."""
+
+    def __init__(self, env, manager, uncertainty: Callable | None):
+        self.env, self.manager, self.uncertainty = env, manager, uncertainty
+        self.num_envs = env.num_envs
+        self.single_observation_space, self.single_action_space = env.single_observation_space, env.single_action_space
+        self.observation_space, self.action_space = env.observation_space, env.action_space
+        self.metadata = env.metadata
+        self._obs, self._info = None, None
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self.manager.reset(self.num_envs)
+        self._obs, self._info = obs, None
+        return obs, info
+
+    def step(self, actions):
+        vector = self._obs["vector"] if isinstance(self._obs, dict) else self._obs
+        u = self.uncertainty(self._obs) if self.uncertainty is not None else None
+        adjusted = self.manager.adjust(np.asarray(actions, float), vector, u, self._info)
+        obs, reward, terminated, truncated, info = self.env.step(adjusted)
+        if terminated.any():
+            self.manager.reset(self.num_envs)
+            self._info = None
+        else:
+            self._info = info
+        self._obs = obs
+        return obs, reward, terminated, truncated, info
+
+
+def evaluate_round(learner, env, seed: int, manager=None) -> list[dict]:
+    """One batched evaluation episode of the deterministic policy: 25 evaluation-step records."""
+    from control.batched import N_STEPS
+    from control.spaces import METRIC_NAMES
+
+    run_env = ManagedEnv(env, manager, learner.uncertainty) if manager is not None else env
+    obs, _ = run_env.reset(seed=seed)
+    rows = []
+    for t in range(N_STEPS):
+        obs, reward, terminated, _, info = run_env.step(learner.act(obs, explore=False))
+        row = {"t": t + 1, "reward": float(np.mean(reward))}
+        row.update({name: float(np.mean(info[name])) for name in METRIC_NAMES})
+        row.update(wasted_wait_s=float(np.mean(info["wasted_wait_s"])), overlap_s=float(np.mean(info["overlap_s"])),
+                   clarification_rate=float(np.mean(info["clarification"])))
+        if terminated.any():
+            row.update(phq8_correct=float(np.mean(info["phq8_correct"])),
+                       pclc_correct=float(np.mean(info["pclc_correct"])),
+                       episode_return=float(np.mean(info["episode_return"])))
+        rows.append(row)
+    return rows
+
+
+def summarise(eval_rows: list[dict]) -> dict:
+    """LastN and Δ (DESIGN.md "Reporting") of every summary and decision-quality figure."""
+    out = {}
+    for name in SUMMARY_METRICS + DECISION_QUALITY:
+        key = {"cut_consistency": "cut_consistency", "backchannel_precision": "backchannel_precision"}.get(name, name)
+        series = np.array([row[key] for row in eval_rows], float)
+        if series.size == 0:
+            continue
+        window = min(DELTA_WINDOW, series.size)
+        out[name] = {"last_n": float(series[-LAST_N:].mean()),
+                     "delta": float(series[-window:].mean() - series[:window].mean())}
+    return out
+
+
+def _plot_curve(path: Path, eval_rows: list[dict], title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rounds = sorted({row["episodes_done"] for row in eval_rows})
+    mean = [np.mean([r["episode_return"] for r in eval_rows if r["episodes_done"] == e and "episode_return" in r])
+            for e in rounds]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    axes[0].plot(rounds, mean, marker="o", ms=3)
+    axes[0].set(xlabel="training episodes", ylabel="evaluation return (25 steps)", title=title)
+    for name in ("coverage", "rapport", "balance", "pace"):
+        axes[1].plot(rounds, [np.mean([r[name] for r in eval_rows if r["episodes_done"] == e]) for e in rounds],
+                     label=name)
+    axes[1].set(xlabel="training episodes", ylabel="metric (0-1)", title="core metrics")
+    axes[1].legend(fontsize=8)
+    fig.tight_layout()
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".png")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=110)
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        Path(tmp).unlink(missing_ok=True)
+
+
+def run(cfg: RunConfig, out: str | Path, progress: Callable[[float, float], None] | None = None,
+        log: Callable[[str], None] | None = None) -> dict:
+    """Train one learner as ``cfg`` says, writing everything into ``out``; returns the summary."""
+    from control.batched import BatchedInterviewEnv
+    from control.counterfactual import Counterfactual
+    from control.turn_manager import TurnManager
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    n_train = cfg.envs
+    if cfg.algo == "cem":  # one generation = one batched episode of the whole population
+        from control.cem import CEMConfig
+
+        c = CEMConfig(**cfg.learner)
+        n_train = c.population * c.episodes_per_candidate
+    options = env_options(cfg)
+    env = BatchedInterviewEnv(n_train, **options)
+    eval_env = BatchedInterviewEnv(cfg.eval_envs, split=cfg.eval_split, **options)
+    learner = make_learner(cfg, env.single_observation_space, env.single_action_space.low,
+                           env.single_action_space.high)
+    manager = TurnManager(enabled=cfg.ua)
+    train_env = ManagedEnv(env, manager, learner.uncertainty)
+    _atomic_write(out / "config.json", json.dumps({"run": asdict(cfg), "environment": options,
+                                                   "learner_config": asdict(learner.config)}, indent=2, default=str))
+    train_rows: list[dict] = []
+    eval_rows: list[dict] = []
+    start = time.perf_counter()
+    next_eval = 0
+
+    def evaluate(done: int) -> None:
+        rows = evaluate_round(learner, eval_env, cfg.seed + EVAL_SEED_OFFSET, TurnManager(enabled=cfg.ua))
+        for row in rows:
+            row["episodes_done"] = done
+        eval_rows.extend(rows)
+        learner.save(out / "checkpoint.pt")
+        _atomic_write(out / "eval.csv", _csv_text(eval_rows))
+        _atomic_write(out / "train.csv", _csv_text(train_rows))
+        if log is not None:
+            ret = rows[-1].get("episode_return", float("nan"))
+            log(f"{cfg.algo} seed {cfg.seed}: {done}/{cfg.episodes} episodes, evaluation return {ret:.2f}, "
+                f"{time.perf_counter() - start:.0f} s")
+
+    def callback(done: int, stats: dict) -> None:
+        nonlocal next_eval
+        done = min(done, cfg.episodes)
+        row = {"episodes_done": done, "wall_s": round(time.perf_counter() - start, 2)}
+        row.update({k: v for k, v in stats.items() if isinstance(v, (int, float)) and not isinstance(v, bool)})
+        if "train_return" in row:
+            row["mean_return"] = row.pop("train_return")
+        train_rows.append(row)
+        if progress is not None:
+            progress(done, cfg.episodes)
+        if done >= next_eval:
+            evaluate(done)
+            next_eval += cfg.eval_every
+            while next_eval <= done:
+                next_eval += cfg.eval_every
+
+    evaluate(0)
+    next_eval = cfg.eval_every
+    if cfg.algo == "td3":
+        from control.td3 import learn
+
+        counterfactual = Counterfactual() if cfg.cf and cfg.cf_weight > 0 else None
+        learn(learner, train_env, cfg.episodes, seed=cfg.seed, callback=callback, counterfactual=counterfactual)
+    else:
+        learner.learn(train_env, cfg.episodes, callback)
+    if not eval_rows or eval_rows[-1]["episodes_done"] < cfg.episodes:
+        evaluate(cfg.episodes)
+    learner.save(out / "final.pt")
+    wall = time.perf_counter() - start
+    summary = {"algo": cfg.algo, "seed": cfg.seed, "episodes": cfg.episodes, "wall_s": round(wall, 1),
+               "evaluation_steps": len(eval_rows), "metrics": summarise(eval_rows),
+               "final_evaluation_return": eval_rows[-1].get("episode_return"),
+               "first_evaluation_return": next((r["episode_return"] for r in eval_rows if "episode_return" in r), None)}
+    _plot_curve(out / "curve.png", eval_rows, f"{cfg.algo}, seed {cfg.seed}")
+    _atomic_write(out / "summary.json", json.dumps(summary, indent=2))
+    return summary
