@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
+
 from control.batched import BatchedInterviewEnv
 from control.env import AmecaInterviewEnv
 from control.reference import compare_batched, reference_action
@@ -47,3 +49,54 @@ def bench_env(batch: int = 256, steps: int = 200, single_steps: int = 25, check:
                     "best_constant_action": c["best_constant_action"],
                     "heldout_episodes": c["n_heldout_episodes"]})
     return out
+
+
+def sb3_td3(env, config, seed: int):
+    """Stable-Baselines3's TD3 at our hyperparameters (``control.td3.TD3Config``), noise scales
+    converted from our [0, 1] action units to SB3's internal [-1, 1] (x 2)."""
+    import torch
+
+    try:
+        from stable_baselines3 import TD3 as SB3TD3
+        from stable_baselines3.common.noise import NormalActionNoise
+    except ImportError:
+        raise ValueError("Stable-Baselines3 is not installed: pip install -e '.[test]' (or stable-baselines3)") from None
+
+    dim = env.action_space.shape[0]
+    noise = NormalActionNoise(np.zeros(dim), np.full(dim, 2 * config.exploration_noise))
+    return SB3TD3("MlpPolicy", env, learning_rate=config.learning_rate, buffer_size=config.replay_size,
+                  learning_starts=config.learning_starts, batch_size=config.batch_size, tau=config.tau,
+                  gamma=config.gamma, train_freq=1, gradient_steps=1, action_noise=noise,
+                  policy_delay=config.policy_delay, target_policy_noise=2 * config.target_noise,
+                  target_noise_clip=2 * config.target_noise_clip, seed=seed, device="cpu",
+                  policy_kwargs={"net_arch": [config.hidden, config.hidden], "activation_fn": torch.nn.SiLU})
+
+
+def bench_learners(steps: int = 5000, eval_episodes: int = 32, seed: int = 0) -> dict:
+    """Our TD3 against SB3's TD3 on ``AmecaInterview-v0`` (vector observation, one env), same
+    hyperparameters and sample budget, one update per step; final reward on held-out patients."""
+    import torch
+
+    from control.reference import episode_returns
+    from control.td3 import TD3Config, train
+
+    torch.set_num_threads(1)
+    config = TD3Config()
+    start = time.perf_counter()
+    ours = train(AmecaInterviewEnv(), steps, config, seed=seed, eval_every=steps + 1, eval_episodes=1,
+                 eval_env=AmecaInterviewEnv())["agent"]
+    ours_s = time.perf_counter() - start
+    model = sb3_td3(AmecaInterviewEnv(), config, seed)
+    start = time.perf_counter()
+    model.learn(total_timesteps=steps)
+    sb3_s = time.perf_counter() - start
+
+    def score(policy) -> float:
+        return float(episode_returns(policy, AmecaInterviewEnv, eval_episodes, seed + 10_000, "heldout").mean())
+
+    return {"steps": steps, "ours_td3_wall_s": round(ours_s, 1), "sb3_td3_wall_s": round(sb3_s, 1),
+            "wall_time_ratio_ours_over_sb3": round(ours_s / sb3_s, 3),
+            "ours_td3_heldout_return": round(score(lambda o: ours.act(o, explore=False)), 3),
+            "sb3_td3_heldout_return": round(score(lambda o: model.predict(o, deterministic=True)[0]), 3),
+            "reference_policy_heldout_return": round(score(reference_action), 3),
+            "eval_episodes": eval_episodes}

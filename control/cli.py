@@ -278,6 +278,14 @@ def _cmd_bench_env(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench_learners(args: argparse.Namespace) -> int:
+    from control.bench import bench_learners
+
+    for key, value in bench_learners(steps=args.steps, eval_episodes=args.eval_episodes, seed=args.seed).items():
+        print(f"{key}: {value}")
+    return 0
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -412,6 +420,11 @@ def build_parser() -> argparse.ArgumentParser:
     bench_env.add_argument("--seed", type=int, default=0)
     bench_env.add_argument("--no-check", action="store_true", help="skip the reference-vs-constant comparison")
     bench_env.set_defaults(func=_cmd_bench_env)
+    bench_learners = bench.add_parser("learners", help="our TD3 vs Stable-Baselines3's TD3, same budget")
+    bench_learners.add_argument("--steps", type=_positive_int, default=5000)
+    bench_learners.add_argument("--eval-episodes", type=_positive_int, default=32)
+    bench_learners.add_argument("--seed", type=int, default=0)
+    bench_learners.set_defaults(func=_cmd_bench_learners)
     return parser
 
 

@@ -134,7 +134,17 @@ class AmecaInterviewEnv(gym.Env):
         per-item most likely levels against the true totals and the screening decision
         (positive at PHQ-8 >= 10, PCL-C >= 44) against the truth.
 
+    Engines
+        ``engine="fast"`` (default): a batch of one of ``control.batched.InterviewCore``, the
+        numpy implementation of the same patient, turn and metric rules whose words come from
+        the answer bank (``control.answer_bank``); it equals sub-environment i of a
+        ``BatchedInterviewEnv`` reset with the same seed, number for number. ``engine="text"``:
+        the words pipeline described here, composing every answer (``PatientAgent``) and
+        reading it (``interpret``); the two agree on average (``tests/control/test_batched.py``).
+
     Arguments
+        observation: "vector" (default, the 20-D layout above) or "dict" (``control.spaces``:
+            the vector plus speech / face / pose windows and κ; fast engine only).
         split: "train" (default) or "heldout": which cohort patients are sampled.
         preference: "dirichlet" (default, w ~ Dirichlet(1) each episode), "fixed" (uniform
             0.1) or an array of 10 non-negative weights (normalised to sum 1).

@@ -67,6 +67,7 @@ class TD3Config:
     fusion: str = "transformer"  # dict observations: "transformer" (ours) or "concat" (the XF ablation)
     d_model: int = 32  # fusion encoder width
     updates_per_transition: float = 1.0  # gradient updates per stored transition in ``learn`` (the paper: 1)
+    saturation_penalty: float = 0.0  # weight of mean(pre-sigmoid output²) in the actor loss (0: the paper)
 
     def __post_init__(self):
         if not 0.0 <= self.channel_dropout <= 1.0:
@@ -92,7 +93,11 @@ class Actor(nn.Module):
         )
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.net(obs)
+        return torch.sigmoid(self.logits(obs))
+
+    def logits(self, obs: torch.Tensor) -> torch.Tensor:
+        """The pre-sigmoid outputs (for the saturation penalty)."""
+        return self.net[:-1](obs)
 
 
 class TwinCritic(nn.Module):
@@ -247,9 +252,12 @@ class TD3:
         # Delayed deterministic policy gradient through Q1 (the encoder is the critic's: detached),
         # then Polyak-average every target.
         features = features.detach()
-        policy01 = self.actor(features)
+        logits = self.actor.logits(features)
+        policy01 = torch.sigmoid(logits)
         actor_loss = -self.critic(features, policy01)[0].mean()
         total = actor_loss
+        if cfg.saturation_penalty > 0.0:  # keeps the sigmoid out of its flat tails, where no gradient returns
+            total = total + cfg.saturation_penalty * logits.pow(2).mean()
         if cfg.cf_weight > 0.0 and "counterfactual_obs" in batch:
             with torch.no_grad():
                 cf_features = self.encoder(self._batch_obs(batch["counterfactual_obs"]))

@@ -61,6 +61,9 @@ class RunConfig:
     cf_weight: float = 0.1  # λ_cf (assumption: DESIGN.md names the loss, not its weight)
     channel_dropout: float = 0.1  # reliability-aware channel dropout rate (assumption, as λ_cf)
     updates_per_transition: float = 0.25  # TD3 gradient updates per transition (cost; see README)
+    # TD3's sigmoid actor saturates at the box corners on this problem (measured: dict layout,
+    # 800 episodes, evaluation return 18.29 stuck at the bounds without, 20.02 with 0.01).
+    saturation_penalty: float = 0.01
     learner: dict = field(default_factory=dict)  # extra learner config fields by name
 
     def __post_init__(self):
@@ -108,6 +111,7 @@ def make_learner(cfg: RunConfig, observation_space, low, high):
 
         config = TD3Config(cf_weight=cfg.cf_weight if cfg.cf else 0.0, channel_dropout=cfg.channel_dropout,
                            fusion=fusion, d_model=16, updates_per_transition=cfg.updates_per_transition,
+                           saturation_penalty=cfg.saturation_penalty,
                            **cfg.learner)
         return TD3(observation_space, low, high, config, cfg.seed)
     if cfg.algo == "ppo":

@@ -1,0 +1,427 @@
+"""The comparative study (``ameca-sim study``), the ablations (``ablate``) and the robustness
+tests (``robustness``), built on ``control.train.run``.
+
+Every run lives in ``OUT/runs/<name>/`` and is finished when its ``summary.json`` exists; a study
+rerun with ``resume=True`` skips finished runs (after checking that each one was made with the
+same configuration), redoes unfinished ones from scratch, and then rebuilds every table and
+figure from the runs' files. Each run depends only on its configuration and seed (one torch
+thread, every generator seeded), so an interrupted-and-resumed study writes the same tables as an
+uninterrupted one. Independent runs go to ``jobs`` worker processes.
+
+Statistics: per run, LastN (the final 120 evaluation steps) and Δ (last 35-step window minus the
+first), as ``control.train.summarise``; across seeds, the mean and a 95 % Student-t interval
+(mean ± t(0.975, n-1)·sd/√n; none for a single seed).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import shutil
+import tempfile
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from control.train import ALGOS, DECISION_QUALITY, SUMMARY_METRICS, RunConfig, _atomic_write
+
+PRESETS = {
+    # a few minutes on 2 cores: 3 learners x 2 seeds x 150 episodes
+    "quick": {"episodes": 150, "seeds": (0, 1), "eval_every": 25},
+    # the paper's scale: 3 learners x 3 seeds x 3000 episodes
+    "paper": {"episodes": 3000, "seeds": (0, 1, 2), "eval_every": 100},
+}
+ABLATIONS = {"CF": {"cf": False}, "UA": {"ua": False}, "TR": {"tr": False}, "XF": {"xf": False}, "PR": {"pr": False}}
+LABELS = {"reward": "Reward", "coverage": "Coverage", "rapport": "Rapport", "balance": "Balance", "pace": "Pace",
+          "wasted_wait_s": "Wasted wait (s)", "overlap_s": "Overlap (s)", "clarification_rate": "Clarifications",
+          "cut_consistency": "Cut consistency", "backchannel_precision": "Backchannel precision"}
+
+
+class StudyError(ValueError):
+    """A study folder that cannot be used as asked (mismatched runs, refusing to overwrite)."""
+
+
+# --- running ---------------------------------------------------------------------------------------
+
+
+def _worker(cfg_dict: dict, out: str) -> tuple[str, dict]:
+    import torch
+
+    from control.train import run
+
+    torch.set_num_threads(1)
+    cfg = RunConfig(**cfg_dict)
+    return out, run(cfg, out)
+
+
+def run_name(cfg: RunConfig, variant: str = "") -> str:
+    return f"{cfg.algo}{'_' + variant if variant else ''}_s{cfg.seed}"
+
+
+def _finished(run_dir: Path, cfg: RunConfig) -> bool:
+    summary, config = run_dir / "summary.json", run_dir / "config.json"
+    if not summary.exists():
+        return False
+    try:
+        saved = json.loads(config.read_text())["run"]
+        json.loads(summary.read_text())
+    except (OSError, ValueError, KeyError) as error:
+        raise StudyError(f"{run_dir} has an unreadable config.json or summary.json ({error}); "
+                         "delete that run folder to redo it") from None
+    expected = json.loads(json.dumps(asdict(cfg), default=str))
+    if saved != expected:
+        changed = sorted(k for k in expected if saved.get(k) != expected[k])
+        raise StudyError(f"{run_dir} was made with a different configuration (differs in {changed}); "
+                         "use another --out or delete it")
+    return True
+
+
+def run_all(runs: dict[str, RunConfig], out: Path, jobs: int = 2, resume: bool = False,
+            log: Callable[[str], None] | None = None) -> dict[str, dict]:
+    """Run every configuration (name -> RunConfig) into ``out/runs/name``; returns name -> summary."""
+    out = Path(out)
+    root = out / "runs"
+    root.mkdir(parents=True, exist_ok=True)
+    todo, summaries = {}, {}
+    for name, cfg in runs.items():
+        run_dir = root / name
+        if run_dir.exists() and any(run_dir.iterdir()):
+            if not resume:
+                raise StudyError(f"{run_dir} already exists; rerun with --resume to continue this study "
+                                 "or choose another --out")
+            if _finished(run_dir, cfg):
+                summaries[name] = json.loads((run_dir / "summary.json").read_text())
+                if log:
+                    log(f"{name}: finished earlier, kept")
+                continue
+            shutil.rmtree(run_dir)  # an interrupted run restarts from scratch: its seed fixes every number
+        todo[name] = cfg
+    if todo:
+        jobs = max(1, min(int(jobs), len(todo)))
+        if jobs == 1:
+            for name, cfg in todo.items():
+                _, summaries[name] = _worker(asdict(cfg), str(root / name))
+                if log:
+                    log(f"{name}: done in {summaries[name]['wall_s']} s")
+        else:
+            import multiprocessing as mp
+
+            with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+                futures = {pool.submit(_worker, asdict(cfg), str(root / name)): name for name, cfg in todo.items()}
+                for future in as_completed(futures):
+                    name = futures[future]
+                    _, summaries[name] = future.result()
+                    if log:
+                        log(f"{name}: done in {summaries[name]['wall_s']} s ({len(summaries)}/{len(runs)})")
+    return {name: summaries[name] for name in runs}
+
+
+# --- statistics --------------------------------------------------------------------------------------
+
+
+def mean_ci(values) -> tuple[float, float | None]:
+    """Mean and the half-width of a 95 % Student-t interval (None below two values)."""
+    from scipy import stats
+
+    x = np.asarray([v for v in values if v is not None and math.isfinite(v)], float)
+    if x.size == 0:
+        return float("nan"), None
+    if x.size < 2:
+        return float(x.mean()), None
+    return float(x.mean()), float(stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
+
+
+def _fmt(mean: float, half: float | None, digits: int = 3) -> str:
+    if not math.isfinite(mean):
+        return "n/a"
+    return f"{mean:.{digits}f}" if half is None else f"{mean:.{digits}f} ± {half:.{digits}f}"
+
+
+def _eval_rows(run_dir: Path) -> list[dict]:
+    with open(run_dir / "eval.csv", newline="") as f:
+        return [{k: float(v) if v not in ("", None) else None for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+class Table:
+    """A results table written as Markdown, CSV and LaTeX with the same cells."""
+
+    def __init__(self, title: str, header: list[str], rows: list[list[str]]):
+        self.title, self.header, self.rows = title, header, rows
+
+    def markdown(self) -> str:
+        lines = [f"| {' | '.join(self.header)} |", f"|{'|'.join('---' for _ in self.header)}|"]
+        lines += [f"| {' | '.join(row)} |" for row in self.rows]
+        return "\n".join(lines) + "\n"
+
+    def csv(self) -> str:
+        buffer = io.StringIO()
+        writer = csv.writer(buffer)
+        writer.writerow(self.header)
+        writer.writerows(self.rows)
+        return buffer.getvalue()
+
+    def latex(self) -> str:
+        def esc(text: str) -> str:
+            return text.replace("±", r"$\pm$").replace("%", r"\%").replace("_", r"\_").replace("Δ", r"$\Delta$")
+
+        lines = [r"\begin{tabular}{l" + "r" * (len(self.header) - 1) + "}", r"\toprule",
+                 " & ".join(esc(h) for h in self.header) + r" \\", r"\midrule"]
+        lines += [" & ".join(esc(c) for c in row) + r" \\" for row in self.rows]
+        lines += [r"\bottomrule", r"\end{tabular}"]
+        return "\n".join(lines) + "\n"
+
+    def write(self, out: Path, stem: str) -> None:
+        _atomic_write(out / f"{stem}.md", f"**{self.title}**\n\n" + self.markdown())
+        _atomic_write(out / f"{stem}.csv", self.csv())
+        _atomic_write(out / f"{stem}.tex", self.latex())
+
+
+def outcome_tables(groups: dict[str, list[dict]]) -> tuple[Table, Table]:
+    """Key outcomes (Last / Δ of the summary metrics) and decision quality (LastN), one row per
+    group (a learner or a variant), mean ± 95 % interval across its seeds."""
+    header = ["Method", "Seeds"] + [f"{LABELS[m]} {k}" for m in SUMMARY_METRICS for k in ("Last", "Δ")]
+    rows = []
+    for group, summaries in groups.items():
+        row = [group, str(len(summaries))]
+        for m in SUMMARY_METRICS:
+            for k in ("last_n", "delta"):
+                row.append(_fmt(*mean_ci([s["metrics"][m][k] for s in summaries])))
+        rows.append(row)
+    key = Table("Key outcomes: LastN (final 120 evaluation steps) and Δ (last 35 minus first 35), mean ± 95 % CI "
+                "across seeds", header, rows)
+    header = ["Method", "Seeds"] + [LABELS[m] for m in DECISION_QUALITY]
+    rows = [[group, str(len(summaries))] + [_fmt(*mean_ci([s["metrics"][m]["last_n"] for s in summaries]))
+                                            for m in DECISION_QUALITY]
+            for group, summaries in groups.items()]
+    quality = Table("Decision quality over the final 120 evaluation steps, mean ± 95 % CI across seeds", header, rows)
+    return key, quality
+
+
+# --- figures ------------------------------------------------------------------------------------
+
+
+def _save(fig, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".png")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=110)
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        Path(tmp).unlink(missing_ok=True)
+
+
+def _curves(run_dirs: list[Path], column: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per evaluation round: episodes, mean and 95 % half-width across runs of ``column``
+    (the round's episode return, or the mean of a per-step metric)."""
+    per_run = []
+    for run_dir in run_dirs:
+        rows = _eval_rows(run_dir)
+        rounds = sorted({r["episodes_done"] for r in rows})
+        if column == "episode_return":
+            values = [next(r["episode_return"] for r in rows if r["episodes_done"] == e and r.get("episode_return")
+                           is not None) for e in rounds]
+        else:
+            values = [np.mean([r[column] for r in rows if r["episodes_done"] == e]) for e in rounds]
+        per_run.append((rounds, values))
+    length = min(len(r) for r, _ in per_run)
+    episodes = np.array(per_run[0][0][:length])
+    stacked = np.array([v[:length] for _, v in per_run])
+    stats = [mean_ci(stacked[:, i]) for i in range(length)]
+    return episodes, np.array([m for m, _ in stats]), np.array([h or 0.0 for _, h in stats])
+
+
+def figures(groups: dict[str, list[Path]], summaries: dict[str, list[dict]], out: Path, prefix: str = "") -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    fig, ax = plt.subplots(figsize=(6.4, 4))
+    for group, dirs in groups.items():
+        x, m, h = _curves(dirs, "episode_return")
+        ax.plot(x, m, label=group)
+        ax.fill_between(x, m - h, m + h, alpha=0.2)
+    ax.set(xlabel="training episodes", ylabel="evaluation return (25 steps)", title="Learning curves (mean ± 95 % CI)")
+    ax.legend()
+    fig.tight_layout()
+    _save(fig, out / f"{prefix}learning_curves.png")
+    written.append(f"{prefix}learning_curves.png")
+
+    fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=True)
+    for ax, metric in zip(axes.flat, ("coverage", "rapport", "balance", "pace")):
+        for group, dirs in groups.items():
+            x, m, h = _curves(dirs, metric)
+            ax.plot(x, m, label=group)
+            ax.fill_between(x, m - h, m + h, alpha=0.2)
+        ax.set(title=LABELS[metric], xlabel="training episodes")
+    axes.flat[0].legend(fontsize=8)
+    fig.tight_layout()
+    _save(fig, out / f"{prefix}core_metrics.png")
+    written.append(f"{prefix}core_metrics.png")
+
+    fig, ax = plt.subplots(figsize=(8, 4))
+    width = 0.8 / max(len(summaries), 1)
+    for k, (group, runs) in enumerate(summaries.items()):
+        stats = [mean_ci([s["metrics"][m]["delta"] for s in runs]) for m in SUMMARY_METRICS]
+        ax.bar(np.arange(len(SUMMARY_METRICS)) + k * width, [s[0] for s in stats], width,
+               yerr=[s[1] or 0.0 for s in stats], capsize=3, label=group)
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.set_xticks(np.arange(len(SUMMARY_METRICS)) + width * (len(summaries) - 1) / 2,
+                  [LABELS[m] for m in SUMMARY_METRICS])
+    ax.set(ylabel="Δ (last 35 − first 35 evaluation steps)", title="Change over training (mean ± 95 % CI)")
+    ax.legend()
+    fig.tight_layout()
+    _save(fig, out / f"{prefix}delta_bars.png")
+    written.append(f"{prefix}delta_bars.png")
+    return written
+
+
+# --- the three commands ----------------------------------------------------------------------------
+
+
+def _base(preset: str, **overrides) -> tuple[dict, dict]:
+    if preset not in PRESETS:
+        raise StudyError(f"unknown preset {preset!r}; use one of {sorted(PRESETS)}")
+    p = dict(PRESETS[preset])
+    for key, value in overrides.items():
+        if value is not None:
+            p[key] = value
+    common = {"episodes": int(p["episodes"]), "eval_every": int(p["eval_every"])}
+    return p, common
+
+
+def study(out: str | Path, preset: str = "quick", jobs: int = 2, resume: bool = False, algos=ALGOS,
+          seeds=None, episodes: int | None = None, log: Callable[[str], None] | None = None) -> dict:
+    """The three learners over the preset's seeds; writes the tables and figures into ``out``."""
+    out = Path(out)
+    p, common = _base(preset, episodes=episodes, seeds=seeds)
+    for algo in algos:
+        if algo not in ALGOS:
+            raise StudyError(f"unknown learner {algo!r}; use {ALGOS}")
+    runs = {run_name(cfg): cfg for cfg in (RunConfig(algo=a, seed=int(s), **common) for a in algos
+                                           for s in p["seeds"])}
+    summaries = run_all(runs, out, jobs, resume, log)
+    _atomic_write(out / "study.json", json.dumps({"preset": preset, "runs": sorted(runs), **common,
+                                                   "seeds": list(p["seeds"])}, indent=2))
+    by_algo = {a.upper(): [summaries[n] for n, c in runs.items() if c.algo == a] for a in algos}
+    dirs = {a.upper(): [out / "runs" / n for n, c in runs.items() if c.algo == a] for a in algos}
+    key, quality = outcome_tables(by_algo)
+    key.write(out, "key_outcomes")
+    quality.write(out, "decision_quality")
+    written = figures(dirs, by_algo, out)
+    timing = {n: s["wall_s"] for n, s in summaries.items()}
+    _atomic_write(out / "timing.json", json.dumps(timing, indent=2))  # wall times vary; kept out of the tables
+    return {"key_outcomes": key, "decision_quality": quality, "figures": written, "summaries": summaries}
+
+
+def ablate(out: str | Path, preset: str = "quick", jobs: int = 2, resume: bool = False, seeds=None,
+           episodes: int | None = None, algo: str = "td3", log: Callable[[str], None] | None = None) -> dict:
+    """Ours and each of CF, UA, TR, XF, PR removed (one at a time), for ``algo``."""
+    out = Path(out)
+    p, common = _base(preset, episodes=episodes, seeds=seeds)
+    variants = {"ours": {}, **{f"-{k}": v for k, v in ABLATIONS.items()}}
+    runs = {}
+    for variant, switch in variants.items():
+        for s in p["seeds"]:
+            cfg = RunConfig(algo=algo, seed=int(s), **common, **switch)
+            runs[run_name(cfg, "ours" if variant == "ours" else "no" + variant[1:])] = cfg
+    summaries = run_all(runs, out, jobs, resume, log)
+    groups = {}
+    for variant in variants:
+        tag = "ours" if variant == "ours" else "no" + variant[1:]
+        label = f"{algo.upper()} (ours)" if variant == "ours" else f"{algo.upper()} {variant}"
+        groups[label] = [summaries[n] for n in runs if n.startswith(f"{algo}_{tag}_s")]
+    key, quality = outcome_tables(groups)
+    key.title = "Ablations (one component removed at a time): " + key.title
+    key.write(out, "ablation_outcomes")
+    quality.write(out, "ablation_decision_quality")
+    return {"key_outcomes": key, "decision_quality": quality, "summaries": summaries}
+
+
+ROBUST_DROPOUT = (0.0, 0.2, 0.4)
+ROBUST_PHQ8_CUTS = (5, 10, 15, 20)
+ROBUST_PCLC_CUTS = tuple(range(44, 51))
+
+
+def evaluate_checkpoint(path: Path, observation: str, episodes: int, seed: int, split: str = "train",
+                        modality_dropout: float = 0.0, ua: bool = True, pr: bool = True, tr: bool = True) -> dict:
+    """Mean return and per-episode screening totals of a checkpoint's deterministic policy on
+    ``episodes`` fresh patients-episodes of ``split``."""
+    from control.batched import BatchedInterviewEnv
+    from control.train import ManagedEnv, load_learner
+    from control.turn_manager import TurnManager
+
+    learner = load_learner(path)
+    env = BatchedInterviewEnv(episodes, observation=observation, split=split, modality_dropout=modality_dropout,
+                              prosody=pr, drop_rapport_reward=not tr)
+    managed = ManagedEnv(env, TurnManager(enabled=ua), learner.uncertainty)
+    obs, info0 = managed.reset(seed=seed)
+    patients = env.core.patient.copy()
+    total = np.zeros(episodes)
+    info = {}
+    for _ in range(25):
+        obs, reward, terminated, _, info = managed.step(learner.act(obs, explore=False))
+        total += reward
+    return {"return": total, "patients": patients, "phq8_map": info["phq8_map_total"],
+            "phq8_true": info["phq8_true_total"], "pclc_map": info["pclc_map_total"], "pclc_true": info["pclc_true_total"]}
+
+
+def robustness(study_dir: str | Path, out: str | Path | None = None, episodes: int = 256, seed: int = 7,
+               log: Callable[[str], None] | None = None) -> dict:
+    """Evaluate a finished study's final checkpoints under modality dropout, on held-out patients
+    and at other screening cutpoints (no retraining); tables into ``out`` (default: the study)."""
+    study_dir = Path(study_dir)
+    out = Path(out) if out is not None else study_dir
+    out.mkdir(parents=True, exist_ok=True)
+    run_dirs = sorted(d for d in (study_dir / "runs").glob("*_s*") if (d / "final.pt").exists())
+    if not run_dirs:
+        raise StudyError(f"{study_dir} has no finished runs (runs/*/final.pt); run `ameca-sim study` first")
+    results: dict[str, dict[str, list]] = {}
+    for run_dir in run_dirs:
+        saved = json.loads((run_dir / "config.json").read_text())
+        cfg, env_opts = saved["run"], saved["environment"]
+        group = cfg["algo"].upper() if run_dir.name.count("_") == 1 else run_dir.name.rsplit("_s", 1)[0]
+        r = results.setdefault(group, {})
+        common = {"observation": env_opts["observation"], "episodes": episodes, "ua": cfg["ua"], "pr": cfg["pr"],
+                  "tr": cfg["tr"]}
+        for p in ROBUST_DROPOUT:
+            ev = evaluate_checkpoint(run_dir / "final.pt", seed=seed, modality_dropout=p, **common)
+            r.setdefault(f"dropout {p:g}", []).append(float(ev["return"].mean()))
+            if p == 0.0:
+                for cut in ROBUST_PHQ8_CUTS:
+                    r.setdefault(f"PHQ-8 ≥ {cut}", []).append(float(np.mean((ev["phq8_map"] >= cut)
+                                                                           == (ev["phq8_true"] >= cut))))
+                for cut in ROBUST_PCLC_CUTS:
+                    r.setdefault(f"PCL-C ≥ {cut}", []).append(float(np.mean((ev["pclc_map"] >= cut)
+                                                                           == (ev["pclc_true"] >= cut))))
+        held = evaluate_checkpoint(run_dir / "final.pt", seed=seed, split="heldout", **common)
+        r.setdefault("held-out", []).append(float(held["return"].mean()))
+        r.setdefault("_heldout_patients", []).extend(int(i) for i in held["patients"])
+        if log:
+            log(f"robustness: {run_dir.name} evaluated")
+    conditions = [f"dropout {p:g}" for p in ROBUST_DROPOUT] + ["held-out"]
+    rows = [[g, str(len(r[conditions[0]]))] + [_fmt(*mean_ci(r[c])) for c in conditions] for g, r in results.items()]
+    returns = Table(f"Evaluation return (25 steps) under sensor dropout and on held-out patients, {episodes} episodes "
+                    "per run, mean ± 95 % CI across seeds", ["Method", "Seeds"] + conditions, rows)
+    cuts = [f"PHQ-8 ≥ {c}" for c in ROBUST_PHQ8_CUTS] + [f"PCL-C ≥ {c}" for c in ROBUST_PCLC_CUTS]
+    rows = [[g, str(len(r[cuts[0]]))] + [_fmt(*mean_ci(r[c]), digits=3) for c in cuts] for g, r in results.items()]
+    screening = Table("Screening accuracy (MAP totals vs truth) at other cutpoints, mean ± 95 % CI across seeds",
+                      ["Method", "Seeds"] + cuts, rows)
+    ranking = {c: sorted(results, key=lambda g: -np.mean(results[g][c])) for c in conditions}
+    returns.write(out, "robustness_returns")
+    screening.write(out, "robustness_cutpoints")
+    _atomic_write(out / "robustness.json", json.dumps({"ranking": ranking, "episodes": episodes, "seed": seed,
+                                                       "values": {g: {c: v for c, v in r.items()
+                                                                      if not c.startswith("_")}
+                                                                  for g, r in results.items()}}, indent=2))
+    return {"returns": returns, "cutpoints": screening, "ranking": ranking, "results": results}
