@@ -262,6 +262,65 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _seeds(text: str) -> tuple[int, ...]:
+    try:
+        seeds = tuple(int(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated whole numbers, got {text!r}") from None
+    if len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(f"seeds repeat in {text!r}")
+    return seeds
+
+
+def _print_tables(*tables) -> None:
+    for table in tables:
+        print(f"\n{table.title}\n")
+        print(table.markdown())
+
+
+def _cmd_study(args: argparse.Namespace) -> int:
+    from control.experiments import StudyError, study
+
+    algos = tuple(args.algos.split(",")) if args.algos else ("td3", "ppo", "cem")
+    try:
+        result = study(args.out, preset=args.preset, jobs=args.jobs, resume=args.resume, algos=algos,
+                       seeds=args.seeds, episodes=args.episodes, log=lambda line: print(line, flush=True))
+    except StudyError as error:
+        print(f"ameca-sim: error: {error}", file=sys.stderr)
+        return 2
+    _print_tables(result["key_outcomes"], result["decision_quality"])
+    print(f"tables and figures: {args.out}")
+    return 0
+
+
+def _cmd_ablate(args: argparse.Namespace) -> int:
+    from control.experiments import StudyError, ablate
+
+    try:
+        result = ablate(args.out, preset=args.preset, jobs=args.jobs, resume=args.resume, seeds=args.seeds,
+                        episodes=args.episodes, algo=args.algo, log=lambda line: print(line, flush=True))
+    except StudyError as error:
+        print(f"ameca-sim: error: {error}", file=sys.stderr)
+        return 2
+    _print_tables(result["key_outcomes"], result["decision_quality"])
+    return 0
+
+
+def _cmd_robustness(args: argparse.Namespace) -> int:
+    from control.experiments import StudyError, robustness
+
+    try:
+        result = robustness(args.study, args.out, episodes=args.episodes, seed=args.seed,
+                            log=lambda line: print(line, flush=True))
+    except StudyError as error:
+        print(f"ameca-sim: error: {error}", file=sys.stderr)
+        return 2
+    _print_tables(result["returns"], result["cutpoints"])
+    for condition, order in result["ranking"].items():
+        print(f"ranking {condition}: {' > '.join(order)}")
+    return 0
+
+
 def _unit_interval(text: str) -> float:
     value = _positive_float(text) if text.strip() not in ("0", "0.0") else 0.0
     if value > 1.0:
@@ -398,6 +457,28 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--late-fusion", action="store_true", help="ablation XF: late concatenation, no transformer")
     train.add_argument("--no-prosody", action="store_true", help="ablation PR: no prosodic turn-end cue")
     train.set_defaults(func=_cmd_train)
+
+    for name, text in (("study", "the three learners over several seeds: tables and figures"),
+                       ("ablate", "ours and each of CF, UA, TR, XF, PR removed, one at a time")):
+        cmd = sub.add_parser(name, help=text)
+        cmd.add_argument("--preset", choices=("quick", "paper"), default="quick")
+        cmd.add_argument("--out", required=True)
+        cmd.add_argument("--resume", action="store_true", help="keep finished runs, redo the rest")
+        cmd.add_argument("--jobs", type=_positive_int, default=2, help="runs in parallel processes")
+        cmd.add_argument("--seeds", type=_seeds, default=None, help="override the preset's seeds, e.g. 0,1,2")
+        cmd.add_argument("--episodes", type=_positive_int, default=None, help="override the preset's episodes")
+        if name == "study":
+            cmd.add_argument("--algos", default=None, help="subset of td3,ppo,cem")
+            cmd.set_defaults(func=_cmd_study)
+        else:
+            cmd.add_argument("--algo", choices=("td3", "ppo"), default="td3")
+            cmd.set_defaults(func=_cmd_ablate)
+    robust = sub.add_parser("robustness", help="a finished study's policies under dropout, held-out patients, cutpoints")
+    robust.add_argument("--study", required=True, help="the folder of a finished `ameca-sim study`")
+    robust.add_argument("--out", default=None, help="default: the study folder")
+    robust.add_argument("--episodes", type=_positive_int, default=256)
+    robust.add_argument("--seed", type=int, default=7)
+    robust.set_defaults(func=_cmd_robustness)
 
     bench = sub.add_parser("bench", help="speed benchmarks").add_subparsers(
         dest="bench_command", required=True, parser_class=_Parser)

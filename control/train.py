@@ -242,6 +242,15 @@ def _plot_curve(path: Path, eval_rows: list[dict], title: str) -> None:
         Path(tmp).unlink(missing_ok=True)
 
 
+def _tensorboard(out: Path):
+    """A TensorBoard writer into ``out/tensorboard`` when the tensorboard package is installed."""
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:  # optional: the CSV logs carry everything
+        return None
+    return SummaryWriter(str(out / "tensorboard"))
+
+
 def run(cfg: RunConfig, out: str | Path, progress: Callable[[float, float], None] | None = None,
         log: Callable[[str], None] | None = None) -> dict:
     """Train one learner as ``cfg`` says, writing everything into ``out``; returns the summary."""
@@ -268,6 +277,7 @@ def run(cfg: RunConfig, out: str | Path, progress: Callable[[float, float], None
                                                    "learner_config": asdict(learner.config)}, indent=2, default=str))
     train_rows: list[dict] = []
     eval_rows: list[dict] = []
+    board = _tensorboard(out)
     start = time.perf_counter()
     next_eval = 0
 
@@ -277,6 +287,10 @@ def run(cfg: RunConfig, out: str | Path, progress: Callable[[float, float], None
             row["episodes_done"] = done
         eval_rows.extend(rows)
         learner.save(out / "checkpoint.pt")
+        if board is not None:
+            board.add_scalar("eval/return", rows[-1].get("episode_return", float("nan")), done)
+            for name in SUMMARY_METRICS[1:]:
+                board.add_scalar(f"eval/{name}", float(np.mean([r[name] for r in rows])), done)
         _atomic_write(out / "eval.csv", _csv_text(eval_rows))
         _atomic_write(out / "train.csv", _csv_text(train_rows))
         if log is not None:
@@ -292,6 +306,8 @@ def run(cfg: RunConfig, out: str | Path, progress: Callable[[float, float], None
         if "train_return" in row:
             row["mean_return"] = row.pop("train_return")
         train_rows.append(row)
+        if board is not None and "mean_return" in row and np.isfinite(row["mean_return"]):
+            board.add_scalar("train/return", row["mean_return"], done)
         if progress is not None:
             progress(done, cfg.episodes)
         if done >= next_eval:
@@ -312,6 +328,8 @@ def run(cfg: RunConfig, out: str | Path, progress: Callable[[float, float], None
     if not eval_rows or eval_rows[-1]["episodes_done"] < cfg.episodes:
         evaluate(cfg.episodes)
     learner.save(out / "final.pt")
+    if board is not None:
+        board.close()
     wall = time.perf_counter() - start
     summary = {"algo": cfg.algo, "seed": cfg.seed, "episodes": cfg.episodes, "wall_s": round(wall, 1),
                "evaluation_steps": len(eval_rows), "metrics": summarise(eval_rows),

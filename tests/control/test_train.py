@@ -35,14 +35,16 @@ def test_summarise_uses_the_last_120_steps_and_35_step_windows():
 @pytest.mark.parametrize("algo", ["td3", "ppo", "cem"])
 def test_train_cli_writes_every_file(tmp_path, algo, capsys):
     out = tmp_path / algo
-    args = ["train", "--algo", algo, "--episodes", "64", "--eval-every", "32", "--eval-envs", "4", "--out", str(out)]
+    episodes = 128 if algo == "cem" else 64  # CEM finishes 64 episodes (one generation) at a time
+    args = ["train", "--algo", algo, "--episodes", str(episodes), "--eval-every", str(episodes // 2),
+            "--eval-envs", "4", "--out", str(out)]
     if algo == "td3":
         args += ["--observation", "vector", "--envs", "8"]
     assert main(args) == 0
     for name in ("config.json", "train.csv", "eval.csv", "checkpoint.pt", "final.pt", "summary.json", "curve.png"):
         assert (out / name).stat().st_size > 0, name
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["episodes"] == 64 and summary["evaluation_steps"] == 3 * 25  # rounds at 0, 32, 64
+    assert summary["episodes"] == episodes and summary["evaluation_steps"] == 3 * 25  # rounds at 0, half, end
     for name in ("reward", "coverage", "rapport", "balance", "pace", "wasted_wait_s", "overlap_s",
                  "clarification_rate", "cut_consistency", "backchannel_precision"):
         assert set(summary["metrics"][name]) == {"last_n", "delta"}
