@@ -1,0 +1,85 @@
+"""The study, ablation and robustness commands: every table and figure, resume after a kill,
+held-out evaluation on held-out patients only, clear errors on mismatched folders."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from control.cli import main
+from control.experiments import StudyError, evaluate_checkpoint, mean_ci, study
+
+SMALL = ["--algos", "ppo,cem", "--seeds", "0,1", "--episodes", "64", "--jobs", "1"]
+TABLES = ("key_outcomes", "decision_quality")
+
+
+def _tables(folder: Path) -> dict[str, str]:
+    return {f"{t}.{ext}": (folder / f"{t}.{ext}").read_text() for t in TABLES for ext in ("md", "csv", "tex")}
+
+
+def test_mean_ci_is_a_student_t_interval():
+    mean, half = mean_ci([1.0, 2.0, 3.0])
+    assert mean == 2.0 and half == pytest.approx(4.302653 * 1.0 / np.sqrt(3), rel=1e-5)
+    assert mean_ci([5.0]) == (5.0, None)
+
+
+def test_study_writes_every_table_and_figure_and_refuses_to_overwrite(tmp_path, capsys):
+    out = tmp_path / "study"
+    assert main(["study", "--out", str(out), *SMALL]) == 0
+    for name in [f"{t}.{ext}" for t in TABLES for ext in ("md", "csv", "tex")] + \
+            ["learning_curves.png", "core_metrics.png", "delta_bars.png", "study.json", "timing.json"]:
+        assert (out / name).stat().st_size > 0, name
+    key = (out / "key_outcomes.md").read_text()
+    assert "| PPO | 2 |" in key and "| CEM | 2 |" in key and "±" in key
+    assert r"\begin{tabular}" in (out / "key_outcomes.tex").read_text()
+    assert main(["study", "--out", str(out), *SMALL]) == 2  # exists, no --resume
+    assert "--resume" in capsys.readouterr().err
+    changed = ["--algos", "ppo,cem", "--seeds", "0,1", "--episodes", "32", "--jobs", "1"]
+    assert main(["study", "--out", str(out), "--resume", *changed]) == 2  # made with other settings
+    assert "different configuration" in capsys.readouterr().err
+
+    # Robustness on the finished study: tables, and held-out means held-out patients only.
+    assert main(["robustness", "--study", str(out), "--episodes", "32"]) == 0
+    for name in ("robustness_returns.md", "robustness_cutpoints.csv", "robustness.json"):
+        assert (out / name).exists()
+    assert "PHQ-8 ≥ 15" in (out / "robustness_cutpoints.md").read_text()
+    ev = evaluate_checkpoint(out / "runs" / "ppo_s0" / "final.pt", "dict", 48, seed=3, split="heldout")
+    from control.env import _cohort
+
+    cohort = _cohort(276, 0)
+    heldout = {p.id for p in cohort.heldout()}
+    assert {cohort.patients[i].id for i in ev["patients"]} <= heldout
+
+
+def test_killed_study_resumes_without_redoing_finished_runs(tmp_path):
+    reference = tmp_path / "uninterrupted"
+    study(reference, algos=("ppo", "cem"), seeds=(0, 1), episodes=64, jobs=1)
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "control.cli", "study", "--out", str(out), *SMALL]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    first = out / "runs" / "ppo_s0" / "summary.json"
+    deadline = time.time() + 300
+    while not first.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert first.exists(), "the first run never finished"
+    assert not (out / "key_outcomes.md").exists()  # killed before the tables
+    stamp = first.stat().st_mtime_ns
+    assert main(["study", "--out", str(out), "--resume", *SMALL]) == 0
+    assert first.stat().st_mtime_ns == stamp  # the finished run was kept, not redone
+    assert _tables(out) == _tables(reference)
+
+
+def test_unknown_preset_and_learner_fail_clearly(tmp_path):
+    with pytest.raises(StudyError, match="preset"):
+        study(tmp_path, preset="huge")
+    with pytest.raises(StudyError, match="learner"):
+        study(tmp_path, algos=("sac",))
