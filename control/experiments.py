@@ -213,6 +213,7 @@ def _save(fig, path: Path) -> None:
     os.close(fd)
     try:
         fig.savefig(tmp, dpi=110)
+        os.chmod(tmp, 0o644)  # mkstemp files are private; results are for reading
         os.replace(tmp, path)
     finally:
         plt.close(fig)
@@ -239,7 +240,10 @@ def _curves(run_dirs: list[Path], column: str) -> tuple[np.ndarray, np.ndarray, 
     return episodes, np.array([m for m, _ in stats]), np.array([h or 0.0 for _, h in stats])
 
 
-def figures(groups: dict[str, list[Path]], summaries: dict[str, list[dict]], out: Path, prefix: str = "") -> list[str]:
+def figures(groups: dict[str, list[Path]], summaries: dict[str, list[dict]], out: Path, prefix: str = "",
+            baselines: dict[str, float] | None = None) -> list[str]:
+    """Learning curves (with optional horizontal ``baselines``: name -> return on the same
+    evaluation patients), core metrics over training, Δ bars."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -251,6 +255,8 @@ def figures(groups: dict[str, list[Path]], summaries: dict[str, list[dict]], out
         x, m, h = _curves(dirs, "episode_return")
         ax.plot(x, m, label=group)
         ax.fill_between(x, m - h, m + h, alpha=0.2)
+    for k, (name, value) in enumerate((baselines or {}).items()):
+        ax.axhline(value, color="0.3", ls=("--", ":", "-.")[k % 3], lw=1, label=name)
     ax.set(xlabel="training episodes", ylabel="evaluation return (25 steps)", title="Learning curves (mean ± 95 % CI)")
     ax.legend()
     fig.tight_layout()
