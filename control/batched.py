@@ -183,6 +183,9 @@ class InterviewCore:
         self.rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(self.n)]
         self.t = 0
         self.drop_rapport_reward, self.prosody = bool(drop_rapport_reward), bool(prosody)
+        # Optional hook: timeline of one exchange -> (n, MAX_PAUSES) bool "this backchannel landed
+        # before the patient resumed" (control.session plays the exchange on the twin).
+        self.landing = None
 
     # -- episodes -----------------------------------------------------------------------------
 
@@ -362,7 +365,10 @@ class InterviewCore:
         latency, max_wait, rate = a[:, 0] / 10.0, a[:, 1], a[:, 2]
         elapsed = onset.copy()
         bc = np.zeros(n)
-        good = np.zeros(n)
+        placed = np.zeros((n, MAX_PAUSES), bool)  # a backchannel started in pause k
+        sound = np.zeros((n, MAX_PAUSES), bool)  # ... spaced from the last one and within the per-answer cap
+        at_s = np.zeros((n, MAX_PAUSES))  # its start, from the end of the question
+        resume_s = np.zeros((n, MAX_PAUSES))  # when the patient speaks again after pause k
         last_bc = np.full(n, -np.inf)
         cut = np.zeros(n, bool)
         heard = K.copy()
@@ -379,8 +385,8 @@ class InterviewCore:
             at = elapsed + BACKCHANNEL_ONSET_S
             bc = bc + place
             spaced = (at - last_bc) >= BACKCHANNEL_MIN_GAP_S
-            good = good + (place & (pause - BACKCHANNEL_ONSET_S >= BACKCHANNEL_LANDS_S) & spaced
-                           & (bc <= MAX_BACKCHANNELS_PER_ANSWER))
+            placed[:, k], sound[:, k], at_s[:, k] = place, spaced & (bc <= MAX_BACKCHANNELS_PER_ANSWER), at
+            resume_s[:, k] = elapsed + pause
             last_bc = np.where(place, at, last_bc)
             decide = np.where(cues[:, k] >= threshold, 0.0, max_wait)
             now_cut = active & (decide < pause)
@@ -398,6 +404,16 @@ class InterviewCore:
         gap = np.where(finished, decide_end + latency, gap)
         wasted = np.where(finished, decide_end, 0.0)
         duration = np.where(finished, elapsed + gap, duration)
+
+        # A backchannel is well timed when it lands before the patient resumes: by the rule
+        # (its motion takes BACKCHANNEL_LANDS_S), or as the physical twin measured it.
+        lands = (pauses - BACKCHANNEL_ONSET_S) >= BACKCHANNEL_LANDS_S
+        if self.landing is not None:
+            lands = self.landing({"item": t, "exchange": x, "mask": mask, "onset_s": onset, "durations_s": dur,
+                                  "pauses_s": pauses, "units": K, "interrupted": cut, "units_heard": heard,
+                                  "response_gap_s": gap, "duration_s": duration, "backchannel_placed": placed,
+                                  "backchannel_at_s": at_s, "resume_s": resume_s, "action": a, "rule_lands": lands})
+        good = (placed & sound & lands).sum(1).astype(float)
 
         # The patient reacts (PatientAgent.react, in its order, clipped after each event).
         if mask.any():
