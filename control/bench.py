@@ -100,3 +100,16 @@ def bench_learners(steps: int = 5000, eval_episodes: int = 32, seed: int = 0) ->
             "sb3_td3_heldout_return": round(score(lambda o: model.predict(o, deterministic=True)[0]), 3),
             "reference_policy_heldout_return": round(score(reference_action), 3),
             "eval_episodes": eval_episodes}
+
+
+def bench_session(seed: int = 0, policy: str = "reference") -> dict:
+    """Time of one closed-loop 25-item interview on the twin, no rendering."""
+    from control.session import Session, policy_from
+
+    act, uncertainty, observation = policy_from(policy)
+    session = Session(act, seed=seed, observation=observation, uncertainty=uncertainty)
+    result = session.run()
+    return {"policy": policy, "seed": seed, "patient": result["patient_id"],
+            "interview_simulated_s": round(result["simulated_s"], 1), "interview_wall_s": round(result["wall_s"], 2),
+            "session_real_time_factor": round(result["real_time_factor"], 1),
+            "backchannels": len(result["backchannels"]), "mistimed_backchannels": result["mistimed_backchannels"]}

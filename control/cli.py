@@ -345,6 +345,19 @@ def _cmd_bench_learners(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench_session(args: argparse.Namespace) -> int:
+    from control.bench import bench_session
+
+    try:
+        result = bench_session(seed=args.seed, policy=args.policy)
+    except ValueError as error:
+        print(f"ameca-sim: error: {error}", file=sys.stderr)
+        return 2
+    for key, value in result.items():
+        print(f"{key}: {value}")
+    return 0
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -506,6 +519,10 @@ def build_parser() -> argparse.ArgumentParser:
     bench_learners.add_argument("--eval-episodes", type=_positive_int, default=32)
     bench_learners.add_argument("--seed", type=int, default=0)
     bench_learners.set_defaults(func=_cmd_bench_learners)
+    bench_session = bench.add_parser("session", help="one closed-loop 25-item interview on the twin, no rendering")
+    bench_session.add_argument("--policy", default="reference", help="reference, rule or a checkpoint")
+    bench_session.add_argument("--seed", type=int, default=0)
+    bench_session.set_defaults(func=_cmd_bench_session)
     return parser
 
 

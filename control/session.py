@@ -1,0 +1,180 @@
+"""One screening interview in continuous time: the policy chooses the timing action each turn, the
+turn manager adjusts it, the event-level patient (``control.batched``, a batch of one) plays the
+turn, and the physical twin executes it at its control rate: gaze on the patient, the question
+as speech motion, every backchannel the turn places, the robot's reply after its response gap.
+
+What the twin does feeds back: a backchannel counts as well timed only if the twin's nod actually
+lands (the apex of the nod: the neck has risen past half its amplitude and turns back) before the
+patient resumes speaking; a late one is mistimed, hurts rapport like any bad backchannel and lowers
+backchannel precision. Every other rule is the environment's, so with nominal actuator dynamics
+the session and ``AmecaInterview-v0`` agree on the same seed and actions
+(``tests/control/test_session.py`` states the tolerance).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from control.batched import N_STEPS, InterviewCore
+from control.env import ITEMS, _cohort
+from dialogue.cohort import Cohort
+
+ROBOT_WORDS_PER_S = 2.5  # as the environment and dialogue.interview
+CLARIFY_S = 14 / ROBOT_WORDS_PER_S  # the clarification prompt (14 words)
+PATIENT_EYES = (1.1, 0.0, 1.17)  # twin.scene's patient eye height and distance
+NOD_JOINT = "neck_upper_pitch"
+NOD_AMPLITUDE_RAD = 0.07  # twin.runtime._backchannel: 0.07 x intensity
+LANDING_WINDOW_S = 1.5  # a nod not landed this long after its command never lands
+
+
+def slowed_specs(factor: float, joints=(NOD_JOINT,)):
+    """The twin's actuator specs with the velocity, acceleration and jerk limits of ``joints``
+    divided by ``factor`` (a slow or worn actuator)."""
+    import mujoco
+
+    from twin.runtime import default_model_path
+    from twin.specs import load_specs
+
+    model = mujoco.MjModel.from_xml_path(str(default_model_path()))
+    specs = load_specs(model)
+    return model, [dataclasses.replace(s, max_velocity=s.max_velocity / factor,
+                                       max_acceleration=s.max_acceleration / factor,
+                                       max_jerk=s.max_jerk / factor) if s.name in joints else s for s in specs]
+
+
+class Session:
+    """``policy(obs) -> action`` (5-D) drives one interview with ``patient_id`` (default: drawn
+    from ``split`` by ``seed``). ``twin``: a ``twin.runtime.Twin`` (default: nominal, seeded)."""
+
+    def __init__(self, policy: Callable, seed: int = 0, patient_id: str | None = None, cohort: Cohort | None = None,
+                 observation: str = "vector", split: str = "train", preference="dirichlet", twin=None,
+                 turn_manager=None, uncertainty: Callable | None = None):
+        from twin import behaviours as bh
+        from twin.runtime import Twin
+
+        self.policy, self.uncertainty, self.manager = policy, uncertainty, turn_manager
+        self.cohort = cohort if cohort is not None else _cohort(276, 0)
+        self.core = InterviewCore(1, self.cohort, observation, split, preference)
+        self.core.seed([seed])
+        index = None if patient_id is None else self.cohort_index(patient_id)
+        self.obs, _ = self.core.start(patient_index=index)
+        self.core.landing = self._play_exchange
+        self.twin = twin if twin is not None else Twin.create(seed=seed, log_hz=None)
+        self._nod = self.twin.index[NOD_JOINT]
+        self.twin.schedule(bh.GazeAt(self.twin.time, PATIENT_EYES))
+        self.twin.schedule(bh.Idle(self.twin.time, True))
+        self.backchannels: list[dict] = []
+        self.steps: list[dict] = []
+        if self.manager is not None:
+            self.manager.reset(1)
+
+    def cohort_index(self, patient_id: str) -> int:
+        self.cohort.get(patient_id)  # KeyError naming an unknown id
+        return self.core.table["index"][patient_id]
+
+    # -- the twin plays one exchange ---------------------------------------------------------------
+
+    def _play_exchange(self, tl: dict) -> np.ndarray:
+        lands = tl["rule_lands"].copy()
+        if not tl["mask"][0]:  # the clarification was not asked: nothing happens
+            return lands
+        from twin import behaviours as bh
+
+        twin = self.twin
+        if tl["exchange"] == 1:  # the robot asks for precision first
+            twin.schedule(bh.Speak(twin.time, CLARIFY_S))
+            twin.run(CLARIFY_S)
+        start = twin.time
+        intensity = float(np.clip(tl["action"][0, 4], 0.85, 1.15))  # immediacy gain scales the nod
+        pending = []
+        for k in np.flatnonzero(tl["backchannel_placed"][0]):
+            at = start + float(tl["backchannel_at_s"][0, k])
+            twin.schedule(bh.Backchannel(at, ("nod",), intensity))
+            pending.append({"k": int(k), "command_s": at, "resume_s": start + float(tl["resume_s"][0, k]),
+                            "q0": None, "landed_s": None})
+        end = start + float(tl["duration_s"][0])
+        for p in pending:  # in time order: bulk-run to the command, then watch the nod tick by tick
+            self._run_until(min(p["command_s"], end))
+            p["q0"] = float(twin.data.qpos[twin._qpos][self._nod])
+            half = 0.5 * NOD_AMPLITUDE_RAD * intensity
+            while twin.time < end - 1e-9 and p["landed_s"] is None:
+                twin.step()
+                rise = float(twin.data.qpos[twin._qpos][self._nod]) - p["q0"]
+                if rise >= half and float(twin.data.qvel[twin._dof][self._nod]) <= 0.0:
+                    p["landed_s"] = twin.time  # the apex: the head turns back, the nod is seen
+                if twin.time > p["command_s"] + LANDING_WINDOW_S:
+                    break
+        self._run_until(end)
+        for p in pending:
+            landed = p["landed_s"] if p["landed_s"] is not None else float("inf")
+            lands[0, p["k"]] = landed <= p["resume_s"]
+            self.backchannels.append({"item": int(tl["item"]) + 1, "exchange": int(tl["exchange"]),
+                                      "command_s": round(p["command_s"], 3), "landed_s": round(landed, 3),
+                                      "resume_s": round(p["resume_s"], 3), "lands": bool(lands[0, p["k"]]),
+                                      "rule_lands": bool(tl["rule_lands"][0, p["k"]])})
+        return lands
+
+    def _run_until(self, t: float) -> None:
+        ticks = round((t - self.twin.time) / self.twin.dt_tick)
+        for _ in range(max(ticks, 0)):
+            self.twin.step()
+        self.twin.flush()
+
+    # -- the interview -------------------------------------------------------------------------------
+
+    def run(self) -> dict:
+        from twin import behaviours as bh
+
+        wall = time.perf_counter()
+        info: dict = {}
+        last_info = None
+        total = 0.0
+        for t in range(N_STEPS):
+            action = np.asarray(self.policy(self.obs), float).reshape(1, 5)
+            if self.manager is not None:
+                vector = self.obs["vector"] if isinstance(self.obs, dict) else self.obs
+                u = self.uncertainty(self.obs) if self.uncertainty is not None else None
+                action = self.manager.adjust(action, vector, u, last_info)
+            question_s = len(ITEMS[t].text.split()) / ROBOT_WORDS_PER_S
+            self.twin.schedule(bh.Speak(self.twin.time, question_s))
+            self.twin.run(question_s)
+            self.obs, reward, _, info = self.core.step(action)
+            last_info = info
+            total += float(reward[0])
+            self.steps.append({"item": f"{ITEMS[t].instrument}:{ITEMS[t].number}", "reward": float(reward[0]),
+                               "metrics": info["metrics"][0].tolist(), "action": info["action"][0].tolist(),
+                               "clarification": bool(info["clarification"][0]),
+                               "interrupted": bool(info["interrupted"][0])})
+        wall = time.perf_counter() - wall
+        sim = self.twin.time
+        mistimed = [b for b in self.backchannels if not b["lands"]]
+        return {"return": total, "steps": self.steps, "backchannels": self.backchannels,
+                "mistimed_backchannels": len(mistimed), "late_by_twin": sum(b["rule_lands"] and not b["lands"]
+                                                                         for b in self.backchannels),
+                "screening": {k: (v[0].item() if hasattr(v[0], "item") else v[0]) for k, v in info.items()
+                              if k.startswith(("phq8_", "pclc_"))},
+                "patient_id": self.cohort.patients[int(self.core.patient[0])].id,
+                "simulated_s": sim, "wall_s": wall, "real_time_factor": sim / wall if wall > 0 else float("inf"),
+                "wear": self.twin.wear.summary()}
+
+
+def policy_from(spec: str, observation: str = "vector"):
+    """``"reference"``, ``"rule"`` or a learner checkpoint -> (policy, uncertainty, observation)."""
+    from control.reference import reference_action
+    from dialogue.turns import RULE_ACTION
+
+    if spec == "reference":
+        return reference_action, None, observation
+    if spec == "rule":
+        rule = RULE_ACTION.to_array()
+        return (lambda obs: rule), None, observation
+    from control.train import load_learner
+
+    learner = load_learner(spec)
+    kind = getattr(learner, "observation", None) or getattr(learner.config, "observation", "vector")
+    kind = kind if kind in ("vector", "dict") else "vector"
+    return (lambda obs: learner.act(obs, explore=False)), learner.uncertainty, kind

@@ -1,0 +1,59 @@
+"""The closed-loop session: the twin plays every turn; with nominal dynamics it agrees with the
+event-level environment, and a slowed actuator's late backchannels count as mistimed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from control.env import AmecaInterviewEnv
+from control.session import Session, slowed_specs
+from twin.runtime import Twin
+
+RULE = np.array([12.0, 3.5, 0.6, 0.4, 1.0])
+CHATTY = np.array([12.0, 3.5, 0.85, 0.4, 1.0])  # many backchannels
+
+
+def env_episode(seed: int, action: np.ndarray) -> tuple[float, np.ndarray]:
+    env = AmecaInterviewEnv()
+    env.reset(seed=seed)
+    total, metrics = 0.0, []
+    for _ in range(25):
+        _, reward, _, _, info = env.step(action)
+        total += reward
+        metrics.append(info["metrics"])
+    return total, np.array(metrics)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_session_agrees_with_the_environment_under_nominal_dynamics(seed):
+    """Tolerance: the episode return within 3 %, every continuous metric's episode mean within
+    0.05 and the per-item yes/no metrics (coverage, clarity, cut consistency) within 2 of the 25
+    items.
+    The rule assumes a backchannel lands 0.30 s after its onset; the nominal twin's nod peaks
+    after 0.26-0.28 s, so pauses in that 20-40 ms window count differently and rapport drifts
+    a little (measured: 1.0 % and 0.6 % on seeds 0 and 1)."""
+    result = Session(lambda obs: RULE, seed=seed).run()
+    env_return, env_metrics = env_episode(seed, RULE)
+    session_metrics = np.array([s["metrics"] for s in result["steps"]])
+    assert abs(result["return"] - env_return) <= 0.03 * env_return
+    gap = np.abs(session_metrics.mean(0) - env_metrics.mean(0))
+    discrete = [0, 7, 8]
+    assert np.all(np.delete(gap, discrete) <= 0.05), gap
+    assert np.all(gap[discrete] <= 2 / 25 + 1e-9), gap
+    assert result["backchannels"] and all(0.2 < b["landed_s"] - b["command_s"] < 0.32 for b in result["backchannels"])
+    assert result["simulated_s"] > 200 and result["wear"]
+
+
+def test_a_backchannel_landing_after_the_patient_resumes_is_mistimed():
+    nominal = Session(lambda obs: CHATTY, seed=4).run()
+    model, specs = slowed_specs(5.0)  # the neck pitch servo at a fifth of its speed limits
+    slow = Session(lambda obs: CHATTY, seed=4, twin=Twin(model, specs, rng=np.random.default_rng(4),
+                                                         log_hz=None)).run()
+    late = [b for b in slow["backchannels"] if b["landed_s"] > b["resume_s"]]
+    assert late and all(not b["lands"] for b in late)
+    assert slow["late_by_twin"] >= 1  # the rule would have counted these as well timed
+    assert min(b["landed_s"] - b["command_s"] for b in slow["backchannels"]) > 0.32
+    assert slow["mistimed_backchannels"] > nominal["mistimed_backchannels"]
+    precision = [np.mean([s["metrics"][9] for s in r["steps"]]) for r in (nominal, slow)]
+    assert precision[1] < precision[0]
