@@ -358,6 +358,20 @@ def _cmd_bench_session(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_wear_report(args: argparse.Namespace) -> int:
+    from control.wear_report import wear_report
+
+    try:
+        report = wear_report(args.policy, args.out, patients=args.patients, hours=args.hours, seed=args.seed,
+                             log=lambda line: print(line, flush=True))
+    except ValueError as error:
+        print(f"ameca-sim: error: {error}", file=sys.stderr)
+        return 2
+    print((Path(args.out) / "wear_report.md").read_text())
+    print(f"policies: {', '.join(report['policies'])}")
+    return 0
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -492,6 +506,15 @@ def build_parser() -> argparse.ArgumentParser:
     robust.add_argument("--episodes", type=_positive_int, default=256)
     robust.add_argument("--seed", type=int, default=7)
     robust.set_defaults(func=_cmd_robustness)
+
+    wear = sub.add_parser("wear-report", help="actuator wear of closed-loop interviews, per policy")
+    wear.add_argument("--policy", action="append", required=True,
+                      help="reference, rule or a checkpoint; repeat to compare policies")
+    wear.add_argument("--patients", type=_positive_int, default=3)
+    wear.add_argument("--hours", type=_positive_float, default=100.0, help="deployment to project the rates over")
+    wear.add_argument("--seed", type=int, default=0)
+    wear.add_argument("--out", required=True)
+    wear.set_defaults(func=_cmd_wear_report)
 
     bench = sub.add_parser("bench", help="speed benchmarks").add_subparsers(
         dest="bench_command", required=True, parser_class=_Parser)

@@ -1,0 +1,143 @@
+"""``ameca-sim wear-report``: actuator wear of closed-loop interviews, per policy, side by side.
+
+Each policy interviews ``patients`` patients back to back on one twin (``control.session``), as a
+robot running a screening clinic would; the twin's wear ledger (``twin.wear``) then gives, per
+actuator, the consumption per hour of interviewing, the share of each budget used, the projected
+service interval and the hottest winding. ``hours`` projects the per-hour rates over a planned
+deployment: the share of the actuator's life (Miner damage or bearing life, whichever runs out
+first) that ``hours`` of interviewing would use. Writes ``wear_report.json``,
+``wear_report.md``, ``wear_report.png`` and each policy's full ledger report in its own folder.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+
+from control.train import _atomic_write
+
+TOP_ACTUATORS = 10  # rows of the comparison table: the actuators with the shortest service interval
+
+
+def _label(spec: str) -> str:
+    return spec if spec in ("reference", "rule") else re.sub(r"[^A-Za-z0-9_.-]+", "_", Path(spec).parent.name
+                                                             + "_" + Path(spec).stem).strip("_")
+
+
+def policy_wear(spec: str, patients: int, seed: int = 0) -> dict:
+    """Interview ``patients`` patients with policy ``spec`` on one nominal twin; the ledger summary."""
+    from control.session import Session, policy_from
+    from twin.runtime import Twin
+
+    act, uncertainty, observation = policy_from(spec)
+    twin = Twin.create(seed=seed, log_hz=None)
+    results = []
+    for k in range(patients):
+        results.append(Session(act, seed=seed + k, observation=observation, twin=twin, uncertainty=uncertainty).run())
+    summary = twin.wear.summary()
+    summary["interviews"] = [{"patient": r["patient_id"], "return": r["return"], "backchannels": len(r["backchannels"]),
+                              "mistimed_backchannels": r["mistimed_backchannels"]} for r in results]
+    return summary
+
+
+def wear_report(policies: list[str], out: str | Path, patients: int = 3, hours: float = 100.0, seed: int = 0,
+                log=None) -> dict:
+    from twin.wear import write_report
+
+    if not policies:
+        raise ValueError("give at least one --policy")
+    if not (math.isfinite(hours) and hours > 0):
+        raise ValueError(f"hours must be finite and > 0, got {hours}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    labels = [_label(p) for p in policies]
+    if len(set(labels)) != len(labels):
+        labels = [f"{i}_{label}" for i, label in enumerate(labels)]
+    summaries = {}
+    for label, spec in zip(labels, policies):
+        summaries[label] = policy_wear(spec, patients, seed)
+        write_report(summaries[label], out / label)
+        if log:
+            log(f"{label}: {patients} interviews, {summaries[label]['elapsed_s'] / 60:.1f} simulated minutes")
+    first = next(iter(summaries.values()))
+    ranked = sorted(first["actuators"], key=lambda a: min(s["actuators"][a]["service_interval_h"] or math.inf
+                                                          for s in summaries.values()))[:TOP_ACTUATORS]
+    rows = []
+    for name in ranked:
+        row = {"actuator": name}
+        for label, s in summaries.items():
+            a = s["actuators"][name]
+            worst = max((v for v in a["budget_share"].values() if v is not None), default=0.0)
+            interval = a["service_interval_h"]
+            life = hours / interval if interval and math.isfinite(interval) else 0.0
+            row[label] = {"worst_budget_share_per_hour": worst, "life_used_in_hours": life,
+                          "service_interval_h": a["service_interval_h"], "peak_winding_c": a["peak_winding_c"],
+                          "per_hour": a["per_hour"]}
+        rows.append(row)
+    report = {"policies": dict(zip(labels, policies)), "patients": patients, "hours": hours, "seed": seed,
+              "simulated_s": {k: s["elapsed_s"] for k, s in summaries.items()},
+              "interviews": {k: s["interviews"] for k, s in summaries.items()},
+              "total": {k: s["total"] for k, s in summaries.items()}, "actuators": rows}
+    _atomic_write(out / "wear_report.json", json.dumps(report, indent=2, allow_nan=False, default=str))
+    _atomic_write(out / "wear_report.md", _markdown(report, labels))
+    _plot(report, labels, out / "wear_report.png")
+    return report
+
+
+def _interval(h) -> str:
+    return "∞" if h is None or not math.isfinite(h) else f"{h:.3g}"
+
+
+def _markdown(report: dict, labels: list[str]) -> str:
+    hours = report["hours"]
+    lines = [f"**Actuator wear per policy** ({report['patients']} closed-loop interviews each; projected over "
+             f"{hours:g} h of interviewing; the {TOP_ACTUATORS} actuators with the shortest service interval)", "",
+             "| actuator | " + " | ".join(f"{label}: hourly budget share / life used in {hours:g} h / service "
+                                         "interval h / peak winding °C" for label in labels) + " |",
+             "|---|" + "---|" * len(labels)]
+    for row in report["actuators"]:
+        cells = [f"{row[label]['worst_budget_share_per_hour']:.3g} / {row[label]['life_used_in_hours']:.2%} / "
+                 f"{_interval(row[label]['service_interval_h'])} / {row[label]['peak_winding_c']:.1f}" for label in labels]
+        lines.append(f"| {row['actuator']} | " + " | ".join(cells) + " |")
+    lines += ["", "| policy | simulated min | min service interval h (limiting actuator) | hottest winding °C |",
+              "|---|---|---|---|"]
+    for label in labels:
+        t = report["total"][label]
+        lines.append(f"| {label} | {report['simulated_s'][label] / 60:.1f} | {_interval(t['min_service_interval_h'])} "
+                     f"({t['limiting_actuator']}) | {t['peak_winding_c']:.1f} |")
+    return "\n".join(lines) + "\n"
+
+
+def _plot(report: dict, labels: list[str], path: Path) -> None:
+    import os
+    import tempfile
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [r["actuator"] for r in report["actuators"]]
+    fig, ax = plt.subplots(figsize=(9, 4))
+    width = 0.8 / len(labels)
+    for k, label in enumerate(labels):
+        values = [r[label]["service_interval_h"] or np.nan for r in report["actuators"]]
+        ax.bar(np.arange(len(names)) + k * width, values, width, label=label)
+    ax.set_yscale("log")
+    ax.set_xticks(np.arange(len(names)) + width * (len(labels) - 1) / 2, names, rotation=35, ha="right", fontsize=8)
+    ax.set(ylabel="projected service interval (h)", title="Service interval per actuator and policy")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".png")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=110)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        Path(tmp).unlink(missing_ok=True)
