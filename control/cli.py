@@ -372,6 +372,40 @@ def _cmd_wear_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sysid(args: argparse.Namespace) -> int:
+    import json
+
+    from twin.specs import load_specs
+    from twin.transfer import LogFormatError, identify, read_log
+
+    try:
+        import mujoco
+
+        from twin.runtime import default_model_path
+
+        names = {s.name for s in load_specs(mujoco.MjModel.from_xml_path(str(default_model_path())))}
+        logs = read_log(args.log, names)
+        chosen = [args.actuator] if args.actuator else sorted(logs)
+        missing = [a for a in chosen if a not in logs]
+        if missing:
+            raise LogFormatError(f"{args.log}: no samples for {missing}")
+        fits = {name: identify(logs[name]) for name in chosen}
+    except LogFormatError as error:
+        print(f"ameca-sim: error: {error}", file=sys.stderr)
+        return 2
+    for name, fit in fits.items():
+        p = fit["params"]
+        print(f"{name}: gain_scale {p['gain_scale']:.4f}  damping {p['damping']:.4f} N m s/rad  "
+              f"friction {p['friction']:.4f} N m  delay {1000 * p['delay_s']:.1f} ms  "
+              f"residual {fit['residual_rms_deg']:.4f} deg RMS")
+    if args.out:
+        from twin.atomic import atomic_write_text
+
+        Path(args.out).mkdir(parents=True, exist_ok=True)
+        atomic_write_text(Path(args.out) / "sysid.json", json.dumps(fits, indent=2))
+    return 0
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -515,6 +549,12 @@ def build_parser() -> argparse.ArgumentParser:
     wear.add_argument("--seed", type=int, default=0)
     wear.add_argument("--out", required=True)
     wear.set_defaults(func=_cmd_wear_report)
+
+    sysid = sub.add_parser("sysid", help="fit gain, damping, friction and delay to a joint log (twin.transfer format)")
+    sysid.add_argument("--log", required=True, help="CSV: time_s,actuator,target_rad,measured_rad")
+    sysid.add_argument("--actuator", default=None, help="default: every actuator in the log")
+    sysid.add_argument("--out", default=None, help="folder for sysid.json")
+    sysid.set_defaults(func=_cmd_sysid)
 
     bench = sub.add_parser("bench", help="speed benchmarks").add_subparsers(
         dest="bench_command", required=True, parser_class=_Parser)
