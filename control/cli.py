@@ -406,6 +406,19 @@ def _cmd_sysid(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_transfer(args: argparse.Namespace) -> int:
+    from control.transfer_test import transfer
+
+    try:
+        transfer(args.policy, args.trials, args.out, ranges=args.ranges, thresholds=args.thresholds, seed=args.seed,
+                 log=lambda line: print(line, flush=True))
+    except ValueError as error:
+        print(f"ameca-sim: error: {error}", file=sys.stderr)
+        return 2
+    print((Path(args.out) / "transfer.md").read_text())
+    return 0
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -555,6 +568,15 @@ def build_parser() -> argparse.ArgumentParser:
     sysid.add_argument("--actuator", default=None, help="default: every actuator in the log")
     sysid.add_argument("--out", default=None, help="folder for sysid.json")
     sysid.set_defaults(func=_cmd_sysid)
+
+    transfer = sub.add_parser("transfer", help="a policy's interviews on randomised heads, pass / fail")
+    transfer.add_argument("--policy", required=True, help="reference, rule or a checkpoint")
+    transfer.add_argument("--trials", type=_positive_int, default=5)
+    transfer.add_argument("--ranges", default=None, help="JSON randomisation ranges (twin.transfer.DEFAULT_RANGES)")
+    transfer.add_argument("--thresholds", default=None, help="JSON pass / fail thresholds")
+    transfer.add_argument("--seed", type=int, default=0)
+    transfer.add_argument("--out", required=True)
+    transfer.set_defaults(func=_cmd_transfer)
 
     bench = sub.add_parser("bench", help="speed benchmarks").add_subparsers(
         dest="bench_command", required=True, parser_class=_Parser)

@@ -52,11 +52,14 @@ class Session:
 
     def __init__(self, policy: Callable, seed: int = 0, patient_id: str | None = None, cohort: Cohort | None = None,
                  observation: str = "vector", split: str = "train", preference="dirichlet", twin=None,
-                 turn_manager=None, uncertainty: Callable | None = None):
+                 turn_manager=None, uncertainty: Callable | None = None, sensor_noise_rad: float = 0.0):
         from twin import behaviours as bh
         from twin.runtime import Twin
 
         self.policy, self.uncertainty, self.manager = policy, uncertainty, turn_manager
+        # Encoder noise on the angle the session reads to see a nod land (transfer tests).
+        self.sensor_noise_rad = float(sensor_noise_rad)
+        self._noise_rng = np.random.default_rng([seed, 7])
         self.cohort = cohort if cohort is not None else _cohort(276, 0)
         self.core = InterviewCore(1, self.cohort, observation, split, preference)
         self.core.seed([seed])
@@ -99,11 +102,11 @@ class Session:
         end = start + float(tl["duration_s"][0])
         for p in pending:  # in time order: bulk-run to the command, then watch the nod tick by tick
             self._run_until(min(p["command_s"], end))
-            p["q0"] = float(twin.data.qpos[twin._qpos][self._nod])
+            p["q0"] = self._read_nod()
             half = 0.5 * NOD_AMPLITUDE_RAD * intensity
             while twin.time < end - 1e-9 and p["landed_s"] is None:
                 twin.step()
-                rise = float(twin.data.qpos[twin._qpos][self._nod]) - p["q0"]
+                rise = self._read_nod() - p["q0"]
                 if rise >= half and float(twin.data.qvel[twin._dof][self._nod]) <= 0.0:
                     p["landed_s"] = twin.time  # the apex: the head turns back, the nod is seen
                 if twin.time > p["command_s"] + LANDING_WINDOW_S:
@@ -117,6 +120,10 @@ class Session:
                                       "resume_s": round(p["resume_s"], 3), "lands": bool(lands[0, p["k"]]),
                                       "rule_lands": bool(tl["rule_lands"][0, p["k"]])})
         return lands
+
+    def _read_nod(self) -> float:
+        q = float(self.twin.data.qpos[self.twin._qpos][self._nod])
+        return q + self._noise_rng.normal(0.0, self.sensor_noise_rad) if self.sensor_noise_rad > 0 else q
 
     def _run_until(self, t: float) -> None:
         ticks = round((t - self.twin.time) / self.twin.dt_tick)

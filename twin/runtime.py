@@ -145,6 +145,7 @@ class Twin:
         self.layers = {name: np.zeros(n) for name in ("base", "gesture", "idle")}
         self.layers["base"][:] = self.reference
 
+        self._delay: np.ndarray | None = None  # ring buffer of servo setpoints when a delay is set
         self._commands: list[tuple[float, int, bh.Command]] = []
         self._keyframes: list[tuple[float, int, Keyframe]] = []
         self._seq = itertools.count()
@@ -166,6 +167,13 @@ class Twin:
         self._log_t: list[np.ndarray] = []
         self._sq_err = np.zeros(n)
         self._err_count = 0
+
+    def set_command_delay(self, ticks: int) -> None:
+        """Delay every servo setpoint by ``ticks`` control ticks (sim-to-real randomisation)."""
+        ticks = int(ticks)
+        if ticks < 0:
+            raise ValueError(f"command delay must be >= 0 ticks, got {ticks}")
+        self._delay = None if ticks == 0 else np.tile(np.array(self._v_ctrl), (ticks + 1, 1))
 
     # -- construction -----------------------------------------------------------------------
 
@@ -275,7 +283,11 @@ class Twin:
                 x[3:6, group.slice] = group.state
         x[6] = self._v_bias
         np.multiply(self._servo_gain, x, out=self._servo_terms)
-        self._servo_terms.sum(axis=0, out=self._v_ctrl)
+        if self._delay is None:
+            self._servo_terms.sum(axis=0, out=self._v_ctrl)
+        else:  # transport delay: the servo gets the setpoint computed len - 1 ticks ago
+            self._delay[self.tick % len(self._delay)] = self._servo_terms.sum(axis=0)
+            self._v_ctrl[:] = self._delay[(self.tick + 1) % len(self._delay)]
         mujoco.mj_step(self.model, self.data, nstep=self.substeps)
         self.tick += 1
         self._record()

@@ -199,3 +199,69 @@ def identify(log: JointLog, model_path: str | Path | None = None, initial: Actua
     return {"actuator": log.actuator, "params": asdict(params), "nominal": asdict(sim.nominal),
             "residual_rms_rad": rms, "residual_rms_deg": math.degrees(rms), "evaluations": int(fit.nfev),
             "samples": len(log.time_s)}
+
+
+# --- Domain randomisation ------------------------------------------------------------------------
+
+# Default ranges (assumptions: a servo's gain and a joint's damping and inertia within +-30 %,
+# up to 5 % of the rated torque as Coulomb friction, 0-30 ms of transport delay, encoder noise
+# up to 0.5 mrad). A user file overrides any of them: {"gain_scale": [0.7, 1.3], ...}.
+DEFAULT_RANGES = {"gain_scale": (0.7, 1.3), "damping_scale": (0.7, 1.3), "armature_scale": (0.7, 1.3),
+                  "friction_share": (0.0, 0.05), "delay_s": (0.0, 0.03), "sensor_noise_rad": (0.0, 5e-4)}
+
+
+def load_ranges(path: str | Path | None) -> dict[str, tuple[float, float]]:
+    """Randomisation ranges from a JSON file (defaults for what it leaves out); ValueError naming
+    an unknown key or a bad range."""
+    import json
+
+    ranges = dict(DEFAULT_RANGES)
+    if path is None:
+        return ranges
+    try:
+        raw = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as error:
+        raise ValueError(f"{path}: not a readable JSON ranges file ({error})") from None
+    if not isinstance(raw, dict):
+        raise ValueError(f"{path}: expected an object of name: [low, high]")
+    for key, value in raw.items():
+        if key not in DEFAULT_RANGES:
+            raise ValueError(f"{path}: unknown randomisation {key!r}; use {sorted(DEFAULT_RANGES)}")
+        if (not isinstance(value, list) or len(value) != 2 or not all(isinstance(v, (int, float)) for v in value)
+                or not all(math.isfinite(v) for v in value) or value[0] > value[1] or value[0] < 0):
+            raise ValueError(f"{path}: {key} must be [low, high] with 0 <= low <= high, got {value!r}")
+        ranges[key] = (float(value[0]), float(value[1]))
+    return ranges
+
+
+def randomised_twin(ranges: dict, rng: np.random.Generator, seed: int = 0):
+    """A twin whose every actuator has its own gain, damping, armature and friction drawn from
+    ``ranges``, with one command delay; returns (twin, the drawn values, the sensor noise SD)."""
+    from twin.runtime import Twin
+    from twin.specs import load_specs
+
+    model = mujoco.MjModel.from_xml_path(str(default_model_path()))
+    specs = load_specs(model)
+
+    def draw(key, size=None):
+        lo, hi = ranges[key]
+        return rng.uniform(lo, hi, size)
+
+    n = len(specs)
+    gain, damping, armature, friction = (draw(k, n) for k in ("gain_scale", "damping_scale", "armature_scale",
+                                                              "friction_share"))
+    for i, spec in enumerate(specs):
+        act = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{spec.name}_act")
+        dof = model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, spec.name)]
+        model.actuator_gainprm[act, 0] *= gain[i]
+        model.actuator_biasprm[act, 1:3] *= gain[i]
+        model.dof_damping[dof] *= damping[i]
+        model.dof_armature[dof] *= armature[i]
+        model.dof_frictionloss[dof] = friction[i] * spec.rating.rated_torque_nm
+    twin = Twin(model, specs, rng=np.random.default_rng(seed), log_hz=None)
+    delay = float(draw("delay_s"))
+    twin.set_command_delay(round(delay / twin.dt_tick))
+    noise = float(draw("sensor_noise_rad"))
+    drawn = {"gain_scale": gain.tolist(), "damping_scale": damping.tolist(), "armature_scale": armature.tolist(),
+             "friction_share": friction.tolist(), "delay_s": delay, "sensor_noise_rad": noise}
+    return twin, drawn, noise
