@@ -92,6 +92,21 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     print(f"demo: twin ran 'listening' for {tracking['seconds']:.0f} s; "
           f"worst joint tracking RMS {tracking['tracking_rms_deg_max']:.3f} deg")
     print(f"demo: logs and wear report in {out / 'twin_listening'}/ (wear.md, wear.png)")
+    # A learned policy through the twin: CEM trains in seconds, then drives one closed-loop interview.
+    from control.session import run_session_to_dir
+    from control.train import RunConfig, run
+
+    policy_dir = out / "policy"
+    summary = run(RunConfig(algo="cem", episodes=3000, seed=args.seed), policy_dir)
+    print(f"demo: trained a CEM timing policy (3000 episodes, {summary['wall_s']:.0f} s): evaluation return "
+          f"{summary['first_evaluation_return']:.2f} -> {summary['final_evaluation_return']:.2f}; {policy_dir}/")
+    loop = run_session_to_dir(str(policy_dir / "final.pt"), out / "closed_loop", seed=args.seed,
+                              patient_id=args.patient)
+    print(f"demo: closed-loop interview of {args.patient} on the twin with that policy: return {loop['return']:.2f}, "
+          f"{len(loop['backchannels'])} backchannels ({loop['mistimed_backchannels']} mistimed), "
+          f"PHQ-8 {loop['screening']['phq8_map_total']} (true {loop['screening']['phq8_true_total']}), "
+          f"{loop['simulated_s']:.0f} s simulated at {loop['real_time_factor']:.0f}x real time; "
+          f"{out / 'closed_loop'}/ (result.json, wear.md)")
     from twin.render import RenderUnavailable
 
     try:
@@ -186,6 +201,25 @@ def _cmd_interview(args: argparse.Namespace) -> int:
 
     cohort = generate_cohort(seed=args.cohort_seed)
     patient = cohort.get(args.patient)
+    if args.policy is not None:  # closed loop: the policy times every turn, the twin executes it
+        from control.session import run_session_to_dir
+
+        if args.cohort_seed != 0:
+            print("ameca-sim: error: --policy runs on the default cohort (--cohort-seed 0)", file=sys.stderr)
+            return 2
+        try:
+            loop = run_session_to_dir(args.policy, args.out, seed=args.seed, patient_id=patient.id)
+        except ValueError as error:
+            print(f"ameca-sim: error: {error}", file=sys.stderr)
+            return 2
+        s = loop["screening"]
+        print(f"wrote {args.out}/: result.json wear.json wear.md wear.png")
+        print(f"closed-loop return {loop['return']:.2f}; {len(loop['backchannels'])} backchannels, "
+              f"{loop['mistimed_backchannels']} mistimed; {loop['simulated_s']:.0f} s simulated "
+              f"({loop['real_time_factor']:.0f}x real time)")
+        print(f"PHQ-8 {s['phq8_map_total']} (true {s['phq8_true_total']}), PCL-C {s['pclc_map_total']} "
+              f"(true {s['pclc_true_total']})")
+        return 0
     rng = np.random.default_rng(args.seed)
     interview = Interview(PatientAgent(patient, rng), rng)
     result = interview.run()
@@ -498,6 +532,8 @@ def build_parser() -> argparse.ArgumentParser:
     interview.add_argument("--seed", type=int, default=0)
     interview.add_argument("--cohort-seed", type=int, default=0)
     interview.add_argument("--out", required=True, help="output folder")
+    interview.add_argument("--policy", default=None,
+                           help="reference, rule or a checkpoint: a closed-loop interview on the twin instead")
     interview.set_defaults(func=_cmd_interview)
 
     render = sub.add_parser("render", help="render a scripted interview to a video")

@@ -185,3 +185,24 @@ def policy_from(spec: str, observation: str = "vector"):
     kind = getattr(learner, "observation", None) or getattr(learner.config, "observation", "vector")
     kind = kind if kind in ("vector", "dict") else "vector"
     return (lambda obs: learner.act(obs, explore=False)), learner.uncertainty, kind
+
+
+def run_session_to_dir(policy: str, out, seed: int = 0, patient_id: str | None = None) -> dict:
+    """One closed-loop interview with ``policy`` written into ``out``: ``result.json`` (per-item
+    actions and metrics, every backchannel with its command, landing and resume times, the
+    screening outcome, timing) and the twin's wear report (``wear.json``, ``wear.md``, ``wear.png``)."""
+    import json
+    from pathlib import Path
+
+    from twin.atomic import atomic_write_text
+    from twin.wear import write_report
+
+    act, uncertainty, observation = policy_from(policy)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    result = Session(act, seed=seed, patient_id=patient_id, observation=observation, uncertainty=uncertainty).run()
+    wear = result.pop("wear")
+    write_report(wear, out)
+    result["policy"] = str(policy)
+    atomic_write_text(out / "result.json", json.dumps(result, indent=2, default=float))
+    return {**result, "wear_total": wear["total"]}

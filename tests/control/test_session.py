@@ -57,3 +57,15 @@ def test_a_backchannel_landing_after_the_patient_resumes_is_mistimed():
     assert slow["mistimed_backchannels"] > nominal["mistimed_backchannels"]
     precision = [np.mean([s["metrics"][9] for s in r["steps"]]) for r in (nominal, slow)]
     assert precision[1] < precision[0]
+
+
+def test_interview_cli_with_a_policy_runs_the_closed_loop(tmp_path, capsys):
+    import json
+
+    from control.cli import main
+
+    assert main(["interview", "--patient", "S012", "--policy", "reference", "--out", str(tmp_path)]) == 0
+    result = json.loads((tmp_path / "result.json").read_text())
+    assert result["patient_id"] == "S012" and len(result["steps"]) == 25 and result["policy"] == "reference"
+    assert (tmp_path / "wear.md").exists() and "closed-loop return" in capsys.readouterr().out
+    assert main(["interview", "--patient", "S012", "--policy", str(tmp_path / "none.pt"), "--out", str(tmp_path)]) == 2
