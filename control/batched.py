@@ -80,6 +80,10 @@ O_AFFECT, O_GAZE, O_HEAD, O_PITCH, O_PROXY, O_G_ONSET, O_G_PAUSE, O_G_RATE = ran
 O_FACE = slice(8, 8 + 3 * WINDOW)
 O_POSE = slice(8 + 3 * WINDOW, 8 + 6 * WINDOW)
 N_O = 8 + 6 * WINDOW
+ITEM_TEXTS = tuple(item.text for item in PHQ8.items + PCLC.items)
+# Life used by a typical item (reference policy, 256 episodes, measured with the surrogate), the
+# unit of the hardware-economy charge.
+WEAR_PER_TYPICAL_ITEM = 1.1e-6
 CLARIFY_WORDS = len("Could you tell me a little more precisely how much that has been the case?".split())
 # Window assumptions (dict observation only): per-sample spread of the gaze-aversion share, and
 # the head-speed split over yaw, pitch, roll (dialogue.patient.HEAD_AXIS_SHARE).
@@ -186,6 +190,12 @@ class InterviewCore:
         # Optional hook: timeline of one exchange -> (n, MAX_PAUSES) bool "this backchannel landed
         # before the patient resumed" (control.session plays the exchange on the twin).
         self.landing = None
+        # Wear surrogate (control.wear_surrogate, fitted to closed-loop twin sessions): life used
+        # per item from what the turn did; ``hardware_weight`` > 0 charges it in the reward.
+        from control.wear_surrogate import load as load_surrogate
+
+        self.wear_coef = load_surrogate()
+        self.hardware_weight = 0.0
 
     # -- episodes -----------------------------------------------------------------------------
 
@@ -293,6 +303,13 @@ class InterviewCore:
         ], axis=1)
         metrics = np.clip(metrics, 0.0, 1.0)
         reward = (self.w * metrics).sum(1)  # row-wise sums: the same bits at any batch size
+        question_s = len(ITEM_TEXTS[t].split()) / 2.5
+        from control.wear_surrogate import features as wear_features
+
+        wear = wear_features(question_s + first["duration"] + c * (CLARIFY_WORDS / 2.5 + second["duration"]),
+                             question_s + c * CLARIFY_WORDS / 2.5, bcs, a[:, 4]) @ self.wear_coef
+        if self.hardware_weight > 0.0:  # hardware economy: wear per item relative to a typical item
+            reward = reward - self.hardware_weight * wear / WEAR_PER_TYPICAL_ITEM
         self.episode_return += reward
         last = {k: np.where(clar.reshape((-1,) + (1,) * (np.ndim(first[k]) - 1)), second[k], first[k])
                 for k in ("onset", "mean_pause", "rate", "speech")}
@@ -304,7 +321,7 @@ class InterviewCore:
                     interrupted=(first["cut"] > 0) | (clar & (second["cut"] > 0)),
                     response_gap_s=np.where(clar, second["gap"], first["gap"]), rapport=self.rapport.copy(),
                     kappa=kappa, item=t, patient_index=self.patient.copy(), action=a,
-                    backchannels=bcs, good_backchannels=good)
+                    backchannels=bcs, good_backchannels=good, wear_cost=wear)
         terminated = self.t >= N_STEPS
         if terminated:
             info.update(self._screening())
@@ -525,7 +542,8 @@ class BatchedInterviewEnv(VectorEnv):
     cohort_seed) plus ``observation`` ("vector" or "dict") and two ablation switches:
     ``drop_rapport_reward`` (TR: w's rapport weight set to 0, the rest renormalised) and
     ``prosody`` (PR off: turn-end cues lose most of their contrast and get noisier, pitch
-    variability reads 0). ``reset(seed=s)`` seeds sub-env i
+    variability reads 0); ``hardware_weight`` charges the wear surrogate's cost of each item
+    (``infos["wear_cost"]``, life used) in the reward, in units of a typical item's wear. ``reset(seed=s)`` seeds sub-env i
     with ``s + i``; ``reset`` options: ``split``, ``modality_dropout``.
 
     ``infos`` holds arrays over sub-environments: every metric by name, ``metrics`` (n, 10),
@@ -540,12 +558,15 @@ class BatchedInterviewEnv(VectorEnv):
     def __init__(self, num_envs: int = 256, observation: str = "vector", split: str = "train",
                  preference="dirichlet", modality_dropout: float = 0.0, cohort: Cohort | None = None,
                  n_patients: int = 276, cohort_seed: int = 0, drop_rapport_reward: bool = False,
-                 prosody: bool = True):
+                 prosody: bool = True, hardware_weight: float = 0.0):
         from control.env import _cohort
 
         cohort = cohort if cohort is not None else _cohort(int(n_patients), int(cohort_seed))
         self.core = InterviewCore(num_envs, cohort, observation, split, preference, modality_dropout,
                                   drop_rapport_reward, prosody)
+        if not (np.isfinite(hardware_weight) and hardware_weight >= 0):
+            raise ValueError(f"hardware_weight must be finite and >= 0, got {hardware_weight!r}")
+        self.core.hardware_weight = float(hardware_weight)
         self.num_envs = self.core.n
         self.single_observation_space = observation_space(observation)
         self.single_action_space = spaces.Box(ACTION_LOW.astype(np.float32), ACTION_HIGH.astype(np.float32),

@@ -121,6 +121,11 @@ class Session:
                                       "rule_lands": bool(tl["rule_lands"][0, p["k"]])})
         return lands
 
+    def _life(self) -> float:
+        """Life consumed so far, summed over actuators (Miner damage + bearing life fractions)."""
+        actuators = self.twin.wear.summary()["actuators"].values()
+        return float(sum((a["miner_damage"] or 0.0) + (a["bearing_consumed"] or 0.0) for a in actuators))
+
     def _read_nod(self) -> float:
         q = float(self.twin.data.qpos[self.twin._qpos][self._nod])
         return q + self._noise_rng.normal(0.0, self.sensor_noise_rad) if self.sensor_noise_rad > 0 else q
@@ -147,6 +152,7 @@ class Session:
                 u = self.uncertainty(self.obs) if self.uncertainty is not None else None
                 action = self.manager.adjust(action, vector, u, last_info)
             question_s = len(ITEMS[t].text.split()) / ROBOT_WORDS_PER_S
+            item_start, life_before, bcs_before = self.twin.time, self._life(), len(self.backchannels)
             self.twin.schedule(bh.Speak(self.twin.time, question_s))
             self.twin.run(question_s)
             self.obs, reward, _, info = self.core.step(action)
@@ -155,7 +161,12 @@ class Session:
             self.steps.append({"item": f"{ITEMS[t].instrument}:{ITEMS[t].number}", "reward": float(reward[0]),
                                "metrics": info["metrics"][0].tolist(), "action": info["action"][0].tolist(),
                                "clarification": bool(info["clarification"][0]),
-                               "interrupted": bool(info["interrupted"][0])})
+                               "interrupted": bool(info["interrupted"][0]),
+                               # what the twin did in this item, for the wear surrogate
+                               "duration_s": self.twin.time - item_start,
+                               "robot_speech_s": question_s + CLARIFY_S * bool(info["clarification"][0]),
+                               "nods": len(self.backchannels) - bcs_before,
+                               "life_used": self._life() - life_before})
         wall = time.perf_counter() - wall
         sim = self.twin.time
         mistimed = [b for b in self.backchannels if not b["lands"]]
