@@ -282,9 +282,6 @@ def write_scene_xml(path: Path | None = None, patient_xml: Path | None = None) -
             if asset.file and os.path.isabs(asset.file):
                 xml = xml.replace(f'file="{asset.file}"', f'file="{os.path.relpath(asset.file, out_dir)}"')
     atomic_write_text(path, xml)
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(path, 0o666 & ~mask)  # mkstemp's 0600 would hide it from other users
     return path
 
 

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.atomic import atomic_write_bytes
+from twin.atomic import atomic_write_bytes, publish
 
 SAMPLE_RATE = 22050
 DEFAULT_VOICES = {"robot": "en+m3", "patient": "en+f2"}
@@ -134,7 +134,7 @@ class VideoWriter:
             if self.gif is not None:
                 self._make_gif(result)
             if self.path.suffix.lower() == ".mp4":
-                _publish(result, self.path)
+                publish(result, self.path)
         except BaseException:
             self._cleanup()
             raise
@@ -181,7 +181,7 @@ class VideoWriter:
         _run([ffmpeg_exe(), "-y", "-loglevel", "error", "-i", str(video), "-i", str(palette),
               "-lavfi", f"{scale}[v];[v][1:v]paletteuse=dither=bayer:bayer_scale=4", "-f", "gif",
               str(gif_tmp)], "GIF encode")
-        _publish(gif_tmp, self.gif)
+        publish(gif_tmp, self.gif)
 
     def __enter__(self) -> VideoWriter:
         return self
@@ -198,14 +198,6 @@ class VideoWriter:
                 self.abort()
         except Exception:
             pass
-
-
-def _publish(tmp: Path, path: Path) -> None:
-    """Rename ``tmp`` onto ``path`` with ordinary (umask) permissions, not mkstemp's 0600."""
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(tmp, 0o666 & ~mask)
-    os.replace(tmp, path)
 
 
 def _check_writable_dir(folder: Path) -> None:
