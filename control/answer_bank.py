@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import os
 import sys
-import tempfile
 from functools import lru_cache
 from pathlib import Path
 
@@ -35,6 +34,7 @@ import numpy as np
 from dialogue.instruments import PCLC, PHQ8
 from dialogue.interpreter import interpret
 from dialogue.patient import CUT_WEIGHTS, MAX_UNITS, PatientAgent, count_syllables, unit_range
+from twin.atomic import atomic_write_bytes
 
 BANK_PATH = Path(__file__).with_name("data") / "answer_bank.npz"
 FORMAT = "ameca-sim/answer-bank/1"
@@ -134,17 +134,11 @@ def build(seed: int = 0, processes: int | None = None, cells=None, progress: boo
 
 
 def save(arrays: dict, path: Path = BANK_PATH) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz")
-    os.close(fd)
-    try:
-        np.savez_compressed(tmp, **arrays)
-        os.chmod(tmp, 0o644)  # mkstemp makes it private; the bank ships with the package
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    import io
+
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **arrays)
+    atomic_write_bytes(path, buffer.getvalue())
 
 
 @lru_cache(maxsize=2)

@@ -19,9 +19,7 @@ import csv
 import io
 import json
 import math
-import os
 import shutil
-import tempfile
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict
@@ -29,7 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from control.train import ALGOS, DECISION_QUALITY, SUMMARY_METRICS, RunConfig, _atomic_write
+from control.train import ALGOS, DECISION_QUALITY, SUMMARY_METRICS, RunConfig
+from twin.atomic import atomic_save_figure, atomic_write_text
 
 PRESETS = {
     # a few minutes on 2 cores: 3 learners x 2 seeds x 150 episodes
@@ -177,9 +176,9 @@ class Table:
         return "\n".join(lines) + "\n"
 
     def write(self, out: Path, stem: str) -> None:
-        _atomic_write(out / f"{stem}.md", f"**{self.title}**\n\n" + self.markdown())
-        _atomic_write(out / f"{stem}.csv", self.csv())
-        _atomic_write(out / f"{stem}.tex", self.latex())
+        atomic_write_text(out / f"{stem}.md", f"**{self.title}**\n\n" + self.markdown())
+        atomic_write_text(out / f"{stem}.csv", self.csv())
+        atomic_write_text(out / f"{stem}.tex", self.latex())
 
 
 def outcome_tables(groups: dict[str, list[dict]]) -> tuple[Table, Table]:
@@ -204,20 +203,6 @@ def outcome_tables(groups: dict[str, list[dict]]) -> tuple[Table, Table]:
 
 
 # --- figures ------------------------------------------------------------------------------------
-
-
-def _save(fig, path: Path) -> None:
-    import matplotlib.pyplot as plt
-
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".png")
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=110)
-        os.chmod(tmp, 0o644)  # mkstemp files are private; results are for reading
-        os.replace(tmp, path)
-    finally:
-        plt.close(fig)
-        Path(tmp).unlink(missing_ok=True)
 
 
 def _curves(run_dirs: list[Path], column: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -260,7 +245,7 @@ def figures(groups: dict[str, list[Path]], summaries: dict[str, list[dict]], out
     ax.set(xlabel="training episodes", ylabel="evaluation return (25 steps)", title="Learning curves (mean ± 95 % CI)")
     ax.legend()
     fig.tight_layout()
-    _save(fig, out / f"{prefix}learning_curves.png")
+    atomic_save_figure(fig, out / f"{prefix}learning_curves.png")
     written.append(f"{prefix}learning_curves.png")
 
     fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=True)
@@ -272,7 +257,7 @@ def figures(groups: dict[str, list[Path]], summaries: dict[str, list[dict]], out
         ax.set(title=LABELS[metric], xlabel="training episodes")
     axes.flat[0].legend(fontsize=8)
     fig.tight_layout()
-    _save(fig, out / f"{prefix}core_metrics.png")
+    atomic_save_figure(fig, out / f"{prefix}core_metrics.png")
     written.append(f"{prefix}core_metrics.png")
 
     fig, ax = plt.subplots(figsize=(8, 4))
@@ -287,7 +272,7 @@ def figures(groups: dict[str, list[Path]], summaries: dict[str, list[dict]], out
     ax.set(ylabel="Δ (last 35 − first 35 evaluation steps)", title="Change over training (mean ± 95 % CI)")
     ax.legend()
     fig.tight_layout()
-    _save(fig, out / f"{prefix}delta_bars.png")
+    atomic_save_figure(fig, out / f"{prefix}delta_bars.png")
     written.append(f"{prefix}delta_bars.png")
     return written
 
@@ -317,7 +302,7 @@ def study(out: str | Path, preset: str = "quick", jobs: int = 2, resume: bool = 
     runs = {run_name(cfg): cfg for cfg in (RunConfig(algo=a, seed=int(s), **common) for a in algos
                                            for s in p["seeds"])}
     summaries = run_all(runs, out, jobs, resume, log)
-    _atomic_write(out / "study.json", json.dumps({"preset": preset, "runs": sorted(runs), **common,
+    atomic_write_text(out / "study.json", json.dumps({"preset": preset, "runs": sorted(runs), **common,
                                                    "seeds": list(p["seeds"])}, indent=2))
     by_algo = {a.upper(): [summaries[n] for n, c in runs.items() if c.algo == a] for a in algos}
     dirs = {a.upper(): [out / "runs" / n for n, c in runs.items() if c.algo == a] for a in algos}
@@ -326,7 +311,7 @@ def study(out: str | Path, preset: str = "quick", jobs: int = 2, resume: bool = 
     quality.write(out, "decision_quality")
     written = figures(dirs, by_algo, out)
     timing = {n: s["wall_s"] for n, s in summaries.items()}
-    _atomic_write(out / "timing.json", json.dumps(timing, indent=2))  # wall times vary; kept out of the tables
+    atomic_write_text(out / "timing.json", json.dumps(timing, indent=2))  # wall times vary; kept out of the tables
     return {"key_outcomes": key, "decision_quality": quality, "figures": written, "summaries": summaries}
 
 
@@ -426,7 +411,7 @@ def robustness(study_dir: str | Path, out: str | Path | None = None, episodes: i
     ranking = {c: sorted(results, key=lambda g: -np.mean(results[g][c])) for c in conditions}
     returns.write(out, "robustness_returns")
     screening.write(out, "robustness_cutpoints")
-    _atomic_write(out / "robustness.json", json.dumps({"ranking": ranking, "episodes": episodes, "seed": seed,
+    atomic_write_text(out / "robustness.json", json.dumps({"ranking": ranking, "episodes": episodes, "seed": seed,
                                                        "values": {g: {c: v for c, v in r.items()
                                                                       if not c.startswith("_")}
                                                                   for g, r in results.items()}}, indent=2))

@@ -25,14 +25,14 @@ from __future__ import annotations
 import csv
 import io
 import json
-import os
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from twin.atomic import atomic_save_figure, atomic_write_text
 
 ALGOS = ("td3", "ppo", "cem")
 SUMMARY_METRICS = ("reward", "coverage", "rapport", "balance", "pace")
@@ -73,18 +73,6 @@ class RunConfig:
             raise ValueError("episodes, envs, eval_every and eval_envs must be >= 1")
         if self.eval_split not in ("train", "heldout"):
             raise ValueError(f"eval_split must be 'train' or 'heldout', got {self.eval_split!r}")
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.chmod(tmp, 0o644)  # mkstemp files are private; results are for reading
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _csv_text(rows: list[dict]) -> str:
@@ -233,15 +221,7 @@ def _plot_curve(path: Path, eval_rows: list[dict], title: str) -> None:
     axes[1].set(xlabel="training episodes", ylabel="metric (0-1)", title="core metrics")
     axes[1].legend(fontsize=8)
     fig.tight_layout()
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".png")
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=110)
-        os.chmod(tmp, 0o644)  # mkstemp files are private; results are for reading
-        os.replace(tmp, path)
-    finally:
-        plt.close(fig)
-        Path(tmp).unlink(missing_ok=True)
+    atomic_save_figure(fig, path)
 
 
 def _tensorboard(out: Path):
@@ -275,7 +255,7 @@ def run(cfg: RunConfig, out: str | Path, progress: Callable[[float, float], None
                            env.single_action_space.high)
     manager = TurnManager(enabled=cfg.ua)
     train_env = ManagedEnv(env, manager, learner.uncertainty)
-    _atomic_write(out / "config.json", json.dumps({"run": asdict(cfg), "environment": options,
+    atomic_write_text(out / "config.json", json.dumps({"run": asdict(cfg), "environment": options,
                                                    "learner_config": asdict(learner.config)}, indent=2, default=str))
     train_rows: list[dict] = []
     eval_rows: list[dict] = []
@@ -293,8 +273,8 @@ def run(cfg: RunConfig, out: str | Path, progress: Callable[[float, float], None
             board.add_scalar("eval/return", rows[-1].get("episode_return", float("nan")), done)
             for name in SUMMARY_METRICS[1:]:
                 board.add_scalar(f"eval/{name}", float(np.mean([r[name] for r in rows])), done)
-        _atomic_write(out / "eval.csv", _csv_text(eval_rows))
-        _atomic_write(out / "train.csv", _csv_text(train_rows))
+        atomic_write_text(out / "eval.csv", _csv_text(eval_rows))
+        atomic_write_text(out / "train.csv", _csv_text(train_rows))
         if log is not None:
             ret = rows[-1].get("episode_return", float("nan"))
             log(f"{cfg.algo} seed {cfg.seed}: {done}/{cfg.episodes} episodes, evaluation return {ret:.2f}, "
@@ -338,5 +318,5 @@ def run(cfg: RunConfig, out: str | Path, progress: Callable[[float, float], None
                "final_evaluation_return": eval_rows[-1].get("episode_return"),
                "first_evaluation_return": next((r["episode_return"] for r in eval_rows if "episode_return" in r), None)}
     _plot_curve(out / "curve.png", eval_rows, f"{cfg.algo}, seed {cfg.seed}")
-    _atomic_write(out / "summary.json", json.dumps(summary, indent=2))
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
     return summary

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from control.train import _atomic_write
+from twin.atomic import atomic_write_text
 
 DEFAULT_THRESHOLDS = {"tracking_rms_deg": 1.0, "gaze_error_deg": 2.0, "backchannel_timing_error_s": 0.08,
                       "return_degradation": 0.05, "min_service_interval_h": 1000.0}
@@ -92,8 +92,8 @@ def transfer(policy: str, trials: int, out, ranges=None, thresholds=None, seed: 
     report = {"policy": policy, "trials": trials, "seed": seed, "ranges": {k: list(v) for k, v in ranges.items()},
               "thresholds": limits, "pass_rate": float(np.mean([r["passed"] for r in rows])), "summary": summary,
               "trials_detail": rows}
-    _atomic_write(out / "transfer.json", json.dumps(report, indent=2, default=float))
-    _atomic_write(out / "transfer.md", _markdown(report))
+    atomic_write_text(out / "transfer.json", json.dumps(report, indent=2, default=float))
+    atomic_write_text(out / "transfer.md", _markdown(report))
     return report
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from control.train import _atomic_write
+from twin.atomic import atomic_save_figure, atomic_write_text
 
 TOP_ACTUATORS = 10  # rows of the comparison table: the actuators with the shortest service interval
 
@@ -82,8 +82,8 @@ def wear_report(policies: list[str], out: str | Path, patients: int = 3, hours: 
               "simulated_s": {k: s["elapsed_s"] for k, s in summaries.items()},
               "interviews": {k: s["interviews"] for k, s in summaries.items()},
               "total": {k: s["total"] for k, s in summaries.items()}, "actuators": rows}
-    _atomic_write(out / "wear_report.json", json.dumps(report, indent=2, allow_nan=False, default=str))
-    _atomic_write(out / "wear_report.md", _markdown(report, labels))
+    atomic_write_text(out / "wear_report.json", json.dumps(report, indent=2, allow_nan=False, default=str))
+    atomic_write_text(out / "wear_report.md", _markdown(report, labels))
     _plot(report, labels, out / "wear_report.png")
     return report
 
@@ -113,9 +113,6 @@ def _markdown(report: dict, labels: list[str]) -> str:
 
 
 def _plot(report: dict, labels: list[str], path: Path) -> None:
-    import os
-    import tempfile
-
     import matplotlib
 
     matplotlib.use("Agg")
@@ -132,12 +129,4 @@ def _plot(report: dict, labels: list[str], path: Path) -> None:
     ax.set(ylabel="projected service interval (h)", title="Service interval per actuator and policy")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".png")
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=110)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        plt.close(fig)
-        Path(tmp).unlink(missing_ok=True)
+    atomic_save_figure(fig, path)
