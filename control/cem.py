@@ -29,19 +29,9 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from control.checkpoint import atomic_torch_save, read_checkpoint, rng_state, set_rng_state
 from control.fusion import is_single, obs_to_tensors, vector_and_kappa
-from control.ppo import (
-    atomic_torch_save,
-    check_bounds,
-    check_env,
-    check_saved,
-    check_space,
-    read_checkpoint,
-    rng_state,
-    set_rng_state,
-    space_from_shapes,
-    space_shapes,
-)
+from control.ppo import check_bounds, check_env, check_saved, check_space, space_from_shapes, space_shapes
 from control.spaces import MODALITIES, OBSERVATIONS, VECTOR_DIM
 
 CHECKPOINT_FORMAT = "ameca-sim/cem/1"

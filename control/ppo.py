@@ -32,8 +32,6 @@ nothing global is seeded.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -43,6 +41,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from control.checkpoint import atomic_torch_save, read_checkpoint, rng_state, set_rng_state
 from control.fusion import (
     FUSIONS,
     FusionEncoder,
@@ -124,30 +123,6 @@ def check_bounds(action_low, action_high) -> tuple[np.ndarray, np.ndarray]:
     return low, high
 
 
-def atomic_torch_save(state: dict, path: str | Path) -> None:
-    """``torch.save`` to a temporary file beside ``path``, then ``os.replace``: never a half file."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            torch.save(state, f)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def read_checkpoint(path: str | Path, fmt: str, what: str) -> dict:
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as error:  # torch.load raises many types for a truncated or foreign file
-        raise ValueError(f"{path} is not a readable {what} checkpoint ({type(error).__name__}: {error})") from None
-    if not isinstance(state, dict) or state.get("format") != fmt:
-        found = state.get("format") if isinstance(state, dict) else type(state).__name__
-        raise ValueError(f"{path} is not a {what} checkpoint of format {fmt} (found {found!r})")
-    return state
-
-
 def check_saved(path, state: dict, observation_space, action_low, action_high) -> None:
     """Refuses a checkpoint made for another observation layout or other action bounds."""
     saved = {k: tuple(v) for k, v in state["observation_shapes"].items()}
@@ -159,17 +134,6 @@ def check_saved(path, state: dict, observation_space, action_low, action_high) -
         expected = np.asarray(expected, np.float32).reshape(-1)
         if expected.shape != np.shape(state[name]) or not np.allclose(expected, state[name]):
             raise ValueError(f"{path} was made for {name} {state[name]}, expected {expected.tolist()}")
-
-
-def rng_state(rng: np.random.Generator) -> dict:
-    """The numpy generator's state with its big integers as strings (``weights_only`` loading)."""
-    state = rng.bit_generator.state
-    return {"bit_generator": state["bit_generator"], "state": {k: str(v) for k, v in state["state"].items()},
-            "has_uint32": int(state["has_uint32"]), "uinteger": int(state["uinteger"])}
-
-
-def set_rng_state(rng: np.random.Generator, state: dict) -> None:
-    rng.bit_generator.state = {**state, "state": {k: int(v) for k, v in state["state"].items()}}
 
 
 def check_env(env, action_low: np.ndarray, action_high: np.ndarray) -> None:

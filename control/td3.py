@@ -29,8 +29,6 @@ Beyond the paper (DESIGN.md):
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
@@ -42,6 +40,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from control.checkpoint import atomic_torch_save, read_checkpoint
 from control.fusion import FusionEncoder, channel_dropout, is_single, obs_to_tensors
 from control.replay import ReplayBuffer
 from control.spaces import DICT_FLAT_DIM, OBSERVATIONS, VECTOR_DIM, flatten, unflatten
@@ -291,15 +290,7 @@ class TD3:
             "updates": self.updates, "generator": self.generator.get_state(),
             **{name: getattr(self, name).state_dict() for name in self._MODULES},
         }
-        path = Path(path)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                torch.save(state, f)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        atomic_torch_save(state, path)
 
     _MODULES = ("encoder", "encoder_target", "actor", "critic", "actor_target", "critic_target", "actor_optimizer",
                 "critic_optimizer")
@@ -309,12 +300,7 @@ class TD3:
              obs_dim: int | None = None) -> TD3:
         """Rebuilds a saved agent; given the observation layout (or ``obs_dim``) and bounds,
         refuses a checkpoint made for another problem."""
-        try:
-            state = torch.load(path, map_location="cpu", weights_only=True)
-        except Exception as error:  # torch.load raises many types for a truncated or foreign file
-            raise ValueError(f"{path} is not a readable TD3 checkpoint ({type(error).__name__})") from None
-        if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
-            raise ValueError(f"{path} is not a TD3 checkpoint of format {CHECKPOINT_FORMAT}")
+        state = read_checkpoint(path, CHECKPOINT_FORMAT, "TD3")
         expected = observation if observation is not None else obs_dim
         if expected is not None and state.get("observation") != _layout(expected):
             raise ValueError(f"{path} was made for observation {state.get('observation')!r}, "
