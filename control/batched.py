@@ -41,6 +41,8 @@ from control.spaces import (
     WINDOW,
     observation_space,
 )
+from control.wear_surrogate import features as wear_features
+from control.wear_surrogate import load as load_surrogate
 from dialogue import patient as pm
 from dialogue.cohort import Cohort
 from dialogue.instruments import PCLC, PCLC_CUTPOINT, PHQ8, PHQ8_CUTPOINT
@@ -80,7 +82,7 @@ O_AFFECT, O_GAZE, O_HEAD, O_PITCH, O_PROXY, O_G_ONSET, O_G_PAUSE, O_G_RATE = ran
 O_FACE = slice(8, 8 + 3 * WINDOW)
 O_POSE = slice(8 + 3 * WINDOW, 8 + 6 * WINDOW)
 N_O = 8 + 6 * WINDOW
-ITEM_TEXTS = tuple(item.text for item in PHQ8.items + PCLC.items)
+QUESTION_S = tuple(len(item.text.split()) / 2.5 for item in PHQ8.items + PCLC.items)  # at ROBOT_WORDS_PER_S
 # Life used by a typical item (reference policy, 256 episodes, measured with the surrogate), the
 # unit of the hardware-economy charge.
 WEAR_PER_TYPICAL_ITEM = 1.1e-6
@@ -192,8 +194,6 @@ class InterviewCore:
         self.landing = None
         # Wear surrogate (control.wear_surrogate, fitted to closed-loop twin sessions): life used
         # per item from what the turn did; ``hardware_weight`` > 0 charges it in the reward.
-        from control.wear_surrogate import load as load_surrogate
-
         self.wear_coef = load_surrogate()
         self.hardware_weight = 0.0
 
@@ -303,9 +303,7 @@ class InterviewCore:
         ], axis=1)
         metrics = np.clip(metrics, 0.0, 1.0)
         reward = (self.w * metrics).sum(1)  # row-wise sums: the same bits at any batch size
-        question_s = len(ITEM_TEXTS[t].split()) / 2.5
-        from control.wear_surrogate import features as wear_features
-
+        question_s = QUESTION_S[t]
         wear = wear_features(question_s + first["duration"] + c * (CLARIFY_WORDS / 2.5 + second["duration"]),
                              question_s + c * CLARIFY_WORDS / 2.5, bcs, a[:, 4]) @ self.wear_coef
         if self.hardware_weight > 0.0:  # hardware economy: wear per item relative to a typical item

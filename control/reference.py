@@ -111,35 +111,38 @@ def constant(action) -> Callable:
     return lambda obs: a
 
 
-def best_constant_action(env_factory: Callable, n_episodes: int = 16, seed: int = 0, n_candidates: int = 48,
-                         refine_rounds: int = 3) -> tuple[np.ndarray, float]:
-    """Best constant action on TRAIN patients: ``n_candidates`` random actions (plus the box
-    centre and the interview's default rule), then coordinate refinement around the best
-    (steps of a quarter of each range, halved each round). Every candidate is scored on the same
-    episode seeds. Returns (action, mean episode reward)."""
-    rng = np.random.default_rng(seed)
+def search_constant(score: Callable[[np.ndarray], float], rng: np.random.Generator, n_candidates: int,
+                    refine_rounds: int) -> tuple[np.ndarray, float]:
+    """Random search over the action box (``n_candidates`` actions, the centre and the interview's
+    rule among them), then coordinate refinement around the best: steps of a quarter of each
+    range, halved each round. Returns (action, its score)."""
     span = ACTION_HIGH - ACTION_LOW
-
-    def score(a: np.ndarray) -> float:
-        return evaluate(constant(a), env_factory, n_episodes, seed, "train")
-
     candidates = [0.5 * (ACTION_LOW + ACTION_HIGH), RULE_ACTION.to_array()]
     candidates += list(ACTION_LOW + rng.random((max(n_candidates - 2, 0), 5)) * span)
     scores = [score(a) for a in candidates]
-    best = np.array(candidates[int(np.argmax(scores))])
-    best_score = float(np.max(scores))
+    best, best_score = np.array(candidates[int(np.argmax(scores))]), float(np.max(scores))
     step = 0.25 * span
     for _ in range(refine_rounds):
         for d in range(5):
             for sign in (-1.0, 1.0):
                 trial = best.copy()
                 trial[d] = np.clip(trial[d] + sign * step[d], ACTION_LOW[d], ACTION_HIGH[d])
-                if np.array_equal(trial, best):
-                    continue
-                s = score(trial)
-                if s > best_score:
+                if not np.array_equal(trial, best) and (s := score(trial)) > best_score:
                     best, best_score = trial, s
         step = step / 2
+    return best, best_score
+
+
+def best_constant_action(env_factory: Callable, n_episodes: int = 16, seed: int = 0, n_candidates: int = 48,
+                         refine_rounds: int = 3) -> tuple[np.ndarray, float]:
+    """Best constant action on TRAIN patients: ``n_candidates`` random actions (plus the box
+    centre and the interview's default rule), then coordinate refinement around the best
+    (steps of a quarter of each range, halved each round). Every candidate is scored on the same
+    episode seeds. Returns (action, mean episode reward)."""
+    def score(a: np.ndarray) -> float:
+        return evaluate(constant(a), env_factory, n_episodes, seed, "train")
+
+    best, best_score = search_constant(score, np.random.default_rng(seed), n_candidates, refine_rounds)
     return best.astype(np.float32), best_score
 
 
@@ -191,26 +194,12 @@ def compare_batched(n_train: int = 256, n_heldout: int = 1024, n_candidates: int
     same ``n_train`` episodes; both policies then meet the same ``n_heldout`` held-out episodes."""
     from control.batched import BatchedInterviewEnv
 
-    rng = np.random.default_rng(seed)
-    span = ACTION_HIGH - ACTION_LOW
     train_env = BatchedInterviewEnv(n_train)
 
     def score(a: np.ndarray) -> float:
         return float(batched_returns(lambda obs: np.tile(a, (n_train, 1)), train_env, seed + 100, "train").mean())
 
-    candidates = [0.5 * (ACTION_LOW + ACTION_HIGH), RULE_ACTION.to_array()]
-    candidates += list(ACTION_LOW + rng.random((max(n_candidates - 2, 0), 5)) * span)
-    scores = [score(a) for a in candidates]
-    best, best_score = np.array(candidates[int(np.argmax(scores))]), float(np.max(scores))
-    step = 0.25 * span
-    for _ in range(refine_rounds):
-        for d in range(5):
-            for sign in (-1.0, 1.0):
-                trial = best.copy()
-                trial[d] = np.clip(trial[d] + sign * step[d], ACTION_LOW[d], ACTION_HIGH[d])
-                if not np.array_equal(trial, best) and (s := score(trial)) > best_score:
-                    best, best_score = trial, s
-        step = step / 2
+    best, best_score = search_constant(score, np.random.default_rng(seed), n_candidates, refine_rounds)
     env = BatchedInterviewEnv(n_heldout)
     ref = batched_returns(reference_action, env, seed + 10_000, "heldout")
     con = batched_returns(lambda obs: np.tile(best, (n_heldout, 1)), env, seed + 10_000, "heldout")

@@ -145,6 +145,7 @@ class Session:
         info: dict = {}
         last_info = None
         total = 0.0
+        life = self._life()
         for t in range(N_STEPS):
             action = np.asarray(self.policy(self.obs), float).reshape(1, 5)
             if self.manager is not None:
@@ -152,7 +153,7 @@ class Session:
                 u = self.uncertainty(self.obs) if self.uncertainty is not None else None
                 action = self.manager.adjust(action, vector, u, last_info)
             question_s = len(ITEMS[t].text.split()) / ROBOT_WORDS_PER_S
-            item_start, life_before, bcs_before = self.twin.time, self._life(), len(self.backchannels)
+            item_start, life_before, bcs_before = self.twin.time, life, len(self.backchannels)
             self.twin.schedule(bh.Speak(self.twin.time, question_s))
             self.twin.run(question_s)
             self.obs, reward, _, info = self.core.step(action)
@@ -166,7 +167,7 @@ class Session:
                                "duration_s": self.twin.time - item_start,
                                "robot_speech_s": question_s + CLARIFY_S * bool(info["clarification"][0]),
                                "nods": len(self.backchannels) - bcs_before,
-                               "life_used": self._life() - life_before})
+                               "life_used": (life := self._life()) - life_before})
         wall = time.perf_counter() - wall
         sim = self.twin.time
         mistimed = [b for b in self.backchannels if not b["lands"]]

@@ -193,8 +193,7 @@ def summarise(eval_rows: list[dict]) -> dict:
     """LastN and Δ (DESIGN.md "Reporting") of every summary and decision-quality figure."""
     out = {}
     for name in SUMMARY_METRICS + DECISION_QUALITY:
-        key = {"cut_consistency": "cut_consistency", "backchannel_precision": "backchannel_precision"}.get(name, name)
-        series = np.array([row[key] for row in eval_rows], float)
+        series = np.array([row[name] for row in eval_rows], float)
         if series.size == 0:
             continue
         window = min(DELTA_WINDOW, series.size)
