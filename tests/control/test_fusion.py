@@ -9,14 +9,7 @@ import torch
 from control.fusion import FusionEncoder, channel_dropout, obs_to_tensors, random_dict_batch
 from control.spaces import DICT_SHAPES, MODALITIES, VECTOR_DIM, WINDOW_OF
 
-
-@pytest.fixture(autouse=True, scope="module")
-def one_torch_thread():
-    """Tiny networks run fastest on one thread; several oversubscribe the cores (e.g. beside a slow run)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def batch(n: int = 8, seed: int = 0) -> dict[str, np.ndarray]:

@@ -18,13 +18,7 @@ HIGH = np.array([24, 9, 0.85, 0.70, 1.15], np.float32)
 SMALL = TD3Config(hidden=32, batch_size=16, learning_starts=50, replay_size=1000)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_torch_thread():
-    """Tiny networks run fastest on one thread; several oversubscribe the cores (e.g. beside a slow run)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def random_batch(rng: np.random.Generator, n: int = 16, obs_dim: int = 20) -> dict:

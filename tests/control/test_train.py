@@ -13,13 +13,7 @@ import torch
 from control.cli import main
 from control.train import LAST_N, RunConfig, load_learner, run, summarise
 
-
-@pytest.fixture(autouse=True)
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def test_summarise_uses_the_last_120_steps_and_35_step_windows():
