@@ -22,14 +22,21 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import torch
 
-from control.checkpoint import atomic_torch_save, read_checkpoint, rng_state, set_rng_state
+from control.checkpoint import (
+    atomic_torch_save,
+    read_checkpoint,
+    rebuilding,
+    rng_state,
+    saved_config,
+    set_rng_state,
+)
 from control.fusion import is_single, obs_to_tensors, vector_and_kappa
 from control.ppo import check_bounds, check_env, check_saved, check_space, space_from_shapes, space_shapes
 from control.spaces import MODALITIES, OBSERVATIONS, VECTOR_DIM
@@ -174,10 +181,9 @@ class CEM:
              action_high=None) -> CEM:
         """Rebuilds a saved CEM; given a space/bounds, refuses a checkpoint made for another problem."""
         state = read_checkpoint(path, CHECKPOINT_FORMAT, "CEM")
-        try:
+        with rebuilding(path, "CEM policy"):
             check_saved(path, state, observation_space, action_low, action_high)
-            known = {f.name for f in fields(CEMConfig)}
-            config = CEMConfig(**{k: v for k, v in state["config"].items() if k in known})
+            config = saved_config(CEMConfig, state)
             shapes = {k: tuple(v) for k, v in state["observation_shapes"].items()}
             agent = cls(space_from_shapes(shapes), state["action_low"], state["action_high"], config)
             mean, std = (np.asarray(state[k], np.float64) for k in ("mean", "std"))
@@ -186,10 +192,4 @@ class CEM:
             agent.mean, agent.std = mean, std
             set_rng_state(agent.rng, state["rng"])
             agent.generations, agent.episodes_done = int(state["generations"]), int(state["episodes_done"])
-        except ValueError as error:
-            if str(error).startswith(str(path)):
-                raise
-            raise ValueError(f"{path} does not match the CEM policy (ValueError: {error})") from None
-        except (KeyError, RuntimeError, TypeError, AttributeError) as error:
-            raise ValueError(f"{path} does not match the CEM policy ({type(error).__name__}: {error})") from None
         return agent

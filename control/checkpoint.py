@@ -4,6 +4,8 @@ numpy generator's state in a form ``torch.load(weights_only=True)`` accepts."""
 from __future__ import annotations
 
 import io
+from contextlib import contextmanager
+from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
@@ -39,3 +41,23 @@ def rng_state(rng: np.random.Generator) -> dict:
 
 def set_rng_state(rng: np.random.Generator, state: dict) -> None:
     rng.bit_generator.state = {**state, "state": {k: int(v) for k, v in state["state"].items()}}
+
+
+def saved_config(config_cls, state: dict):
+    """The learner config a checkpoint was saved with (fields this version no longer has are dropped)."""
+    known = {f.name for f in fields(config_cls)}
+    return config_cls(**{k: v for k, v in state["config"].items() if k in known})
+
+
+@contextmanager
+def rebuilding(path: str | Path, what: str):
+    """Whatever goes wrong while rebuilding a learner from a checkpoint becomes one ValueError
+    naming the file (errors that already name it pass through)."""
+    try:
+        yield
+    except ValueError as error:
+        if str(error).startswith(str(path)):
+            raise
+        raise ValueError(f"{path} does not match the {what} (ValueError: {error})") from None
+    except (KeyError, RuntimeError, TypeError, AttributeError) as error:
+        raise ValueError(f"{path} does not match the {what} ({type(error).__name__}: {error})") from None

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import gymnasium as gym
@@ -41,7 +41,14 @@ import numpy as np
 import torch
 from torch import nn
 
-from control.checkpoint import atomic_torch_save, read_checkpoint, rng_state, set_rng_state
+from control.checkpoint import (
+    atomic_torch_save,
+    read_checkpoint,
+    rebuilding,
+    rng_state,
+    saved_config,
+    set_rng_state,
+)
 from control.fusion import (
     FUSIONS,
     FusionEncoder,
@@ -380,10 +387,9 @@ class PPO:
              action_high=None) -> PPO:
         """Rebuilds a saved agent; given a space/bounds, refuses a checkpoint made for another problem."""
         state = read_checkpoint(path, CHECKPOINT_FORMAT, "PPO")
-        try:
+        with rebuilding(path, "PPO networks"):
             check_saved(path, state, observation_space, action_low, action_high)
-            known = {f.name for f in fields(PPOConfig)}
-            config = PPOConfig(**{k: v for k, v in state["config"].items() if k in known})
+            config = saved_config(PPOConfig, state)
             shapes = {k: tuple(v) for k, v in state["observation_shapes"].items()}
             agent = cls(space_from_shapes(shapes), state["action_low"], state["action_high"], config)
             for name in cls._MODULES:
@@ -391,12 +397,6 @@ class PPO:
             agent.generator.set_state(state["generator"])
             set_rng_state(agent.rng, state["rng"])
             agent.updates, agent.episodes_done = int(state["updates"]), int(state["episodes_done"])
-        except ValueError as error:
-            if str(error).startswith(str(path)):
-                raise
-            raise ValueError(f"{path} does not match the PPO networks (ValueError: {error})") from None
-        except (KeyError, RuntimeError, TypeError, AttributeError) as error:
-            raise ValueError(f"{path} does not match the PPO networks ({type(error).__name__}: {error})") from None
         return agent
 
 

@@ -31,7 +31,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import gymnasium as gym
@@ -40,7 +40,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from control.checkpoint import atomic_torch_save, read_checkpoint
+from control.checkpoint import atomic_torch_save, read_checkpoint, rebuilding, saved_config
 from control.fusion import FusionEncoder, channel_dropout, is_single, obs_to_tensors
 from control.replay import ReplayBuffer
 from control.spaces import DICT_FLAT_DIM, OBSERVATIONS, VECTOR_DIM, flatten, unflatten
@@ -308,16 +308,13 @@ class TD3:
         for name, bound in (("action_low", action_low), ("action_high", action_high)):
             if bound is not None and not np.allclose(np.asarray(bound, np.float32).reshape(-1), state[name]):
                 raise ValueError(f"{path} was made for {name} {state[name]}, expected {list(np.ravel(bound))}")
-        try:
-            known = {f.name for f in fields(TD3Config)}
-            config = TD3Config(**{k: v for k, v in state["config"].items() if k in known})
+        with rebuilding(path, "TD3 networks"):
+            config = saved_config(TD3Config, state)
             agent = cls(state["observation"], state["action_low"], state["action_high"], config)
             for name in cls._MODULES:
                 getattr(agent, name).load_state_dict(state[name])
             agent.generator.set_state(state["generator"])
             agent.updates = int(state["updates"])
-        except (KeyError, RuntimeError, TypeError, ValueError) as error:
-            raise ValueError(f"{path} does not match the TD3 networks ({type(error).__name__}: {error})") from None
         return agent
 
 
