@@ -68,29 +68,60 @@ def _cells() -> list[tuple[int, int, int, int, int]]:
     return out
 
 
-def _build_cell(args) -> tuple[int, dict]:
-    (i, k, r, h, s), seed = args
+def decode_cell(index: int) -> tuple[int, int, int, int, int]:
+    """``cell_index`` inverted: (item, kind, reported, hedged, structure)."""
+    index, s = divmod(int(index), len(STRUCTURES))
+    index, h = divmod(index, 2)
+    index, r = divmod(index, MAX_REPORTED)
+    i, k = divmod(index, len(KINDS))
+    return i, k, r, h, s
+
+
+def _compose_cell(cell: tuple[int, int, int, int, int], seed: int):
+    """The cell's answers in the order the bank draws them: per entry (entry, least, most,
+    {K: the answer cut into K units})."""
     from control.env import _cohort  # the carrier patient: only its generator is used
 
+    i, k, r, h, s = cell
     item = ITEMS[i]
     inst = PHQ8 if item.instrument == "phq8" else PCLC
     agent = PatientAgent(_cohort(276, 0).patients[0], np.random.default_rng(0))
     agent._speech_rng = np.random.default_rng([seed, cell_index(i, k, r, h, s)])
     reported = None if r == 0 else int(inst.levels[r - 1])
+    for e in range(ENTRIES):
+        sentences, _ = agent._compose(item, reported, KINDS[k], hedge=bool(h), structure=STRUCTURES[s])
+        text = " ".join(sentences)
+        words = text.split()
+        least, most = unit_range(len(words), sum(CUT_WEIGHTS.get(w[-1], 1.0) > 1.0 for w in words[:-1]))
+        yield e, least, most, {n_units: agent._cut(text, n_units) for n_units in range(least, most + 1)}
+
+
+def unit_texts(cell: int, entry: int, n_units: int, seed: int | None = None) -> list[str]:
+    """The words of the bank's answer (``cell``, ``entry``) spoken in ``n_units`` units, composed
+    again by the same draws (the bank stores only what the words do: the subtitles of a
+    closed-loop video need the words themselves)."""
+    seed = int(load()["seed"]) if seed is None else seed
+    for e, least, most, cuts in _compose_cell(decode_cell(cell), seed):
+        if e == entry:
+            if not least <= n_units <= most:
+                raise ValueError(f"answer ({cell}, {entry}) is spoken in {least}..{most} units, not {n_units}")
+            return cuts[n_units]
+    raise ValueError(f"entry {entry} out of range 0..{ENTRIES - 1}")
+
+
+def _build_cell(args) -> tuple[int, dict]:
+    (i, k, r, h, s), seed = args
+    item = ITEMS[i]
+    inst = PHQ8 if item.instrument == "phq8" else PCLC
     out = {"least": np.zeros(ENTRIES, np.uint8), "most": np.zeros(ENTRIES, np.uint8),
            "syllables": np.zeros((ENTRIES, MAX_UNITS, MAX_UNITS), np.uint8),
            "sentence_end": np.zeros((ENTRIES, MAX_UNITS, MAX_UNITS), bool),
            "posterior": np.zeros((ENTRIES, MAX_UNITS, MAX_UNITS, MAX_LEVELS), np.uint8),
            "level": np.full((ENTRIES, MAX_UNITS, MAX_UNITS), -1, np.int8)}
     reads: dict[str, tuple] = {}
-    for e in range(ENTRIES):
-        sentences, _ = agent._compose(item, reported, KINDS[k], hedge=bool(h), structure=STRUCTURES[s])
-        text = " ".join(sentences)
-        words = text.split()
-        least, most = unit_range(len(words), sum(CUT_WEIGHTS.get(w[-1], 1.0) > 1.0 for w in words[:-1]))
+    for e, least, most, cuts in _compose_cell((i, k, r, h, s), seed):
         out["least"][e], out["most"][e] = least, most
-        for n_units in range(least, most + 1):
-            units = agent._cut(text, n_units)
+        for n_units, units in cuts.items():
             for j, unit in enumerate(units):
                 out["syllables"][e, n_units - 1, j] = min(count_syllables(unit), 255)
                 out["sentence_end"][e, n_units - 1, j] = unit[-1] in ".?!"

@@ -427,7 +427,8 @@ class InterviewCore:
             lands = self.landing({"item": t, "exchange": x, "mask": mask, "onset_s": onset, "durations_s": dur,
                                   "pauses_s": pauses, "units": K, "interrupted": cut, "units_heard": heard,
                                   "response_gap_s": gap, "duration_s": duration, "backchannel_placed": placed,
-                                  "backchannel_at_s": at_s, "resume_s": resume_s, "action": a, "rule_lands": lands})
+                                  "backchannel_at_s": at_s, "resume_s": resume_s, "action": a, "rule_lands": lands,
+                                  "cell": cell, "entry": entry, "overlap_s": overlap})
         good = (placed & sound & lands).sum(1).astype(float)
 
         # The patient reacts (PatientAgent.react, in its order, clipped after each event).

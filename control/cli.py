@@ -92,38 +92,35 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     print(f"demo: twin ran 'listening' for {tracking['seconds']:.0f} s; "
           f"worst joint tracking RMS {tracking['tracking_rms_deg_max']:.3f} deg")
     print(f"demo: logs and wear report in {out / 'twin_listening'}/ (wear.md, wear.png)")
-    # A learned policy through the twin: CEM trains in seconds, then drives one closed-loop interview.
+    # A learned policy through the twin: CEM trains in seconds, then drives one closed-loop
+    # interview, which is rendered and reported (result, transcript, wear).
     from control.session import run_session_to_dir
     from control.train import RunConfig, run
+    from twin.render import RenderUnavailable
 
     policy_dir = out / "policy"
     summary = run(RunConfig(algo="cem", episodes=3000, seed=args.seed), policy_dir)
     print(f"demo: trained a CEM timing policy (3000 episodes, {summary['wall_s']:.0f} s): evaluation return "
           f"{summary['first_evaluation_return']:.2f} -> {summary['final_evaluation_return']:.2f}; {policy_dir}/")
-    loop = run_session_to_dir(str(policy_dir / "final.pt"), out / "closed_loop", seed=args.seed,
-                              patient_id=args.patient)
-    print(f"demo: closed-loop interview of {args.patient} on the twin with that policy: return {loop['return']:.2f}, "
-          f"{len(loop['backchannels'])} backchannels ({loop['mistimed_backchannels']} mistimed), "
-          f"PHQ-8 {loop['screening']['phq8_map_total']} (true {loop['screening']['phq8_true_total']}), "
-          f"{loop['simulated_s']:.0f} s simulated at {loop['real_time_factor']:.0f}x real time; "
-          f"{out / 'closed_loop'}/ (result.json, wear.md)")
-    from twin.render import RenderUnavailable
-
+    policy = str(policy_dir / "final.pt")
     try:
         from control.video import render_interview
 
         video = out / "interview.mp4"
-        # Two items, 12 fps, at most 20 s: about two minutes of software rendering on 2 cores.
+        # The first two items, 12 fps, at most 20 s: about two minutes of software rendering on 2 cores.
         result = render_interview(args.patient, video, items=2, fps=12.0, seconds=20.0, seed=args.seed,
-                                  progress=_progress("demo: rendering the interview"),
-                                  notice=lambda line: print(f"demo: {line}"))
+                                  progress=_progress("demo: rendering the closed-loop interview"),
+                                  notice=lambda line: print(f"demo: {line}"), policy=policy)
     except RenderUnavailable as exc:
         print(f"demo: no video: {exc}")
+        loop = run_session_to_dir(policy, out / "closed_loop", seed=args.seed, patient_id=args.patient)
+        print(f"demo: closed-loop interview of {args.patient} under the CEM policy: return {loop['return']:.2f}, "
+              f"{loop['mistimed_backchannels']} of {len(loop['backchannels'])} backchannels mistimed; "
+              f"{out / 'closed_loop'}/ (result.json, transcript.md, wear.md)")
         return 0
-    screening = result["interview"]["screening"]["phq8"]
-    print(f"demo: rendered {video} ({result['frames']} frames, {result['duration_s']:.0f} s) of patient "
-          f"{args.patient}: first 2 items, "
-          f"PHQ-8 P(positive) so far {screening['p_positive']:.2f}")
+    print(f"demo: rendered {video} ({result['frames']} frames, {result['duration_s']:.0f} s): the CEM policy "
+          f"timing the first 2 items of patient {args.patient}'s interview through the twin")
+    _report_closed_loop(result, policy, out / "closed_loop", prefix="demo: ")
     return 0
 
 
@@ -213,7 +210,7 @@ def _cmd_interview(args: argparse.Namespace) -> int:
             print(f"ameca-sim: error: {error}", file=sys.stderr)
             return 2
         s = loop["screening"]
-        print(f"wrote {args.out}/: result.json wear.json wear.md wear.png")
+        print(f"wrote {args.out}/: result.json transcript.md wear.json wear.md wear.png")
         print(f"closed-loop return {loop['return']:.2f}; {len(loop['backchannels'])} backchannels, "
               f"{loop['mistimed_backchannels']} mistimed; {loop['simulated_s']:.0f} s simulated "
               f"({loop['real_time_factor']:.0f}x real time)")
@@ -251,14 +248,35 @@ def _cmd_bench_dialogue(args: argparse.Namespace) -> int:
 def _cmd_render(args: argparse.Namespace) -> int:
     from control.video import render_interview
 
-    result = render_interview(args.patient, args.out, seconds=args.seconds, size=_size(args.size), fps=args.fps,
-                              seed=args.seed, items=args.items, appearance=args.appearance,
-                              audio=not args.no_audio, progress=_progress(f"render {args.patient}"),
-                              notice=lambda line: print(f"ameca-sim: {line}", file=sys.stderr))
+    try:
+        result = render_interview(args.patient, args.out, seconds=args.seconds, size=_size(args.size), fps=args.fps,
+                                  seed=args.seed, items=args.items, appearance=args.appearance,
+                                  audio=not args.no_audio, progress=_progress(f"render {args.patient}"),
+                                  notice=lambda line: print(f"ameca-sim: {line}", file=sys.stderr),
+                                  policy=args.policy)
+    except (ValueError, KeyError) as error:
+        print(f"ameca-sim: error: {error.args[0] if isinstance(error, KeyError) else error}", file=sys.stderr)
+        return 2
     print(f"wrote {args.out}: {result['frames']} frames at {result['fps']:g} fps "
           f"({result['duration_s']:.1f} s, appearance {result['appearance']}, "
           f"{'with' if result['audio'] else 'without'} speech)")
+    if args.policy is not None:
+        _report_closed_loop(result, args.policy, Path(args.session_out or Path(args.out).with_suffix("")))
     return 0
+
+
+def _report_closed_loop(rendered: dict, policy: str, out: Path, prefix: str = "") -> None:
+    """The rendered closed-loop interview's result, transcript and wear report into ``out``."""
+    from control.session import write_session
+
+    driver = rendered["driver"]
+    loop = write_session(driver.session, driver.result, policy, out)
+    s = loop["screening"]
+    print(f"{prefix}closed-loop interview of {loop['patient_id']} under {policy}: return {loop['return']:.2f}, "
+          f"{len(loop['backchannels'])} backchannels ({loop['mistimed_backchannels']} mistimed), "
+          f"PHQ-8 {s['phq8_map_total']} (true {s['phq8_true_total']}), "
+          f"{loop['simulated_s']:.0f} s simulated at {loop['real_time_factor']:.0f}x real time")
+    print(f"{prefix}result.json, transcript.md and the wear report (wear.md, wear.png) in {out}/")
 
 
 def _cmd_bench_render(args: argparse.Namespace) -> int:
@@ -536,7 +554,7 @@ def build_parser() -> argparse.ArgumentParser:
                            help="reference, rule or a checkpoint: a closed-loop interview on the twin instead")
     interview.set_defaults(func=_cmd_interview)
 
-    render = sub.add_parser("render", help="render a scripted interview to a video")
+    render = sub.add_parser("render", help="render an interview to a video (closed loop with --policy)")
     render.add_argument("--patient", required=True, help="patient id, e.g. S012")
     render.add_argument("--seconds", type=_positive_float, default=None, help="cut the video at this length")
     render.add_argument("--items", type=int, default=2, help="questionnaire items to play (default 2; 25 for all)")
@@ -546,6 +564,12 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--appearance", default=None, help="patient look preset (default: one per patient)")
     render.add_argument("--no-audio", action="store_true", help="skip espeak-ng speech even where installed")
     render.add_argument("--out", required=True, help="output .mp4 (or .gif)")
+    render.add_argument("--policy", default=None,
+                        help="reference, rule or a checkpoint: the policy times every turn through the twin "
+                             "(default: the scripted text interview)")
+    render.add_argument("--session-out", default=None,
+                        help="with --policy: folder for result.json, transcript.md and the wear report "
+                             "(default: the video's path without its suffix)")
     render.set_defaults(func=_cmd_render)
 
     train = sub.add_parser("train", help="train a timing policy (TD3, PPO or CEM) on the batched interview")

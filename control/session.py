@@ -19,6 +19,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from control import answer_bank
 from control.batched import N_STEPS, InterviewCore
 from control.env import ITEMS, _cohort
 from dialogue.cohort import Cohort
@@ -52,7 +53,8 @@ class Session:
 
     def __init__(self, policy: Callable, seed: int = 0, patient_id: str | None = None, cohort: Cohort | None = None,
                  observation: str = "vector", split: str = "train", preference="dirichlet", twin=None,
-                 turn_manager=None, uncertainty: Callable | None = None, sensor_noise_rad: float = 0.0):
+                 turn_manager=None, uncertainty: Callable | None = None, sensor_noise_rad: float = 0.0,
+                 words: bool = False):
         from twin import behaviours as bh
         from twin.runtime import Twin
 
@@ -72,6 +74,14 @@ class Session:
         self.twin.schedule(bh.Idle(self.twin.time, True))
         self.backchannels: list[dict] = []
         self.steps: list[dict] = []
+        # What a video needs: (start_s, end_s, kind, text) segments (kind robot | patient | pause |
+        # backchannel | backchannel_late), item starts, rapport and wear over time. ``words``
+        # composes the patient's words again from the answer bank (subtitles).
+        self.words = bool(words)
+        self.timeline: list[tuple[float, float, str, str]] = []
+        self.item_starts: list[tuple[float, str]] = []
+        self.rapport_trace: list[tuple[float, float]] = [(0.0, float(self.core.rapport[0]))]
+        self.wear_trace: list[tuple[float, dict]] = []
         if self.manager is not None:
             self.manager.reset(1)
 
@@ -89,9 +99,11 @@ class Session:
 
         twin = self.twin
         if tl["exchange"] == 1:  # the robot asks for precision first
+            self.timeline.append((twin.time, twin.time + CLARIFY_S, "robot", self._clarification(int(tl["item"]))))
             twin.schedule(bh.Speak(twin.time, CLARIFY_S))
             twin.run(CLARIFY_S)
         start = twin.time
+        self._record_answer(tl, start)
         intensity = float(np.clip(tl["action"][0, 4], 0.85, 1.15))  # immediacy gain scales the nod
         pending = []
         for k in np.flatnonzero(tl["backchannel_placed"][0]):
@@ -115,16 +127,44 @@ class Session:
         for p in pending:
             landed = p["landed_s"] if p["landed_s"] is not None else float("inf")
             lands[0, p["k"]] = landed <= p["resume_s"]
+            self.timeline.append((p["command_s"], p["command_s"] + 0.5,
+                                  "backchannel" if lands[0, p["k"]] else "backchannel_late", "nod"))
             self.backchannels.append({"item": int(tl["item"]) + 1, "exchange": int(tl["exchange"]),
                                       "command_s": round(p["command_s"], 3), "landed_s": round(landed, 3),
                                       "resume_s": round(p["resume_s"], 3), "lands": bool(lands[0, p["k"]]),
                                       "rule_lands": bool(tl["rule_lands"][0, p["k"]])})
         return lands
 
+    def _record_answer(self, tl: dict, start: float) -> None:
+        """The patient's speech units and pauses of this exchange, in twin time."""
+        n_units, heard = int(tl["units"][0]), int(tl["units_heard"][0])
+        texts = (answer_bank.unit_texts(int(tl["cell"][0]), int(tl["entry"][0]), n_units) if self.words
+                 else [""] * n_units)
+        t0 = start + float(tl["onset_s"][0])
+        for j in range(n_units):
+            if j == heard:  # cut off: the patient speaks on over the robot, then yields
+                if tl["interrupted"][0]:
+                    self.timeline.append((t0, t0 + float(tl["overlap_s"][0]), "patient", texts[j] + " -"))
+                break
+            end = t0 + float(tl["durations_s"][0, j])
+            self.timeline.append((t0, end, "patient", texts[j]))
+            if j < n_units - 1:
+                t0 = end + float(tl["pauses_s"][0, j])
+                self.timeline.append((end, t0, "pause", ""))
+
+    @staticmethod
+    def _clarification(item: int) -> str:
+        from dialogue.safety import render_probe
+
+        return render_probe("read_options", ITEMS[item]).text
+
     def _life(self) -> float:
-        """Life consumed so far, summed over actuators (Miner damage + bearing life fractions)."""
-        actuators = self.twin.wear.summary()["actuators"].values()
-        return float(sum((a["miner_damage"] or 0.0) + (a["bearing_consumed"] or 0.0) for a in actuators))
+        """Life consumed so far, summed over actuators (Miner damage + bearing life fractions);
+        records the budget share of each actuator's most used wear mode for the video gauges."""
+        actuators = self.twin.wear.summary()["actuators"]
+        self.wear_trace.append((self.twin.time, {name: max((v for v in a["budget_share"].values() if v is not None),
+                                                           default=0.0) for name, a in actuators.items()}))
+        return float(sum((a["miner_damage"] or 0.0) + (a["bearing_consumed"] or 0.0) for a in actuators.values()))
 
     def _read_nod(self) -> float:
         q = float(self.twin.data.qpos[self.twin._qpos][self._nod])
@@ -154,11 +194,14 @@ class Session:
                 action = self.manager.adjust(action, vector, u, last_info)
             question_s = len(ITEMS[t].text.split()) / ROBOT_WORDS_PER_S
             item_start, life_before, bcs_before = self.twin.time, life, len(self.backchannels)
+            self.item_starts.append((item_start, f"{ITEMS[t].instrument}:{ITEMS[t].number}"))
+            self.timeline.append((item_start, item_start + question_s, "robot", ITEMS[t].text))
             self.twin.schedule(bh.Speak(self.twin.time, question_s))
             self.twin.run(question_s)
             self.obs, reward, _, info = self.core.step(action)
             last_info = info
             total += float(reward[0])
+            self.rapport_trace.append((self.twin.time, float(self.core.rapport[0])))
             self.steps.append({"item": f"{ITEMS[t].instrument}:{ITEMS[t].number}", "reward": float(reward[0]),
                                "metrics": info["metrics"][0].tolist(), "action": info["action"][0].tolist(),
                                "clarification": bool(info["clarification"][0]),
@@ -199,22 +242,61 @@ def policy_from(spec: str, observation: str = "vector"):
     return (lambda obs: learner.act(obs, explore=False)), learner.uncertainty, kind
 
 
+def transcript_markdown(session: Session) -> str:
+    """The closed-loop interview as read: robot and patient lines per item, each nod in place
+    (a late one marked), from the session's timeline (run it with ``words=True``)."""
+    lines = [f"# Closed-loop interview: patient {session.cohort.patients[int(session.core.patient[0])].id}", ""]
+    starts = [t for t, _ in session.item_starts]
+    answer: list[str] = []
+
+    def flush():
+        if answer:
+            lines.append("**Patient:** " + " ".join(answer))
+            lines.append("")
+            answer.clear()
+
+    item = -1
+    for start, _, kind, text in sorted(session.timeline, key=lambda seg: seg[0]):
+        while item + 1 < len(starts) and start >= starts[item + 1] - 1e-9:
+            flush()
+            item += 1
+            lines += [f"## {session.item_starts[item][1]}", ""]
+        if kind == "robot":
+            flush()
+            lines += [f"**Robot** ({start:.1f} s): {text}", ""]
+        elif kind == "patient":
+            answer.append(text)
+        elif kind.startswith("backchannel"):
+            answer.append("[nod]" if kind == "backchannel" else "[late nod]")
+    flush()
+    return "\n".join(lines)
+
+
 def run_session_to_dir(policy: str, out, seed: int = 0, patient_id: str | None = None) -> dict:
-    """One closed-loop interview with ``policy`` written into ``out``: ``result.json`` (per-item
-    actions and metrics, every backchannel with its command, landing and resume times, the
-    screening outcome, timing) and the twin's wear report (``wear.json``, ``wear.md``, ``wear.png``)."""
+    """One closed-loop interview with ``policy`` written into ``out`` (see ``write_session``)."""
+    act, uncertainty, observation = policy_from(policy)
+    session = Session(act, seed=seed, patient_id=patient_id, observation=observation, uncertainty=uncertainty,
+                      words=True)
+    return write_session(session, session.run(), policy, out)
+
+
+def write_session(session: Session, result: dict, policy: str, out) -> dict:
+    """``Session.run``'s result into ``out``: ``result.json`` (per-item actions and metrics, every
+    backchannel with its command, landing and resume times, the screening outcome, timing),
+    ``transcript.md`` and the twin's wear report (``wear.json``, ``wear.md``, ``wear.png``)."""
     import json
     from pathlib import Path
 
     from twin.atomic import atomic_write_text
     from twin.wear import write_report
 
-    act, uncertainty, observation = policy_from(policy)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    result = Session(act, seed=seed, patient_id=patient_id, observation=observation, uncertainty=uncertainty).run()
+    result = dict(result)
     wear = result.pop("wear")
     write_report(wear, out)
     result["policy"] = str(policy)
     atomic_write_text(out / "result.json", json.dumps(result, indent=2, default=float))
+    if session.words:
+        atomic_write_text(out / "transcript.md", transcript_markdown(session) + "\n")
     return {**result, "wear_total": wear["total"]}

@@ -1,11 +1,18 @@
 """Rollout videos of an interview: the dialogue drives the physical twin and the rendered patient.
 
-Until the closed-loop session exists (issue 7), the driver is scripted: the text interview
-runs first under a fixed timing rule and yields a timeline (robot utterances, the patient's
-speech units, backchannels, rapport); the twin then executes gaze, nods, backchannels and
-speech mouth motion on that timeline, and the patient's face, head and eyes follow the
-patient's nonverbal streams. The renderer only sees `Driver.frame(t)`, so the closed loop
-can later swap the driver without touching the rendering.
+Two drivers feed the renderer, which only sees a driver's ``robot_angles(t)``,
+``patient_state(t)``, ``info_at(t)`` and ``wear_at(t)``:
+
+* ``PolicyDriver`` (``render --policy``): the closed-loop session (``control.session``). A
+  policy (a learner checkpoint, ``reference`` or ``rule``) times every turn, the twin executes
+  it at its control rate, and the video replays the twin's logged joint angles; the patient's
+  words are the answer bank's answers composed again, a nod that landed after the patient
+  resumed is marked red on the timeline.
+* ``ScriptedDriver`` (no policy): the text interview runs first under a fixed timing rule and
+  yields a timeline (robot utterances, speech units, backchannels, rapport); the twin then
+  executes gaze, nods and speech mouth motion on it.
+
+In both, the patient's face, head and eyes follow the patient agent's nonverbal streams.
 """
 
 from __future__ import annotations
@@ -42,34 +49,11 @@ class Segment:
     text: str
 
 
-class ScriptedDriver:
-    """Runs the text interview, then replays it on the twin and the patient, frame by frame."""
-
-    def __init__(self, patient_id: str, seed: int = 0, items: int | None = 2, cohort_seed: int = 0) -> None:
-        cohort = generate_cohort(seed=cohort_seed)
-        self.patient = cohort.get(patient_id)
-        rng = np.random.default_rng(seed)
-        self.agent = PatientAgent(self.patient, rng)
-        self.interview = Interview(self.agent, rng, InterviewConfig(max_items=items))
-        self.result = self.interview.run()
-        self.segments = sorted((Segment(float(a), float(b), kind, text) for a, b, kind, text in self.interview.timeline),
-                               key=lambda seg: seg.start_s)
-        self.duration_s = float(self.result["duration_s"]) + 1.0
-        self.action = self.interview.action
-        self.twin = Twin.create(seed=seed, log_hz=None)
-        self._schedule_robot()
-        self._streams = self._patient_streams(fps=30.0)
-
-    def _schedule_robot(self) -> None:
-        twin = self.twin
-        twin.schedule(bh.GazeAt(0.0, PATIENT_EYES))
-        twin.schedule(bh.Idle(0.0, True))
-        for seg in self.segments:
-            if seg.kind == "robot":
-                twin.schedule(bh.Speak(seg.start_s, max(0.2, seg.end_s - seg.start_s)))
-            elif seg.kind == "backchannel":
-                kinds = ("nod",) if self.action.immediacy_gain < 1.05 else ("nod", "smile")
-                twin.schedule(bh.Backchannel(seg.start_s, kinds, min(1.2, self.action.immediacy_gain)))
+class _Driver:
+    """What both drivers share: the patient's streams, the overlays, the voices. A subclass sets
+    ``patient``, ``agent``, ``segments``, ``item_starts`` [(t, "phq8:1")], ``rapport_trace``
+    [(t, rapport)], ``duration_s``, ``result`` and ``twin``, and answers ``robot_angles``,
+    ``timing_at`` and ``wear_at``."""
 
     def _patient_streams(self, fps: float) -> dict[str, np.ndarray]:
         """The patient's nonverbal streams over the whole video, speaking where the timeline says."""
@@ -95,15 +79,10 @@ class ScriptedDriver:
         i = min(int(t * self._fps), len(self._streams["t"]) - 1)
         return {k: float(v[i]) for k, v in self._streams.items() if k != "t"}
 
-    def advance_to(self, t: float) -> None:
-        ticks = int(round(t / self.twin.dt_tick)) - self.twin.tick
-        for _ in range(max(0, ticks)):
-            self.twin.step()
-
     def info_at(self, t: float) -> dict:
         """What the overlays show at time ``t``."""
         item_label = ""
-        for start, key in self.interview.item_starts:
+        for start, key in self.item_starts:
             if start <= t:
                 item_label = key
         item_text = ""
@@ -126,13 +105,13 @@ class ScriptedDriver:
                 elif seg.kind == "patient":
                     answer.append(seg.text)
             subtitle = " ".join(answer[-4:])
-        rapport = self.interview.rapport_trace[0][1]
-        for when, value in self.interview.rapport_trace:
+        rapport = self.rapport_trace[0][1]
+        for when, value in self.rapport_trace:
             if when <= t:
                 rapport = value
         timeline = [(s.start_s, s.end_s, s.kind) for s in self.segments if s.end_s >= t - 8.0 and s.start_s <= t + 2.0]
         return {"item": item_text, "speaker": speaker, "subtitle": subtitle, "rapport": rapport,
-                "timeline": timeline, "timing": tuple(self.action.to_array().tolist())}
+                "timeline": timeline, "timing": self.timing_at(t)}
 
     def speech_segments(self) -> list[tuple[float, str, str, dict]]:
         voices = {"robot": {"rate_wpm": 150, "pitch": 40},
@@ -145,12 +124,109 @@ class ScriptedDriver:
         return merged
 
 
+class ScriptedDriver(_Driver):
+    """Runs the text interview, then replays it on the twin and the patient, frame by frame."""
+
+    def __init__(self, patient_id: str, seed: int = 0, items: int | None = 2, cohort_seed: int = 0) -> None:
+        cohort = generate_cohort(seed=cohort_seed)
+        self.patient = cohort.get(patient_id)
+        rng = np.random.default_rng(seed)
+        self.agent = PatientAgent(self.patient, rng)
+        self.interview = Interview(self.agent, rng, InterviewConfig(max_items=items))
+        self.result = self.interview.run()
+        self.segments = sorted((Segment(float(a), float(b), kind, text) for a, b, kind, text in self.interview.timeline),
+                               key=lambda seg: seg.start_s)
+        self.item_starts, self.rapport_trace = self.interview.item_starts, self.interview.rapport_trace
+        self.duration_s = float(self.result["duration_s"]) + 1.0
+        self.action = self.interview.action
+        self.twin = Twin.create(seed=seed, log_hz=None)
+        self._schedule_robot()
+        self._streams = self._patient_streams(fps=30.0)
+
+    def _schedule_robot(self) -> None:
+        twin = self.twin
+        twin.schedule(bh.GazeAt(0.0, PATIENT_EYES))
+        twin.schedule(bh.Idle(0.0, True))
+        for seg in self.segments:
+            if seg.kind == "robot":
+                twin.schedule(bh.Speak(seg.start_s, max(0.2, seg.end_s - seg.start_s)))
+            elif seg.kind == "backchannel":
+                kinds = ("nod",) if self.action.immediacy_gain < 1.05 else ("nod", "smile")
+                twin.schedule(bh.Backchannel(seg.start_s, kinds, min(1.2, self.action.immediacy_gain)))
+
+    def robot_angles(self, t: float) -> np.ndarray:
+        """Steps the twin up to ``t`` (frames come in time order)."""
+        ticks = int(round(t / self.twin.dt_tick)) - self.twin.tick
+        for _ in range(max(0, ticks)):
+            self.twin.step()
+        return self.twin.joint_angles()
+
+    def timing_at(self, t: float) -> tuple:
+        return tuple(self.action.to_array().tolist())
+
+    def wear_at(self, t: float) -> dict[str, float]:
+        actuators = self.twin.wear.summary()["actuators"]
+        return {name: max((v for v in a["budget_share"].values() if v is not None), default=0.0)
+                for name, a in actuators.items()}
+
+
+class PolicyDriver(_Driver):
+    """One closed-loop session (``control.session``) with ``policy``, replayed frame by frame.
+
+    The whole 25-item interview runs first (its result and the twin's wear are the interview's);
+    the video shows the first ``items`` items. The twin logs its joint angles at ``log_hz``,
+    interpolated linearly between samples for each frame."""
+
+    def __init__(self, policy: str, patient_id: str, seed: int = 0, items: int | None = 2,
+                 log_hz: float = 50.0) -> None:
+        from control.session import Session, policy_from
+
+        act, uncertainty, observation = policy_from(policy)
+        self.twin = Twin.create(seed=seed, log_hz=log_hz)
+        session = Session(act, seed=seed, patient_id=patient_id, observation=observation,
+                          uncertainty=uncertainty, twin=self.twin, words=True)
+        self.session = session
+        self.result = session.run()
+        self.patient = session.cohort.get(patient_id)
+        self.agent = PatientAgent(self.patient, np.random.default_rng(seed))
+        self.segments = sorted((Segment(*seg) for seg in session.timeline), key=lambda seg: seg.start_s)
+        self.item_starts, self.rapport_trace = session.item_starts, session.rapport_trace
+        shown = len(session.item_starts) if items is None else min(int(items), len(session.item_starts))
+        end = session.item_starts[shown][0] if shown < len(session.item_starts) else self.twin.time
+        self.duration_s = min(end + 1.0, self.twin.time)
+        log = self.twin.log()
+        self._log_t, self._log_q = log["t"], log["q"]
+        self._actions = [(start, tuple(step["action"])) for (start, _), step in zip(session.item_starts, session.steps)]
+        self._streams = self._patient_streams(fps=30.0)
+
+    def robot_angles(self, t: float) -> np.ndarray:
+        ts, q = self._log_t, self._log_q
+        i = int(np.clip(np.searchsorted(ts, t), 1, len(ts) - 1))
+        f = float(np.clip((t - ts[i - 1]) / (ts[i] - ts[i - 1]), 0.0, 1.0))
+        return (1.0 - f) * q[i - 1] + f * q[i]
+
+    def timing_at(self, t: float) -> tuple:
+        timing = self._actions[0][1]
+        for start, action in self._actions:
+            if start <= t:
+                timing = action
+        return timing
+
+    def wear_at(self, t: float) -> dict[str, float]:
+        shares = self.session.wear_trace[0][1]
+        for when, value in self.session.wear_trace:
+            if when <= t:
+                shares = value
+        return shares
+
+
 def render_interview(patient_id: str, out: str | os.PathLike[str], *, seconds: float | None = None,
                      size: tuple[int, int] = (960, 540), fps: float = 30.0, seed: int = 0, items: int | None = 2,
                      appearance: str | None = None, audio: bool = True,
                      progress: Callable[[float, float], None] | None = None,
-                     notice: Callable[[str], None] = print) -> dict:
-    """Render a scripted interview of ``patient_id`` to ``out`` (.mp4, or .gif)."""
+                     notice: Callable[[str], None] = print, policy: str | None = None) -> dict:
+    """Render an interview of ``patient_id`` to ``out`` (.mp4, or .gif): scripted, or closed-loop
+    under ``policy`` (a checkpoint, ``reference`` or ``rule``; see ``PolicyDriver``)."""
     from twin import face as face_module
     from twin.render import FrameInfo, compose_frame, view_slots
     from twin.scene import InterviewScene
@@ -158,7 +234,8 @@ def render_interview(patient_id: str, out: str | os.PathLike[str], *, seconds: f
 
     if not (fps > 0 and math.isfinite(fps)):
         raise ValueError(f"--fps must be a positive number, got {fps!r}")
-    driver = ScriptedDriver(patient_id, seed=seed, items=items)
+    driver = (ScriptedDriver(patient_id, seed=seed, items=items) if policy is None
+              else PolicyDriver(policy, patient_id, seed=seed, items=items))
     duration = driver.duration_s if seconds is None else min(float(seconds), driver.duration_s)
     if not duration > 0:
         raise ValueError(f"--seconds must be positive, got {seconds!r}")
@@ -186,9 +263,8 @@ def render_interview(patient_id: str, out: str | os.PathLike[str], *, seconds: f
         with VideoWriter(out, fps=fps, size=size, audio=audio_path) as writer:
             for k in range(n_frames):
                 t = k / fps
-                driver.advance_to(t)
                 state = driver.patient_state(t)
-                scene.set_robot(driver.twin.names, driver.twin.joint_angles())
+                scene.set_robot(driver.twin.names, driver.robot_angles(t))
                 face.set_weights(face_module.weights_from_aus({a: state[a] for a in face_module.AU_TO_BLENDSHAPES
                                                                if a in state}))
                 face.set_pose(scene.data, head_yaw=state.get("head_yaw", 0.0),
@@ -198,9 +274,8 @@ def render_interview(patient_id: str, out: str | os.PathLike[str], *, seconds: f
                 scene.forward()
                 views = {camera: scene.render(camera, w, h) for camera, (_, _, w, h) in zip(VIEWS, slots)}
                 if k % max(1, int(fps)) == 0:  # the ledger summary is not free: once a second
-                    wear = driver.twin.wear.summary()["actuators"]
-                    gauges = {name: max((v for v in wear[name]["budget_share"].values() if v is not None), default=0.0)
-                              for name in WEAR_GAUGES}
+                    wear = driver.wear_at(t)
+                    gauges = {name: wear[name] for name in WEAR_GAUGES}
                 info = driver.info_at(t)
                 frame = compose_frame(views, FrameInfo(t_s=t, title=f"patient {patient_id}", wear=gauges, **info),
                                       size=size)
@@ -211,4 +286,4 @@ def render_interview(patient_id: str, out: str | os.PathLike[str], *, seconds: f
         if audio_path:
             audio_path.unlink(missing_ok=True)
     return {"frames": n_frames, "fps": fps, "duration_s": n_frames / fps, "audio": audio_path is not None,
-            "appearance": key, "interview": driver.result}
+            "appearance": key, "interview": driver.result, "driver": driver}

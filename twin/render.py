@@ -332,9 +332,10 @@ def _draw_timeline(p: _Painter, img, info: FrameInfo, x: int, y: int, w: int, h:
             continue
         if kind == "pause":
             p.rect(xs(s0), y + h // 2 - p.px(2), xs(s1), y + h // 2 + p.px(1), "pause")
-        elif kind == "backchannel":
+        elif kind in ("backchannel", "backchannel_late"):  # a late one: the nod landed after the patient resumed
             cx = xs(s0)
-            p.cv2.circle(img, (cx, y + p.px(8)), max(2, p.px(3)), _COLORS["backchannel"], -1, p.cv2.LINE_AA)
+            color = _COLORS["backchannel" if kind == "backchannel" else "bad"]
+            p.cv2.circle(img, (cx, y + p.px(8)), max(2, p.px(3)), color, -1, p.cv2.LINE_AA)
         elif kind in lane:
             y0, y1 = lane[kind]
             p.rect(xs(s0), y0, max(xs(s1), xs(s0) + 1), y1, kind)

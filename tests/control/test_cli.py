@@ -122,6 +122,38 @@ def test_render_writes_a_decodable_deterministic_video(tmp_path, capsys):
     assert "12 frames at 8 fps" in capsys.readouterr().out
 
 
+def test_render_with_a_policy_plays_the_closed_loop_session(tmp_path, capsys):
+    _skip_without_gl()
+    import json
+
+    import imageio.v3 as iio
+
+    from control.video import PolicyDriver
+
+    out = tmp_path / "loop.mp4"
+    assert main(["render", "--patient", "S012", "--policy", "reference", "--seconds", "1.5", "--fps", "8",
+                 "--size", "320x180", "--no-audio", "--out", str(out)]) == 0
+    assert np.stack(list(iio.imiter(out))).shape == (12, 180, 320, 3)
+    session = tmp_path / "loop"
+    result = json.loads((session / "result.json").read_text())
+    assert result["policy"] == "reference" and len(result["steps"]) == 25
+    assert (session / "transcript.md").exists() and (session / "wear.md").exists()
+    assert "closed-loop interview of S012 under reference" in capsys.readouterr().out
+    # The frames pose the robot as the session's twin logged it.
+    driver = PolicyDriver("reference", "S012", seed=0, items=1)
+    k = len(driver._log_t) // 3
+    np.testing.assert_allclose(driver.robot_angles(float(driver._log_t[k])), driver._log_q[k], atol=1e-12)
+    assert driver.duration_s == pytest.approx(driver.item_starts[1][0] + 1.0)
+    assert driver.result["return"] == pytest.approx(result["return"])
+
+
+def test_render_with_an_unusable_policy_fails_clearly(tmp_path, capsys):
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    assert main(["render", "--patient", "S012", "--policy", str(bad), "--out", str(tmp_path / "x.mp4")]) == 2
+    assert "error:" in capsys.readouterr().err and not (tmp_path / "x.mp4").exists()
+
+
 def test_render_without_gl_fails_with_the_clear_error(tmp_path, monkeypatch):
     import twin.render as render
 

@@ -69,3 +69,46 @@ def test_interview_cli_with_a_policy_runs_the_closed_loop(tmp_path, capsys):
     assert result["patient_id"] == "S012" and len(result["steps"]) == 25 and result["policy"] == "reference"
     assert (tmp_path / "wear.md").exists() and "closed-loop return" in capsys.readouterr().out
     assert main(["interview", "--patient", "S012", "--policy", str(tmp_path / "none.pt"), "--out", str(tmp_path)]) == 2
+    transcript = (tmp_path / "transcript.md").read_text()
+    assert transcript.count("**Robot**") >= 25 and "**Patient:**" in transcript
+
+
+def test_session_timeline_is_what_the_twin_and_the_patient_did():
+    from control.env import ITEMS
+
+    session = Session(lambda obs: CHATTY, seed=3, words=True)
+    result = session.run()
+    assert [key for _, key in session.item_starts] == [f"{i.instrument}:{i.number}" for i in ITEMS]
+    patient = sorted((s for s in session.timeline if s[2] in ("patient", "pause")), key=lambda s: s[0])
+    assert all(a[1] <= b[0] + 1e-9 for a, b in zip(patient, patient[1:]))  # one voice, never overlapping itself
+    assert all(s[3] for s in patient if s[2] == "patient")  # every unit has its words
+    nods = [s for s in session.timeline if s[2].startswith("backchannel")]
+    assert len(nods) == len(result["backchannels"])
+    assert sum(s[2] == "backchannel_late" for s in nods) == result["mistimed_backchannels"]
+    pauses = [s for s in patient if s[2] == "pause"]
+    # A nod is placed in a pause of the patient's speech (it starts 0.2 s in, BACKCHANNEL_ONSET_S).
+    assert all(any(p[0] < n[0] < p[1] for p in pauses) for n in nods)
+    starts = np.array([t for t, _ in session.item_starts])
+    assert np.all(np.diff(starts) > 0) and starts[-1] < result["simulated_s"]
+    rapport = [r for _, r in session.rapport_trace]
+    assert len(rapport) == 26 and rapport[-1] == pytest.approx(float(session.core.rapport[0]))
+
+
+def test_answer_bank_words_are_the_answers_the_bank_stores():
+    from control import answer_bank
+    from dialogue.patient import count_syllables
+
+    bank = answer_bank.load()
+    rng = np.random.default_rng(0)
+    cells = [c for c in range(answer_bank.N_CELLS) if bank["most"][c, 0] > 0]
+    for cell in rng.choice(cells, 12, replace=False):
+        i, k, r, h, s = answer_bank.decode_cell(int(cell))
+        assert answer_bank.cell_index(i, k, r, h, s) == cell
+        entry = int(rng.integers(answer_bank.ENTRIES))
+        n_units = int(rng.integers(bank["least"][cell, entry], bank["most"][cell, entry] + 1))
+        units = answer_bank.unit_texts(int(cell), entry, n_units)
+        assert len(units) == n_units
+        assert [min(count_syllables(u), 255) for u in units] == bank["syllables"][cell, entry, n_units - 1,
+                                                                                  :n_units].tolist()
+    with pytest.raises(ValueError, match="units"):
+        answer_bank.unit_texts(int(cells[0]), 0, 99)
