@@ -83,9 +83,29 @@ O_FACE = slice(8, 8 + 3 * WINDOW)
 O_POSE = slice(8 + 3 * WINDOW, 8 + 6 * WINDOW)
 N_O = 8 + 6 * WINDOW
 QUESTION_S = tuple(len(item.text.split()) / 2.5 for item in PHQ8.items + PCLC.items)  # at ROBOT_WORDS_PER_S
-# Life used by a typical item (reference policy, 256 episodes, measured with the surrogate), the
-# unit of the hardware-economy charge.
+# Life used by a typical item (reference policy, 256 episodes, measured with the surrogate).
 WEAR_PER_TYPICAL_ITEM = 1.1e-6
+HARDWARE_METRIC = "hardware_economy"
+
+
+def hardware_economy(wear) -> np.ndarray:
+    """The optional 11th metric: 1 for an item that wears nothing, 0.5 for a typical item's wear,
+    0 at twice that or more (linear, so its weight trades wear against the rest at a fixed rate)."""
+    return np.clip(1.0 - 0.5 * np.asarray(wear, float) / WEAR_PER_TYPICAL_ITEM, 0.0, 1.0)
+
+
+def check_hardware_weight(value):
+    """None (off: the paper's ten metrics) or a weight in [0, 1)."""
+    if value is None:
+        return None
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"hardware_weight must be a number in [0, 1) or None, got {value!r}") from None
+    if not (np.isfinite(value) and 0.0 <= value < 1.0):
+        raise ValueError(f"hardware_weight must be in [0, 1) (the share of the preference given to wear), "
+                         f"got {value!r}")
+    return value
 CLARIFY_WORDS = len("Could you tell me a little more precisely how much that has been the case?".split())
 # Window assumptions (dict observation only): per-sample spread of the gaze-aversion share, and
 # the head-speed split over yaw, pitch, roll (dialogue.patient.HEAD_AXIS_SHARE).
@@ -193,9 +213,10 @@ class InterviewCore:
         # before the patient resumed" (control.session plays the exchange on the twin).
         self.landing = None
         # Wear surrogate (control.wear_surrogate, fitted to closed-loop twin sessions): life used
-        # per item from what the turn did; ``hardware_weight`` > 0 charges it in the reward.
+        # per item from what the turn did. ``hardware_weight`` (None: off) adds the hardware-economy
+        # metric as the 11th entry of the metric vector with that share of the preference.
         self.wear_coef = load_surrogate()
-        self.hardware_weight = 0.0
+        self.hardware_weight = None
 
     # -- episodes -----------------------------------------------------------------------------
 
@@ -306,8 +327,10 @@ class InterviewCore:
         question_s = QUESTION_S[t]
         wear = wear_features(question_s + first["duration"] + c * (CLARIFY_WORDS / 2.5 + second["duration"]),
                              question_s + c * CLARIFY_WORDS / 2.5, bcs, a[:, 4]) @ self.wear_coef
-        if self.hardware_weight > 0.0:  # hardware economy: wear per item relative to a typical item
-            reward = reward - self.hardware_weight * wear / WEAR_PER_TYPICAL_ITEM
+        economy = hardware_economy(wear)
+        if self.hardware_weight is not None:  # w = [(1 - w_hw) w_10, w_hw] over the 11 metrics
+            metrics = np.concatenate([metrics, economy[:, None]], axis=1)
+            reward = (1.0 - self.hardware_weight) * reward + self.hardware_weight * economy
         self.episode_return += reward
         last = {k: np.where(clar.reshape((-1,) + (1,) * (np.ndim(first[k]) - 1)), second[k], first[k])
                 for k in ("onset", "mean_pause", "rate", "speech")}
@@ -315,7 +338,7 @@ class InterviewCore:
         obs, kappa = self._observe({"onset": last["onset"], "pause": last["mean_pause"], "rate": last["rate"],
                                     "confidence": posterior.max(1), "speech": last["speech"]})
         info = {name: metrics[:, k] for k, name in enumerate(METRIC_NAMES)}
-        info.update(metrics=metrics, wasted_wait_s=wasted, overlap_s=overlap, clarification=clar,
+        info.update({HARDWARE_METRIC: economy}, metrics=metrics, wasted_wait_s=wasted, overlap_s=overlap, clarification=clar,
                     interrupted=(first["cut"] > 0) | (clar & (second["cut"] > 0)),
                     response_gap_s=np.where(clar, second["gap"], first["gap"]), rapport=self.rapport.copy(),
                     kappa=kappa, item=t, patient_index=self.patient.copy(), action=a,
@@ -541,11 +564,16 @@ class BatchedInterviewEnv(VectorEnv):
     cohort_seed) plus ``observation`` ("vector" or "dict") and two ablation switches:
     ``drop_rapport_reward`` (TR: w's rapport weight set to 0, the rest renormalised) and
     ``prosody`` (PR off: turn-end cues lose most of their contrast and get noisier, pitch
-    variability reads 0); ``hardware_weight`` charges the wear surrogate's cost of each item
-    (``infos["wear_cost"]``, life used) in the reward, in units of a typical item's wear. ``reset(seed=s)`` seeds sub-env i
-    with ``s + i``; ``reset`` options: ``split``, ``modality_dropout``.
+    variability reads 0); ``hardware_weight`` (None: off; a share w_hw in [0, 1)) adds the
+    hardware-economy metric (``hardware_economy``: the wear surrogate's life used by the item,
+    ``infos["wear_cost"]``, 0.5 for a typical item) as the 11th metric, and the reward becomes
+    ``(1 - w_hw) <w, m_10> + w_hw m_hw``; w_hw is fixed per environment and not observed (a
+    policy is trained for one trade-off; ``ameca-sim tradeoff`` sweeps it). ``reset(seed=s)``
+    seeds sub-env i with ``s + i``; ``reset`` options: ``split``, ``modality_dropout``.
 
-    ``infos`` holds arrays over sub-environments: every metric by name, ``metrics`` (n, 10),
+    ``infos`` holds arrays over sub-environments: every metric by name (and
+    ``hardware_economy``, reported even when it is not rewarded), ``metrics`` (n, 10; 11 with
+    ``hardware_weight``),
     ``wasted_wait_s``, ``overlap_s``, ``clarification``, ``interrupted``, ``response_gap_s``,
     ``rapport``, ``kappa`` (n, 3), ``action``, ``backchannels``, ``good_backchannels``; at the
     step that ends the episodes also ``final_obs``, ``episode_return`` and the screening
@@ -557,15 +585,13 @@ class BatchedInterviewEnv(VectorEnv):
     def __init__(self, num_envs: int = 256, observation: str = "vector", split: str = "train",
                  preference="dirichlet", modality_dropout: float = 0.0, cohort: Cohort | None = None,
                  n_patients: int = 276, cohort_seed: int = 0, drop_rapport_reward: bool = False,
-                 prosody: bool = True, hardware_weight: float = 0.0):
+                 prosody: bool = True, hardware_weight: float | None = None):
         from control.env import _cohort
 
         cohort = cohort if cohort is not None else _cohort(int(n_patients), int(cohort_seed))
         self.core = InterviewCore(num_envs, cohort, observation, split, preference, modality_dropout,
                                   drop_rapport_reward, prosody)
-        if not (np.isfinite(hardware_weight) and hardware_weight >= 0):
-            raise ValueError(f"hardware_weight must be finite and >= 0, got {hardware_weight!r}")
-        self.core.hardware_weight = float(hardware_weight)
+        self.core.hardware_weight = check_hardware_weight(hardware_weight)
         self.num_envs = self.core.n
         self.single_observation_space = observation_space(observation)
         self.single_action_space = spaces.Box(ACTION_LOW.astype(np.float32), ACTION_HIGH.astype(np.float32),

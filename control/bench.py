@@ -104,10 +104,9 @@ def bench_learners(steps: int = 5000, eval_episodes: int = 32, seed: int = 0) ->
 
 def bench_session(seed: int = 0, policy: str = "reference") -> dict:
     """Time of one closed-loop 25-item interview on the twin, no rendering."""
-    from control.session import Session, policy_from
+    from control.session import policy_from
 
-    act, uncertainty, observation = policy_from(policy)
-    session = Session(act, seed=seed, observation=observation, uncertainty=uncertainty)
+    session = policy_from(policy).session(seed=seed)
     result = session.run()
     return {"policy": policy, "seed": seed, "patient": result["patient_id"],
             "interview_simulated_s": round(result["simulated_s"], 1), "interview_wall_s": round(result["wall_s"], 2),

@@ -301,7 +301,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
                         eval_split=args.eval_split, modality_dropout=args.modality_dropout,
                         cf=not args.no_cf, ua=not args.no_turn_manager, tr=not args.no_rapport_reward,
                         xf=not args.late_fusion, pr=not args.no_prosody,
-                        updates_per_transition=args.updates_per_transition)
+                        updates_per_transition=args.updates_per_transition, hardware_weight=args.hardware_weight)
     except ValueError as error:
         print(f"ameca-sim: error: {error}", file=sys.stderr)
         return 2
@@ -312,6 +312,22 @@ def _cmd_train(args: argparse.Namespace) -> int:
         print(f"{name}_last_n: {m[name]['last_n']:.4f}  {name}_delta: {m[name]['delta']:+.4f}")
     print(f"summary: {Path(args.out) / 'summary.json'}")
     return 0
+
+
+def _hardware_weight(text: str) -> float:
+    from control.batched import check_hardware_weight
+
+    try:
+        return check_hardware_weight(float(text))
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def _weights(text: str) -> tuple[float, ...]:
+    weights = tuple(_hardware_weight(x) for x in text.split(","))
+    if len(set(weights)) != len(weights):
+        raise argparse.ArgumentTypeError(f"weights repeat in {text!r}")
+    return weights
 
 
 def _seeds(text: str) -> tuple[int, ...]:
@@ -355,6 +371,25 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
         print(f"ameca-sim: error: {error}", file=sys.stderr)
         return 2
     _print_tables(result["key_outcomes"], result["decision_quality"])
+    return 0
+
+
+def _cmd_tradeoff(args: argparse.Namespace) -> int:
+    from control.experiments import StudyError, tradeoff
+
+    if args.twin_sessions < 0:
+        print("ameca-sim: error: --twin-sessions must be >= 0", file=sys.stderr)
+        return 2
+    try:
+        result = tradeoff(args.out, weights=args.weights, algos=tuple(args.algos.split(",")), seeds=args.seeds,
+                          episodes=args.episodes, eval_every=args.eval_every, jobs=args.jobs, resume=args.resume,
+                          eval_episodes=args.eval_episodes, twin_sessions=args.twin_sessions,
+                          log=lambda line: print(line, flush=True))
+    except (StudyError, ValueError) as error:
+        print(f"ameca-sim: error: {error}", file=sys.stderr)
+        return 2
+    _print_tables(result["table"])
+    print(f"table and figure: {Path(args.out) / 'tradeoff.md'}, {Path(args.out) / 'tradeoff.png'}")
     return 0
 
 
@@ -590,6 +625,9 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--no-rapport-reward", action="store_true", help="ablation TR: rapport dropped from the reward")
     train.add_argument("--late-fusion", action="store_true", help="ablation XF: late concatenation, no transformer")
     train.add_argument("--no-prosody", action="store_true", help="ablation PR: no prosodic turn-end cue")
+    train.add_argument("--hardware-weight", type=_hardware_weight, default=None,
+                       help="w_hw in [0, 1): hardware economy (wear) as an 11th metric with this share of the "
+                            "preference (default: off, the paper's ten metrics)")
     train.set_defaults(func=_cmd_train)
 
     for name, text in (("study", "the three learners over several seeds: tables and figures"),
@@ -607,6 +645,21 @@ def build_parser() -> argparse.ArgumentParser:
         else:
             cmd.add_argument("--algo", choices=("td3", "ppo"), default="td3")
             cmd.set_defaults(func=_cmd_ablate)
+    trade = sub.add_parser("tradeoff", help="each learner trained at several hardware weights: rapport and "
+                                            "coverage against wear per interview")
+    trade.add_argument("--out", required=True)
+    trade.add_argument("--weights", type=_weights, default=(0.0, 0.3, 0.6, 0.9),
+                       help="hardware weights w_hw in [0, 1), comma-separated (default 0,0.3,0.6,0.9)")
+    trade.add_argument("--algos", default="td3,ppo,cem", help="subset of td3,ppo,cem")
+    trade.add_argument("--seeds", type=_seeds, default=(0,))
+    trade.add_argument("--episodes", type=_positive_int, default=1000)
+    trade.add_argument("--eval-every", type=_positive_int, default=100)
+    trade.add_argument("--eval-episodes", type=_positive_int, default=256)
+    trade.add_argument("--twin-sessions", type=int, default=2,
+                       help="closed-loop twin interviews per policy to check the wear surrogate (0: none)")
+    trade.add_argument("--jobs", type=_positive_int, default=2)
+    trade.add_argument("--resume", action="store_true", help="keep finished runs, redo the rest")
+    trade.set_defaults(func=_cmd_tradeoff)
     robust = sub.add_parser("robustness", help="a finished study's policies under dropout, held-out patients, cutpoints")
     robust.add_argument("--study", required=True, help="the folder of a finished `ameca-sim study`")
     robust.add_argument("--out", default=None, help="default: the study folder")

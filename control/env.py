@@ -151,6 +151,9 @@ class AmecaInterviewEnv(gym.Env):
         modality_dropout: p in [0, 1]; at each step each of audio / face / pose is dropped with
             probability p: its features are 0 and ``info["kappa"][modality]`` is 0 (1 otherwise).
         cohort: a ``Cohort`` to draw from (default ``generate_cohort(n_patients, cohort_seed)``).
+        hardware_weight: None (default, the ten metrics above) or w_hw in [0, 1): an 11th metric,
+            hardware economy (1 - 0.5 x the item's wear surrogate / a typical item's, clipped to
+            [0, 1]), and ``r_t = (1 - w_hw) <w, m_t> + w_hw m_hw``; fast engine only.
         reset options: ``{"split": ..., "modality_dropout": ..., "patient_id": ...}`` override
         the arguments for that episode.
 
@@ -164,7 +167,7 @@ class AmecaInterviewEnv(gym.Env):
 
     def __init__(self, split: str = "train", preference="dirichlet", modality_dropout: float = 0.0,
                  cohort: Cohort | None = None, n_patients: int = 276, cohort_seed: int = 0,
-                 engine: str = "fast", observation: str = "vector") -> None:
+                 engine: str = "fast", observation: str = "vector", hardware_weight: float | None = None) -> None:
         super().__init__()
         self.cohort = cohort if cohort is not None else _cohort(int(n_patients), int(cohort_seed))
         self.split = self._check_split(split)
@@ -178,12 +181,15 @@ class AmecaInterviewEnv(gym.Env):
         self.observation = observation
         self._core = None
         if engine == "fast":
-            from control.batched import InterviewCore
+            from control.batched import InterviewCore, check_hardware_weight
 
             self._core = InterviewCore(1, self.cohort, observation, split, preference, modality_dropout)
+            self._core.hardware_weight = check_hardware_weight(hardware_weight)
             self._core_seeded = False
         elif observation != "vector":
             raise ValueError("the text engine produces the vector observation only; use engine='fast' for 'dict'")
+        elif hardware_weight is not None:
+            raise ValueError("hardware_weight needs the wear surrogate of the fast engine; use engine='fast'")
         self._pools = {"train": self.cohort.train(), "heldout": self.cohort.heldout()}
         self.patient = None
         self.agent: PatientAgent | None = None
@@ -347,7 +353,8 @@ class AmecaInterviewEnv(gym.Env):
                     rapport=float(raw["rapport"][0]), kappa=self._kappa(raw["kappa"][0]),
                     item=f"{ITEMS[self.t - 1].instrument}:{ITEMS[self.t - 1].number}", patient_id=self.patient.id,
                     action=raw["action"][0].copy(), backchannels=int(raw["backchannels"][0]),
-                    good_backchannels=int(raw["good_backchannels"][0]))
+                    good_backchannels=int(raw["good_backchannels"][0]), wear_cost=float(raw["wear_cost"][0]),
+                    hardware_economy=float(raw["hardware_economy"][0]))
         if terminated:
             info["screening"] = {
                 name: {"map_total": int(raw[f"{name}_map_total"][0]), "true_total": int(raw[f"{name}_true_total"][0]),

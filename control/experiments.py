@@ -74,8 +74,9 @@ def _finished(run_dir: Path, cfg: RunConfig) -> bool:
         raise StudyError(f"{run_dir} has an unreadable config.json or summary.json ({error}); "
                          "delete that run folder to redo it") from None
     expected = json.loads(json.dumps(asdict(cfg), default=str))
-    if saved != expected:
-        changed = sorted(k for k in expected if saved.get(k) != expected[k])
+    # A field added since the run was made reads as its default (None) in the older config.
+    changed = sorted(k for k in set(expected) | set(saved) if saved.get(k) != expected.get(k))
+    if changed:
         raise StudyError(f"{run_dir} was made with a different configuration (differs in {changed}); "
                          "use another --out or delete it")
     return True
@@ -416,3 +417,149 @@ def robustness(study_dir: str | Path, out: str | Path | None = None, episodes: i
                                                                       if not c.startswith("_")}
                                                                   for g, r in results.items()}}, indent=2))
     return {"returns": returns, "cutpoints": screening, "ranking": ranking, "results": results}
+
+
+# --- the wear / rapport trade-off ------------------------------------------------------------------
+
+TRADEOFF_WEIGHTS = (0.0, 0.3, 0.6, 0.9)
+
+
+def _tradeoff_episodes(act, observation: str, episodes: int, seed: int, hardware_weight: float,
+                       manager=None, uncertainty=None) -> dict[str, np.ndarray]:
+    """Per episode: mean rapport and coverage over the 25 items, the wear surrogate's life used
+    by the interview, and the return under the run's 11-metric reward."""
+    from control.batched import BatchedInterviewEnv
+    from control.train import ManagedEnv
+
+    env = BatchedInterviewEnv(episodes, observation=observation, hardware_weight=hardware_weight)
+    run_env = ManagedEnv(env, manager, uncertainty) if manager is not None else env
+    obs, _ = run_env.reset(seed=seed)
+    out = {k: np.zeros(episodes) for k in ("rapport", "coverage", "wear", "return")}
+    for _ in range(25):
+        obs, reward, _, _, info = run_env.step(act(obs))
+        out["rapport"] += info["rapport"] / 25
+        out["coverage"] += info["coverage"] / 25
+        out["wear"] += info["wear_cost"]
+        out["return"] += reward
+    return out
+
+
+def _twin_wear(controller, sessions: int, seed: int) -> float:
+    """Mean life used per closed-loop interview on the nominal twin (the surrogate's check)."""
+    used = []
+    for k in range(sessions):
+        result = controller.session(seed=seed + k).run()
+        used.append(sum(step["life_used"] for step in result["steps"]))
+    return float(np.mean(used))
+
+
+def tradeoff(out: str | Path, weights=TRADEOFF_WEIGHTS, algos=ALGOS, seeds=(0,), episodes: int = 1000,
+             eval_every: int = 100, jobs: int = 2, resume: bool = False, eval_episodes: int = 256,
+             twin_sessions: int = 2, seed: int = 7, log: Callable[[str], None] | None = None) -> dict:
+    """Each learner trained at each hardware weight w_hw (the share of the preference given to
+    the hardware-economy metric), then its final policy evaluated on the same ``eval_episodes``
+    patients-episodes: rapport and coverage against wear per interview (the surrogate, and the
+    twin over ``twin_sessions`` closed-loop interviews per run). The rule and reference policies
+    are the fixed points of comparison. Writes ``tradeoff.{md,csv,tex}``, ``tradeoff.png`` and
+    ``tradeoff.json``."""
+    from control.reference import reference_action
+    from control.session import policy_from
+    from control.train import load_learner
+    from control.turn_manager import TurnManager
+    from dialogue.turns import RULE_ACTION
+
+    out = Path(out)
+    weights = [float(w) for w in weights]
+    from control.batched import check_hardware_weight
+
+    for w in weights:
+        check_hardware_weight(w)
+    for algo in algos:
+        if algo not in ALGOS:
+            raise StudyError(f"unknown learner {algo!r}; use {ALGOS}")
+    runs = {}
+    for algo in algos:
+        for w in weights:
+            for s in seeds:
+                cfg = RunConfig(algo=algo, seed=int(s), episodes=int(episodes), eval_every=int(eval_every),
+                                hardware_weight=w)
+                runs[run_name(cfg, f"hw{w:g}")] = cfg
+    summaries = run_all(runs, out, jobs, resume, log)
+    points: dict[str, dict[float, list[dict]]] = {}
+    for name, cfg in runs.items():
+        path = out / "runs" / name / "final.pt"
+        learner = load_learner(path)
+        observation = "vector" if cfg.algo == "cem" else cfg.observation
+        ev = _tradeoff_episodes(lambda obs, learner=learner: learner.act(obs, explore=False), observation,
+                                eval_episodes, seed,
+                                cfg.hardware_weight, TurnManager(enabled=cfg.ua), learner.uncertainty)
+        point = {k: float(v.mean()) for k, v in ev.items()}
+        if twin_sessions > 0:
+            point["twin_wear"] = _twin_wear(policy_from(str(path)), twin_sessions, seed)
+        points.setdefault(cfg.algo.upper(), {}).setdefault(cfg.hardware_weight, []).append(point)
+        if log:
+            log(f"tradeoff: {name} evaluated (wear {1e6 * point['wear']:.1f} ppm per interview, "
+                f"rapport {point['rapport']:.3f})")
+    rule = RULE_ACTION.to_array()
+    baselines = {}
+    for label, act in (("rule", lambda obs: np.tile(rule, (len(obs), 1))), ("reference", reference_action)):
+        ev = _tradeoff_episodes(act, "vector", eval_episodes, seed, 0.0)
+        point = {k: float(v.mean()) for k, v in ev.items()}
+        if twin_sessions > 0:
+            point["twin_wear"] = _twin_wear(policy_from(label), twin_sessions, seed)
+        baselines[label] = point
+
+    header = ["Method", "w_hw", "Seeds", "Rapport", "Coverage", "Wear / interview (ppm, surrogate)"]
+    if twin_sessions > 0:
+        header.append(f"Wear / interview (ppm, twin, {twin_sessions} sessions)")
+    header.append("Return (its own reward)")
+
+    def cells(pts: list[dict]) -> list[str]:
+        row = [_fmt(*mean_ci([p["rapport"] for p in pts])), _fmt(*mean_ci([p["coverage"] for p in pts])),
+               _fmt(*mean_ci([1e6 * p["wear"] for p in pts]), digits=2)]
+        if twin_sessions > 0:
+            row.append(_fmt(*mean_ci([1e6 * p["twin_wear"] for p in pts]), digits=2))
+        return row + [_fmt(*mean_ci([p["return"] for p in pts]))]
+
+    rows = [[algo, f"{w:g}", str(len(pts))] + cells(pts) for algo, by_w in points.items() for w, pts in by_w.items()]
+    rows += [[label, "-", "-"] + cells([p]) for label, p in baselines.items()]
+    table = Table(f"Wear against rapport and coverage: each learner trained at hardware weight w_hw, "
+                  f"{episodes} episodes; final policies on the same {eval_episodes} episodes; wear = life used "
+                  f"per interview in parts per million, summed over the actuators (mean ± 95 % CI across seeds)",
+                  header, rows)
+    table.write(out, "tradeoff")
+    _tradeoff_figure(points, baselines, out / "tradeoff.png")
+    atomic_write_text(out / "tradeoff.json", json.dumps(
+        {"weights": weights, "episodes": episodes, "eval_episodes": eval_episodes, "seed": seed,
+         "twin_sessions": twin_sessions, "points": {a: {f"{w:g}": p for w, p in by_w.items()}
+                                                    for a, by_w in points.items()},
+         "baselines": baselines}, indent=2))
+    timing = {n: s["wall_s"] for n, s in summaries.items()}
+    atomic_write_text(out / "timing.json", json.dumps(timing, indent=2))
+    return {"table": table, "points": points, "baselines": baselines, "summaries": summaries}
+
+
+def _tradeoff_figure(points: dict, baselines: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for ax, metric in zip(axes, ("rapport", "coverage")):
+        for algo, by_w in points.items():
+            ws = sorted(by_w)
+            x = [np.mean([1e6 * p["wear"] for p in by_w[w]]) for w in ws]
+            y = [np.mean([p[metric] for p in by_w[w]]) for w in ws]
+            line, = ax.plot(x, y, marker="o", label=algo)
+            for xi, yi, w in zip(x, y, ws):
+                ax.annotate(f"{w:g}", (xi, yi), textcoords="offset points", xytext=(4, 4), fontsize=7,
+                            color=line.get_color())
+        for (label, p), marker in zip(baselines.items(), ("s", "D")):
+            ax.plot(1e6 * p["wear"], p[metric], marker, color="0.2", label=label)
+        ax.set(xlabel="wear per interview (ppm of service life, surrogate)", ylabel=f"{metric} (mean over items)",
+               title=f"{metric.capitalize()} against wear (labels: w_hw)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    atomic_save_figure(fig, path)

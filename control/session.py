@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 
@@ -224,22 +225,46 @@ class Session:
                 "wear": self.twin.wear.summary()}
 
 
-def policy_from(spec: str, observation: str = "vector"):
-    """``"reference"``, ``"rule"`` or a learner checkpoint -> (policy, uncertainty, observation)."""
+class Controller(NamedTuple):
+    """What drives a session: the policy, its uncertainty (for the turn manager's backchannels),
+    the observation layout it reads and the turn manager it was trained behind (None: none)."""
+
+    act: Callable
+    uncertainty: Callable | None
+    observation: str
+    manager: object | None
+
+    def session(self, **kwargs) -> Session:
+        return Session(self.act, observation=self.observation, uncertainty=self.uncertainty,
+                       turn_manager=self.manager, **kwargs)
+
+
+def policy_from(spec: str, observation: str = "vector") -> Controller:
+    """``"reference"``, ``"rule"`` or a learner checkpoint -> its ``Controller``. A learner acts
+    behind the turn manager, as in training (``ua`` of the run's config.json beside the
+    checkpoint; on when there is none); the reference and rule policies act alone."""
     from control.reference import reference_action
     from dialogue.turns import RULE_ACTION
 
     if spec == "reference":
-        return reference_action, None, observation
+        return Controller(reference_action, None, observation, None)
     if spec == "rule":
         rule = RULE_ACTION.to_array()
-        return (lambda obs: rule), None, observation
+        return Controller(lambda obs: rule, None, observation, None)
+    import json
+    from pathlib import Path
+
     from control.train import load_learner
+    from control.turn_manager import TurnManager
 
     learner = load_learner(spec)
     kind = getattr(learner, "observation", None) or getattr(learner.config, "observation", "vector")
     kind = kind if kind in ("vector", "dict") else "vector"
-    return (lambda obs: learner.act(obs, explore=False)), learner.uncertainty, kind
+    try:
+        ua = bool(json.loads((Path(spec).parent / "config.json").read_text())["run"].get("ua", True))
+    except (OSError, ValueError, KeyError, TypeError):
+        ua = True
+    return Controller(lambda obs: learner.act(obs, explore=False), learner.uncertainty, kind, TurnManager(enabled=ua))
 
 
 def transcript_markdown(session: Session) -> str:
@@ -274,9 +299,7 @@ def transcript_markdown(session: Session) -> str:
 
 def run_session_to_dir(policy: str, out, seed: int = 0, patient_id: str | None = None) -> dict:
     """One closed-loop interview with ``policy`` written into ``out`` (see ``write_session``)."""
-    act, uncertainty, observation = policy_from(policy)
-    session = Session(act, seed=seed, patient_id=patient_id, observation=observation, uncertainty=uncertainty,
-                      words=True)
+    session = policy_from(policy).session(seed=seed, patient_id=patient_id, words=True)
     return write_session(session, session.run(), policy, out)
 
 

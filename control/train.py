@@ -64,6 +64,9 @@ class RunConfig:
     # TD3's sigmoid actor saturates at the box corners on this problem (measured: dict layout,
     # 800 episodes, evaluation return 18.29 stuck at the bounds without, 20.02 with 0.01).
     saturation_penalty: float = 0.01
+    # None: the paper's ten metrics; w_hw in [0, 1): hardware economy as the 11th metric with that
+    # share of the preference (control.batched.BatchedInterviewEnv), in training and evaluation.
+    hardware_weight: float | None = None
     learner: dict = field(default_factory=dict)  # extra learner config fields by name
 
     def __post_init__(self):
@@ -73,6 +76,9 @@ class RunConfig:
             raise ValueError("episodes, envs, eval_every and eval_envs must be >= 1")
         if self.eval_split not in ("train", "heldout"):
             raise ValueError(f"eval_split must be 'train' or 'heldout', got {self.eval_split!r}")
+        from control.batched import check_hardware_weight
+
+        check_hardware_weight(self.hardware_weight)
 
 
 def _csv_text(rows: list[dict]) -> str:
@@ -88,8 +94,11 @@ def _csv_text(rows: list[dict]) -> str:
 
 def env_options(cfg: RunConfig) -> dict:
     """Keyword arguments of ``BatchedInterviewEnv`` for this run."""
-    return {"observation": "vector" if cfg.algo == "cem" else cfg.observation,
-            "modality_dropout": cfg.modality_dropout, "drop_rapport_reward": not cfg.tr, "prosody": cfg.pr}
+    options = {"observation": "vector" if cfg.algo == "cem" else cfg.observation,
+               "modality_dropout": cfg.modality_dropout, "drop_rapport_reward": not cfg.tr, "prosody": cfg.pr}
+    if cfg.hardware_weight is not None:
+        options["hardware_weight"] = cfg.hardware_weight
+    return options
 
 
 def make_learner(cfg: RunConfig, observation_space, low, high):
@@ -180,7 +189,8 @@ def evaluate_round(learner, env, seed: int, manager=None) -> list[dict]:
         row = {"t": t + 1, "reward": float(np.mean(reward))}
         row.update({name: float(np.mean(info[name])) for name in METRIC_NAMES})
         row.update(wasted_wait_s=float(np.mean(info["wasted_wait_s"])), overlap_s=float(np.mean(info["overlap_s"])),
-                   clarification_rate=float(np.mean(info["clarification"])))
+                   clarification_rate=float(np.mean(info["clarification"])),
+                   wear_cost=float(np.mean(info["wear_cost"])), hardware_economy=float(np.mean(info["hardware_economy"])))
         if terminated.any():
             row.update(phq8_correct=float(np.mean(info["phq8_correct"])),
                        pclc_correct=float(np.mean(info["pclc_correct"])),

@@ -2,12 +2,12 @@
 pass / fail thresholds.
 
 Each trial draws a head from the randomisation ranges (``twin.transfer.randomised_twin``: per
-actuator gain, damping, armature and friction; one command delay; encoder noise) and runs the
-same patient and seed as a nominal-head session. Per trial: the worst joint's tracking error
-(RMS, deg), the final gaze error (deg), the backchannel timing error (median |landing latency -
-nominal landing latency|, s), the metric degradation (1 - return / nominal return) and the
-shortest projected service interval (h). Thresholds (defaults below, or a JSON file) decide
-pass / fail per trial and criterion.
+actuator gain, damping, armature, friction and backlash; one command delay; encoder noise) and
+runs the same patient and seed as a nominal-head session. Per trial: the worst joint's tracking
+error (RMS, deg), the final gaze error (deg), the backchannel timing error (median |landing
+latency - nominal landing latency|, s), the metric degradation (1 - return / nominal return) and
+the shortest projected service interval (h), with the drawn delay, noise and backlash.
+Thresholds (defaults below, or a JSON file) decide pass / fail per trial and criterion.
 """
 
 from __future__ import annotations
@@ -47,21 +47,20 @@ def _latencies(result: dict) -> np.ndarray:
 
 
 def transfer(policy: str, trials: int, out, ranges=None, thresholds=None, seed: int = 0, log=None) -> dict:
-    from control.session import PATIENT_EYES, Session, policy_from
+    from control.session import PATIENT_EYES, policy_from
     from twin.transfer import load_ranges, randomised_twin
 
     if trials < 1:
         raise ValueError(f"trials must be >= 1, got {trials}")
     ranges, limits = load_ranges(ranges), load_thresholds(thresholds)
-    act, uncertainty, observation = policy_from(policy)
+    controller = policy_from(policy)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     for k in range(trials):
-        nominal = Session(act, seed=seed + k, observation=observation, uncertainty=uncertainty).run()
+        nominal = controller.session(seed=seed + k).run()
         twin, drawn, noise = randomised_twin(ranges, np.random.default_rng([seed, k]), seed=seed + k)
-        session = Session(act, seed=seed + k, observation=observation, uncertainty=uncertainty, twin=twin,
-                          sensor_noise_rad=noise)
+        session = controller.session(seed=seed + k, twin=twin, sensor_noise_rad=noise)
         result = session.run()
         base, lat = _latencies(nominal), _latencies(result)
         timing = float(np.median(np.abs(lat - np.median(base)))) if lat.size and base.size else 0.0
@@ -72,7 +71,8 @@ def transfer(policy: str, trials: int, out, ranges=None, thresholds=None, seed: 
                "return_degradation": 1.0 - result["return"] / nominal["return"],
                "min_service_interval_h": interval if interval is not None else float("inf"),
                "mistimed_backchannels": result["mistimed_backchannels"], "nominal_mistimed": nominal["mistimed_backchannels"],
-               "delay_s": drawn["delay_s"], "sensor_noise_rad": noise}
+               "delay_s": drawn["delay_s"], "sensor_noise_rad": noise,
+               "backlash_rad": dict(zip(twin.names, drawn["backlash_rad"]))}
         row["pass"] = {key: (row[key] >= limit if key in HIGHER_IS_BETTER else row[key] <= limit)
                        for key, limit in limits.items()}
         row["passed"] = all(row["pass"].values())

@@ -179,12 +179,10 @@ class PolicyDriver(_Driver):
 
     def __init__(self, policy: str, patient_id: str, seed: int = 0, items: int | None = 2,
                  log_hz: float = 50.0) -> None:
-        from control.session import Session, policy_from
+        from control.session import policy_from
 
-        act, uncertainty, observation = policy_from(policy)
         self.twin = Twin.create(seed=seed, log_hz=log_hz)
-        session = Session(act, seed=seed, patient_id=patient_id, observation=observation,
-                          uncertainty=uncertainty, twin=self.twin, words=True)
+        session = policy_from(policy).session(seed=seed, patient_id=patient_id, twin=self.twin, words=True)
         self.session = session
         self.result = session.run()
         self.patient = session.cohort.get(patient_id)

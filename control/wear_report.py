@@ -30,14 +30,14 @@ def _label(spec: str) -> str:
 
 def policy_wear(spec: str, patients: int, seed: int = 0) -> dict:
     """Interview ``patients`` patients with policy ``spec`` on one nominal twin; the ledger summary."""
-    from control.session import Session, policy_from
+    from control.session import policy_from
     from twin.runtime import Twin
 
-    act, uncertainty, observation = policy_from(spec)
+    controller = policy_from(spec)
     twin = Twin.create(seed=seed, log_hz=None)
     results = []
     for k in range(patients):
-        results.append(Session(act, seed=seed + k, observation=observation, twin=twin, uncertainty=uncertainty).run())
+        results.append(controller.session(seed=seed + k, twin=twin).run())
     summary = twin.wear.summary()
     summary["interviews"] = [{"patient": r["patient_id"], "return": r["return"], "backchannels": len(r["backchannels"]),
                               "mistimed_backchannels": r["mistimed_backchannels"]} for r in results]

@@ -4,7 +4,8 @@ Physics runs at the model's timestep (500 Hz); references are planned at ``contr
 (100 Hz) and held for the physics steps in between. Each servo gets the reference plus a
 model-based feed-forward (velocity, inertia and gravity), as servo drives with feed-forward
 gains do, folded into its position setpoint. References always stay inside the joint's soft
-range; the setpoint offset is the servo's, not a joint command.
+range; the setpoint offset is the servo's, not a joint command. A command delay and gear
+backlash (sim-to-real randomisation) act on that setpoint on its way to the servo.
 """
 
 from __future__ import annotations
@@ -146,6 +147,8 @@ class Twin:
         self.layers["base"][:] = self.reference
 
         self._delay: np.ndarray | None = None  # ring buffer of servo setpoints when a delay is set
+        self.backlash = np.zeros(n)  # total gear play per actuator (rad)
+        self._play_x: np.ndarray | None = None  # setpoint before the gear play, when backlash is set
         self._commands: list[tuple[float, int, bh.Command]] = []
         self._keyframes: list[tuple[float, int, Keyframe]] = []
         self._seq = itertools.count()
@@ -173,7 +176,44 @@ class Twin:
         ticks = int(ticks)
         if ticks < 0:
             raise ValueError(f"command delay must be >= 0 ticks, got {ticks}")
-        self._delay = None if ticks == 0 else np.tile(np.array(self._v_ctrl), (ticks + 1, 1))
+        last = self._v_ctrl if self._play_x is None else self._play_x
+        self._delay = None if ticks == 0 else np.tile(np.array(last), (ticks + 1, 1))
+
+    def set_backlash(self, rad) -> None:
+        """Gear backlash: ``rad`` of total play (one value, or one per actuator) between the
+        servo setpoint and what the joint's servo tracks (sim-to-real randomisation).
+
+        A play operator: the gear output y follows the setpoint x only once |x - y| exceeds
+        half the play, y = clip(y, x - b/2, x + b/2) each tick, so after a reversal the joint
+        waits until the command has crossed the gap and then trails it by b/2. 0 turns it off."""
+        n = len(self.names)
+        try:
+            b = np.array(rad, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"backlash must be a number or {n} numbers (rad), got {rad!r}") from None
+        if b.ndim == 0:
+            b = np.full(n, float(b))
+        if b.shape != (n,):
+            raise ValueError(f"backlash must be one value or {n} (one per actuator), got shape {b.shape}")
+        bad = ~(np.isfinite(b) & (b >= 0))
+        if bad.any():
+            i = int(np.argmax(bad))
+            where = "" if np.ndim(rad) == 0 else f" for {self.names[i]}"
+            raise ValueError(f"backlash must be finite and >= 0 rad, got {float(b[i])}{where}")
+        self.backlash = b
+        if not b.any():
+            self._play_x = None  # off: the setpoint goes straight to the servos again
+            return
+        if self._play_x is None:
+            # The gear starts engaged where the servo is now: switching it on causes no jump.
+            self._play_x = np.array(self._v_ctrl)
+        self._play_half = 0.5 * b
+        self._play_tmp = np.empty(n)
+        # The output stays between its last value and the setpoint, so it never leaves the span
+        # the setpoints have covered; clipped to the joint range as well. Joints without play
+        # are left unclipped so that they get exactly the setpoint, as without backlash.
+        self._play_lo = np.where(b > 0, self.limits["lo"], -np.inf)
+        self._play_hi = np.where(b > 0, self.limits["hi"], np.inf)
 
     # -- construction -----------------------------------------------------------------------
 
@@ -283,11 +323,19 @@ class Twin:
                 x[3:6, group.slice] = group.state
         x[6] = self._v_bias
         np.multiply(self._servo_gain, x, out=self._servo_terms)
+        setpoint = self._v_ctrl if self._play_x is None else self._play_x
         if self._delay is None:
-            self._servo_terms.sum(axis=0, out=self._v_ctrl)
+            self._servo_terms.sum(axis=0, out=setpoint)
         else:  # transport delay: the servo gets the setpoint computed len - 1 ticks ago
             self._delay[self.tick % len(self._delay)] = self._servo_terms.sum(axis=0)
-            self._v_ctrl[:] = self._delay[(self.tick + 1) % len(self._delay)]
+            setpoint[:] = self._delay[(self.tick + 1) % len(self._delay)]
+        if self._play_x is not None:
+            # Gear play; ctrl itself holds the gear output between ticks (nothing else writes it).
+            y, tmp, half = self._v_ctrl, self._play_tmp, self._play_half
+            np.maximum(y, np.subtract(setpoint, half, out=tmp), out=y)
+            np.minimum(y, np.add(setpoint, half, out=tmp), out=y)
+            np.maximum(y, self._play_lo, out=y)
+            np.minimum(y, self._play_hi, out=y)
         mujoco.mj_step(self.model, self.data, nstep=self.substeps)
         self.tick += 1
         self._record()

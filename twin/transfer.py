@@ -207,7 +207,10 @@ def identify(log: JointLog, model_path: str | Path | None = None, initial: Actua
 # up to 5 % of the rated torque as Coulomb friction, 0-30 ms of transport delay, encoder noise
 # up to 0.5 mrad). A user file overrides any of them: {"gain_scale": [0.7, 1.3], ...}.
 DEFAULT_RANGES = {"gain_scale": (0.7, 1.3), "damping_scale": (0.7, 1.3), "armature_scale": (0.7, 1.3),
-                  "friction_share": (0.0, 0.05), "delay_s": (0.0, 0.03), "sensor_noise_rad": (0.0, 5e-4)}
+                  "friction_share": (0.0, 0.05), "delay_s": (0.0, 0.03), "sensor_noise_rad": (0.0, 5e-4),
+                  # Total gear play per actuator, 0-0.23 deg: assumed, typical of small harmonic /
+                  # planetary servo gearboxes (not measured on Ameca).
+                  "backlash_rad": (0.0, 0.004)}
 
 
 def load_ranges(path: str | Path | None) -> dict[str, tuple[float, float]]:
@@ -227,7 +230,8 @@ def load_ranges(path: str | Path | None) -> dict[str, tuple[float, float]]:
     for key, value in raw.items():
         if key not in DEFAULT_RANGES:
             raise ValueError(f"{path}: unknown randomisation {key!r}; use {sorted(DEFAULT_RANGES)}")
-        if (not isinstance(value, list) or len(value) != 2 or not all(isinstance(v, (int, float)) for v in value)
+        if (not isinstance(value, list) or len(value) != 2
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
                 or not all(math.isfinite(v) for v in value) or value[0] > value[1] or value[0] < 0):
             raise ValueError(f"{path}: {key} must be [low, high] with 0 <= low <= high, got {value!r}")
         ranges[key] = (float(value[0]), float(value[1]))
@@ -235,8 +239,9 @@ def load_ranges(path: str | Path | None) -> dict[str, tuple[float, float]]:
 
 
 def randomised_twin(ranges: dict, rng: np.random.Generator, seed: int = 0):
-    """A twin whose every actuator has its own gain, damping, armature and friction drawn from
-    ``ranges``, with one command delay; returns (twin, the drawn values, the sensor noise SD)."""
+    """A twin whose every actuator has its own gain, damping, armature, friction and backlash
+    drawn from ``ranges``, with one command delay; returns (twin, the drawn values, the sensor
+    noise SD)."""
     from twin.runtime import Twin
     from twin.specs import load_specs
 
@@ -262,6 +267,10 @@ def randomised_twin(ranges: dict, rng: np.random.Generator, seed: int = 0):
     delay = float(draw("delay_s"))
     twin.set_command_delay(round(delay / twin.dt_tick))
     noise = float(draw("sensor_noise_rad"))
+    # Drawn last so that the other parameters keep the draws they had before backlash existed.
+    backlash = draw("backlash_rad", n)
+    twin.set_backlash(backlash)
     drawn = {"gain_scale": gain.tolist(), "damping_scale": damping.tolist(), "armature_scale": armature.tolist(),
-             "friction_share": friction.tolist(), "delay_s": delay, "sensor_noise_rad": noise}
+             "friction_share": friction.tolist(), "delay_s": delay, "sensor_noise_rad": noise,
+             "backlash_rad": backlash.tolist()}
     return twin, drawn, noise

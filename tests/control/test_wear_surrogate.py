@@ -1,5 +1,5 @@
 """The wear surrogate: fitted to closed-loop twin sessions, it predicts held-out items; the
-environment reports its cost per item and can charge it in the reward."""
+environment reports its cost per item and can reward hardware economy as an 11th metric."""
 
 from __future__ import annotations
 
@@ -17,13 +17,26 @@ def test_surrogate_fits_twin_sessions_and_predicts_held_out_ones():
     assert result["coefficients"]["duration_s"] > 0
 
 
-def test_env_reports_wear_and_charges_it_when_asked():
-    plain, charged = BatchedInterviewEnv(16), BatchedInterviewEnv(16, hardware_weight=0.5)
-    o1, _ = plain.reset(seed=3)
-    o2, _ = charged.reset(seed=3)
-    _, r1, _, _, i1 = plain.step(reference_action(o1))
-    _, r2, _, _, i2 = charged.step(reference_action(o2))
-    assert np.all(i1["wear_cost"] > 0)
-    np.testing.assert_allclose(r1 - r2, 0.5 * i1["wear_cost"] / WEAR_PER_TYPICAL_ITEM)
-    with pytest.raises(ValueError, match="hardware_weight"):
-        BatchedInterviewEnv(2, hardware_weight=-1.0)
+def test_hardware_economy_is_the_eleventh_metric_with_its_share_of_the_preference():
+    plain, off, traded = BatchedInterviewEnv(16), BatchedInterviewEnv(16, hardware_weight=0.0), \
+        BatchedInterviewEnv(16, hardware_weight=0.3)
+    obs = [env.reset(seed=3)[0] for env in (plain, off, traded)]
+    np.testing.assert_array_equal(obs[0], obs[2])  # w_hw is not observed: the same patients and w
+    (_, r0, _, _, i0), (_, r1, _, _, i1), (_, r2, _, _, i2) = (env.step(reference_action(o))
+                                                                for env, o in zip((plain, off, traded), obs))
+    assert np.all(i0["wear_cost"] > 0) and i0["metrics"].shape == (16, 10) and i2["metrics"].shape == (16, 11)
+    economy = np.clip(1.0 - 0.5 * i0["wear_cost"] / WEAR_PER_TYPICAL_ITEM, 0.0, 1.0)
+    np.testing.assert_allclose(i2["metrics"][:, 10], economy)
+    np.testing.assert_allclose(i0["hardware_economy"], economy)  # reported when not rewarded too
+    np.testing.assert_array_equal(r0, r1)  # weight 0: the paper's reward, bit for bit
+    np.testing.assert_allclose(r2, 0.7 * r0 + 0.3 * economy)
+    np.testing.assert_array_equal(i0["metrics"], i2["metrics"][:, :10])
+    # A slower turn costs more wear time: the hardware metric falls.
+    slow = reference_action(obs[0]).copy()
+    slow[:, 0] = 24.0
+    env = BatchedInterviewEnv(16, hardware_weight=0.3)
+    env.reset(seed=3)
+    assert env.step(slow)[4]["hardware_economy"].mean() < economy.mean()
+    for bad in (-0.1, 1.0, float("nan"), "x"):
+        with pytest.raises(ValueError, match="hardware_weight"):
+            BatchedInterviewEnv(2, hardware_weight=bad)

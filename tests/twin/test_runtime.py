@@ -140,3 +140,111 @@ def test_bad_commands_raise_clear_errors(model):
         twin.schedule(bh.Nod(0.0, 0.1, 2, math.inf))
     with pytest.raises(ValueError, match="seconds must be finite"):
         twin.run(math.nan)
+
+
+def _settle(twin, actuator, target, seconds=1.5):
+    """Move ``actuator`` to ``target`` and run; per tick the setpoint computed, the one the
+    servo got (after the gear play) and the joint angle."""
+    i = twin.index[actuator]
+    twin.schedule(bh.SetJoint(twin.time, actuator, target))
+    rows = []
+    for _ in range(round(seconds / twin.dt_tick)):
+        twin.step()
+        rows.append((twin._play_x[i], twin.data.ctrl[twin._act][i], twin.joint_angles()[i]))
+    return np.array(rows).T
+
+
+def test_backlash_is_a_play_between_setpoint_and_servo(model):
+    b, half = 0.02, 0.01
+    twin = make_twin(model)
+    twin.set_backlash(b)
+    np.testing.assert_array_equal(twin.backlash, np.full(len(twin.names), b))
+    # Approached from below, the gear output trails the command by half the play (the furthest
+    # setpoint, feed-forward overshoot included, less b/2).
+    x, ctrl, q = _settle(twin, "neck_yaw", 0.1)
+    assert ctrl[-1] == pytest.approx(x.max() - half, abs=1e-12)
+    assert ctrl[-1] == pytest.approx(0.1 - half, abs=2e-3) and q[-1] == pytest.approx(ctrl[-1], abs=2e-4)
+    # A reversal smaller than the play only crosses the gap: the servo target and joint stay put.
+    held = ctrl[-1]
+    x, ctrl, q = _settle(twin, "neck_yaw", 0.1 - 0.6 * b)
+    assert x[-1] == pytest.approx(0.1 - 0.6 * b, abs=1e-4)  # the command did reverse
+    assert np.max(np.abs(ctrl - held)) < 1e-9 and np.max(np.abs(q - held)) < 2e-4
+    # A larger one moves it, trailing by half the play on the other flank.
+    x, ctrl, q = _settle(twin, "neck_yaw", 0.05)
+    assert ctrl[-1] == pytest.approx(x.min() + half, abs=1e-12)
+    assert ctrl[-1] == pytest.approx(0.05 + half, abs=2e-3) and q[-1] == pytest.approx(ctrl[-1], abs=2e-4)
+    assert held - q[-1] > 0.02  # it did move
+
+
+def test_backlash_zero_is_bit_identical_and_joints_without_play_get_the_setpoint(model):
+    script = load_script("speaking", frozenset(make_twin(model).names))
+    runs = []
+    for backlash in (None, 0.0, np.zeros(32), 0.004):
+        twin = make_twin(model)
+        if backlash is not None:
+            twin.set_backlash(backlash)
+            assert (twin._play_x is None) == (not np.any(backlash))  # off: no work in the hot path
+        twin.run_script(script, seconds=2.0)
+        runs.append((twin.log()["q"], twin.data.ctrl.copy()))
+    for q, ctrl in runs[1:3]:
+        np.testing.assert_array_equal(q, runs[0][0])
+        np.testing.assert_array_equal(ctrl, runs[0][1])
+    assert not np.array_equal(runs[3][0], runs[0][0])  # and the play does act
+
+
+def test_backlash_per_actuator_leaves_joints_without_play_exactly_on_their_setpoint(model):
+    twin = make_twin(model)
+    yaw, jaw = twin.index["neck_yaw"], twin.index["jaw_yaw"]
+    twin.set_backlash(np.where(np.arange(len(twin.names)) == yaw, 0.01, 0.0))
+    twin.schedule(bh.SetJoint(0.0, "neck_yaw", 0.2))
+    pitch = twin.index["jaw_pitch"]
+    # Their feed-forward overshoots the range, above and below.
+    twin.schedule(bh.SetJoint(0.0, "jaw_yaw", 5.0))
+    twin.schedule(bh.SetJoint(0.0, "jaw_pitch", -5.0))
+    gaps, jaw_x = [], []
+    for _ in range(150):
+        twin.step()
+        gap = twin.data.ctrl[twin._act] - twin._play_x
+        assert np.all(np.delete(gap, yaw) == 0.0)  # not even the range clip touches them
+        gaps.append(abs(gap[yaw]))
+        jaw_x.append(twin._play_x[[jaw, pitch]])
+    assert max(gaps) == pytest.approx(0.005, abs=1e-12)
+    jaw_x = np.array(jaw_x)
+    assert jaw_x[:, 0].max() > twin.limits["hi"][jaw] and jaw_x[:, 1].min() < twin.limits["lo"][pitch], \
+        "the test no longer reaches the limits"
+
+
+@pytest.mark.parametrize("target", [5.0, -5.0])
+def test_backlash_never_commands_past_the_joint_range(model, target):
+    twin = make_twin(model)
+    twin.set_backlash(0.004)
+    i = twin.index["jaw_yaw"]
+    lo, hi = twin.limits["lo"][i], twin.limits["hi"][i]
+    twin.schedule(bh.SetJoint(0.0, "jaw_yaw", target))
+    before, after = [], []
+    for _ in range(150):
+        twin.step()
+        before.append(twin._play_x[i])
+        after.append(twin.data.ctrl[twin._act][i])
+    # The feed-forward takes the setpoint past the range during the fast move ...
+    assert max(before) - 0.002 > hi if target > 0 else min(before) + 0.002 < lo, "the test no longer reaches the limit"
+    # ... but what the servo tracks stays inside it.
+    assert max(after) <= hi and min(after) >= lo
+
+
+@pytest.mark.parametrize("value, match", [
+    (-0.001, "finite and >= 0 rad, got -0.001$"),
+    (math.nan, "finite and >= 0"),
+    (math.inf, "finite and >= 0"),
+    ([0.001, 0.002], "one value or 32"),
+    ("wide", "a number or 32 numbers"),
+])
+def test_bad_backlash_raises_one_line(model, value, match):
+    twin = make_twin(model)
+    with pytest.raises(ValueError, match=match) as error:
+        twin.set_backlash(value)
+    assert "\n" not in str(error.value)
+    per_actuator = np.zeros(len(twin.names))
+    per_actuator[twin.index["jaw_pitch"]] = -1.0
+    with pytest.raises(ValueError, match="for jaw_pitch"):
+        twin.set_backlash(per_actuator)
