@@ -494,8 +494,9 @@ def tradeoff(out: str | Path, weights=TRADEOFF_WEIGHTS, algos=ALGOS, seeds=(0,),
                                 eval_episodes, seed,
                                 cfg.hardware_weight, TurnManager(enabled=cfg.ua), learner.uncertainty)
         point = {k: float(v.mean()) for k, v in ev.items()}
-        if twin_sessions > 0:
+        if twin_sessions > 0:  # session k plays the patient and draws of evaluation episode k
             point["twin_wear"] = _twin_wear(policy_from(str(path)), twin_sessions, seed)
+            point["surrogate_wear_same"] = float(ev["wear"][:twin_sessions].mean())
         points.setdefault(cfg.algo.upper(), {}).setdefault(cfg.hardware_weight, []).append(point)
         if log:
             log(f"tradeoff: {name} evaluated (wear {1e6 * point['wear']:.1f} ppm per interview, "
@@ -507,18 +508,19 @@ def tradeoff(out: str | Path, weights=TRADEOFF_WEIGHTS, algos=ALGOS, seeds=(0,),
         point = {k: float(v.mean()) for k, v in ev.items()}
         if twin_sessions > 0:
             point["twin_wear"] = _twin_wear(policy_from(label), twin_sessions, seed)
+            point["surrogate_wear_same"] = float(ev["wear"][:twin_sessions].mean())
         baselines[label] = point
 
     header = ["Method", "w_hw", "Seeds", "Rapport", "Coverage", "Wear / interview (ppm, surrogate)"]
     if twin_sessions > 0:
-        header.append(f"Wear / interview (ppm, twin, {twin_sessions} sessions)")
+        header.append(f"Twin / surrogate wear, first {twin_sessions} episodes")
     header.append("Return (its own reward)")
 
     def cells(pts: list[dict]) -> list[str]:
         row = [_fmt(*mean_ci([p["rapport"] for p in pts])), _fmt(*mean_ci([p["coverage"] for p in pts])),
                _fmt(*mean_ci([1e6 * p["wear"] for p in pts]), digits=2)]
         if twin_sessions > 0:
-            row.append(_fmt(*mean_ci([1e6 * p["twin_wear"] for p in pts]), digits=2))
+            row.append(_fmt(*mean_ci([p["twin_wear"] / p["surrogate_wear_same"] for p in pts]), digits=3))
         return row + [_fmt(*mean_ci([p["return"] for p in pts]))]
 
     rows = [[algo, f"{w:g}", str(len(pts))] + cells(pts) for algo, by_w in points.items() for w, pts in by_w.items()]

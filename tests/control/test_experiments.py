@@ -83,3 +83,33 @@ def test_unknown_preset_and_learner_fail_clearly(tmp_path):
         study(tmp_path, preset="huge")
     with pytest.raises(StudyError, match="learner"):
         study(tmp_path, algos=("sac",))
+
+
+def test_tradeoff_weight_buys_less_wear_and_writes_its_table_and_figure(tmp_path, capsys):
+    """CEM trained with hardware weight 0 and 0.9 (same seed): the weight is the only difference,
+    and the 0.9 policy wears the head less per interview."""
+    import json
+
+    out = tmp_path / "trade"
+    assert main(["tradeoff", "--out", str(out), "--algos", "cem", "--weights", "0,0.9", "--episodes", "640",
+                 "--eval-every", "320", "--eval-episodes", "128", "--twin-sessions", "0", "--jobs", "1"]) == 0
+    for name in ("tradeoff.md", "tradeoff.csv", "tradeoff.tex", "tradeoff.png", "tradeoff.json"):
+        assert (out / name).stat().st_size > 0
+    result = json.loads((out / "tradeoff.json").read_text())
+    cem = result["points"]["CEM"]
+    assert cem["0.9"][0]["wear"] < cem["0"][0]["wear"]
+    assert set(result["baselines"]) == {"rule", "reference"}
+    assert "| CEM | 0.9 | 1 |" in (out / "tradeoff.md").read_text() and "Wear against rapport" in capsys.readouterr().out
+    config = json.loads((out / "runs" / "cem_hw0.9_s0" / "config.json").read_text())
+    assert config["environment"]["hardware_weight"] == 0.9
+
+
+@pytest.mark.parametrize("argv", [["tradeoff", "--out", "x", "--weights", "0,1.5"],
+                                  ["tradeoff", "--out", "x", "--weights", "0.2,0.2"],
+                                  ["train", "--out", "x", "--hardware-weight", "-0.1"],
+                                  ["train", "--out", "x", "--hardware-weight", "nan"]])
+def test_bad_hardware_weights_are_refused(argv, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2 and ("hardware_weight must be" in err or "weights repeat" in err), err
