@@ -248,6 +248,10 @@ def _cmd_bench_dialogue(args: argparse.Namespace) -> int:
 def _cmd_render(args: argparse.Namespace) -> int:
     from control.video import render_interview
 
+    if args.session_out is not None and args.policy is None:
+        print("ameca-sim: error: --session-out needs --policy (the scripted video has no closed-loop session)",
+              file=sys.stderr)
+        return 2
     try:
         result = render_interview(args.patient, args.out, seconds=args.seconds, size=_size(args.size), fps=args.fps,
                                   seed=args.seed, items=args.items, appearance=args.appearance,
@@ -592,7 +596,7 @@ def build_parser() -> argparse.ArgumentParser:
     render = sub.add_parser("render", help="render an interview to a video (closed loop with --policy)")
     render.add_argument("--patient", required=True, help="patient id, e.g. S012")
     render.add_argument("--seconds", type=_positive_float, default=None, help="cut the video at this length")
-    render.add_argument("--items", type=int, default=2, help="questionnaire items to play (default 2; 25 for all)")
+    render.add_argument("--items", type=_positive_int, default=2, help="questionnaire items to play (default 2; 25 for all)")
     render.add_argument("--size", default="960x540", help="WIDTHxHEIGHT (default 960x540)")
     render.add_argument("--fps", type=_positive_float, default=30.0)
     render.add_argument("--seed", type=int, default=0)

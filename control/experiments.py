@@ -469,6 +469,8 @@ def tradeoff(out: str | Path, weights=TRADEOFF_WEIGHTS, algos=ALGOS, seeds=(0,),
     from dialogue.turns import RULE_ACTION
 
     out = Path(out)
+    if not 0 <= twin_sessions <= eval_episodes:
+        raise StudyError(f"twin_sessions must be in 0..eval_episodes ({eval_episodes}), got {twin_sessions}")
     weights = [float(w) for w in weights]
     from control.batched import check_hardware_weight
 

@@ -21,12 +21,17 @@ from typing import NamedTuple
 import numpy as np
 
 from control import answer_bank
-from control.batched import N_STEPS, InterviewCore
+from control.batched import CLARIFY_WORDS, N_STEPS, InterviewCore
 from control.env import ITEMS, _cohort
 from dialogue.cohort import Cohort
 
 ROBOT_WORDS_PER_S = 2.5  # as the environment and dialogue.interview
-CLARIFY_S = 14 / ROBOT_WORDS_PER_S  # the clarification prompt (14 words)
+# The event level times the clarification as a 15-word prompt (6 s) and the question as the
+# item's stem; the session keeps those slots so it agrees with the environment. What the robot
+# is shown to say in the slot is a vetted clarification template (longer; a video voices it
+# faster to fit).
+CLARIFY_S = CLARIFY_WORDS / ROBOT_WORDS_PER_S
+CLARIFICATION_TEMPLATE = "count_days"
 PATIENT_EYES = (1.1, 0.0, 1.17)  # twin.scene's patient eye height and distance
 NOD_JOINT = "neck_upper_pitch"
 NOD_AMPLITUDE_RAD = 0.07  # twin.runtime._backchannel: 0.07 x intensity
@@ -80,6 +85,7 @@ class Session:
         # composes the patient's words again from the answer bank (subtitles).
         self.words = bool(words)
         self.timeline: list[tuple[float, float, str, str]] = []
+        self.timeline_items: list[int] = []  # the item (0-24) each timeline segment belongs to
         self.item_starts: list[tuple[float, str]] = []
         self.rapport_trace: list[tuple[float, float]] = [(0.0, float(self.core.rapport[0]))]
         self.wear_trace: list[tuple[float, dict]] = []
@@ -100,7 +106,8 @@ class Session:
 
         twin = self.twin
         if tl["exchange"] == 1:  # the robot asks for precision first
-            self.timeline.append((twin.time, twin.time + CLARIFY_S, "robot", self._clarification(int(tl["item"]))))
+            self._segment(int(tl["item"]), twin.time, twin.time + CLARIFY_S, "robot",
+                          self._clarification(int(tl["item"])))
             twin.schedule(bh.Speak(twin.time, CLARIFY_S))
             twin.run(CLARIFY_S)
         start = twin.time
@@ -128,36 +135,48 @@ class Session:
         for p in pending:
             landed = p["landed_s"] if p["landed_s"] is not None else float("inf")
             lands[0, p["k"]] = landed <= p["resume_s"]
-            self.timeline.append((p["command_s"], p["command_s"] + 0.5,
-                                  "backchannel" if lands[0, p["k"]] else "backchannel_late", "nod"))
+            self._segment(int(tl["item"]), p["command_s"], p["command_s"] + 0.5,
+                          "backchannel" if lands[0, p["k"]] else "backchannel_late", "nod")
             self.backchannels.append({"item": int(tl["item"]) + 1, "exchange": int(tl["exchange"]),
                                       "command_s": round(p["command_s"], 3), "landed_s": round(landed, 3),
                                       "resume_s": round(p["resume_s"], 3), "lands": bool(lands[0, p["k"]]),
                                       "rule_lands": bool(tl["rule_lands"][0, p["k"]])})
         return lands
 
+    def _segment(self, item: int, start: float, end: float, kind: str, text: str) -> None:
+        self.timeline.append((start, end, kind, text))
+        self.timeline_items.append(item)
+
     def _record_answer(self, tl: dict, start: float) -> None:
         """The patient's speech units and pauses of this exchange, in twin time."""
-        n_units, heard = int(tl["units"][0]), int(tl["units_heard"][0])
+        item, n_units, heard = int(tl["item"]), int(tl["units"][0]), int(tl["units_heard"][0])
         texts = (answer_bank.unit_texts(int(tl["cell"][0]), int(tl["entry"][0]), n_units) if self.words
                  else [""] * n_units)
+        robot = start + float(tl["duration_s"][0])  # the robot's next words
         t0 = start + float(tl["onset_s"][0])
         for j in range(n_units):
-            if j == heard:  # cut off: the patient speaks on over the robot, then yields
+            if j == heard:  # cut off: the patient resumes, talks over the robot's start, then yields
                 if tl["interrupted"][0]:
-                    self.timeline.append((t0, t0 + float(tl["overlap_s"][0]), "patient", texts[j] + " -"))
+                    unit_s = float(tl["durations_s"][0, j])
+                    end = min(t0 + unit_s, max(t0, robot) + float(tl["overlap_s"][0]))
+                    words = texts[j].split()
+                    said = " ".join(words[:max(1, round(len(words) * (end - t0) / unit_s))]) if words else ""
+                    self._segment(item, t0, end, "patient", said + " -")
                 break
             end = t0 + float(tl["durations_s"][0, j])
-            self.timeline.append((t0, end, "patient", texts[j]))
+            self._segment(item, t0, end, "patient", texts[j])
             if j < n_units - 1:
                 t0 = end + float(tl["pauses_s"][0, j])
-                self.timeline.append((end, t0, "pause", ""))
+                self._segment(item, end, t0, "pause", "")
 
     @staticmethod
     def _clarification(item: int) -> str:
-        from dialogue.safety import render_probe
+        from dialogue.safety import render_probe, vet_probe
 
-        return render_probe("read_options", ITEMS[item]).text
+        probe = render_probe(CLARIFICATION_TEMPLATE, ITEMS[item])
+        if not vet_probe(probe):  # never reached with a whitelisted template; the check is the rule
+            raise RuntimeError(f"clarification for item {item + 1} failed the whitelist check")
+        return probe.text
 
     def _life(self) -> float:
         """Life consumed so far, summed over actuators (Miner damage + bearing life fractions);
@@ -196,7 +215,7 @@ class Session:
             question_s = len(ITEMS[t].text.split()) / ROBOT_WORDS_PER_S
             item_start, life_before, bcs_before = self.twin.time, life, len(self.backchannels)
             self.item_starts.append((item_start, f"{ITEMS[t].instrument}:{ITEMS[t].number}"))
-            self.timeline.append((item_start, item_start + question_s, "robot", ITEMS[t].text))
+            self._segment(t, item_start, item_start + question_s, "robot", ITEMS[t].text)
             self.twin.schedule(bh.Speak(self.twin.time, question_s))
             self.twin.run(question_s)
             self.obs, reward, _, info = self.core.step(action)
@@ -271,7 +290,6 @@ def transcript_markdown(session: Session) -> str:
     """The closed-loop interview as read: robot and patient lines per item, each nod in place
     (a late one marked), from the session's timeline (run it with ``words=True``)."""
     lines = [f"# Closed-loop interview: patient {session.cohort.patients[int(session.core.patient[0])].id}", ""]
-    starts = [t for t, _ in session.item_starts]
     answer: list[str] = []
 
     def flush():
@@ -280,20 +298,19 @@ def transcript_markdown(session: Session) -> str:
             lines.append("")
             answer.clear()
 
-    item = -1
-    for start, _, kind, text in sorted(session.timeline, key=lambda seg: seg[0]):
-        while item + 1 < len(starts) and start >= starts[item + 1] - 1e-9:
-            flush()
-            item += 1
-            lines += [f"## {session.item_starts[item][1]}", ""]
-        if kind == "robot":
-            flush()
-            lines += [f"**Robot** ({start:.1f} s): {text}", ""]
-        elif kind == "patient":
-            answer.append(text)
-        elif kind.startswith("backchannel"):
-            answer.append("[nod]" if kind == "backchannel" else "[late nod]")
-    flush()
+    for item, (_, key) in enumerate(session.item_starts):
+        lines += [f"## {key}", ""]
+        segments = sorted((seg for seg, i in zip(session.timeline, session.timeline_items) if i == item),
+                          key=lambda seg: seg[0])
+        for start, _, kind, text in segments:
+            if kind == "robot":
+                flush()
+                lines += [f"**Robot** ({start:.1f} s): {text}", ""]
+            elif kind == "patient":
+                answer.append(text)
+            elif kind.startswith("backchannel"):
+                answer.append("[nod]" if kind == "backchannel" else "[late nod]")
+        flush()
     return "\n".join(lines)
 
 

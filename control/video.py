@@ -120,7 +120,11 @@ class _Driver:
         merged: list[tuple[float, str, str, dict]] = []
         for seg in self.segments:
             if seg.kind in voices:
-                merged.append((seg.start_s, seg.kind, seg.text, voices[seg.kind]))
+                voice = dict(voices[seg.kind])
+                if seg.kind == "robot" and seg.end_s > seg.start_s:  # a line longer than its slot is voiced faster
+                    voice["rate_wpm"] = max(voice["rate_wpm"], int(np.ceil(60 * len(seg.text.split())
+                                                                           / (seg.end_s - seg.start_s))))
+                merged.append((seg.start_s, seg.kind, seg.text, voice))
         return merged
 
 
@@ -232,6 +236,12 @@ def render_interview(patient_id: str, out: str | os.PathLike[str], *, seconds: f
 
     if not (fps > 0 and math.isfinite(fps)):
         raise ValueError(f"--fps must be a positive number, got {fps!r}")
+    if not str(out).endswith((".mp4", ".gif")):
+        raise ValueError(f"--out must end in .mp4 or .gif, got {str(out)!r}")
+    if appearance is not None and appearance not in face_module.APPEARANCES:
+        raise ValueError(f"unknown appearance {appearance!r}; choose from {sorted(face_module.APPEARANCES)}")
+    if items is not None and int(items) < 1:
+        raise ValueError(f"--items must be >= 1, got {items!r}")
     driver = (ScriptedDriver(patient_id, seed=seed, items=items) if policy is None
               else PolicyDriver(policy, patient_id, seed=seed, items=items))
     duration = driver.duration_s if seconds is None else min(float(seconds), driver.duration_s)

@@ -249,7 +249,7 @@ def randomised_twin(ranges: dict, rng: np.random.Generator, seed: int = 0):
     specs = load_specs(model)
 
     def draw(key, size=None):
-        lo, hi = ranges[key]
+        lo, hi = ranges.get(key, DEFAULT_RANGES[key])  # a hand-built dict may name only some keys
         return rng.uniform(lo, hi, size)
 
     n = len(specs)

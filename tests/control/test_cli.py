@@ -131,8 +131,22 @@ def test_render_with_a_policy_plays_the_closed_loop_session(tmp_path, capsys):
     from control.video import PolicyDriver
 
     out = tmp_path / "loop.mp4"
-    assert main(["render", "--patient", "S012", "--policy", "reference", "--seconds", "1.5", "--fps", "8",
-                 "--size", "320x180", "--no-audio", "--out", str(out)]) == 0
+    posed = []
+    original = PolicyDriver.robot_angles
+
+    def spy(self, t):
+        posed.append(t)
+        return original(self, t)
+
+    import control.video
+
+    control.video.PolicyDriver.robot_angles = spy
+    try:
+        assert main(["render", "--patient", "S012", "--policy", "reference", "--seconds", "1.5", "--fps", "8",
+                     "--size", "320x180", "--no-audio", "--out", str(out)]) == 0
+    finally:
+        control.video.PolicyDriver.robot_angles = original
+    assert posed == pytest.approx([k / 8 for k in range(12)])  # every frame posed from the session's log
     assert np.stack(list(iio.imiter(out))).shape == (12, 180, 320, 3)
     session = tmp_path / "loop"
     result = json.loads((session / "result.json").read_text())
@@ -151,7 +165,15 @@ def test_render_with_an_unusable_policy_fails_clearly(tmp_path, capsys):
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"not a checkpoint")
     assert main(["render", "--patient", "S012", "--policy", str(bad), "--out", str(tmp_path / "x.mp4")]) == 2
-    assert "error:" in capsys.readouterr().err and not (tmp_path / "x.mp4").exists()
+    assert "not a readable checkpoint" in capsys.readouterr().err and not (tmp_path / "x.mp4").exists()
+    for argv, message in ((["--appearance", "nobody"], "unknown appearance"), (["--out", str(tmp_path / "x.avi")],
+                                                                               "must end in .mp4 or .gif"),
+                          (["--session-out", str(tmp_path / "s")], "--session-out needs --policy")):
+        args = ["render", "--patient", "S012", "--out", str(tmp_path / "x.mp4")] + argv
+        if "--session-out" not in argv:
+            args += ["--policy", "reference"]
+        assert main(args) == 2
+        assert message in capsys.readouterr().err
 
 
 def test_render_without_gl_fails_with_the_clear_error(tmp_path, monkeypatch):

@@ -113,3 +113,31 @@ def test_bad_hardware_weights_are_refused(argv, capsys):
         main(argv)
     err = capsys.readouterr().err
     assert exit_info.value.code == 2 and ("hardware_weight must be" in err or "weights repeat" in err), err
+
+
+def test_twin_wear_check_replays_the_first_evaluation_episodes():
+    """Closed-loop session k plays evaluation episode k: the twin's wear and the surrogate's on
+    that episode agree within the surrogate's fit error (held-out relative RMS 8 %, margin 2x)."""
+    from control.experiments import _tradeoff_episodes, _twin_wear
+    from control.reference import reference_action
+    from control.session import policy_from
+
+    surrogate = _tradeoff_episodes(reference_action, "vector", 2, 7, 0.0)["wear"][0]
+    twin = _twin_wear(policy_from("reference"), 1, 7)
+    assert abs(twin / surrogate - 1.0) < 0.2
+    with pytest.raises(StudyError, match="twin_sessions"):
+        from control.experiments import tradeoff
+
+        tradeoff("unused", eval_episodes=2, twin_sessions=3)
+
+
+def test_hardware_weight_zero_trains_exactly_as_the_paper_reward(tmp_path):
+    import csv
+
+    from control.train import RunConfig, run
+
+    for name, weight in (("none", None), ("zero", 0.0)):
+        run(RunConfig(algo="cem", episodes=128, eval_every=64, hardware_weight=weight), tmp_path / name)
+    rows = [list(csv.DictReader(open(tmp_path / name / "eval.csv"))) for name in ("none", "zero")]
+    assert [r["reward"] for r in rows[0]] == [r["reward"] for r in rows[1]]
+    assert [r["episode_return"] for r in rows[0]] == [r["episode_return"] for r in rows[1]]

@@ -74,20 +74,45 @@ def test_interview_cli_with_a_policy_runs_the_closed_loop(tmp_path, capsys):
 
 
 def test_session_timeline_is_what_the_twin_and_the_patient_did():
+    from control.batched import OVERLAP_YIELD_S
     from control.env import ITEMS
+    from control.session import transcript_markdown
 
-    session = Session(lambda obs: CHATTY, seed=3, words=True)
+    interrupting = np.array([10.0, 3.0, 0.85, 0.7, 1.0])  # short waits, high tolerance: cut-offs
+    session = Session(lambda obs: interrupting, seed=0, words=True)
     result = session.run()
     assert [key for _, key in session.item_starts] == [f"{i.instrument}:{i.number}" for i in ITEMS]
+    assert len(session.timeline_items) == len(session.timeline)
     patient = sorted((s for s in session.timeline if s[2] in ("patient", "pause")), key=lambda s: s[0])
     assert all(a[1] <= b[0] + 1e-9 for a, b in zip(patient, patient[1:]))  # one voice, never overlapping itself
     assert all(s[3] for s in patient if s[2] == "patient")  # every unit has its words
-    nods = [s for s in session.timeline if s[2].startswith("backchannel")]
-    assert len(nods) == len(result["backchannels"])
-    assert sum(s[2] == "backchannel_late" for s in nods) == result["mistimed_backchannels"]
+    # Every nod segment is a commanded backchannel; red exactly when the twin landed it late.
+    nods = sorted((s for s in session.timeline if s[2].startswith("backchannel")), key=lambda s: s[0])
+    commanded = sorted(result["backchannels"], key=lambda b: b["command_s"])
+    assert [round(s[0], 3) for s in nods] == [b["command_s"] for b in commanded]
+    assert all((s[2] == "backchannel_late") == (b["landed_s"] > b["resume_s"]) for s, b in zip(nods, commanded))
     pauses = [s for s in patient if s[2] == "pause"]
-    # A nod is placed in a pause of the patient's speech (it starts 0.2 s in, BACKCHANNEL_ONSET_S).
-    assert all(any(p[0] < n[0] < p[1] for p in pauses) for n in nods)
+    assert all(any(p[0] < n[0] < p[1] for p in pauses) for n in nods)  # placed in a pause of the speech
+    # A cut-off answer: the patient resumes after the pause the robot took the turn in and talks
+    # over the robot's next words for at most the yield time.
+    robot = np.array(sorted(s[0] for s in session.timeline if s[2] == "robot"))
+    spoken = sorted((s for s in session.timeline if s[2] == "patient"), key=lambda s: s[0])
+    cut = [k for k, s in enumerate(spoken) if s[3].endswith(" -")]
+    assert len(cut) >= 5
+    tick = session.twin.dt_tick  # the twin starts the robot's words on its control tick
+    over = 0
+    for k in cut:
+        start, end = spoken[k][:2]
+        r_next = robot[robot > spoken[k - 1][1]].min()  # the robot's words after the unit before the cut
+        assert end <= max(start, r_next) + OVERLAP_YIELD_S + tick
+        over += end > r_next - tick  # else the resumed unit ended before the robot's latency ran out
+    assert over >= len(cut) / 2
+    # The transcript keeps each fragment under the item it answered.
+    transcript = transcript_markdown(session)
+    for (_, _, kind, text), item in zip(session.timeline, session.timeline_items):
+        if kind == "patient" and text.endswith(" -"):
+            section = transcript.split(f"## {session.item_starts[item][1]}\n", 1)[1].split("\n## ", 1)[0]
+            assert text in section
     starts = np.array([t for t, _ in session.item_starts])
     assert np.all(np.diff(starts) > 0) and starts[-1] < result["simulated_s"]
     rapport = [r for _, r in session.rapport_trace]
@@ -112,3 +137,28 @@ def test_answer_bank_words_are_the_answers_the_bank_stores():
                                                                                   :n_units].tolist()
     with pytest.raises(ValueError, match="units"):
         answer_bank.unit_texts(int(cells[0]), 0, 99)
+
+
+def test_a_learner_drives_the_session_behind_the_turn_manager_it_was_trained_with(tmp_path):
+    import json
+
+    from control.session import policy_from
+    from control.train import RunConfig, run
+    from control.turn_manager import TurnManager
+
+    for ua in (True, False):
+        run(RunConfig(algo="cem", episodes=64, eval_every=64, ua=ua), tmp_path / str(ua))
+        controller = policy_from(str(tmp_path / str(ua) / "final.pt"))
+        assert isinstance(controller.manager, TurnManager) and controller.manager.enabled is ua
+        assert json.loads((tmp_path / str(ua) / "config.json").read_text())["run"]["ua"] is ua
+    assert policy_from("reference").manager is None and policy_from("rule").manager is None
+    # The manager is in the loop: what the twin executed differs from what the policy proposed
+    # somewhere in the interview (minimum / maximum dwell, backchannel injection).
+    controller = policy_from(str(tmp_path / "True" / "final.pt"))
+    session = controller.session(seed=2)
+    proposed = []
+    act = session.policy
+    session.policy = lambda obs: proposed.append(np.asarray(act(obs), float).reshape(5)) or proposed[-1]
+    result = session.run()
+    executed = np.array([s["action"] for s in result["steps"]])
+    assert executed.shape == (25, 5) and not np.allclose(executed, np.array(proposed))
