@@ -30,6 +30,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from control import answer_bank
+from control.env import CLARIFY_PROMPT, ROBOT_WORDS_PER_S
 from control.spaces import (
     AU_MAX,
     HEAD_SPEED_MAX_RAD_S,
@@ -82,7 +83,9 @@ O_AFFECT, O_GAZE, O_HEAD, O_PITCH, O_PROXY, O_G_ONSET, O_G_PAUSE, O_G_RATE = ran
 O_FACE = slice(8, 8 + 3 * WINDOW)
 O_POSE = slice(8 + 3 * WINDOW, 8 + 6 * WINDOW)
 N_O = 8 + 6 * WINDOW
-QUESTION_S = tuple(len(item.text.split()) / 2.5 for item in PHQ8.items + PCLC.items)  # at ROBOT_WORDS_PER_S
+# How long the robot speaks: the item's stem as the question, the clarification prompt.
+QUESTION_S = tuple(len(item.text.split()) / ROBOT_WORDS_PER_S for item in PHQ8.items + PCLC.items)
+CLARIFY_S = len(CLARIFY_PROMPT.split()) / ROBOT_WORDS_PER_S
 # Life used by a typical item (reference policy, 256 episodes, measured with the surrogate).
 WEAR_PER_TYPICAL_ITEM = 1.1e-6
 HARDWARE_METRIC = "hardware_economy"
@@ -106,7 +109,6 @@ def check_hardware_weight(value):
         raise ValueError(f"hardware_weight must be in [0, 1) (the share of the preference given to wear), "
                          f"got {value!r}")
     return value
-CLARIFY_WORDS = len("Could you tell me a little more precisely how much that has been the case?".split())
 # Window assumptions (dict observation only): per-sample spread of the gaze-aversion share, and
 # the head-speed split over yaw, pitch, roll (dialogue.patient.HEAD_AXIS_SHARE).
 GAZE_SAMPLE_SD = 0.25
@@ -290,7 +292,7 @@ class InterviewCore:
         first = self._exchange(a, 0, everyone)
         clar = first["posterior"].max(1) < 0.6  # CLARIFY_BELOW of the text level
         second = self._exchange(a, 1, clar)
-        second["duration"] = second["duration"] + CLARIFY_WORDS / 2.5  # ROBOT_WORDS_PER_S
+        second["duration"] = second["duration"] + CLARIFY_S
         product = first["posterior"] * second["posterior"]
         total = product.sum(1, keepdims=True)
         combined = np.where(total > 0, product / np.where(total > 0, total, 1.0), second["posterior"])
@@ -325,8 +327,8 @@ class InterviewCore:
         metrics = np.clip(metrics, 0.0, 1.0)
         reward = (self.w * metrics).sum(1)  # row-wise sums: the same bits at any batch size
         question_s = QUESTION_S[t]
-        wear = wear_features(question_s + first["duration"] + c * (CLARIFY_WORDS / 2.5 + second["duration"]),
-                             question_s + c * CLARIFY_WORDS / 2.5, bcs, a[:, 4]) @ self.wear_coef
+        wear = wear_features(question_s + first["duration"] + c * (CLARIFY_S + second["duration"]),
+                             question_s + c * CLARIFY_S, bcs, a[:, 4]) @ self.wear_coef
         economy = hardware_economy(wear)
         if self.hardware_weight is not None:  # w = [(1 - w_hw) w_10, w_hw] over the 11 metrics
             metrics = np.concatenate([metrics, economy[:, None]], axis=1)

@@ -345,26 +345,38 @@ ROBUST_PHQ8_CUTS = (5, 10, 15, 20)
 ROBUST_PCLC_CUTS = tuple(range(44, 51))
 
 
+def _play(env, act, seed: int, manager=None, uncertainty=None):
+    """One batched 25-item episode of ``act`` (behind ``manager`` when given): the returns, every
+    step's infos and the reset's info."""
+    from control.batched import N_STEPS
+    from control.train import ManagedEnv
+
+    run_env = ManagedEnv(env, manager, uncertainty) if manager is not None else env
+    obs, start = run_env.reset(seed=seed)
+    total = np.zeros(env.num_envs)
+    infos = []
+    for _ in range(N_STEPS):
+        obs, reward, _, _, info = run_env.step(act(obs))
+        total += reward
+        infos.append(info)
+    return total, infos, start
+
+
 def evaluate_checkpoint(path: Path, observation: str, episodes: int, seed: int, split: str = "train",
                         modality_dropout: float = 0.0, ua: bool = True, pr: bool = True, tr: bool = True) -> dict:
     """Mean return and per-episode screening totals of a checkpoint's deterministic policy on
     ``episodes`` fresh patients-episodes of ``split``."""
     from control.batched import BatchedInterviewEnv
-    from control.train import ManagedEnv, load_learner
+    from control.train import load_learner
     from control.turn_manager import TurnManager
 
     learner = load_learner(path)
     env = BatchedInterviewEnv(episodes, observation=observation, split=split, modality_dropout=modality_dropout,
                               prosody=pr, drop_rapport_reward=not tr)
-    managed = ManagedEnv(env, TurnManager(enabled=ua), learner.uncertainty)
-    obs, info0 = managed.reset(seed=seed)
-    patients = env.core.patient.copy()
-    total = np.zeros(episodes)
-    info = {}
-    for _ in range(25):
-        obs, reward, terminated, _, info = managed.step(learner.act(obs, explore=False))
-        total += reward
-    return {"return": total, "patients": patients, "phq8_map": info["phq8_map_total"],
+    total, infos, start = _play(env, lambda obs: learner.act(obs, explore=False), seed, TurnManager(enabled=ua),
+                                learner.uncertainty)
+    info = infos[-1]
+    return {"return": total, "patients": start["patient_index"], "phq8_map": info["phq8_map_total"],
             "phq8_true": info["phq8_true_total"], "pclc_map": info["pclc_map_total"], "pclc_true": info["pclc_true_total"]}
 
 
@@ -429,19 +441,12 @@ def _tradeoff_episodes(act, observation: str, episodes: int, seed: int, hardware
     """Per episode: mean rapport and coverage over the 25 items, the wear surrogate's life used
     by the interview, and the return under the run's 11-metric reward."""
     from control.batched import BatchedInterviewEnv
-    from control.train import ManagedEnv
 
     env = BatchedInterviewEnv(episodes, observation=observation, hardware_weight=hardware_weight)
-    run_env = ManagedEnv(env, manager, uncertainty) if manager is not None else env
-    obs, _ = run_env.reset(seed=seed)
-    out = {k: np.zeros(episodes) for k in ("rapport", "coverage", "wear", "return")}
-    for _ in range(25):
-        obs, reward, _, _, info = run_env.step(act(obs))
-        out["rapport"] += info["rapport"] / 25
-        out["coverage"] += info["coverage"] / 25
-        out["wear"] += info["wear_cost"]
-        out["return"] += reward
-    return out
+    total, infos, _ = _play(env, act, seed, manager, uncertainty)
+    return {"rapport": sum(info["rapport"] / 25 for info in infos),
+            "coverage": sum(info["coverage"] / 25 for info in infos),
+            "wear": sum(info["wear_cost"] for info in infos), "return": total}
 
 
 def _twin_wear(controller, sessions: int, seed: int) -> float:
@@ -471,11 +476,7 @@ def tradeoff(out: str | Path, weights=TRADEOFF_WEIGHTS, algos=ALGOS, seeds=(0,),
     out = Path(out)
     if not 0 <= twin_sessions <= eval_episodes:
         raise StudyError(f"twin_sessions must be in 0..eval_episodes ({eval_episodes}), got {twin_sessions}")
-    weights = [float(w) for w in weights]
-    from control.batched import check_hardware_weight
-
-    for w in weights:
-        check_hardware_weight(w)
+    weights = [float(w) for w in weights]  # each checked by RunConfig below, before any run starts
     for algo in algos:
         if algo not in ALGOS:
             raise StudyError(f"unknown learner {algo!r}; use {ALGOS}")

@@ -21,16 +21,14 @@ from typing import NamedTuple
 import numpy as np
 
 from control import answer_bank
-from control.batched import CLARIFY_WORDS, N_STEPS, InterviewCore
+from control.batched import CLARIFY_S, N_STEPS, QUESTION_S, InterviewCore
 from control.env import ITEMS, _cohort
 from dialogue.cohort import Cohort
 
-ROBOT_WORDS_PER_S = 2.5  # as the environment and dialogue.interview
-# The event level times the clarification as a 15-word prompt (6 s) and the question as the
-# item's stem; the session keeps those slots so it agrees with the environment. What the robot
-# is shown to say in the slot is a vetted clarification template (longer; a video voices it
-# faster to fit).
-CLARIFY_S = CLARIFY_WORDS / ROBOT_WORDS_PER_S
+# The event level times the clarification as a 15-word prompt (CLARIFY_S, 6 s) and the question
+# as the item's stem (QUESTION_S); the session keeps those slots so it agrees with the
+# environment. What the robot is shown to say in the slot is a vetted clarification template
+# (longer; a video voices it faster to fit).
 CLARIFICATION_TEMPLATE = "count_days"
 PATIENT_EYES = (1.1, 0.0, 1.17)  # twin.scene's patient eye height and distance
 NOD_JOINT = "neck_upper_pitch"
@@ -181,9 +179,10 @@ class Session:
     def _life(self) -> float:
         """Life consumed so far, summed over actuators (Miner damage + bearing life fractions);
         records the budget share of each actuator's most used wear mode for the video gauges."""
+        from twin.wear import worst_budget_share
+
         actuators = self.twin.wear.summary()["actuators"]
-        self.wear_trace.append((self.twin.time, {name: max((v for v in a["budget_share"].values() if v is not None),
-                                                           default=0.0) for name, a in actuators.items()}))
+        self.wear_trace.append((self.twin.time, {name: worst_budget_share(a) for name, a in actuators.items()}))
         return float(sum((a["miner_damage"] or 0.0) + (a["bearing_consumed"] or 0.0) for a in actuators.values()))
 
     def _read_nod(self) -> float:
@@ -212,7 +211,7 @@ class Session:
                 vector = self.obs["vector"] if isinstance(self.obs, dict) else self.obs
                 u = self.uncertainty(self.obs) if self.uncertainty is not None else None
                 action = self.manager.adjust(action, vector, u, last_info)
-            question_s = len(ITEMS[t].text.split()) / ROBOT_WORDS_PER_S
+            question_s = QUESTION_S[t]
             item_start, life_before, bcs_before = self.twin.time, life, len(self.backchannels)
             self.item_starts.append((item_start, f"{ITEMS[t].instrument}:{ITEMS[t].number}"))
             self._segment(t, item_start, item_start + question_s, "robot", ITEMS[t].text)

@@ -33,6 +33,7 @@ from dialogue.interview import Interview, InterviewConfig
 from dialogue.patient import PatientAgent
 from twin import behaviours as bh
 from twin.runtime import Twin
+from twin.wear import worst_budget_share
 
 # Where the patient's eyes are in the interview scene (models/patient places them there).
 PATIENT_EYES = (1.1, 0.0, 1.17)
@@ -47,6 +48,15 @@ class Segment:
     end_s: float
     kind: str  # robot | patient | backchannel
     text: str
+
+
+def _latest(trace, t: float, default):
+    """The value of the last (time, value) entry of ``trace`` at or before ``t``, else ``default``."""
+    value = default
+    for when, v in trace:
+        if when <= t:
+            value = v
+    return value
 
 
 class _Driver:
@@ -81,10 +91,7 @@ class _Driver:
 
     def info_at(self, t: float) -> dict:
         """What the overlays show at time ``t``."""
-        item_label = ""
-        for start, key in self.item_starts:
-            if start <= t:
-                item_label = key
+        item_label = _latest(self.item_starts, t, "")
         item_text = ""
         if item_label:
             instrument, number = item_label.split(":")
@@ -105,10 +112,7 @@ class _Driver:
                 elif seg.kind == "patient":
                     answer.append(seg.text)
             subtitle = " ".join(answer[-4:])
-        rapport = self.rapport_trace[0][1]
-        for when, value in self.rapport_trace:
-            if when <= t:
-                rapport = value
+        rapport = _latest(self.rapport_trace, t, self.rapport_trace[0][1])
         timeline = [(s.start_s, s.end_s, s.kind) for s in self.segments if s.end_s >= t - 8.0 and s.start_s <= t + 2.0]
         return {"item": item_text, "speaker": speaker, "subtitle": subtitle, "rapport": rapport,
                 "timeline": timeline, "timing": self.timing_at(t)}
@@ -169,9 +173,7 @@ class ScriptedDriver(_Driver):
         return tuple(self.action.to_array().tolist())
 
     def wear_at(self, t: float) -> dict[str, float]:
-        actuators = self.twin.wear.summary()["actuators"]
-        return {name: max((v for v in a["budget_share"].values() if v is not None), default=0.0)
-                for name, a in actuators.items()}
+        return {name: worst_budget_share(a) for name, a in self.twin.wear.summary()["actuators"].items()}
 
 
 class PolicyDriver(_Driver):
@@ -208,18 +210,10 @@ class PolicyDriver(_Driver):
         return (1.0 - f) * q[i - 1] + f * q[i]
 
     def timing_at(self, t: float) -> tuple:
-        timing = self._actions[0][1]
-        for start, action in self._actions:
-            if start <= t:
-                timing = action
-        return timing
+        return _latest(self._actions, t, self._actions[0][1])
 
     def wear_at(self, t: float) -> dict[str, float]:
-        shares = self.session.wear_trace[0][1]
-        for when, value in self.session.wear_trace:
-            if when <= t:
-                shares = value
-        return shares
+        return _latest(self.session.wear_trace, t, self.session.wear_trace[0][1])
 
 
 def render_interview(patient_id: str, out: str | os.PathLike[str], *, seconds: float | None = None,

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.atomic import atomic_save_figure, atomic_write_text
+from twin.wear import worst_budget_share
 
 TOP_ACTUATORS = 10  # rows of the comparison table: the actuators with the shortest service interval
 
@@ -71,7 +72,7 @@ def wear_report(policies: list[str], out: str | Path, patients: int = 3, hours: 
         row = {"actuator": name}
         for label, s in summaries.items():
             a = s["actuators"][name]
-            worst = max((v for v in a["budget_share"].values() if v is not None), default=0.0)
+            worst = worst_budget_share(a)
             interval = a["service_interval_h"]
             life = hours / interval if interval and math.isfinite(interval) else 0.0
             row[label] = {"worst_budget_share_per_hour": worst, "life_used_in_hours": life,

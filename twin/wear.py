@@ -412,9 +412,14 @@ class WearLedger:
         ]
 
 
+def worst_budget_share(actuator: dict) -> float:
+    """The largest hourly budget share of one actuator's summary (its most used wear mode)."""
+    return max((v for v in actuator["budget_share"].values() if v is not None), default=0.0)
+
+
 def _total(actuators: dict[str, dict]) -> dict:
     def worst_share(k: str) -> float:
-        return max((v for v in actuators[k]["budget_share"].values() if v is not None), default=0.0)
+        return worst_budget_share(actuators[k])
 
     worst = max(actuators, key=worst_share)
     limiting = min(actuators, key=lambda k: actuators[k]["service_interval_h"])
