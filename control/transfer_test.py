@@ -26,14 +26,12 @@ HIGHER_IS_BETTER = {"min_service_interval_h"}
 
 
 def load_thresholds(path) -> dict:
+    from twin.transfer import read_json_object
+
     thresholds = dict(DEFAULT_THRESHOLDS)
     if path is None:
         return thresholds
-    try:
-        raw = json.loads(Path(path).read_text())
-    except (OSError, ValueError) as error:
-        raise ValueError(f"{path}: not a readable JSON thresholds file ({error})") from None
-    for key, value in (raw.items() if isinstance(raw, dict) else []):
+    for key, value in read_json_object(path, "thresholds", "name: limit").items():
         if key not in DEFAULT_THRESHOLDS:
             raise ValueError(f"{path}: unknown threshold {key!r}; use {sorted(DEFAULT_THRESHOLDS)}")
         if not isinstance(value, (int, float)) or not math.isfinite(value):

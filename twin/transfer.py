@@ -213,21 +213,27 @@ DEFAULT_RANGES = {"gain_scale": (0.7, 1.3), "damping_scale": (0.7, 1.3), "armatu
                   "backlash_rad": (0.0, 0.004)}
 
 
-def load_ranges(path: str | Path | None) -> dict[str, tuple[float, float]]:
-    """Randomisation ranges from a JSON file (defaults for what it leaves out); ValueError naming
-    an unknown key or a bad range."""
+def read_json_object(path: str | Path, what: str, shape: str) -> dict:
+    """A user's JSON settings file as a dict; ValueError naming the file if it is unreadable or
+    not an object (``what``: e.g. "ranges"; ``shape``: what its entries look like)."""
     import json
 
-    ranges = dict(DEFAULT_RANGES)
-    if path is None:
-        return ranges
     try:
         raw = json.loads(Path(path).read_text())
     except (OSError, ValueError) as error:
-        raise ValueError(f"{path}: not a readable JSON ranges file ({error})") from None
+        raise ValueError(f"{path}: not a readable JSON {what} file ({error})") from None
     if not isinstance(raw, dict):
-        raise ValueError(f"{path}: expected an object of name: [low, high]")
-    for key, value in raw.items():
+        raise ValueError(f"{path}: expected an object of {shape}")
+    return raw
+
+
+def load_ranges(path: str | Path | None) -> dict[str, tuple[float, float]]:
+    """Randomisation ranges from a JSON file (defaults for what it leaves out); ValueError naming
+    an unknown key or a bad range."""
+    ranges = dict(DEFAULT_RANGES)
+    if path is None:
+        return ranges
+    for key, value in read_json_object(path, "ranges", "name: [low, high]").items():
         if key not in DEFAULT_RANGES:
             raise ValueError(f"{path}: unknown randomisation {key!r}; use {sorted(DEFAULT_RANGES)}")
         if (not isinstance(value, list) or len(value) != 2

@@ -60,3 +60,11 @@ def test_bad_range_and_threshold_files_fail_with_one_line(tmp_path, capsys):
     bad.write_text('{"tracking": 1.0}')
     assert main(["transfer", "--policy", "rule", "--trials", "1", "--thresholds", str(bad), "--out", str(tmp_path)]) == 2
     assert "unknown threshold" in capsys.readouterr().err
+    for text, match in (("[1, 2]", "expected an object of name: limit"), ("{not json", "not a readable JSON thresholds")):
+        bad.write_text(text)  # a thresholds file that is not an object is refused, not ignored
+        assert main(["transfer", "--policy", "rule", "--trials", "1", "--thresholds", str(bad),
+                     "--out", str(tmp_path)]) == 2
+        assert match in capsys.readouterr().err
+    bad.write_text("[1, 2]")
+    assert main(["transfer", "--policy", "rule", "--trials", "1", "--ranges", str(bad), "--out", str(tmp_path)]) == 2
+    assert "expected an object of name: [low, high]" in capsys.readouterr().err
