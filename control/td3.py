@@ -254,14 +254,16 @@ class TD3:
         logits = self.actor.logits(features)
         policy01 = torch.sigmoid(logits)
         actor_loss = -self.critic(features, policy01)[0].mean()
-        total = actor_loss
+        total = actor_loss  # every term below adds to it
         if cfg.saturation_penalty > 0.0:  # keeps the sigmoid out of its flat tails, where no gradient returns
-            total = total + cfg.saturation_penalty * logits.pow(2).mean()
+            saturation = logits.pow(2).mean()
+            total = total + cfg.saturation_penalty * saturation
+            losses["saturation_loss"] = saturation.item()
         if cfg.cf_weight > 0.0 and "counterfactual_obs" in batch:
             with torch.no_grad():
                 cf_features = self.encoder(self._batch_obs(batch["counterfactual_obs"]))
             cf_loss = (policy01 - self.actor(cf_features)).pow(2).sum(-1).mean()
-            total = actor_loss + cfg.cf_weight * cf_loss
+            total = total + cfg.cf_weight * cf_loss
             losses["cf_loss"] = cf_loss.item()
         self.actor_optimizer.zero_grad()
         total.backward()

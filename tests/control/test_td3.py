@@ -107,6 +107,22 @@ def test_counterfactual_loss_is_reported_when_on():
     assert losses["cf_loss"] > 0.0
 
 
+def test_actor_loss_keeps_the_saturation_penalty_beside_the_counterfactual_loss():
+    """Each actor-loss term moves the actor: with the counterfactual loss on, adding the saturation
+    penalty must still change the update (it was once dropped when both were on)."""
+    def actor_after(penalty: float) -> list[torch.Tensor]:
+        cfg = TD3Config(hidden=32, cf_weight=0.5, policy_delay=1, saturation_penalty=penalty)
+        agent = TD3(20, LOW, HIGH, cfg, seed=0)
+        batch = random_batch(np.random.default_rng(0))
+        batch["counterfactual_obs"] = batch["obs"] + 0.1
+        losses = agent.update(batch)
+        assert ("saturation_loss" in losses) == (penalty > 0) and "cf_loss" in losses
+        return [p.detach().clone() for p in agent.actor.parameters()]
+
+    without, with_penalty = actor_after(0.0), actor_after(10.0)
+    assert any(not torch.equal(a, b) for a, b in zip(without, with_penalty))
+
+
 def test_channel_dropout_needs_the_interview_layout():
     with pytest.raises(ValueError, match="modality layout"):
         TD3(3, [-2.0], [2.0], TD3Config(channel_dropout=0.1))  # Pendulum has no modalities
