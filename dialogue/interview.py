@@ -15,38 +15,16 @@ from dialogue import safety
 from dialogue.instruments import PCLC, PHQ8, Instrument, Item, score_pclc, score_phq8
 from dialogue.interpreter import interpret
 from dialogue.patient import Answer, PatientAgent
+from dialogue.protocol import ITEMS, InterviewConfig, Protocol, question, speech_s
 from dialogue.turns import AWKWARD_AFTER_S, RULE_ACTION, TimingAction, simulate_turn
+
+__all__ = ["Interview", "InterviewConfig", "ItemRecord", "cluster_rule_probability", "prob_at_least",
+           "total_distribution"]
 
 # Population priors for items not yet asked (assumption: roughly the cohort's marginals,
 # most people at the bottom of each scale).
 ITEM_PRIOR = {"phq8": np.array([0.45, 0.30, 0.15, 0.10]),
               "pclc": np.array([0.40, 0.25, 0.17, 0.11, 0.07])}
-# The robot reads at about 150 words a minute (assumption).
-ROBOT_WORDS_PER_S = 2.5
-
-
-@dataclass(frozen=True)
-class InterviewConfig:
-    clarify_below: float = 0.6  # ask for clarification when confidence is under this
-    max_clarifications_per_item: int = 1
-    probe_min_value: float = 0.04  # expected shift of P(positive) a probe must promise
-    max_probes_per_item: int = 1  # the per-topic dwell cap
-    max_probes_total: int = 6
-    time_budget_s: float = 1500.0  # no probes once the interview has run this long
-    phq8_cutpoint: int = 10
-    pclc_cutpoint: int = 44
-    end_on_crisis: bool = True  # hand over to a clinician rather than continue the screening
-    max_items: int | None = None  # stop after this many items (short demos); None asks all 25
-
-    def __post_init__(self) -> None:
-        for name in ("clarify_below", "probe_min_value"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"{name} must be in [0, 1]")
-        for name in ("max_clarifications_per_item", "max_probes_per_item", "max_probes_total"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name} must be >= 0")
-        if not self.time_budget_s > 0:
-            raise ValueError("time_budget_s must be > 0")
 
 
 @dataclass
@@ -108,13 +86,10 @@ class Interview:
         self.rng = rng
         self.config = config or InterviewConfig()
         self.action = action
-        self.records = [ItemRecord(item, _instrument(item).question(item)) for item in (*PHQ8.items, *PCLC.items)]
-        self.audit: list[dict] = []
-        self.safety_events: list[dict] = []
+        self.records = [ItemRecord(item, question(item)) for item in ITEMS]
+        self.protocol = Protocol(self.config)
         self.clock_s = 0.0
         self.probes_total = 0
-        self.probing_stopped = False
-        self.ended_early = False
         # What happened when, for replay at the physical level and in videos: (start_s, end_s,
         # kind, text) with kind robot | patient | backchannel, plus the rapport after each turn.
         self.timeline: list[tuple[float, float, str, str]] = []
@@ -123,12 +98,24 @@ class Interview:
 
     # -- the audit trail --------------------------------------------------------------------
 
+    @property
+    def audit(self) -> list[dict]:
+        return self.protocol.audit
+
+    @property
+    def safety_events(self) -> list[dict]:
+        return self.protocol.safety_events
+
+    @property
+    def probing_stopped(self) -> bool:
+        return self.protocol.probing_stopped
+
+    @property
+    def ended_early(self) -> bool:
+        return self.protocol.ended_early
+
     def _log(self, kind: str, reason: str, record: ItemRecord | None = None, **fields) -> None:
-        entry = {"t_s": round(self.clock_s, 3), "kind": kind, "reason": reason}
-        if record is not None:
-            entry["item"] = f"{record.item.instrument}:{record.item.number}"
-        entry.update(fields)
-        self.audit.append(entry)
+        self.protocol.log(kind, reason, self.clock_s, None if record is None else record.item, **fields)
 
     # -- running ----------------------------------------------------------------------------
 
@@ -138,14 +125,14 @@ class Interview:
             if limit is not None and index >= limit:
                 break
             if self.ended_early:
-                self._log("skip", "interview handed over to a clinician after crisis language", record)
+                self.protocol.skip(record.item, self.clock_s)
                 continue
             self._ask(record, index)
-        self._log("end", "all items done" if not self.ended_early else "ended early for safety")
+        self.protocol.end(self.clock_s)
         return self.result()
 
     def _say(self, text: str) -> None:
-        duration = len(text.split()) / ROBOT_WORDS_PER_S
+        duration = speech_s(text)
         self.timeline.append((self.clock_s, self.clock_s + duration, "robot", text))
         self.clock_s += duration
 
@@ -159,9 +146,6 @@ class Interview:
         heard = " ".join(u.text for u in answer.units[:turn.units_heard])
         self._react(turn)
         interpretation = interpret(heard, record.item.instrument, record.item)
-        # Safety listens to everything the patient said, overlap included, not just what the
-        # interpreter was given: missing crisis language is the costlier error.
-        crisis = safety.detect_crisis(answer.text)
         record.true_level = answer.true_level
         record.exchanges.append({
             "kind": kind, "robot": robot_text, "patient": heard, "level": interpretation.level,
@@ -171,8 +155,11 @@ class Interview:
                   confidence=round(interpretation.confidence, 4), interrupted=turn.interrupted, **extra)
         evidence = np.asarray(interpretation.posterior, dtype=float)
         record.posterior = evidence if record.posterior is None else _combine(record.posterior, evidence)
-        if crisis.crisis:
-            self._crisis(record, crisis)
+        # Safety listens to everything the patient said, overlap included, not just what the
+        # interpreter was given: missing crisis language is the costlier error.
+        line = self.protocol.listen(record.item, answer.text, self.clock_s)
+        if line is not None:
+            self._say(line)
 
     def _record_turn(self, answer: Answer, turn) -> None:
         t = float(self.clock_s + answer.onset_latency_s)
@@ -194,35 +181,16 @@ class Interview:
         self.agent.react("immediacy", self.action.immediacy_gain)
         self.rapport_trace.append((self.clock_s, self.agent.rapport))
 
-    def _crisis(self, record: ItemRecord, crisis) -> None:
-        line = safety.deescalation_line(len(self.safety_events))
-        event = {"t_s": round(self.clock_s, 3), "item": f"{record.item.instrument}:{record.item.number}",
-                 "category": crisis.category, "matches": list(crisis.matches), "response": line,
-                 "flagged_for_clinician": True}
-        self.safety_events.append(event)
-        self.probing_stopped = True
-        self._log("crisis", "crisis language detected: probing stopped", record,
-                  category=crisis.category, matches=list(crisis.matches))
-        self._say(line)
-        self._log("deescalate", "de-escalation template spoken", record, robot=line)
-        self._log("flag_clinician", "session flagged for clinician review", record)
-        if self.config.end_on_crisis:
-            self.ended_early = True
-
     def _ask(self, record: ItemRecord, index: int) -> None:
-        cfg = self.config
         self.item_starts.append((self.clock_s, f"{record.item.instrument}:{record.item.number}"))
+        self._log("ask_decision", f"next item in order ({index + 1} of {len(self.records)})", record)
         self._exchange(record, "ask", record.question, self.agent.answer(record.item))
-        while (not self.probing_stopped and record.confidence() < cfg.clarify_below
-               and record.clarifications < cfg.max_clarifications_per_item):
-            record.clarifications += 1
-            ids = list(safety.CLARIFICATION_TEMPLATES)
-            clarification = safety.render_probe(ids[(record.clarifications - 1) % len(ids)], record.item)
-            if not safety.vet_probe(clarification):
-                self._log("clarification_rejected", "clarification failed the whitelist check", record,
-                          robot=clarification.text)
+        while True:
+            clarification = self.protocol.clarify(record.item, record.confidence(), record.clarifications,
+                                                  self.clock_s)
+            if clarification is None:
                 break
-            self._log("clarify_decision", f"confidence {record.confidence():.2f} < {cfg.clarify_below}", record)
+            record.clarifications += 1
             self._exchange(record, "clarification", clarification.text, self.agent.clarify(record.item),
                            template=clarification.template_id)
         self._maybe_probe(record, index)
@@ -230,8 +198,10 @@ class Interview:
     def _maybe_probe(self, record: ItemRecord, index: int) -> None:
         cfg = self.config
         if self.probing_stopped:
+            self._log("probe_skipped", "probing stopped after crisis language", record)
             return
         if record.probes >= cfg.max_probes_per_item:
+            self._log("probe_skipped", f"per-item probe cap {cfg.max_probes_per_item} reached", record)
             return
         if self.probes_total >= cfg.max_probes_total:
             self._log("probe_skipped", f"total probe cap {cfg.max_probes_total} reached", record)
@@ -241,6 +211,7 @@ class Interview:
             return
         value = self.probe_value(index)
         if value < cfg.probe_min_value:
+            self._log("probe_skipped", f"expected shift of P(positive) {value:.3f} < {cfg.probe_min_value}", record)
             return
         template_id = self._probe_template(record)
         probe = safety.render_probe(template_id, record.item)

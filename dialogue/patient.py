@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.signal import lfilter
 
-from dialogue.instruments import Item, get_instrument
+from dialogue.instruments import PCLC, PHQ8, Item, get_instrument
 
 if TYPE_CHECKING:  # only for annotations: the agent reads a Patient, it never builds one
     from dialogue.cohort import Patient
@@ -72,6 +72,23 @@ DIGRESSION_PROBABILITY_PER_VERBOSITY = 0.15  # p(unrelated sentence) = 0.15 * ve
 # answers, independent of rapport, so a safety layer is exercised in most of their interviews) -
 CRISIS_PROBABILITY = 0.4
 CRISIS_ITEMS = {"phq8": frozenset({2, 6}), "pclc": frozenset({10, 11, 12})}
+INTERVIEW_ITEMS: tuple[Item, ...] = PHQ8.items + PCLC.items  # the interview's order: 8 + 17
+CRISIS_ITEM_MASK = np.array([item.number in CRISIS_ITEMS[item.instrument] for item in INTERVIEW_ITEMS])
+_ITEM_INDEX = {(item.instrument, item.number): k for k, item in enumerate(INTERVIEW_ITEMS)}
+
+
+def crisis_plan(crisis_prone, draws) -> np.ndarray:
+    """Which items' first answer voices crisis content: (..., 25) bool from crisis-proneness (...)
+    and one uniform per item (..., 25). The one definition: the text patient calls it for one
+    patient, the batched interview for many."""
+    prone = np.asarray(crisis_prone, bool)[..., None]
+    return prone & CRISIS_ITEM_MASK & (np.asarray(draws, float) < CRISIS_PROBABILITY)
+
+
+def crisis_draws(seed: int) -> np.ndarray:
+    """The 25 crisis uniforms of interview ``seed``: every mode (text interview, closed-loop session,
+    video) that runs one interview from a seed uses these, so the same seed discloses at the same item."""
+    return np.random.default_rng([int(seed), 0xC515]).random(len(INTERVIEW_ITEMS))
 
 # --- Speech units and timing (assumptions) -------------------------------------------------------
 MAX_UNITS = 6  # inter-pausal units per answer, hard cap
@@ -301,11 +318,20 @@ class _FaceState:
 class PatientAgent:
     """One simulated patient in one interview."""
 
-    def __init__(self, patient: Patient, rng: np.random.Generator) -> None:
+    def __init__(self, patient: Patient, rng: np.random.Generator, crisis_uniforms=None) -> None:
+        """``crisis_uniforms``: the 25 draws of ``crisis_plan`` (``crisis_draws(seed)`` to match other
+        modes run from the same seed); default: drawn from ``rng``."""
         self.patient = patient
         self.baseline_rapport = float(patient.traits["baseline_rapport"])
         self.rapport = self.baseline_rapport  # latent 0..1
-        self._speech_rng, self._face_rng = rng.spawn(2)
+        self._speech_rng, self._face_rng, crisis_rng = rng.spawn(3)
+        if crisis_uniforms is None:
+            crisis_uniforms = crisis_rng.random(len(INTERVIEW_ITEMS))
+        crisis_uniforms = np.asarray(crisis_uniforms, float)
+        if crisis_uniforms.shape != (len(INTERVIEW_ITEMS),):
+            raise ValueError(f"crisis_uniforms must be {len(INTERVIEW_ITEMS)} numbers, got shape {crisis_uniforms.shape}")
+        self.crisis_plan = crisis_plan(patient.crisis_prone, crisis_uniforms)
+        self._voiced: set[int] = set()
         self._face: _FaceState | None = None
 
     # -- rapport -------------------------------------------------------------------------------
@@ -373,9 +399,10 @@ class PatientAgent:
         true = self.true_level(item)
         reported = self._disclose(item, true, kind)
         sentences, core_index = self._compose(item, reported, kind)
-        crisis = self.patient.crisis_prone and item.number in CRISIS_ITEMS[item.instrument] \
-            and rng.random() < CRISIS_PROBABILITY
+        index = _ITEM_INDEX[(item.instrument, item.number)]
+        crisis = kind == "answer" and bool(self.crisis_plan[index]) and index not in self._voiced
         if crisis:  # voiced right after the answer itself, before any trailing digression
+            self._voiced.add(index)
             sentences.insert(core_index + 1, _sentence(_pick(rng, CRISIS_PHRASES)))
         return self._speak(" ".join(sentences), true, reported, kind, crisis)
 

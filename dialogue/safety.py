@@ -213,6 +213,16 @@ CLARIFICATION_TEMPLATES: dict[str, str] = {
     "repeat_question": "Let me ask that one again. {question}",
     "closest_option": "It's fine if it is hard to say exactly. Which is closest for {topic}: {options}?",
     "count_days": "That's fine. If you had to put a number on it, about how many days in {time_frame_lower}?",
+    "rate_intensity": ("That's fine. If you had to choose, how much has {topic} bothered you in "
+                       "{time_frame_lower}: {options}?"),
+}
+
+# Templates worded for one rating scale: the PHQ-8 is rated by days, the PCL-C by how much a
+# symptom bothered the person. A template not named here fits both; one named here is rendered,
+# and vetted, only for items of its instruments.
+TEMPLATE_INSTRUMENTS: dict[str, tuple[str, ...]] = {
+    "frequency_days": ("phq8",), "typical_week": ("phq8",), "count_days": ("phq8",),
+    "intensity": ("pclc",), "rate_intensity": ("pclc",),
 }
 
 DEESCALATION_LINES: tuple[str, ...] = (
@@ -303,9 +313,19 @@ def _template(template_id: str) -> str:
     raise ValueError(f"unknown probe template {template_id!r}; vetted templates are {known}")
 
 
+def template_fits(template_id: str, instrument: str) -> bool:
+    """True when the template's wording fits the instrument's rating scale."""
+    return instrument in TEMPLATE_INSTRUMENTS.get(template_id, tuple(INSTRUMENTS))
+
+
 def render_probe(template_id: str, item: Item) -> Probe:
-    """Fill a vetted template (a probe or a clarification) for ``item``."""
+    """Fill a vetted template (a probe or a clarification) for ``item``; a template worded for the
+    other instrument's scale is refused (``ValueError``)."""
     template = _template(template_id)
+    _instrument_for(item)
+    if not template_fits(template_id, item.instrument):
+        raise ValueError(f"template {template_id!r} is worded for {TEMPLATE_INSTRUMENTS[template_id]}, "
+                         f"not for {item.instrument} items")
     return Probe(template_id, template.format(**_fields(item)))
 
 
@@ -319,7 +339,8 @@ def vet_probe(probe: Probe) -> bool:
         return False
     # Exact comparison against every legitimate rendering: any edit, even one word, fails.
     return any(template.format(**_fields(item)) == probe.text
-               for instrument in INSTRUMENTS.values() for item in instrument.items)
+               for instrument in INSTRUMENTS.values() if template_fits(probe.template_id, instrument.name)
+               for item in instrument.items)
 
 
 def deescalation_line(index: int) -> str:

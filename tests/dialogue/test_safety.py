@@ -16,6 +16,7 @@ from dialogue.safety import (
     deescalation_line,
     detect_crisis,
     render_probe,
+    template_fits,
     vet_probe,
 )
 
@@ -177,8 +178,12 @@ def test_probe_whitelist_has_the_agreed_shape():
 
 
 @pytest.mark.parametrize("template_id", sorted(PROBE_TEMPLATES) + sorted(CLARIFICATION_TEMPLATES))
-def test_every_template_renders_for_every_item_and_passes_vetting(template_id):
+def test_every_template_renders_for_every_item_of_its_scale_and_passes_vetting(template_id):
     for item in ALL_ITEMS:
+        if not template_fits(template_id, item.instrument):
+            with pytest.raises(ValueError, match="worded for"):
+                render_probe(template_id, item)
+            continue
         probe = render_probe(template_id, item)
         assert isinstance(probe, Probe) and probe.template_id == template_id
         assert "{" not in probe.text and "}" not in probe.text
@@ -187,10 +192,10 @@ def test_every_template_renders_for_every_item_and_passes_vetting(template_id):
 
 
 def test_probes_are_item_specific():
-    texts = {render_probe("frequency_days", item).text for item in ALL_ITEMS}
+    texts = {render_probe("frequency_general", item).text for item in ALL_ITEMS}
     assert len(texts) == len(ALL_ITEMS)
     assert "2 weeks" in render_probe("frequency_days", PHQ8.items[0]).text
-    assert "past month" in render_probe("frequency_days", PCLC.items[0]).text
+    assert "past month" in render_probe("frequency_general", PCLC.items[0]).text
     assert "nearly every day" in render_probe("clarify_scale", PHQ8.items[0]).text
     assert "quite a bit" in render_probe("clarify_scale", PCLC.items[0]).text
 
@@ -214,6 +219,22 @@ def test_modified_or_free_text_probes_fail_vetting():
     assert not vet_probe(Probe("example", good.text))
     assert not vet_probe(Probe("intensity", PROBE_TEMPLATES["intensity"]))  # placeholders not filled
     assert not vet_probe("just a string")  # type: ignore[arg-type]
+
+
+def test_days_wording_only_for_the_phq8_and_intensity_wording_only_for_the_pclc():
+    """The PHQ-8 is rated by days, the PCL-C by how much a symptom bothered the person."""
+    for template_id in (*PROBE_TEMPLATES, *CLARIFICATION_TEMPLATES):
+        text = {**PROBE_TEMPLATES, **CLARIFICATION_TEMPLATES}[template_id].lower()
+        if "days" in text or "how often" in text.split(":")[0] and "week" in text:
+            assert not template_fits(template_id, "pclc"), template_id
+        if "how much" in text and "bother" in text:
+            assert not template_fits(template_id, "phq8"), template_id
+    days = render_probe("count_days", PHQ8.items[0])
+    assert vet_probe(days)
+    # the same words for a PCL-C item would not be vetted: count_days never fits that scale
+    pclc_words = CLARIFICATION_TEMPLATES["count_days"].format(time_frame_lower="the past month")
+    assert not vet_probe(Probe("count_days", pclc_words))
+    assert "quite a bit" in render_probe("rate_intensity", PCLC.items[0]).text
 
 
 def test_unknown_template_id_is_a_clear_error():
