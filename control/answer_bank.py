@@ -80,12 +80,12 @@ def decode_cell(index: int) -> tuple[int, int, int, int, int]:
 def _compose_cell(cell: tuple[int, int, int, int, int], seed: int):
     """The cell's answers in the order the bank draws them: per entry (entry, least, most,
     {K: the answer cut into K units})."""
-    from control.env import _cohort  # the carrier patient: only its generator is used
+    from control.problem import default_cohort  # the carrier patient: only its generator is used
 
     i, k, r, h, s = cell
     item = ITEMS[i]
     inst = PHQ8 if item.instrument == "phq8" else PCLC
-    agent = PatientAgent(_cohort(276, 0).patients[0], np.random.default_rng(0))
+    agent = PatientAgent(default_cohort(276, 0).patients[0], np.random.default_rng(0))
     agent._speech_rng = np.random.default_rng([seed, cell_index(i, k, r, h, s)])
     reported = None if r == 0 else int(inst.levels[r - 1])
     for e in range(ENTRIES):

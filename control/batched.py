@@ -30,7 +30,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from control import answer_bank
-from control.env import CLARIFY_PROMPT, ROBOT_WORDS_PER_S
+from control import problem as pr
+from control.problem import N_STEPS, check_p, check_preference, check_split, default_cohort
 from control.spaces import (
     AU_MAX,
     HEAD_SPEED_MAX_RAD_S,
@@ -47,6 +48,8 @@ from control.wear_surrogate import load as load_surrogate
 from dialogue import patient as pm
 from dialogue.cohort import Cohort
 from dialogue.instruments import PCLC, PCLC_CUTPOINT, PHQ8, PHQ8_CUTPOINT
+from dialogue.protocol import CLARIFY_S, QUESTION_S, needs_clarification
+from dialogue.safety import detect_crisis
 from dialogue.turns import (
     ACTION_HIGH,
     ACTION_LOW,
@@ -61,7 +64,6 @@ from dialogue.turns import (
     OVERLAP_YIELD_S,
 )
 
-N_STEPS = 25
 N_PHQ = len(PHQ8.items)
 MAX_PAUSES = pm.MAX_UNITS - 1
 # Fixed layout of one exchange's draws (uniforms U, normals Z) and one observation's normals O.
@@ -83,9 +85,11 @@ O_AFFECT, O_GAZE, O_HEAD, O_PITCH, O_PROXY, O_G_ONSET, O_G_PAUSE, O_G_RATE = ran
 O_FACE = slice(8, 8 + 3 * WINDOW)
 O_POSE = slice(8 + 3 * WINDOW, 8 + 6 * WINDOW)
 N_O = 8 + 6 * WINDOW
-# How long the robot speaks: the item's stem as the question, the clarification prompt.
-QUESTION_S = tuple(len(item.text.split()) / ROBOT_WORDS_PER_S for item in PHQ8.items + PCLC.items)
-CLARIFY_S = len(CLARIFY_PROMPT.split()) / ROBOT_WORDS_PER_S
+# Crisis content (dialogue.patient.crisis_plan): per episode one uniform per item for the plan and
+# one for which of the patient model's crisis sentences is voiced. Whether the detector catches a
+# sentence is read once per sentence (``crisis_sentence``), so the environment escalates exactly
+# where the text interview's detector would.
+N_CRISIS_U = 2 * N_STEPS
 # Life used by a typical item (reference policy, 256 episodes, measured with the surrogate).
 WEAR_PER_TYPICAL_ITEM = 1.1e-6
 HARDWARE_METRIC = "hardware_economy"
@@ -142,6 +146,7 @@ def _patient_table(cohort: Cohort) -> dict[str, np.ndarray]:
          "verbosity": np.array([p.traits["verbosity"] for p in ps]),
          "preferred": np.array([p.traits["preferred_immediacy"] for p in ps]),
          "wary": np.array([max(p.traits["gaze_avoidant"], p.traits["vigilance"]) for p in ps]),
+         "crisis_prone": np.array([p.crisis_prone for p in ps]),
          "rate": np.array([f.speech_rate_sps for f in prof]),
          "pause_s": np.array([f.pause_s for f in prof]),
          "onset_mean": np.array([f.onset_latency_s for f in prof]),
@@ -187,29 +192,44 @@ def _unit(x, lo, hi):
     return np.clip((x - lo) / (hi - lo), 0.0, 1.0)
 
 
+_CRISIS_CAUGHT: np.ndarray | None = None
+
+
+def crisis_sentence(index: int) -> str:
+    """The patient model's crisis sentence ``index`` as the patient says it."""
+    phrase = pm.CRISIS_PHRASES[int(index)]
+    return phrase[0].upper() + phrase[1:] + "."
+
+
+def crisis_caught() -> np.ndarray:
+    """Per crisis sentence of the patient model: does the safety detector catch it."""
+    global _CRISIS_CAUGHT
+    if _CRISIS_CAUGHT is None:
+        _CRISIS_CAUGHT = np.array([detect_crisis(crisis_sentence(k)).crisis for k in range(len(pm.CRISIS_PHRASES))])
+    return _CRISIS_CAUGHT
+
+
 class InterviewCore:
     """The simulation itself, for ``n`` patients in lockstep (no Gymnasium API; see the classes below)."""
 
     def __init__(self, n: int, cohort: Cohort, observation: str = "vector", split: str = "train",
                  preference="dirichlet", modality_dropout: float = 0.0, drop_rapport_reward: bool = False,
                  prosody: bool = True):
-        from control.env import AmecaInterviewEnv  # the argument checks live in one place
-
         if int(n) < 1:
             raise ValueError(f"num_envs must be >= 1, got {n}")
         self.n = int(n)
         self.cohort = cohort
         observation_space(observation)  # ValueError on an unknown layout
         self.observation = observation
-        self.split = AmecaInterviewEnv._check_split(split)
-        self.preference = AmecaInterviewEnv._check_preference(preference)
-        self.p_drop = AmecaInterviewEnv._check_p(modality_dropout)
+        self.split = check_split(split)
+        self.preference = check_preference(preference)
+        self.p_drop = check_p(modality_dropout)
         self.bank = answer_bank.load()
         self.table = _patient_table(cohort)
         self.pools = {s: np.array([self.table["index"][p.id] for p in pool], dtype=np.int64)
                       for s, pool in (("train", cohort.train()), ("heldout", cohort.heldout()))}
         self.rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(self.n)]
-        self.t = 0
+        self.t = np.zeros(self.n, dtype=np.int64)  # per sub-environment: a crisis ends an episode early
         self.drop_rapport_reward, self.prosody = bool(drop_rapport_reward), bool(prosody)
         # Optional hook: timeline of one exchange -> (n, MAX_PAUSES) bool "this backchannel landed
         # before the patient resumed" (control.session plays the exchange on the twin).
@@ -225,55 +245,77 @@ class InterviewCore:
     def seed(self, seeds) -> None:
         self.rngs = [np.random.default_rng(s) for s in seeds]
 
-    def start(self, split: str | None = None, modality_dropout: float | None = None, patient_index=None):
-        """Begin a new episode in every sub-environment; returns (obs, info)."""
-        from control.env import AmecaInterviewEnv
-
-        split = self.split if split is None else AmecaInterviewEnv._check_split(split)
-        self.p_episode = self.p_drop if modality_dropout is None else AmecaInterviewEnv._check_p(modality_dropout)
+    def start(self, split: str | None = None, modality_dropout: float | None = None, patient_index=None,
+              rows=None, crisis_uniforms=None):
+        """Begin a new episode in every sub-environment (``rows``: a bool mask, only those); returns
+        (obs, info) for the restarted rows. ``crisis_uniforms`` (25 numbers) replaces the episode's
+        crisis draws (``dialogue.patient.crisis_draws(seed)``, so one seed discloses at the same item
+        in every mode)."""
+        split = self.split if split is None else check_split(split)
+        self.p_episode = self.p_drop if modality_dropout is None else check_p(modality_dropout)
         pool = self.pools[split]
         if pool.size == 0:
             raise ValueError(f"the cohort has no {split} patients")
         n = self.n
-        self.w = np.empty((n, 10))
-        # Two generator calls per sub-environment and episode (one block of uniforms, one of
-        # normals) keep resets cheap; the layout is fixed, so every draw has its place.
+        rows = np.arange(n) if rows is None else np.flatnonzero(np.asarray(rows, bool))
+        if rows.size == n:  # a full start lays out every per-episode array
+            self.w, self.patient = np.empty((n, 10)), np.zeros(n, np.int64)
+            self.U, self.Z = np.empty((n, N_STEPS, 2, N_U)), np.empty((n, N_STEPS, 2, N_Z))
+            self.D, self.O = np.empty((n, N_STEPS + 1, len(MODALITIES))), np.empty((n, N_STEPS + 1, N_O))
+            self.P = {k: np.zeros(n, v.dtype) for k, v in self.table.items() if isinstance(v, np.ndarray) and v.ndim == 1}
+            self.P["true_index"] = np.zeros((n, N_STEPS), np.int64)
+            self.rapport, self.last_pause, self.episode_return = np.zeros(n), np.zeros(n), np.zeros(n)
+            self.posteriors = np.zeros((n, N_STEPS, answer_bank.MAX_LEVELS))
+            self.crisis, self.crisis_phrase = np.zeros((n, N_STEPS), bool), np.zeros((n, N_STEPS), np.int64)
+        m = rows.size
+        # Three generator calls per sub-environment and episode (a block of uniforms, one of normals,
+        # the crisis uniforms) keep resets cheap; the layout is fixed, so every draw has its place.
         n_u, n_d = N_STEPS * 2 * N_U, (N_STEPS + 1) * len(MODALITIES)
         n_z = N_STEPS * 2 * N_Z
-        uniforms = np.empty((n, 11 + n_u + n_d))
-        normals = np.empty((n, n_z + (N_STEPS + 1) * N_O))
-        for i, g in enumerate(self.rngs):
-            uniforms[i] = g.random(uniforms.shape[1])
-            normals[i] = g.standard_normal(normals.shape[1])
+        uniforms = np.empty((m, 11 + n_u + n_d))
+        normals = np.empty((m, n_z + (N_STEPS + 1) * N_O))
+        crisis_u = np.empty((m, N_CRISIS_U))
+        for j, i in enumerate(rows):
+            g = self.rngs[i]
+            uniforms[j] = g.random(uniforms.shape[1])
+            normals[j] = g.standard_normal(normals.shape[1])
+            crisis_u[j] = g.random(N_CRISIS_U)
+        if crisis_uniforms is not None:
+            crisis_u[:, :N_STEPS] = np.asarray(crisis_uniforms, float).reshape(N_STEPS)
         pick = np.minimum((uniforms[:, 0] * pool.size).astype(np.int64), pool.size - 1)
-        self.patient = pool[pick] if patient_index is None else np.full(n, int(patient_index))
+        patient = pool[pick] if patient_index is None else np.full(m, int(patient_index))
+        self.patient[rows] = patient
         if isinstance(self.preference, str) and self.preference == "dirichlet":
             e = -np.log1p(-uniforms[:, 1:11])  # Dirichlet(1, ..., 1) = normalised unit exponentials
-            self.w = e / e.sum(1, keepdims=True)
+            w = e / e.sum(1, keepdims=True)
         else:
-            self.w[:] = np.full(10, 0.1) if isinstance(self.preference, str) else self.preference
+            w = np.tile(np.full(10, 0.1) if isinstance(self.preference, str) else self.preference, (m, 1))
         if self.drop_rapport_reward:  # TR ablation: rapport carries no weight; the rest renormalised
-            self.w[:, 1] = 0.0
-            total = self.w.sum(1, keepdims=True)
-            self.w = np.where(total > 0, self.w / np.where(total > 0, total, 1.0), 1.0 / 9.0)
-            self.w[:, 1] = 0.0
-        self.U = uniforms[:, 11:11 + n_u].reshape(n, N_STEPS, 2, N_U)
-        self.D = uniforms[:, 11 + n_u:].reshape(n, N_STEPS + 1, len(MODALITIES))
-        self.Z = normals[:, :n_z].reshape(n, N_STEPS, 2, N_Z)
-        self.O = normals[:, n_z:].reshape(n, N_STEPS + 1, N_O)
-        tab = self.table
-        self.P = {k: v[self.patient] for k, v in tab.items() if isinstance(v, np.ndarray)}
-        self.rapport = self.P["baseline"].copy()
-        self.t = 0
-        self.posteriors = np.zeros((n, N_STEPS, answer_bank.MAX_LEVELS))
-        self.episode_return = np.zeros(n)
-        o = self.O[:, 0]
-        self.last_pause = np.exp(np.log(np.maximum(self.P["pause_s"], 1e-3)) + 0.2 * o[:, O_G_PAUSE])
-        heard = {"onset": self.P["onset_mean"] * np.exp(0.2 * o[:, O_G_ONSET]),
-                 "pause": self.last_pause, "rate": self.P["rate"] * np.exp(0.08 * o[:, O_G_RATE]),
-                 "confidence": np.zeros(n), "speech": None}
-        obs, kappa = self._observe(heard)
-        return obs, {"patient_index": self.patient.copy(), "kappa": kappa, "w": self.w.copy()}
+            w[:, 1] = 0.0
+            total = w.sum(1, keepdims=True)
+            w = np.where(total > 0, w / np.where(total > 0, total, 1.0), 1.0 / 9.0)
+            w[:, 1] = 0.0
+        self.w[rows] = w
+        self.U[rows] = uniforms[:, 11:11 + n_u].reshape(m, N_STEPS, 2, N_U)
+        self.D[rows] = uniforms[:, 11 + n_u:].reshape(m, N_STEPS + 1, len(MODALITIES))
+        self.Z[rows] = normals[:, :n_z].reshape(m, N_STEPS, 2, N_Z)
+        self.O[rows] = normals[:, n_z:].reshape(m, N_STEPS + 1, N_O)
+        for k in self.P:
+            self.P[k][rows] = self.table[k][patient]
+        self.crisis[rows] = pm.crisis_plan(self.P["crisis_prone"][rows], crisis_u[:, :N_STEPS])
+        self.crisis_phrase[rows] = np.minimum((crisis_u[:, N_STEPS:] * len(pm.CRISIS_PHRASES)).astype(np.int64),
+                                              len(pm.CRISIS_PHRASES) - 1)
+        self.rapport[rows] = self.P["baseline"][rows]
+        self.t[rows] = 0
+        self.posteriors[rows] = 0.0
+        self.episode_return[rows] = 0.0
+        o = self.O[rows, 0]
+        self.last_pause[rows] = np.exp(np.log(np.maximum(self.P["pause_s"][rows], 1e-3)) + 0.2 * o[:, O_G_PAUSE])
+        heard = {"onset": self.P["onset_mean"][rows] * np.exp(0.2 * o[:, O_G_ONSET]),
+                 "pause": self.last_pause[rows], "rate": self.P["rate"][rows] * np.exp(0.08 * o[:, O_G_RATE]),
+                 "confidence": np.zeros(m), "speech": None}
+        obs, kappa = self._observe(heard, rows)
+        return obs, {"patient_index": patient.copy(), "kappa": kappa, "w": w.copy()}
 
     # -- one step -------------------------------------------------------------------------------
 
@@ -283,26 +325,30 @@ class InterviewCore:
             raise ValueError(f"actions must have shape ({self.n}, 5), got {a.shape}")
         if not np.all(np.isfinite(a)):
             raise ValueError("actions must be finite (NaN or infinite entry)")
-        if self.t >= N_STEPS:
+        if np.any(self.t >= N_STEPS):
             raise RuntimeError("the episode has ended; start a new one")
         a = np.clip(a, ACTION_LOW, ACTION_HIGH)
-        t = self.t
+        t, rows = self.t.copy(), np.arange(self.n)
         n_levels = _N_LEVELS[t]
         everyone = np.ones(self.n, bool)
+        # Risk language in the first answer (dialogue.protocol): probing stops, so no clarification,
+        # and the episode ends after this item with the hand-over.
+        crisis = self.crisis[rows, t] & crisis_caught()[self.crisis_phrase[rows, t]]
         first = self._exchange(a, 0, everyone)
-        clar = first["posterior"].max(1) < 0.6  # CLARIFY_BELOW of the text level
+        clar = needs_clarification(first["posterior"].max(1), 0, crisis)
+        self._first_confidence = first["posterior"].max(1)
         second = self._exchange(a, 1, clar)
-        second["duration"] = second["duration"] + CLARIFY_S
+        second["duration"] = second["duration"] + CLARIFY_S[t]
         product = first["posterior"] * second["posterior"]
         total = product.sum(1, keepdims=True)
         combined = np.where(total > 0, product / np.where(total > 0, total, 1.0), second["posterior"])
         posterior = np.where(clar[:, None], combined, first["posterior"])
-        self.posteriors[:, t] = posterior
+        self.posteriors[rows, t] = posterior
         n_ex = 1.0 + clar
         c = clar.astype(float)
         usable = np.where(clar, (second["level"] >= 0) | (first["level"] >= 0), first["level"] >= 0)
-        true = self.P["true_index"][:, t]
-        target = first["natural"] + 1.0 + c * (second["natural"] + 1.0)  # COMFORTABLE_GAP_S
+        true = self.P["true_index"][rows, t]
+        target = first["natural"] + pr.COMFORTABLE_GAP_S + c * (second["natural"] + pr.COMFORTABLE_GAP_S)
         spent = first["duration"] + c * second["duration"]
         good = first["good"] + c * second["good"]
         bcs = first["bc"] + c * second["bc"]
@@ -310,7 +356,7 @@ class InterviewCore:
         overlap = first["overlap"] + c * second["overlap"]
 
         def align(e):
-            return np.exp(-np.abs(e["gap"] - np.maximum(e["onset"], 0.2)) / 0.75)  # LATENCY_FLOOR/SCALE of env
+            return np.exp(-np.abs(e["gap"] - np.maximum(e["onset"], pr.LATENCY_FLOOR_S)) / pr.LATENCY_SCALE_S)
 
         metrics = np.stack([
             usable.astype(float),
@@ -326,9 +372,9 @@ class InterviewCore:
         ], axis=1)
         metrics = np.clip(metrics, 0.0, 1.0)
         reward = (self.w * metrics).sum(1)  # row-wise sums: the same bits at any batch size
-        question_s = QUESTION_S[t]
-        wear = wear_features(question_s + first["duration"] + c * (CLARIFY_S + second["duration"]),
-                             question_s + c * CLARIFY_S, bcs, a[:, 4]) @ self.wear_coef
+        question_s, clarify_s = QUESTION_S[t], CLARIFY_S[t]
+        wear = wear_features(question_s + first["duration"] + c * (clarify_s + second["duration"]),
+                             question_s + c * clarify_s, bcs, a[:, 4]) @ self.wear_coef
         economy = hardware_economy(wear)
         if self.hardware_weight is not None:  # w = [(1 - w_hw) w_10, w_hw] over the 11 metrics
             metrics = np.concatenate([metrics, economy[:, None]], axis=1)
@@ -344,9 +390,9 @@ class InterviewCore:
                     interrupted=(first["cut"] > 0) | (clar & (second["cut"] > 0)),
                     response_gap_s=np.where(clar, second["gap"], first["gap"]), rapport=self.rapport.copy(),
                     kappa=kappa, item=t, patient_index=self.patient.copy(), action=a,
-                    backchannels=bcs, good_backchannels=good, wear_cost=wear)
-        terminated = self.t >= N_STEPS
-        if terminated:
+                    backchannels=bcs, good_backchannels=good, wear_cost=wear, crisis=crisis)
+        terminated = (self.t >= N_STEPS) | crisis
+        if terminated.any():
             info.update(self._screening())
             info["episode_return"] = self.episode_return.copy()
         return obs, reward, terminated, info
@@ -354,14 +400,15 @@ class InterviewCore:
     def _exchange(self, a: np.ndarray, x: int, mask: np.ndarray) -> dict:
         """One answer (x = 0) or clarification (x = 1) under the rule ``a``; rapport moves where ``mask``."""
         t, P, bank = self.t, self.P, self.bank
-        U, Z = self.U[:, t, x], self.Z[:, t, x]
         n = self.n
+        rows = np.arange(n)
+        U, Z = self.U[rows, t, x], self.Z[rows, t, x]
         r = np.where(mask, self.rapport + pm.RAPPORT_RELAXATION_PER_TURN * (P["baseline"] - self.rapport),
                      self.rapport)
         closed = 1.0 - (pm.OPENNESS_RAPPORT_WEIGHT * r + (1 - pm.OPENNESS_RAPPORT_WEIGHT) * P["disclosure"])
-        vague_f, under_f = pm._FOLLOW_UP_FACTORS["answer" if x == 0 else "clarification"]
+        vague_f, under_f = pm.FOLLOW_UP_FACTORS["answer" if x == 0 else "clarification"]
         vague = U[:, U_VAGUE] < (pm.VAGUE_FLOOR + pm.VAGUE_SLOPE * closed) * vague_f
-        true = P["true_index"][:, t]
+        true = P["true_index"][rows, t]
         under = ~vague & (true > 0) & (U[:, U_UNDER] < pm.UNDER_REPORT_SLOPE * closed * under_f)
         reported = np.where(vague, 0, 1 + true - under)
         lam = pm.ELABORATIONS_PER_VERBOSITY * P["verbosity"]
@@ -453,7 +500,8 @@ class InterviewCore:
                                   "pauses_s": pauses, "units": K, "interrupted": cut, "units_heard": heard,
                                   "response_gap_s": gap, "duration_s": duration, "backchannel_placed": placed,
                                   "backchannel_at_s": at_s, "resume_s": resume_s, "action": a, "rule_lands": lands,
-                                  "cell": cell, "entry": entry, "overlap_s": overlap})
+                                  "cell": cell, "entry": entry, "overlap_s": overlap,
+                                  "first_confidence": None if x == 0 else self._first_confidence})
         good = (placed & sound & lands).sum(1).astype(float)
 
         # The patient reacts (PatientAgent.react, in its order, clipped after each event).
@@ -506,28 +554,33 @@ class InterviewCore:
 
     # -- observation ------------------------------------------------------------------------------
 
-    def _observe(self, heard: dict):
-        P, t, n = self.P, self.t, self.n
-        o = self.O[:, t]
-        shift = self.rapport - P["baseline"]
-        self.last_pause = np.where(np.isnan(heard["pause"]), self.last_pause, heard["pause"])
+    def _observe(self, heard: dict, rows=None):
+        """The observation of ``rows`` (default: every sub-environment) after what they heard."""
+        rows = np.arange(self.n) if rows is None else rows
+        P = {k: v[rows] for k, v in self.P.items()}
+        t, n = self.t[rows], rows.size
+        o = self.O[rows, t]
+        rapport = self.rapport[rows]
+        shift = rapport - P["baseline"]
+        self.last_pause[rows] = np.where(np.isnan(heard["pause"]), self.last_pause[rows], heard["pause"])
+        last_pause = self.last_pause[rows]
         rate = np.where(np.isnan(heard["rate"]), P["rate"], heard["rate"])
-        affect = P["au12"] - P["au04"] + pm.RAPPORT_SMILE_GAIN * shift + 0.15 * o[:, O_AFFECT]  # AFFECT_NOISE_SD
-        gaze = P["gaze"] - pm.RAPPORT_GAZE_GAIN * shift + 0.05 * o[:, O_GAZE]  # GAZE_NOISE_SD
-        head = np.maximum(P["head"], 1e-6) * np.exp(0.15 * o[:, O_HEAD])  # LOG_NOISE_SD
-        pitch = P["pitch_var"] * np.exp(0.15 * o[:, O_PITCH])
-        proxy = self.rapport + 0.08 * o[:, O_PROXY]  # RAPPORT_PROXY_SD
-        x = np.stack([_unit(heard["onset"], 0.0, 3.0), _unit(self.last_pause, 0.0, 2.0), _unit(rate, 2.0, 6.5),
-                      _unit(affect, -1.0, 1.0), _unit(gaze, 0.0, 1.0), _unit(np.log10(head), -4.0, 0.0),
-                      _unit(pitch, 0.0, 6.0), np.clip(heard["confidence"], 0.0, 1.0), _unit(proxy, 0.0, 1.0),
-                      np.full(n, t / N_STEPS)], axis=1)
+        affect = P["au12"] - P["au04"] + pm.RAPPORT_SMILE_GAIN * shift + pr.AFFECT_NOISE_SD * o[:, O_AFFECT]
+        gaze = P["gaze"] - pm.RAPPORT_GAZE_GAIN * shift + pr.GAZE_NOISE_SD * o[:, O_GAZE]
+        head = np.maximum(P["head"], 1e-6) * np.exp(pr.LOG_NOISE_SD * o[:, O_HEAD])
+        pitch = P["pitch_var"] * np.exp(pr.LOG_NOISE_SD * o[:, O_PITCH])
+        proxy = rapport + pr.RAPPORT_PROXY_SD * o[:, O_PROXY]
+        x = np.stack([_unit(heard["onset"], 0.0, pr.ONSET_MAX_S), _unit(last_pause, 0.0, pr.PAUSE_MAX_S),
+                      _unit(rate, *pr.RATE_RANGE_SPS), _unit(affect, *pr.AFFECT_RANGE), _unit(gaze, 0.0, 1.0),
+                      _unit(np.log10(head), *pr.LOG10_HEAD_RANGE), _unit(pitch, 0.0, pr.PITCH_VAR_MAX_ST), np.clip(heard["confidence"], 0.0, 1.0), _unit(proxy, 0.0, 1.0),
+                      t / N_STEPS], axis=1)
         if not self.prosody:
             x[:, 6] = 0.0  # pitch variability is prosody
-        dropped = self.D[:, t] < self.p_episode
+        dropped = self.D[rows, t] < self.p_episode
         for m, index in enumerate(MODALITIES.values()):
             x[:, list(index)] = np.where(dropped[:, m:m + 1], 0.0, x[:, list(index)])
         kappa = (~dropped).astype(np.float32)
-        vector = np.clip(np.concatenate([x, self.w], 1), 0.0, 1.0).astype(np.float32)
+        vector = np.clip(np.concatenate([x, self.w[rows]], 1), 0.0, 1.0).astype(np.float32)
         if self.observation == "vector":
             return vector, kappa
         face_z = o[:, O_FACE].reshape(n, WINDOW, 3)
@@ -547,6 +600,8 @@ class InterviewCore:
     # -- screening outcome ------------------------------------------------------------------------
 
     def _screening(self) -> dict:
+        """Totals of the per-item most likely levels (an item not asked counts at the scale's minimum:
+        ``*_complete`` is False for an interview handed over after a crisis)."""
         map_index = self.posteriors.argmax(2)
         phq = map_index[:, :N_PHQ].sum(1) + PHQ8.min_level * N_PHQ
         pcl = map_index[:, N_PHQ:].sum(1) + PCLC.min_level * len(PCLC.items)
@@ -556,6 +611,7 @@ class InterviewCore:
             out.update({f"{name}_map_total": total, f"{name}_true_total": true, f"{name}_error": total - true,
                         f"{name}_positive": total >= cut, f"{name}_true_positive": true >= cut,
                         f"{name}_correct": (total >= cut) == (true >= cut)})
+        out["phq8_complete"], out["pclc_complete"] = self.t >= N_PHQ, self.t >= N_STEPS
         return out
 
 
@@ -588,9 +644,7 @@ class BatchedInterviewEnv(VectorEnv):
                  preference="dirichlet", modality_dropout: float = 0.0, cohort: Cohort | None = None,
                  n_patients: int = 276, cohort_seed: int = 0, drop_rapport_reward: bool = False,
                  prosody: bool = True, hardware_weight: float | None = None):
-        from control.env import _cohort
-
-        cohort = cohort if cohort is not None else _cohort(int(n_patients), int(cohort_seed))
+        cohort = cohort if cohort is not None else default_cohort(int(n_patients), int(cohort_seed))
         self.core = InterviewCore(num_envs, cohort, observation, split, preference, modality_dropout,
                                   drop_rapport_reward, prosody)
         self.core.hardware_weight = check_hardware_weight(hardware_weight)
@@ -620,10 +674,16 @@ class BatchedInterviewEnv(VectorEnv):
     def step(self, actions):
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        obs, reward, terminated, info = self.core.step(actions)
-        terminations = np.full(self.num_envs, terminated)
-        if terminated:
+        obs, reward, terminations, info = self.core.step(actions)
+        if terminations.any():  # SAME_STEP autoreset of the sub-environments whose episode ended
             info["final_obs"] = obs
             info["_final_obs"] = terminations.copy()
-            obs, _ = self.core.start(**self._options)
+            fresh, _ = self.core.start(**self._options, rows=terminations)
+            if isinstance(obs, dict):
+                obs = {k: v.copy() for k, v in obs.items()}
+                for k in obs:
+                    obs[k][terminations] = fresh[k]
+            else:
+                obs = obs.copy()
+                obs[terminations] = fresh
         return obs, reward, terminations, np.zeros(self.num_envs, bool), info

@@ -112,3 +112,23 @@ def bench_session(seed: int = 0, policy: str = "reference") -> dict:
             "interview_simulated_s": round(result["simulated_s"], 1), "interview_wall_s": round(result["wall_s"], 2),
             "session_real_time_factor": round(result["real_time_factor"], 1),
             "backchannels": len(result["backchannels"]), "mistimed_backchannels": result["mistimed_backchannels"]}
+
+
+def bench_help(repeats: int = 5) -> dict:
+    """Wall time of ``ameca-sim --help`` as a whole new process (best and median of ``repeats``),
+    beside a bare ``python -c pass`` start-up measured the same way."""
+    import subprocess
+    import sys
+    import time
+
+    def timed(args) -> list[float]:
+        times = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            subprocess.run([sys.executable, *args], check=True, stdout=subprocess.DEVNULL)
+            times.append(time.perf_counter() - start)
+        return sorted(times)
+
+    cli, bare = timed(["-m", "control.cli", "--help"]), timed(["-c", "pass"])
+    return {"help_wall_s_best": round(cli[0], 3), "help_wall_s_median": round(cli[len(cli) // 2], 3),
+            "python_startup_s_best": round(bare[0], 3), "repeats": repeats}

@@ -119,13 +119,15 @@ class CEM:
         per_env = np.repeat(candidates, k, axis=0)  # sub-env j is driven by candidate j // k
         n = env.num_envs
         returns, finished = np.zeros(n), np.zeros(n, bool)
+        aligned = True
         while not finished.all():
             obs, reward, terminated, truncated, _ = env.step(self._policy(per_env, self._inputs(obs)))
             returns += np.where(finished, 0.0, np.asarray(reward, np.float64).reshape(n))
             done = np.asarray(terminated, bool).reshape(n) | np.asarray(truncated, bool).reshape(n)
-            if (done.any() and not done.all()) or (finished & done).any():
-                raise ValueError("the batched env's episodes must end in lockstep (all sub-envs at the same step)")
+            aligned &= not (done.any() and not done.all())
             finished |= done
+        if not aligned:  # an episode ended early (a crisis hand-over): start the next generation together
+            obs, _ = env.reset()
         scores = returns.reshape(cfg.population, k).mean(axis=1)
         elite = np.argsort(-scores, kind="stable")[:cfg.elite_count]
         extra = cfg.extra_noise * max(0.0, 1.0 - self.generations / cfg.extra_noise_generations)

@@ -189,11 +189,8 @@ def _cmd_cohort(args: argparse.Namespace) -> int:
 def _cmd_interview(args: argparse.Namespace) -> int:
     import json
 
-    import numpy as np
-
     from dialogue.cohort import generate_cohort
     from dialogue.interview import Interview
-    from dialogue.patient import PatientAgent
     from twin.atomic import atomic_write_text
 
     cohort = generate_cohort(seed=args.cohort_seed)
@@ -210,15 +207,17 @@ def _cmd_interview(args: argparse.Namespace) -> int:
             print(f"ameca-sim: error: {error}", file=sys.stderr)
             return 2
         s = loop["screening"]
-        print(f"wrote {args.out}/: result.json transcript.md wear.json wear.md wear.png")
+        print(f"wrote {args.out}/: result.json transcript.md audit.jsonl wear.json wear.md wear.png")
+        for event in loop["safety_events"]:
+            print(f"safety: {event['category']} at {event['item']}: de-escalated, handed over to a clinician; "
+                  f"screening ended after {loop['items_asked']} of 25 items")
         print(f"closed-loop return {loop['return']:.2f}; {len(loop['backchannels'])} backchannels, "
               f"{loop['mistimed_backchannels']} mistimed; {loop['simulated_s']:.0f} s simulated "
               f"({loop['real_time_factor']:.0f}x real time)")
         print(f"PHQ-8 {s['phq8_map_total']} (true {s['phq8_true_total']}), PCL-C {s['pclc_map_total']} "
               f"(true {s['pclc_true_total']})")
         return 0
-    rng = np.random.default_rng(args.seed)
-    interview = Interview(PatientAgent(patient, rng), rng)
+    interview = Interview.from_seed(patient, args.seed)
     result = interview.run()
     out = Path(args.out)
     atomic_write_text(out / "transcript.md", interview.transcript_markdown(patient.id))
@@ -436,6 +435,14 @@ def _cmd_bench_learners(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench_help(args: argparse.Namespace) -> int:
+    from control.bench import bench_help
+
+    for key, value in bench_help(args.repeats).items():
+        print(f"{key}: {value}")
+    return 0
+
+
 def _cmd_bench_session(args: argparse.Namespace) -> int:
     from control.bench import bench_session
 
@@ -531,13 +538,15 @@ def _positive_float(text: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="ameca-sim", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="ameca-sim", description="MuJoCo twin of the Ameca head and the controller that "
+                     "times its screening interviews (PHQ-8, PCL-C): demo, interviews, videos, training, "
+                     "studies, wear reports, transfer tests, benchmarks.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     demo = sub.add_parser("demo", help="short end-to-end demo on built-in defaults")
     demo.add_argument("--out", default="renders/demo", help="output folder (default renders/demo)")
-    demo.add_argument("--seconds", type=_positive_float, default=60.0)
-    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--seconds", type=_positive_float, default=60.0, help='length of the twin listening run in seconds (default 60)')
+    demo.add_argument("--seed", type=int, default=0, help='seed of every draw (default 0)')
     demo.add_argument("--patient", default="S012", help="patient of the rendered interview")
     demo.set_defaults(func=_cmd_demo)
 
@@ -549,7 +558,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--seconds", type=_positive_float, default=None,
                      help="run time in seconds (default: the script's duration)")
     run.add_argument("--out", required=True, help="output folder")
-    run.add_argument("--seed", type=int, default=0)
+    run.add_argument("--seed", type=int, default=0, help='seed of the twin (default 0)')
     run.add_argument("--log-hz", type=_positive_float, default=None,
                      help="log rate, at most the 100 Hz control rate (default: 100 Hz, "
                           "decimated for runs over ~20 minutes to keep the log under ~200 MB)")
@@ -560,34 +569,34 @@ def build_parser() -> argparse.ArgumentParser:
     snap.add_argument("--size", default="480x400", help="per-view size, WIDTHxHEIGHT")
     snap.add_argument("--cameras", default="face_front,three_quarter",
                       help="comma-separated camera names")
-    snap.add_argument("--seed", type=int, default=0)
+    snap.add_argument("--seed", type=int, default=0, help='seed of the twin (default 0)')
     snap.set_defaults(func=_cmd_twin_snapshot)
 
     score = sub.add_parser("score", help="score a PHQ-8 or PCL-C by hand")
-    score.add_argument("--instrument", required=True, choices=["phq8", "pclc"])
+    score.add_argument("--instrument", required=True, choices=["phq8", "pclc"], help="the questionnaire")
     score.add_argument("--items", required=True, help="comma-separated answers, NA for a missing item")
     score.add_argument("--cutpoint", type=int, default=None, help="default 10 (PHQ-8) or 44 (PCL-C)")
     score.add_argument("--prorate", action="store_true", help="prorate up to a quarter of missing items")
-    score.add_argument("--json", action="store_true")
+    score.add_argument("--json", action="store_true", help='print JSON instead of lines')
     score.set_defaults(func=_cmd_score)
 
     interp = sub.add_parser("interpret", help="interpret one answer")
-    interp.add_argument("--instrument", required=True, choices=["phq8", "pclc"])
+    interp.add_argument("--instrument", required=True, choices=["phq8", "pclc"], help="the questionnaire")
     interp.add_argument("text", help="the answer text")
-    interp.add_argument("--json", action="store_true")
+    interp.add_argument("--json", action="store_true", help='print JSON instead of lines')
     interp.set_defaults(func=_cmd_interpret)
 
     cohort = sub.add_parser("cohort", help="write the patient cohort as JSON")
     cohort.add_argument("--out", required=True, help="output folder")
     cohort.add_argument("--source", nargs="+", default=["synthetic"], metavar="synthetic|edaic PATH",
                         help="synthetic (default) or edaic PATH to a licensed E-DAIC release")
-    cohort.add_argument("--seed", type=int, default=0)
+    cohort.add_argument("--seed", type=int, default=0, help='cohort seed (default 0)')
     cohort.set_defaults(func=_cmd_cohort)
 
     interview = sub.add_parser("interview", help="run one text interview under the rule timing policy")
     interview.add_argument("--patient", required=True, help="patient id, e.g. S012 (see `ameca-sim cohort`)")
-    interview.add_argument("--seed", type=int, default=0)
-    interview.add_argument("--cohort-seed", type=int, default=0)
+    interview.add_argument("--seed", type=int, default=0, help="interview seed: fixes the patient's draws, the crisis plan included (default 0)")
+    interview.add_argument("--cohort-seed", type=int, default=0, help='seed of the synthetic cohort (default 0)')
     interview.add_argument("--out", required=True, help="output folder")
     interview.add_argument("--policy", default=None,
                            help="reference, rule or a checkpoint: a closed-loop interview on the twin instead")
@@ -598,8 +607,8 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--seconds", type=_positive_float, default=None, help="cut the video at this length")
     render.add_argument("--items", type=_positive_int, default=2, help="questionnaire items to play (default 2; 25 for all)")
     render.add_argument("--size", default="960x540", help="WIDTHxHEIGHT (default 960x540)")
-    render.add_argument("--fps", type=_positive_float, default=30.0)
-    render.add_argument("--seed", type=int, default=0)
+    render.add_argument("--fps", type=_positive_float, default=30.0, help='frames per second (default 30)')
+    render.add_argument("--seed", type=int, default=0, help='interview seed (default 0)')
     render.add_argument("--appearance", default=None, help="patient look preset (default: one per patient)")
     render.add_argument("--no-audio", action="store_true", help="skip espeak-ng speech even where installed")
     render.add_argument("--out", required=True, help="output .mp4 (or .gif)")
@@ -612,16 +621,16 @@ def build_parser() -> argparse.ArgumentParser:
     render.set_defaults(func=_cmd_render)
 
     train = sub.add_parser("train", help="train a timing policy (TD3, PPO or CEM) on the batched interview")
-    train.add_argument("--algo", choices=("td3", "ppo", "cem"), default="td3")
-    train.add_argument("--episodes", type=_positive_int, default=3000)
-    train.add_argument("--seed", type=int, default=0)
-    train.add_argument("--out", required=True)
-    train.add_argument("--observation", choices=("dict", "vector"), default="dict")
+    train.add_argument("--algo", choices=("td3", "ppo", "cem"), default="td3", help='learner (default td3)')
+    train.add_argument("--episodes", type=_positive_int, default=3000, help='training episodes (default 3000)')
+    train.add_argument("--seed", type=int, default=0, help='seed of the run (default 0)')
+    train.add_argument("--out", required=True, help='output folder (refused if it holds a finished run)')
+    train.add_argument("--observation", choices=("dict", "vector"), default="dict", help='observation layout (default dict)')
     train.add_argument("--envs", type=_positive_int, default=16, help="patients stepped together (not CEM)")
-    train.add_argument("--eval-every", type=_positive_int, default=100)
-    train.add_argument("--eval-envs", type=_positive_int, default=16)
-    train.add_argument("--eval-split", choices=("train", "heldout"), default="train")
-    train.add_argument("--modality-dropout", type=_unit_interval, default=0.0)
+    train.add_argument("--eval-every", type=_positive_int, default=100, help='evaluate every N episodes (default 100)')
+    train.add_argument("--eval-envs", type=_positive_int, default=16, help='evaluation patients per round (default 16)')
+    train.add_argument("--eval-split", choices=("train", "heldout"), default="train", help='patients the evaluation rounds draw from (default train)')
+    train.add_argument("--modality-dropout", type=_unit_interval, default=0.0, help='probability in [0, 1] that each modality drops per step (default 0)')
     train.add_argument("--updates-per-transition", type=_positive_float, default=0.25, help="TD3 only")
     train.add_argument("--threads", type=_positive_int, default=1, help="torch threads")
     train.add_argument("--no-cf", action="store_true", help="ablation CF: no counterfactual consistency loss")
@@ -637,8 +646,8 @@ def build_parser() -> argparse.ArgumentParser:
     for name, text in (("study", "the three learners over several seeds: tables and figures"),
                        ("ablate", "ours and each of CF, UA, TR, XF, PR removed, one at a time")):
         cmd = sub.add_parser(name, help=text)
-        cmd.add_argument("--preset", choices=("quick", "paper"), default="quick")
-        cmd.add_argument("--out", required=True)
+        cmd.add_argument("--preset", choices=("quick", "paper"), default="quick", help="quick (minutes) or paper (the paper's budget) (default quick)")
+        cmd.add_argument("--out", required=True, help='output folder (an existing one needs --resume)')
         cmd.add_argument("--resume", action="store_true", help="keep finished runs, redo the rest")
         cmd.add_argument("--jobs", type=_positive_int, default=2, help="runs in parallel processes")
         cmd.add_argument("--seeds", type=_seeds, default=None, help="override the preset's seeds, e.g. 0,1,2")
@@ -647,37 +656,37 @@ def build_parser() -> argparse.ArgumentParser:
             cmd.add_argument("--algos", default=None, help="subset of td3,ppo,cem")
             cmd.set_defaults(func=_cmd_study)
         else:
-            cmd.add_argument("--algo", choices=("td3", "ppo"), default="td3")
+            cmd.add_argument("--algo", choices=("td3", "ppo"), default="td3", help="learner (default td3)")
             cmd.set_defaults(func=_cmd_ablate)
     trade = sub.add_parser("tradeoff", help="each learner trained at several hardware weights: rapport and "
                                             "coverage against wear per interview")
-    trade.add_argument("--out", required=True)
+    trade.add_argument("--out", required=True, help='output folder (an existing one needs --resume)')
     trade.add_argument("--weights", type=_weights, default=(0.0, 0.3, 0.6, 0.9),
                        help="hardware weights w_hw in [0, 1), comma-separated (default 0,0.3,0.6,0.9)")
     trade.add_argument("--algos", default="td3,ppo,cem", help="subset of td3,ppo,cem")
-    trade.add_argument("--seeds", type=_seeds, default=(0,))
-    trade.add_argument("--episodes", type=_positive_int, default=1000)
-    trade.add_argument("--eval-every", type=_positive_int, default=100)
-    trade.add_argument("--eval-episodes", type=_positive_int, default=256)
+    trade.add_argument("--seeds", type=_seeds, default=(0,), help='comma-separated seeds (default 0)')
+    trade.add_argument("--episodes", type=_positive_int, default=1000, help='training episodes per run (default 1000)')
+    trade.add_argument("--eval-every", type=_positive_int, default=100, help='evaluate every N episodes (default 100)')
+    trade.add_argument("--eval-episodes", type=_positive_int, default=256, help='evaluation episodes per final policy (default 256)')
     trade.add_argument("--twin-sessions", type=int, default=2,
                        help="closed-loop twin interviews per policy to check the wear surrogate (0: none)")
-    trade.add_argument("--jobs", type=_positive_int, default=2)
+    trade.add_argument("--jobs", type=_positive_int, default=2, help='runs in parallel processes (default 2)')
     trade.add_argument("--resume", action="store_true", help="keep finished runs, redo the rest")
     trade.set_defaults(func=_cmd_tradeoff)
     robust = sub.add_parser("robustness", help="a finished study's policies under dropout, held-out patients, cutpoints")
     robust.add_argument("--study", required=True, help="the folder of a finished `ameca-sim study`")
     robust.add_argument("--out", default=None, help="default: the study folder")
-    robust.add_argument("--episodes", type=_positive_int, default=256)
-    robust.add_argument("--seed", type=int, default=7)
+    robust.add_argument("--episodes", type=_positive_int, default=256, help='episodes per run and condition (default 256)')
+    robust.add_argument("--seed", type=int, default=7, help='seed of the evaluation episodes (default 7)')
     robust.set_defaults(func=_cmd_robustness)
 
     wear = sub.add_parser("wear-report", help="actuator wear of closed-loop interviews, per policy")
     wear.add_argument("--policy", action="append", required=True,
                       help="reference, rule or a checkpoint; repeat to compare policies")
-    wear.add_argument("--patients", type=_positive_int, default=3)
+    wear.add_argument("--patients", type=_positive_int, default=3, help='closed-loop interviews per policy (default 3)')
     wear.add_argument("--hours", type=_positive_float, default=100.0, help="deployment to project the rates over")
-    wear.add_argument("--seed", type=int, default=0)
-    wear.add_argument("--out", required=True)
+    wear.add_argument("--seed", type=int, default=0, help='seed of the first interview (default 0)')
+    wear.add_argument("--out", required=True, help='output folder')
     wear.set_defaults(func=_cmd_wear_report)
 
     sysid = sub.add_parser("sysid", help="fit gain, damping, friction and delay to a joint log (twin.transfer format)")
@@ -688,42 +697,45 @@ def build_parser() -> argparse.ArgumentParser:
 
     transfer = sub.add_parser("transfer", help="a policy's interviews on randomised heads, pass / fail")
     transfer.add_argument("--policy", required=True, help="reference, rule or a checkpoint")
-    transfer.add_argument("--trials", type=_positive_int, default=5)
+    transfer.add_argument("--trials", type=_positive_int, default=5, help='randomised heads (default 5)')
     transfer.add_argument("--ranges", default=None, help="JSON randomisation ranges (twin.transfer.DEFAULT_RANGES)")
     transfer.add_argument("--thresholds", default=None, help="JSON pass / fail thresholds")
-    transfer.add_argument("--seed", type=int, default=0)
-    transfer.add_argument("--out", required=True)
+    transfer.add_argument("--seed", type=int, default=0, help='seed of the draws (default 0)')
+    transfer.add_argument("--out", required=True, help='output folder')
     transfer.set_defaults(func=_cmd_transfer)
 
     bench = sub.add_parser("bench", help="speed benchmarks").add_subparsers(
         dest="bench_command", required=True, parser_class=_Parser)
     bench_twin = bench.add_parser("twin", help="full twin loop vs raw mujoco.rollout")
-    bench_twin.add_argument("--seconds", type=_positive_float, default=20.0)
-    bench_twin.add_argument("--script", default="listening")
-    bench_twin.add_argument("--repeats", type=int, default=3)
+    bench_twin.add_argument("--seconds", type=_positive_float, default=20.0, help='simulated seconds per run (default 20)')
+    bench_twin.add_argument("--script", default="listening", help='behaviour script (default listening)')
+    bench_twin.add_argument("--repeats", type=int, default=3, help='runs, best taken (default 3)')
     bench_twin.set_defaults(func=_cmd_bench_twin)
     bench_dialogue = bench.add_parser("dialogue", help="text interviews per second (event timing only)")
-    bench_dialogue.add_argument("--interviews", type=int, default=50)
-    bench_dialogue.add_argument("--seed", type=int, default=0)
+    bench_dialogue.add_argument("--interviews", type=int, default=50, help='interviews (default 50)')
+    bench_dialogue.add_argument("--seed", type=int, default=0, help='cohort seed (default 0)')
     bench_dialogue.set_defaults(func=_cmd_bench_dialogue)
     bench_render = bench.add_parser("render", help="composite video pipeline vs a bare mujoco.Renderer loop")
-    bench_render.add_argument("--frames", type=int, default=60)
-    bench_render.add_argument("--size", default="960x540")
+    bench_render.add_argument("--frames", type=int, default=60, help='frames (default 60)')
+    bench_render.add_argument("--size", default="960x540", help='WIDTHxHEIGHT (default 960x540)')
     bench_render.set_defaults(func=_cmd_bench_render)
     bench_env = bench.add_parser("env", help="batched vs single environments; reference vs best constant action")
-    bench_env.add_argument("--batch", type=_positive_int, default=256)
-    bench_env.add_argument("--steps", type=_positive_int, default=200)
-    bench_env.add_argument("--seed", type=int, default=0)
+    bench_env.add_argument("--batch", type=_positive_int, default=256, help='sub-environments of the batched env (default 256)')
+    bench_env.add_argument("--steps", type=_positive_int, default=200, help='steps timed (default 200)')
+    bench_env.add_argument("--seed", type=int, default=0, help='seed (default 0)')
     bench_env.add_argument("--no-check", action="store_true", help="skip the reference-vs-constant comparison")
     bench_env.set_defaults(func=_cmd_bench_env)
     bench_learners = bench.add_parser("learners", help="our TD3 vs Stable-Baselines3's TD3, same budget")
-    bench_learners.add_argument("--steps", type=_positive_int, default=5000)
-    bench_learners.add_argument("--eval-episodes", type=_positive_int, default=32)
-    bench_learners.add_argument("--seed", type=int, default=0)
+    bench_learners.add_argument("--steps", type=_positive_int, default=5000, help='environment steps per learner (default 5000)')
+    bench_learners.add_argument("--eval-episodes", type=_positive_int, default=32, help='held-out evaluation episodes (default 32)')
+    bench_learners.add_argument("--seed", type=int, default=0, help='seed (default 0)')
     bench_learners.set_defaults(func=_cmd_bench_learners)
+    bench_help = bench.add_parser("help", help="wall time of `ameca-sim --help` as a new process (best of 5)")
+    bench_help.add_argument("--repeats", type=_positive_int, default=5, help="processes timed (default 5)")
+    bench_help.set_defaults(func=_cmd_bench_help)
     bench_session = bench.add_parser("session", help="one closed-loop 25-item interview on the twin, no rendering")
     bench_session.add_argument("--policy", default="reference", help="reference, rule or a checkpoint")
-    bench_session.add_argument("--seed", type=int, default=0)
+    bench_session.add_argument("--seed", type=int, default=0, help='interview seed (default 0)')
     bench_session.set_defaults(func=_cmd_bench_session)
     return parser
 

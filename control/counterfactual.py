@@ -36,7 +36,7 @@ import math
 
 import numpy as np
 
-from control.env import AFFECT_RANGE, LOG10_HEAD_RANGE, PITCH_VAR_MAX_ST, _cohort
+from control.problem import AFFECT_RANGE, LOG10_HEAD_RANGE, PITCH_VAR_MAX_ST, default_cohort
 from control.spaces import AU_MAX, DICT_SHAPES, MODALITIES, NONVERBAL_FEATURES, VECTOR_DIM
 from dialogue.cohort import Cohort, feature_bounds
 
@@ -49,7 +49,7 @@ _OWNER = tuple(next(m for m, idx in MODALITIES.items() if f in idx) for f in NON
 
 
 def _to_unit(values: np.ndarray, lo: float, hi: float) -> np.ndarray:
-    """``control.env._unit`` on arrays: (x - lo) / (hi - lo) clipped to [0, 1]."""
+    """The environment's feature normalisation on arrays: (x - lo) / (hi - lo) clipped to [0, 1]."""
     return np.clip((np.asarray(values, dtype=float) - lo) / (hi - lo), 0.0, 1.0)
 
 
@@ -89,7 +89,7 @@ class Counterfactual:
     """``s′ = Counterfactual(cohort, scale)(s, rng)``: a plausible nonverbal variant of each row.
 
     ``cohort``: the patients whose spread defines "plausible" (default: the env's default cohort,
-    ``control.env._cohort(276, 0)``). ``scale``: shift SD as a fraction of each feature's
+    ``control.problem.default_cohort(276, 0)``). ``scale``: shift SD as a fraction of each feature's
     normalised 5–95 % spread (0 = no shift, only the clip into the plausible range).
     ``keep_observed``: widen each row's clip range to include its observed value (see the module
     docstring; default False: clip into the cohort range as such).
@@ -103,7 +103,7 @@ class Counterfactual:
         scale = float(scale)
         if not (math.isfinite(scale) and scale >= 0.0):
             raise ValueError(f"Counterfactual: scale must be a finite number >= 0, got {scale!r}")
-        self.cohort = cohort if cohort is not None else _cohort(*DEFAULT_COHORT)
+        self.cohort = cohort if cohort is not None else default_cohort(*DEFAULT_COHORT)
         self.scale = scale
         self.keep_observed = bool(keep_observed)
         self.features = tuple(NONVERBAL_FEATURES)

@@ -20,11 +20,36 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from control import ENV_ID
+from control.batched import InterviewCore, check_hardware_weight, crisis_sentence
+from control.problem import (
+    AFFECT_NOISE_SD,
+    AFFECT_RANGE,
+    COMFORTABLE_GAP_S,
+    GAZE_NOISE_SD,
+    ITEMS,
+    LATENCY_FLOOR_S,
+    LATENCY_SCALE_S,
+    LOG10_HEAD_RANGE,
+    LOG_NOISE_SD,
+    N_STEPS,
+    ONSET_MAX_S,
+    PAUSE_MAX_S,
+    PITCH_VAR_MAX_ST,
+    RAPPORT_PROXY_SD,
+    RATE_RANGE_SPS,
+    check_p,
+    check_preference,
+    check_split,
+    default_cohort,
+)
 from control.spaces import FEATURE_NAMES, METRIC_NAMES, MODALITIES, observation_space  # noqa: F401
-from dialogue.cohort import Cohort, generate_cohort
+from dialogue.cohort import Cohort
 from dialogue.instruments import PCLC, PCLC_CUTPOINT, PHQ8, PHQ8_CUTPOINT, Item
 from dialogue.interpreter import interpret
 from dialogue.patient import RAPPORT_GAZE_GAIN, RAPPORT_SMILE_GAIN, Answer, PatientAgent, count_syllables
+from dialogue.protocol import CLARIFY_S, needs_clarification
+from dialogue.safety import detect_crisis
 from dialogue.turns import (
     ACTION_HIGH,
     ACTION_LOW,
@@ -34,34 +59,7 @@ from dialogue.turns import (
     simulate_turn,
 )
 
-ENV_ID = "AmecaInterview-v0"
-ITEMS: tuple[Item, ...] = PHQ8.items + PCLC.items  # 8 + 17 = 25 steps
-N_STEPS = len(ITEMS)
 ENGINES = ("fast", "text")
-
-# --- Assumptions (each named once) ---------------------------------------------------------------
-CLARIFY_BELOW = 0.6  # the interview's rule: ask again when the interpreter is less sure than this
-ROBOT_WORDS_PER_S = 2.5  # as dialogue.interview
-CLARIFY_PROMPT = "Could you tell me a little more precisely how much that has been the case?"
-COMFORTABLE_GAP_S = 1.0  # pace target: the full answer plus a comfortable 1 s gap
-LATENCY_FLOOR_S = 0.2  # shortest gap humans produce between turns (~0.2 s)
-LATENCY_SCALE_S = 0.75  # alignment falls to 1/e at this mismatch from the patient's own latency
-# Feature noise: what a perception stack gets wrong after one turn.
-AFFECT_NOISE_SD = 0.15  # AU units
-GAZE_NOISE_SD = 0.05  # share of time
-LOG_NOISE_SD = 0.15  # multiplicative (lognormal sigma) noise on head-motion energy, pitch variability
-RAPPORT_PROXY_SD = 0.08
-# Normalisation ranges, mapping each feature onto [0, 1] (clipped).
-ONSET_MAX_S, PAUSE_MAX_S = 3.0, 2.0
-RATE_RANGE_SPS = (2.0, 6.5)
-AFFECT_RANGE = (-1.0, 1.0)  # AU12 - AU04
-LOG10_HEAD_RANGE = (-4.0, 0.0)  # rad^2/s^2
-PITCH_VAR_MAX_ST = 6.0
-
-
-@lru_cache(maxsize=8)
-def _cohort(n: int, seed: int) -> Cohort:
-    return generate_cohort(n, seed)
 
 
 def _unit(x: float, lo: float, hi: float) -> float:
@@ -129,10 +127,14 @@ class AmecaInterviewEnv(gym.Env):
         * backchannel_precision: well-timed backchannels / all backchannels (1 when none).
 
     Episode end
-        ``terminated`` after the 25th item (PHQ-8 items 1-8, then PCL-C items 1-17); never
-        truncated. The last ``info`` adds ``"screening"``: the PHQ-8 and PCL-C totals of the
-        per-item most likely levels against the true totals and the screening decision
-        (positive at PHQ-8 >= 10, PCL-C >= 44) against the truth.
+        ``terminated`` after the 25th item (PHQ-8 items 1-8, then PCL-C items 1-17), or after the
+        item in whose answer the patient voiced risk language (``dialogue.protocol``: no
+        clarification is asked, the robot de-escalates, the session is handed over to a
+        clinician and the screening ends; ``info["crisis"]`` is True and, in the fast engine,
+        ``info["crisis_sentence"]`` holds what was said); never truncated. The last ``info`` adds
+        ``"screening"``: the PHQ-8 and PCL-C totals of the per-item most likely levels against
+        the true totals and the screening decision (positive at PHQ-8 >= 10, PCL-C >= 44) against
+        the truth, and whether each form is ``complete``.
 
     Engines
         ``engine="fast"`` (default): a batch of one of ``control.batched.InterviewCore``, the
@@ -169,10 +171,10 @@ class AmecaInterviewEnv(gym.Env):
                  cohort: Cohort | None = None, n_patients: int = 276, cohort_seed: int = 0,
                  engine: str = "fast", observation: str = "vector", hardware_weight: float | None = None) -> None:
         super().__init__()
-        self.cohort = cohort if cohort is not None else _cohort(int(n_patients), int(cohort_seed))
-        self.split = self._check_split(split)
-        self.modality_dropout = self._check_p(modality_dropout)
-        self._preference = self._check_preference(preference)
+        self.cohort = cohort if cohort is not None else default_cohort(int(n_patients), int(cohort_seed))
+        self.split = check_split(split)
+        self.modality_dropout = check_p(modality_dropout)
+        self._preference = check_preference(preference)
         if engine not in ENGINES:
             raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
         self.engine = engine
@@ -181,8 +183,6 @@ class AmecaInterviewEnv(gym.Env):
         self.observation = observation
         self._core = None
         if engine == "fast":
-            from control.batched import InterviewCore, check_hardware_weight
-
             self._core = InterviewCore(1, self.cohort, observation, split, preference, modality_dropout)
             self._core.hardware_weight = check_hardware_weight(hardware_weight)
             self._core_seeded = False
@@ -195,32 +195,6 @@ class AmecaInterviewEnv(gym.Env):
         self.agent: PatientAgent | None = None
         self.t = 0
 
-    # -- argument checks ---------------------------------------------------------------------------
-
-    @staticmethod
-    def _check_split(split: str) -> str:
-        if split not in ("train", "heldout"):
-            raise ValueError(f"split must be 'train' or 'heldout', got {split!r}")
-        return split
-
-    @staticmethod
-    def _check_p(p) -> float:
-        p = float(p)
-        if not (math.isfinite(p) and 0.0 <= p <= 1.0):
-            raise ValueError(f"modality_dropout must be in [0, 1], got {p!r}")
-        return p
-
-    @staticmethod
-    def _check_preference(preference):
-        if isinstance(preference, str):
-            if preference not in ("dirichlet", "fixed"):
-                raise ValueError(f"preference must be 'dirichlet', 'fixed' or 10 weights, got {preference!r}")
-            return preference
-        w = np.asarray(preference, dtype=float)
-        if w.shape != (10,) or not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() <= 0:
-            raise ValueError("preference weights must be 10 finite non-negative numbers, not all 0")
-        return w / w.sum()
-
     # -- gymnasium API ---------------------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -231,8 +205,8 @@ class AmecaInterviewEnv(gym.Env):
             raise ValueError(f"reset: unknown option(s) {sorted(unknown)}; use 'split', 'modality_dropout', 'patient_id'")
         if self._core is not None:
             return self._reset_fast(seed, options)
-        split = self._check_split(options.get("split", self.split))
-        self._p_drop = self._check_p(options.get("modality_dropout", self.modality_dropout))
+        split = check_split(options.get("split", self.split))
+        self._p_drop = check_p(options.get("modality_dropout", self.modality_dropout))
         if "patient_id" in options:
             self.patient = self.cohort.get(options["patient_id"])
         else:
@@ -277,10 +251,11 @@ class AmecaInterviewEnv(gym.Env):
         first = self._exchange(item, self.agent.answer(item), rule)
         exchanges = [first]
         posterior = first["posterior"]
-        clarification = first["confidence"] < CLARIFY_BELOW
+        crisis = first["crisis"]  # dialogue.protocol: probing stops, the screening ends after this item
+        clarification = bool(needs_clarification(first["confidence"], 0, crisis))
         if clarification:
             second = self._exchange(item, self.agent.clarify(item), rule)
-            second["duration_s"] += len(CLARIFY_PROMPT.split()) / ROBOT_WORDS_PER_S
+            second["duration_s"] += CLARIFY_S[self.t]
             exchanges.append(second)
             posterior = _combine(posterior, second["posterior"])
         self._posteriors.append(posterior)
@@ -312,13 +287,13 @@ class AmecaInterviewEnv(gym.Env):
         self.t += 1
         obs, kappa = self._observe({"onset": last["onset_s"], "pause": last["mean_pause_s"],
                                     "rate": last["rate_sps"], "confidence": float(np.max(posterior))})
-        terminated = self.t >= N_STEPS
+        terminated = self.t >= N_STEPS or crisis
         info = {name: float(v) for name, v in zip(METRIC_NAMES, metrics)}
         info.update(metrics=metrics, wasted_wait_s=float(wasted), overlap_s=float(overlap),
                     clarification=bool(clarification), interrupted=any(e["interrupted"] for e in exchanges),
                     response_gap_s=float(last["response_gap_s"]), rapport=float(self.agent.rapport),
                     kappa=kappa, item=f"{item.instrument}:{item.number}", patient_id=self.patient.id,
-                    action=rule.to_array())
+                    action=rule.to_array(), crisis=crisis)
         if terminated:
             info["screening"] = self._screening()
         return obs, reward, terminated, False, info
@@ -345,6 +320,7 @@ class AmecaInterviewEnv(gym.Env):
 
     def _step_fast(self, values: np.ndarray):
         obs, reward, terminated, raw = self._core.step(values[None])
+        terminated = bool(terminated[0])
         self.t += 1
         info = {name: float(raw[name][0]) for name in METRIC_NAMES}
         info.update(metrics=raw["metrics"][0].copy(), wasted_wait_s=float(raw["wasted_wait_s"][0]),
@@ -354,16 +330,18 @@ class AmecaInterviewEnv(gym.Env):
                     item=f"{ITEMS[self.t - 1].instrument}:{ITEMS[self.t - 1].number}", patient_id=self.patient.id,
                     action=raw["action"][0].copy(), backchannels=int(raw["backchannels"][0]),
                     good_backchannels=int(raw["good_backchannels"][0]), wear_cost=float(raw["wear_cost"][0]),
-                    hardware_economy=float(raw["hardware_economy"][0]))
+                    hardware_economy=float(raw["hardware_economy"][0]), crisis=bool(raw["crisis"][0]))
+        if info["crisis"]:
+            info["crisis_sentence"] = crisis_sentence(self._core.crisis_phrase[0, self.t - 1])
         if terminated:
             info["screening"] = {
                 name: {"map_total": int(raw[f"{name}_map_total"][0]), "true_total": int(raw[f"{name}_true_total"][0]),
                        "error": int(raw[f"{name}_error"][0]), "cutpoint": cut,
                        "positive": bool(raw[f"{name}_positive"][0]),
                        "true_positive": bool(raw[f"{name}_true_positive"][0]),
-                       "correct": bool(raw[f"{name}_correct"][0])}
+                       "correct": bool(raw[f"{name}_correct"][0]), "complete": bool(raw[f"{name}_complete"][0])}
                 for name, cut in (("phq8", PHQ8_CUTPOINT), ("pclc", PCLC_CUTPOINT))}
-        return self._first(obs), float(reward[0]), bool(terminated), False, info
+        return self._first(obs), float(reward[0]), terminated, False, info
 
     @staticmethod
     def _first(obs):
@@ -402,7 +380,9 @@ class AmecaInterviewEnv(gym.Env):
                 "natural_s": answer.onset_latency_s + sum(durations) + sum(answer.pauses_s),
                 "onset_s": answer.onset_latency_s,
                 "mean_pause_s": float(np.mean(heard_pauses)) if heard_pauses else None,
-                "rate_sps": sum(count_syllables(u.text) for u in heard_units) / speech_s if speech_s > 0 else None}
+                "rate_sps": sum(count_syllables(u.text) for u in heard_units) / speech_s if speech_s > 0 else None,
+                # safety listens to the whole answer, overlap included (dialogue.protocol)
+                "crisis": detect_crisis(answer.text).crisis}
 
     # -- observation ------------------------------------------------------------------------------
 
@@ -443,12 +423,13 @@ class AmecaInterviewEnv(gym.Env):
             true_total = int(sum(truth))
             out[instrument.name] = {"map_total": total, "true_total": true_total, "error": total - true_total,
                                     "cutpoint": cut, "positive": total >= cut, "true_positive": true_total >= cut,
-                                    "correct": (total >= cut) == (true_total >= cut)}
+                                    "correct": (total >= cut) == (true_total >= cut),
+                                    "complete": len(posteriors) == len(instrument.items)}
         return out
 
 
 def register() -> None:
-    """Register ``AmecaInterview-v0`` once (importing this module does it)."""
+    """Register ``AmecaInterview-v0`` once (importing ``control`` does it)."""
     if ENV_ID not in gym.envs.registry:
         gym.register(id=ENV_ID, entry_point="control.env:AmecaInterviewEnv", max_episode_steps=None)
 

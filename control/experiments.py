@@ -345,39 +345,22 @@ ROBUST_PHQ8_CUTS = (5, 10, 15, 20)
 ROBUST_PCLC_CUTS = tuple(range(44, 51))
 
 
-def _play(env, act, seed: int, manager=None, uncertainty=None):
-    """One batched 25-item episode of ``act`` (behind ``manager`` when given): the returns, every
-    step's infos and the reset's info."""
-    from control.batched import N_STEPS
-    from control.train import ManagedEnv
-
-    run_env = ManagedEnv(env, manager, uncertainty) if manager is not None else env
-    obs, start = run_env.reset(seed=seed)
-    total = np.zeros(env.num_envs)
-    infos = []
-    for _ in range(N_STEPS):
-        obs, reward, _, _, info = run_env.step(act(obs))
-        total += reward
-        infos.append(info)
-    return total, infos, start
-
-
 def evaluate_checkpoint(path: Path, observation: str, episodes: int, seed: int, split: str = "train",
                         modality_dropout: float = 0.0, ua: bool = True, pr: bool = True, tr: bool = True) -> dict:
     """Mean return and per-episode screening totals of a checkpoint's deterministic policy on
     ``episodes`` fresh patients-episodes of ``split``."""
     from control.batched import BatchedInterviewEnv
-    from control.train import load_learner
+    from control.train import load_learner, play_first_episodes
     from control.turn_manager import TurnManager
 
     learner = load_learner(path)
     env = BatchedInterviewEnv(episodes, observation=observation, split=split, modality_dropout=modality_dropout,
                               prosody=pr, drop_rapport_reward=not tr)
-    total, infos, start = _play(env, lambda obs: learner.act(obs, explore=False), seed, TurnManager(enabled=ua),
-                                learner.uncertainty)
-    info = infos[-1]
-    return {"return": total, "patients": start["patient_index"], "phq8_map": info["phq8_map_total"],
-            "phq8_true": info["phq8_true_total"], "pclc_map": info["pclc_map_total"], "pclc_true": info["pclc_true_total"]}
+    total, _, final, start = play_first_episodes(env, lambda obs: learner.act(obs, explore=False), seed,
+                                                 TurnManager(enabled=ua), learner.uncertainty)
+    return {"return": total, "patients": start["patient_index"], "phq8_map": final["phq8_map_total"],
+            "phq8_true": final["phq8_true_total"], "pclc_map": final["pclc_map_total"],
+            "pclc_true": final["pclc_true_total"]}
 
 
 def robustness(study_dir: str | Path, out: str | Path | None = None, episodes: int = 256, seed: int = 7,
@@ -438,15 +421,17 @@ TRADEOFF_WEIGHTS = (0.0, 0.3, 0.6, 0.9)
 
 def _tradeoff_episodes(act, observation: str, episodes: int, seed: int, hardware_weight: float,
                        manager=None, uncertainty=None) -> dict[str, np.ndarray]:
-    """Per episode: mean rapport and coverage over the 25 items, the wear surrogate's life used
+    """Per episode: mean rapport and coverage over the items asked, the wear surrogate's life used
     by the interview, and the return under the run's 11-metric reward."""
     from control.batched import BatchedInterviewEnv
+    from control.train import play_first_episodes
 
     env = BatchedInterviewEnv(episodes, observation=observation, hardware_weight=hardware_weight)
-    total, infos, _ = _play(env, act, seed, manager, uncertainty)
-    return {"rapport": sum(info["rapport"] / 25 for info in infos),
-            "coverage": sum(info["coverage"] / 25 for info in infos),
-            "wear": sum(info["wear_cost"] for info in infos), "return": total}
+    total, steps, _, _ = play_first_episodes(env, act, seed, manager, uncertainty)
+    asked = sum(active for _, _, active in steps)
+    return {"rapport": sum(info["rapport"] * active for _, info, active in steps) / asked,
+            "coverage": sum(info["coverage"] * active for _, info, active in steps) / asked,
+            "wear": sum(info["wear_cost"] * active for _, info, active in steps), "return": total}
 
 
 def _twin_wear(controller, sessions: int, seed: int) -> float:

@@ -30,7 +30,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from control.env import MODALITIES, ONSET_MAX_S, PAUSE_MAX_S, PITCH_VAR_MAX_ST
+from control.problem import ONSET_MAX_S, PAUSE_MAX_S, PITCH_VAR_MAX_ST
+from control.spaces import MODALITIES
 from dialogue.turns import ACTION_HIGH, ACTION_LOW, RULE_ACTION
 
 # Population defaults used when a modality is masked (roughly the cohort's means).
@@ -178,10 +179,11 @@ def batched_returns(policy: Callable, env, seed: int, split: str) -> np.ndarray:
     """One episode per sub-environment of ``env`` (a ``BatchedInterviewEnv``), seeds ``seed + i``:
     the undiscounted return of each. ``policy`` maps a batch of observations to a batch of actions."""
     obs, _ = env.reset(seed=seed, options={"split": split})
-    total = np.zeros(env.num_envs)
-    for _ in range(25):
+    total, active = np.zeros(env.num_envs), np.ones(env.num_envs, bool)
+    while active.any():  # 25 items, fewer where a crisis handed the interview over
         obs, reward, terminated, _, _ = env.step(policy(obs))
-        total += reward
+        total += np.where(active, reward, 0.0)
+        active &= ~terminated
     return total
 
 

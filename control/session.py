@@ -21,18 +21,15 @@ from typing import NamedTuple
 import numpy as np
 
 from control import answer_bank
-from control.batched import CLARIFY_S, N_STEPS, QUESTION_S, InterviewCore
-from control.env import ITEMS, _cohort
+from control.batched import InterviewCore, crisis_sentence
+from control.problem import ITEMS, N_STEPS, default_cohort
 from dialogue.cohort import Cohort
+from dialogue.patient import MIN_UNIT_S, count_syllables, crisis_draws
+from dialogue.protocol import CLARIFY_S, QUESTION_S, Protocol, question, speech_s
+from dialogue.turns import ACTION_HIGH, ACTION_LOW
+from twin.runtime import BACKCHANNEL_NOD_AMPLITUDE_RAD, NOD_JOINT
 
-# The event level times the clarification as a 15-word prompt (CLARIFY_S, 6 s) and the question
-# as the item's stem (QUESTION_S); the session keeps those slots so it agrees with the
-# environment. What the robot is shown to say in the slot is a vetted clarification template
-# (longer; a video voices it faster to fit).
-CLARIFICATION_TEMPLATE = "count_days"
 PATIENT_EYES = (1.1, 0.0, 1.17)  # twin.scene's patient eye height and distance
-NOD_JOINT = "neck_upper_pitch"
-NOD_AMPLITUDE_RAD = 0.07  # twin.runtime._backchannel: 0.07 x intensity
 LANDING_WINDOW_S = 1.5  # a nod not landed this long after its command never lands
 
 
@@ -58,7 +55,7 @@ class Session:
     def __init__(self, policy: Callable, seed: int = 0, patient_id: str | None = None, cohort: Cohort | None = None,
                  observation: str = "vector", split: str = "train", preference="dirichlet", twin=None,
                  turn_manager=None, uncertainty: Callable | None = None, sensor_noise_rad: float = 0.0,
-                 words: bool = False):
+                 words: bool = False, policy_name: str = "policy"):
         from twin import behaviours as bh
         from twin.runtime import Twin
 
@@ -66,11 +63,18 @@ class Session:
         # Encoder noise on the angle the session reads to see a nod land (transfer tests).
         self.sensor_noise_rad = float(sensor_noise_rad)
         self._noise_rng = np.random.default_rng([seed, 7])
-        self.cohort = cohort if cohort is not None else _cohort(276, 0)
+        self.cohort = cohort if cohort is not None else default_cohort(276, 0)
         self.core = InterviewCore(1, self.cohort, observation, split, preference)
         self.core.seed([seed])
         index = None if patient_id is None else self.cohort_index(patient_id)
-        self.obs, _ = self.core.start(patient_index=index)
+        # The crisis plan of interview `seed`, as the text interview draws it (dialogue.patient).
+        self.obs, _ = self.core.start(patient_index=index, crisis_uniforms=crisis_draws(seed))
+        self.protocol = Protocol()
+        self.protocol.log("config", f"closed loop: {policy_name} times every turn; clarifications and crisis "
+                          "handling by the interview protocol; no follow-up probes (the timing decision "
+                          "problem has no probe exchange)", 0.0)
+        self._deescalation: str | None = None
+        self._crisis_sentence: str | None = None
         self.core.landing = self._play_exchange
         self.twin = twin if twin is not None else Twin.create(seed=seed, log_hz=None)
         self._nod = self.twin.index[NOD_JOINT]
@@ -79,8 +83,9 @@ class Session:
         self.backchannels: list[dict] = []
         self.steps: list[dict] = []
         # What a video needs: (start_s, end_s, kind, text) segments (kind robot | patient | pause |
-        # backchannel | backchannel_late), item starts, rapport and wear over time. ``words``
-        # composes the patient's words again from the answer bank (subtitles).
+        # backchannel | backchannel_late), item starts, rapport and wear over time. The patient's
+        # words are composed again from the answer bank (safety listens to them); ``words`` also
+        # writes them into the transcript.
         self.words = bool(words)
         self.timeline: list[tuple[float, float, str, str]] = []
         self.timeline_items: list[int] = []  # the item (0-24) each timeline segment belongs to
@@ -98,18 +103,30 @@ class Session:
 
     def _play_exchange(self, tl: dict) -> np.ndarray:
         lands = tl["rule_lands"].copy()
+        item = int(tl["item"][0])
+        twin = self.twin
+        if tl["exchange"] == 1:  # the protocol's clarification decision, logged with its reason
+            probe = self.protocol.clarify(ITEMS[item], float(tl["first_confidence"][0]), 0, twin.time)
+            if (probe is not None) != bool(tl["mask"][0]):
+                raise RuntimeError(f"item {item + 1}: the protocol and the event level disagree on clarifying")
         if not tl["mask"][0]:  # the clarification was not asked: nothing happens
             return lands
         from twin import behaviours as bh
 
-        twin = self.twin
         if tl["exchange"] == 1:  # the robot asks for precision first
-            self._segment(int(tl["item"]), twin.time, twin.time + CLARIFY_S, "robot",
-                          self._clarification(int(tl["item"])))
-            twin.schedule(bh.Speak(twin.time, CLARIFY_S))
-            twin.run(CLARIFY_S)
+            self._segment(item, twin.time, twin.time + CLARIFY_S[item], "robot", probe.text)
+            twin.schedule(bh.Speak(twin.time, CLARIFY_S[item]))
+            twin.run(CLARIFY_S[item])
         start = twin.time
-        self._record_answer(tl, start)
+        said = self._record_answer(tl, start)
+        if tl["exchange"] == 0 and self.core.crisis[0, item]:  # the patient goes on: risk language
+            sentence = crisis_sentence(self.core.crisis_phrase[0, item])
+            said = f"{said} {sentence}".strip()
+            self._crisis_sentence = sentence
+        else:
+            self._crisis_sentence = None
+        if tl["exchange"] == 0:  # safety listens to everything the patient said
+            self._deescalation = self.protocol.listen(ITEMS[item], said, start + float(tl["duration_s"][0]))
         intensity = float(np.clip(tl["action"][0, 4], 0.85, 1.15))  # immediacy gain scales the nod
         pending = []
         for k in np.flatnonzero(tl["backchannel_placed"][0]):
@@ -121,11 +138,11 @@ class Session:
         for p in pending:  # in time order: bulk-run to the command, then watch the nod tick by tick
             self._run_until(min(p["command_s"], end))
             p["q0"] = self._read_nod()
-            half = 0.5 * NOD_AMPLITUDE_RAD * intensity
+            half = 0.5 * BACKCHANNEL_NOD_AMPLITUDE_RAD * intensity
             while twin.time < end - 1e-9 and p["landed_s"] is None:
                 twin.step()
                 rise = self._read_nod() - p["q0"]
-                if rise >= half and float(twin.data.qvel[twin._dof][self._nod]) <= 0.0:
+                if rise >= half and float(twin.joint_velocities()[self._nod]) <= 0.0:
                     p["landed_s"] = twin.time  # the apex: the head turns back, the nod is seen
                 if twin.time > p["command_s"] + LANDING_WINDOW_S:
                     break
@@ -133,9 +150,9 @@ class Session:
         for p in pending:
             landed = p["landed_s"] if p["landed_s"] is not None else float("inf")
             lands[0, p["k"]] = landed <= p["resume_s"]
-            self._segment(int(tl["item"]), p["command_s"], p["command_s"] + 0.5,
+            self._segment(item, p["command_s"], p["command_s"] + 0.5,
                           "backchannel" if lands[0, p["k"]] else "backchannel_late", "nod")
-            self.backchannels.append({"item": int(tl["item"]) + 1, "exchange": int(tl["exchange"]),
+            self.backchannels.append({"item": item + 1, "exchange": int(tl["exchange"]),
                                       "command_s": round(p["command_s"], 3), "landed_s": round(landed, 3),
                                       "resume_s": round(p["resume_s"], 3), "lands": bool(lands[0, p["k"]]),
                                       "rule_lands": bool(tl["rule_lands"][0, p["k"]])})
@@ -145,11 +162,11 @@ class Session:
         self.timeline.append((start, end, kind, text))
         self.timeline_items.append(item)
 
-    def _record_answer(self, tl: dict, start: float) -> None:
-        """The patient's speech units and pauses of this exchange, in twin time."""
-        item, n_units, heard = int(tl["item"]), int(tl["units"][0]), int(tl["units_heard"][0])
-        texts = (answer_bank.unit_texts(int(tl["cell"][0]), int(tl["entry"][0]), n_units) if self.words
-                 else [""] * n_units)
+    def _record_answer(self, tl: dict, start: float) -> str:
+        """The patient's speech units and pauses of this exchange, in twin time; returns everything
+        the patient said (a cut-off unit in full: the patient meant to say it)."""
+        item, n_units, heard = int(tl["item"][0]), int(tl["units"][0]), int(tl["units_heard"][0])
+        texts = answer_bank.unit_texts(int(tl["cell"][0]), int(tl["entry"][0]), n_units)
         robot = start + float(tl["duration_s"][0])  # the robot's next words
         t0 = start + float(tl["onset_s"][0])
         for j in range(n_units):
@@ -166,15 +183,7 @@ class Session:
             if j < n_units - 1:
                 t0 = end + float(tl["pauses_s"][0, j])
                 self._segment(item, end, t0, "pause", "")
-
-    @staticmethod
-    def _clarification(item: int) -> str:
-        from dialogue.safety import render_probe, vet_probe
-
-        probe = render_probe(CLARIFICATION_TEMPLATE, ITEMS[item])
-        if not vet_probe(probe):  # never reached with a whitelisted template; the check is the rule
-            raise RuntimeError(f"clarification for item {item + 1} failed the whitelist check")
-        return probe.text
+        return " ".join(texts)
 
     def _life(self) -> float:
         """Life consumed so far, summed over actuators (Miner damage + bearing life fractions);
@@ -186,7 +195,7 @@ class Session:
         return float(sum((a["miner_damage"] or 0.0) + (a["bearing_consumed"] or 0.0) for a in actuators.values()))
 
     def _read_nod(self) -> float:
-        q = float(self.twin.data.qpos[self.twin._qpos][self._nod])
+        q = float(self.twin.joint_angles()[self._nod])
         return q + self._noise_rng.normal(0.0, self.sensor_noise_rad) if self.sensor_noise_rad > 0 else q
 
     def _run_until(self, t: float) -> None:
@@ -205,31 +214,46 @@ class Session:
         last_info = None
         total = 0.0
         life = self._life()
+        protocol = self.protocol
         for t in range(N_STEPS):
+            item = ITEMS[t]
+            if protocol.ended_early:
+                protocol.skip(item, self.twin.time)
+                continue
             action = np.asarray(self.policy(self.obs), float).reshape(1, 5)
+            chosen = action.copy()
             if self.manager is not None:
                 vector = self.obs["vector"] if isinstance(self.obs, dict) else self.obs
                 u = self.uncertainty(self.obs) if self.uncertainty is not None else None
                 action = self.manager.adjust(action, vector, u, last_info)
-            question_s = QUESTION_S[t]
+            question_s = float(QUESTION_S[t])
             item_start, life_before, bcs_before = self.twin.time, life, len(self.backchannels)
-            self.item_starts.append((item_start, f"{ITEMS[t].instrument}:{ITEMS[t].number}"))
-            self._segment(t, item_start, item_start + question_s, "robot", ITEMS[t].text)
+            self.item_starts.append((item_start, f"{item.instrument}:{item.number}"))
+            protocol.log("ask_decision", f"next item in order ({t + 1} of {N_STEPS})", item_start, item,
+                         robot=question(item))
+            adjusted = "" if np.array_equal(chosen, action) else "; turn manager adjusted it"
+            protocol.log("timing", f"the policy's timing action for this turn{adjusted}", item_start, item,
+                         action=[round(float(v), 4) for v in np.clip(action[0], ACTION_LOW, ACTION_HIGH)])
+            self._segment(t, item_start, item_start + question_s, "robot", question(item))
             self.twin.schedule(bh.Speak(self.twin.time, question_s))
             self.twin.run(question_s)
             self.obs, reward, _, info = self.core.step(action)
             last_info = info
             total += float(reward[0])
+            clarified = bool(info["clarification"][0])
+            robot_speech_s = question_s + float(CLARIFY_S[t]) * clarified
+            if self._deescalation is not None:  # crisis: the patient's words, then the hand-over line
+                robot_speech_s += self._hand_over(t)
             self.rapport_trace.append((self.twin.time, float(self.core.rapport[0])))
-            self.steps.append({"item": f"{ITEMS[t].instrument}:{ITEMS[t].number}", "reward": float(reward[0]),
+            self.steps.append({"item": f"{item.instrument}:{item.number}", "reward": float(reward[0]),
                                "metrics": info["metrics"][0].tolist(), "action": info["action"][0].tolist(),
-                               "clarification": bool(info["clarification"][0]),
-                               "interrupted": bool(info["interrupted"][0]),
+                               "clarification": clarified, "interrupted": bool(info["interrupted"][0]),
+                               "crisis": bool(info["crisis"][0]),
                                # what the twin did in this item, for the wear surrogate
-                               "duration_s": self.twin.time - item_start,
-                               "robot_speech_s": question_s + CLARIFY_S * bool(info["clarification"][0]),
+                               "duration_s": self.twin.time - item_start, "robot_speech_s": robot_speech_s,
                                "nods": len(self.backchannels) - bcs_before,
                                "life_used": (life := self._life()) - life_before})
+        protocol.end(self.twin.time)
         wall = time.perf_counter() - wall
         sim = self.twin.time
         mistimed = [b for b in self.backchannels if not b["lands"]]
@@ -238,10 +262,30 @@ class Session:
                                                                          for b in self.backchannels),
                 "screening": {k: (v[0].item() if hasattr(v[0], "item") else v[0]) for k, v in info.items()
                               if k.startswith(("phq8_", "pclc_"))},
+                "ended_early": protocol.ended_early, "items_asked": len(self.steps),
+                "safety_events": protocol.safety_events,
                 "patient_id": self.cohort.patients[int(self.core.patient[0])].id,
                 "simulated_s": sim, "wall_s": wall, "real_time_factor": sim / wall if wall > 0 else float("inf"),
                 "wear": self.twin.wear.summary()}
 
+    def _hand_over(self, t: int) -> float:
+        """After risk language: the patient's sentence, then the robot's de-escalation line on the twin
+        (the screening ends; a clinician takes over). Returns the robot's speech time."""
+        from twin import behaviours as bh
+
+        twin, line = self.twin, self._deescalation
+        if self._crisis_sentence is not None:
+            sentence = self._crisis_sentence
+            rate = float(self.core.P["rate"][0])
+            said_s = max(count_syllables(sentence) / rate, MIN_UNIT_S)
+            self._segment(t, twin.time, twin.time + said_s, "patient", sentence)
+            self._run_until(twin.time + said_s)
+        line_s = speech_s(line)
+        self._segment(t, twin.time, twin.time + line_s, "robot", line)
+        twin.schedule(bh.Speak(twin.time, line_s))
+        twin.run(line_s)
+        self._deescalation = None
+        return line_s
 
 class Controller(NamedTuple):
     """What drives a session: the policy, its uncertainty (for the turn manager's backchannels),
@@ -251,10 +295,11 @@ class Controller(NamedTuple):
     uncertainty: Callable | None
     observation: str
     manager: object | None
+    name: str = "policy"
 
     def session(self, **kwargs) -> Session:
         return Session(self.act, observation=self.observation, uncertainty=self.uncertainty,
-                       turn_manager=self.manager, **kwargs)
+                       turn_manager=self.manager, policy_name=self.name, **kwargs)
 
 
 def policy_from(spec: str, observation: str = "vector") -> Controller:
@@ -265,10 +310,10 @@ def policy_from(spec: str, observation: str = "vector") -> Controller:
     from dialogue.turns import RULE_ACTION
 
     if spec == "reference":
-        return Controller(reference_action, None, observation, None)
+        return Controller(reference_action, None, observation, None, "the reference policy")
     if spec == "rule":
         rule = RULE_ACTION.to_array()
-        return Controller(lambda obs: rule, None, observation, None)
+        return Controller(lambda obs: rule, None, observation, None, "the rule policy")
     import json
     from pathlib import Path
 
@@ -282,7 +327,8 @@ def policy_from(spec: str, observation: str = "vector") -> Controller:
         ua = bool(json.loads((Path(spec).parent / "config.json").read_text())["run"].get("ua", True))
     except (OSError, ValueError, KeyError, TypeError):
         ua = True
-    return Controller(lambda obs: learner.act(obs, explore=False), learner.uncertainty, kind, TurnManager(enabled=ua))
+    return Controller(lambda obs: learner.act(obs, explore=False), learner.uncertainty, kind, TurnManager(enabled=ua),
+                      f"the learner {spec}")
 
 
 def transcript_markdown(session: Session) -> str:
@@ -310,6 +356,9 @@ def transcript_markdown(session: Session) -> str:
             elif kind.startswith("backchannel"):
                 answer.append("[nod]" if kind == "backchannel" else "[late nod]")
         flush()
+    for event in session.protocol.safety_events:
+        lines.append(f"> Safety: {event['category']} at {event['item']}: \"{event['response']}\" "
+                     "Session flagged for a clinician; the screening ended.")
     return "\n".join(lines)
 
 
@@ -322,7 +371,8 @@ def run_session_to_dir(policy: str, out, seed: int = 0, patient_id: str | None =
 def write_session(session: Session, result: dict, policy: str, out) -> dict:
     """``Session.run``'s result into ``out``: ``result.json`` (per-item actions and metrics, every
     backchannel with its command, landing and resume times, the screening outcome, timing),
-    ``transcript.md`` and the twin's wear report (``wear.json``, ``wear.md``, ``wear.png``)."""
+    ``audit.jsonl`` (every protocol decision with its reason), ``transcript.md`` and the twin's wear
+    report (``wear.json``, ``wear.md``, ``wear.png``)."""
     import json
     from pathlib import Path
 
@@ -336,6 +386,7 @@ def write_session(session: Session, result: dict, policy: str, out) -> dict:
     write_report(wear, out)
     result["policy"] = str(policy)
     atomic_write_text(out / "result.json", json.dumps(result, indent=2, default=float))
+    atomic_write_text(out / "audit.jsonl", "".join(json.dumps(e) + "\n" for e in session.protocol.audit))
     if session.words:
         atomic_write_text(out / "transcript.md", transcript_markdown(session) + "\n")
     return {**result, "wear_total": wear["total"]}

@@ -167,35 +167,56 @@ class ManagedEnv:
         u = self.uncertainty(self._obs) if self.uncertainty is not None else None
         adjusted = self.manager.adjust(np.asarray(actions, float), vector, u, self._info)
         obs, reward, terminated, truncated, info = self.env.step(adjusted)
-        if terminated.any():
-            self.manager.reset(self.num_envs)
-            self._info = None
-        else:
-            self._info = info
+        if terminated.any():  # the sub-envs starting a new episode forget the old one's events
+            self.manager.reset(self.num_envs, envs=terminated)
+            info = {**info, "_interrupted": ~terminated, "_overlap_s": ~terminated}
+        self._info = info
         self._obs = obs
         return obs, reward, terminated, truncated, info
 
 
+def play_first_episodes(env, act, seed: int, manager=None, uncertainty=None):
+    """Every sub-environment's first episode of ``act`` (behind ``manager`` when given): 25 items, or
+    fewer where a crisis handed the interview over. Returns (returns (n,), [(reward, info, active
+    mask)] per step, the terminal values of every ``phq8_*`` / ``pclc_*`` / ``episode_return`` key
+    per sub-environment, the reset's info)."""
+    run_env = ManagedEnv(env, manager, uncertainty) if manager is not None else env
+    obs, start = run_env.reset(seed=seed)
+    n = env.num_envs
+    active, total, steps, final = np.ones(n, bool), np.zeros(n), [], {}
+    while active.any():
+        obs, reward, terminated, _, info = run_env.step(act(obs))
+        total += np.where(active, reward, 0.0)
+        steps.append((reward, info, active.copy()))
+        ended = active & np.asarray(terminated, bool)
+        for key, value in info.items():
+            if key.startswith(("phq8_", "pclc_")) or key == "episode_return":
+                final.setdefault(key, np.zeros(n, np.asarray(value).dtype))[ended] = np.asarray(value)[ended]
+        active &= ~ended
+    return total, steps, final, start
+
+
 def evaluate_round(learner, env, seed: int, manager=None) -> list[dict]:
-    """One batched evaluation episode of the deterministic policy: 25 evaluation-step records."""
-    from control.batched import N_STEPS
+    """One batched evaluation episode of the deterministic policy: one record per item (means over
+    the sub-environments still in their interview), the screening outcome on the last."""
     from control.spaces import METRIC_NAMES
 
-    run_env = ManagedEnv(env, manager, learner.uncertainty) if manager is not None else env
-    obs, _ = run_env.reset(seed=seed)
+    _, steps, final, _ = play_first_episodes(env, lambda obs: learner.act(obs, explore=False), seed, manager,
+                                             learner.uncertainty)
     rows = []
-    for t in range(N_STEPS):
-        obs, reward, terminated, _, info = run_env.step(learner.act(obs, explore=False))
-        row = {"t": t + 1, "reward": float(np.mean(reward))}
-        row.update({name: float(np.mean(info[name])) for name in METRIC_NAMES})
-        row.update(wasted_wait_s=float(np.mean(info["wasted_wait_s"])), overlap_s=float(np.mean(info["overlap_s"])),
-                   clarification_rate=float(np.mean(info["clarification"])),
-                   wear_cost=float(np.mean(info["wear_cost"])), hardware_economy=float(np.mean(info["hardware_economy"])))
-        if terminated.any():
-            row.update(phq8_correct=float(np.mean(info["phq8_correct"])),
-                       pclc_correct=float(np.mean(info["pclc_correct"])),
-                       episode_return=float(np.mean(info["episode_return"])))
+    for t, (reward, info, active) in enumerate(steps):
+        def mean(values, active=active):
+            return float(np.mean(np.asarray(values, float)[active]))
+
+        row = {"t": t + 1, "reward": mean(reward)}
+        row.update({name: mean(info[name]) for name in METRIC_NAMES})
+        row.update(wasted_wait_s=mean(info["wasted_wait_s"]), overlap_s=mean(info["overlap_s"]),
+                   clarification_rate=mean(info["clarification"]), wear_cost=mean(info["wear_cost"]),
+                   hardware_economy=mean(info["hardware_economy"]), crisis_rate=mean(info["crisis"]))
         rows.append(row)
+    rows[-1].update(phq8_correct=float(np.mean(final["phq8_correct"])),
+                    pclc_correct=float(np.mean(final["pclc_correct"])),
+                    episode_return=float(np.mean(final["episode_return"])))
     return rows
 
 

@@ -29,7 +29,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from control.env import PAUSE_MAX_S
+from control.problem import PAUSE_MAX_S
 from control.spaces import MODALITIES, VECTOR_DIM, vector_part
 from dialogue.turns import ACTION_HIGH, ACTION_LOW
 

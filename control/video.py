@@ -138,9 +138,8 @@ class ScriptedDriver(_Driver):
     def __init__(self, patient_id: str, seed: int = 0, items: int | None = 2, cohort_seed: int = 0) -> None:
         cohort = generate_cohort(seed=cohort_seed)
         self.patient = cohort.get(patient_id)
-        rng = np.random.default_rng(seed)
-        self.agent = PatientAgent(self.patient, rng)
-        self.interview = Interview(self.agent, rng, InterviewConfig(max_items=items))
+        self.interview = Interview.from_seed(self.patient, seed, InterviewConfig(max_items=items))
+        self.agent = self.interview.agent
         self.result = self.interview.run()
         self.segments = sorted((Segment(float(a), float(b), kind, text) for a, b, kind, text in self.interview.timeline),
                                key=lambda seg: seg.start_s)

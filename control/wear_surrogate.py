@@ -2,12 +2,14 @@
 did, fitted to closed-loop sessions on the twin.
 
 life used per item ≈ c_time · item duration (s) + c_speech · robot speech (s)
-                   + c_nod · nods + c_gain · nods · (immediacy gain² - 1)
+                   + c_nod · nods + c_gain · nods · immediacy gain²
 
 (life used = Miner damage plus bearing-life fractions, summed over the 32 actuators). The
-coefficients come from non-negative least squares (``scipy.optimize.nnls``) on items of
-sessions driven by random constant actions; the fit error is reported on held-out sessions.
-``python -m control.wear_surrogate`` refits and writes ``control/data/wear_surrogate.json``.
+coefficients come from non-negative least squares (``scipy.optimize.nnls``), and every feature is
+non-negative, so more or larger nods never predict less wear. ``python -m control.fit_wear``
+collects closed-loop items (random constant actions, the reference policy and a learned CEM
+policy), refits and writes ``control/data/wear_surrogate.json``; the fit error is reported on
+held-out sessions.
 """
 
 from __future__ import annotations
@@ -17,35 +19,14 @@ from pathlib import Path
 
 import numpy as np
 
-from dialogue.turns import ACTION_HIGH, ACTION_LOW
-
 SURROGATE_PATH = Path(__file__).with_name("data") / "wear_surrogate.json"
-FEATURES = ("duration_s", "robot_speech_s", "nods", "nods_x_gain2_minus_1")
+FEATURES = ("duration_s", "robot_speech_s", "nods", "nods_x_gain2")
 
 
 def features(duration_s, robot_speech_s, nods, gain) -> np.ndarray:
     nods = np.asarray(nods, float)
     return np.stack([np.asarray(duration_s, float), np.asarray(robot_speech_s, float), nods,
-                     nods * (np.asarray(gain, float) ** 2 - 1.0)], axis=-1)
-
-
-def collect(sessions: int, seed: int = 0, log=None) -> list[dict]:
-    """Items of ``sessions`` closed-loop interviews, each under one random constant action."""
-    from control.session import Session
-
-    rng = np.random.default_rng(seed)
-    rows = []
-    for k in range(sessions):
-        action = ACTION_LOW + rng.random(5) * (ACTION_HIGH - ACTION_LOW)
-        action[2] = rng.uniform(0.6, ACTION_HIGH[2])  # enough backchannels to see their cost
-        result = Session(lambda obs, a=action: a, seed=seed + k).run()
-        for step in result["steps"]:
-            rows.append({"session": k, "gain": float(action[4]), **{key: step[key] for key in
-                                                                     ("duration_s", "robot_speech_s", "nods",
-                                                                      "life_used")}})
-        if log:
-            log(f"wear surrogate: session {k + 1}/{sessions}")
-    return rows
+                     nods * np.asarray(gain, float) ** 2], axis=-1)
 
 
 def fit(rows: list[dict], heldout_sessions: int = 2) -> dict:
@@ -75,18 +56,11 @@ def fit(rows: list[dict], heldout_sessions: int = 2) -> dict:
 def load(path: Path = SURROGATE_PATH) -> np.ndarray:
     try:
         data = json.loads(Path(path).read_text())
-        return np.array([float(data["coefficients"][k]) for k in FEATURES])
-    except (OSError, ValueError, KeyError) as error:
+        coef = np.array([float(data["coefficients"][k]) for k in FEATURES])
+    except (OSError, ValueError, KeyError, TypeError) as error:
         raise ValueError(f"wear surrogate {path} is unusable ({error}); refit with "
-                         "`python -m control.wear_surrogate`") from None
-
-
-if __name__ == "__main__":  # python -m control.wear_surrogate
-    import sys
-
-    from twin.atomic import atomic_write_text
-
-    rows = collect(int(sys.argv[1]) if len(sys.argv) > 1 else 8, log=print)
-    result = fit(rows)
-    atomic_write_text(SURROGATE_PATH, json.dumps(result, indent=2) + "\n")
-    print(json.dumps(result, indent=2))
+                         "`python -m control.fit_wear`") from None
+    if not (np.all(np.isfinite(coef)) and np.all(coef >= 0)):
+        raise ValueError(f"wear surrogate {path}: coefficients must be finite and >= 0; refit with "
+                         "`python -m control.fit_wear`")
+    return coef

@@ -14,7 +14,7 @@ import numpy as np
 from dialogue import safety
 from dialogue.instruments import PCLC, PHQ8, Instrument, Item, score_pclc, score_phq8
 from dialogue.interpreter import interpret
-from dialogue.patient import Answer, PatientAgent
+from dialogue.patient import Answer, PatientAgent, crisis_draws
 from dialogue.protocol import ITEMS, InterviewConfig, Protocol, question, speech_s
 from dialogue.turns import AWKWARD_AFTER_S, RULE_ACTION, TimingAction, simulate_turn
 
@@ -95,6 +95,14 @@ class Interview:
         self.timeline: list[tuple[float, float, str, str]] = []
         self.rapport_trace: list[tuple[float, float]] = [(0.0, agent.rapport)]
         self.item_starts: list[tuple[float, str]] = []
+
+    @classmethod
+    def from_seed(cls, patient, seed: int, config: InterviewConfig | None = None,
+                  action: TimingAction = RULE_ACTION) -> Interview:
+        """The interview of ``patient`` that ``seed`` fixes, with the crisis plan every mode draws
+        from that seed (``dialogue.patient.crisis_draws``)."""
+        rng = np.random.default_rng(seed)
+        return cls(PatientAgent(patient, rng, crisis_draws(seed)), rng, config, action)
 
     # -- the audit trail --------------------------------------------------------------------
 

@@ -61,7 +61,7 @@ HEDGE_FLOOR, HEDGE_SLOPE = 0.15, 0.35  # hedges ("I guess") grow as openness fal
 CLARIFY_VAGUE_FACTOR, CLARIFY_UNDER_FACTOR = 0.35, 0.7
 # A targeted probe asks for a number of days / an intensity word: fewer still.
 PROBE_VAGUE_FACTOR, PROBE_UNDER_FACTOR = 0.2, 0.6
-_FOLLOW_UP_FACTORS = {"answer": (1.0, 1.0), "clarification": (CLARIFY_VAGUE_FACTOR, CLARIFY_UNDER_FACTOR),
+FOLLOW_UP_FACTORS = {"answer": (1.0, 1.0), "clarification": (CLARIFY_VAGUE_FACTOR, CLARIFY_UNDER_FACTOR),
                       "probe": (PROBE_VAGUE_FACTOR, PROBE_UNDER_FACTOR)}
 TOPIC_MENTION_PROBABILITY = 0.35  # answers name the symptom some of the time
 ELABORATIONS_PER_VERBOSITY = 0.5  # mean neutral extra sentences per answer at verbosity 1
@@ -410,7 +410,7 @@ class PatientAgent:
         """The level the words will express: None (vague), one step low, or the truth."""
         rng = self._speech_rng
         closed = 1.0 - self.openness
-        vague_factor, under_factor = _FOLLOW_UP_FACTORS[kind]
+        vague_factor, under_factor = FOLLOW_UP_FACTORS[kind]
         if rng.random() < (VAGUE_FLOOR + VAGUE_SLOPE * closed) * vague_factor:
             return None
         above_minimum = true > get_instrument(item.instrument).min_level

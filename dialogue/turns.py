@@ -25,7 +25,9 @@ ACTION_HIGH = np.array([24.0, 9.0, 0.85, 0.70, 1.15])
 # Assumptions. A pause counts for a backchannel when it is at least this long; a backchannel
 # needs the pause to last this long after its onset to land before the patient resumes.
 BACKCHANNEL_ELIGIBLE_S = 0.35
-BACKCHANNEL_LANDS_S = 0.30
+# 0.27 s: the nominal twin's nod apex comes 0.26-0.28 s after its command (measured on the closed-loop
+# session), so the event level and the physical level count the same nods as landed.
+BACKCHANNEL_LANDS_S = 0.27
 BACKCHANNEL_ONSET_S = 0.20  # listener reaction time to a pause (Ward & Tsukahara 2000 style)
 # Assumptions: listeners space backchannels by several seconds (Ward & Tsukahara 2000 find
 # ~1 per 5-10 s of speech); one within 1.5 s of the previous, or a third in one answer, is bad.

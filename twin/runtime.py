@@ -42,6 +42,10 @@ EYE_LEAD_RANGE_RAD = (math.radians(10.0), math.radians(40.0))
 GAZE_REPLAN_RAD = 1e-4
 # Of a neck pitch, the upper (head) joint takes this share and the lower joint the rest.
 UPPER_PITCH_SHARE = 0.6
+# The backchannel nod: the joint that carries it, its amplitude at intensity 1, its rate.
+NOD_JOINT = "neck_upper_pitch"
+BACKCHANNEL_NOD_AMPLITUDE_RAD = 0.07
+BACKCHANNEL_NOD_HZ = 2.0
 
 
 def default_model_path() -> Path:
@@ -541,13 +545,13 @@ class Twin:
         half = 0.5 / frequency
         for k in range(count):
             t = now + k / frequency
-            self._key(t, "gesture", {"neck_upper_pitch": amplitude}, half)
-            self._key(t + half, "gesture", {"neck_upper_pitch": -0.2 * amplitude}, half)
-        self._key(now + count / frequency, "gesture", {"neck_upper_pitch": 0.0}, half)
+            self._key(t, "gesture", {NOD_JOINT: amplitude}, half)
+            self._key(t + half, "gesture", {NOD_JOINT: -0.2 * amplitude}, half)
+        self._key(now + count / frequency, "gesture", {NOD_JOINT: 0.0}, half)
 
     def _backchannel(self, now: float, kinds: tuple[str, ...], intensity: float) -> None:
         if "nod" in kinds:
-            self._nod(now, 0.07 * intensity, 1, 2.0)
+            self._nod(now, BACKCHANNEL_NOD_AMPLITUDE_RAD * intensity, 1, BACKCHANNEL_NOD_HZ)
         if "brow_raise" in kinds:
             raise_ = {"brow_inner_left": -0.14, "brow_inner_right": -0.14,
                       "brow_outer_left": -0.10, "brow_outer_right": -0.10}

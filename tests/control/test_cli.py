@@ -194,3 +194,22 @@ def test_bench_render_prints_the_ratio(capsys):
     assert main(["bench", "render", "--frames", "3", "--size", "320x180"]) == 0
     values = dict(line.split(": ") for line in capsys.readouterr().out.strip().splitlines())
     assert {"composite_frames_per_second", "bare_renderer_frames_per_second", "pipeline_cost_vs_bare_render"} <= set(values)
+
+
+def test_every_option_has_a_help_text():
+    import argparse
+
+    from control.cli import build_parser
+
+    missing = []
+
+    def walk(parser, path):
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for name, sub in action.choices.items():
+                    walk(sub, [*path, name])
+            elif action.option_strings and not action.help:
+                missing.append(f"{' '.join(path)} {action.option_strings[0]}")
+
+    walk(build_parser(), [])
+    assert not missing, missing

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from control.counterfactual import Counterfactual, plausible_ranges
-from control.env import _cohort
+from control.problem import default_cohort
 from control.spaces import DICT_SHAPES, MODALITIES, NONVERBAL_FEATURES
 from dialogue.cohort import feature_bounds
 
@@ -42,8 +42,8 @@ def drop(x, obs, rows, modality):
 
 
 def test_ranges_are_the_normalised_cohort_bounds(cf):
-    b = feature_bounds(_cohort(276, 0))
-    low, high, _ = plausible_ranges(_cohort(276, 0))
+    b = feature_bounds(default_cohort(276, 0))
+    low, high, _ = plausible_ranges(default_cohort(276, 0))
     assert np.allclose(cf.low, low) and np.allclose(cf.high, high)
     assert cf.low[1] == pytest.approx(b["gaze_aversion"][0])  # gaze: identity map
     assert cf.high[2] == pytest.approx((np.log10(b["head_motion_energy"][1]) + 4) / 4)

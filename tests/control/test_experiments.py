@@ -51,9 +51,9 @@ def test_study_writes_every_table_and_figure_and_refuses_to_overwrite(tmp_path, 
         assert (out / name).exists()
     assert "PHQ-8 ≥ 15" in (out / "robustness_cutpoints.md").read_text()
     ev = evaluate_checkpoint(out / "runs" / "ppo_s0" / "final.pt", "dict", 48, seed=3, split="heldout")
-    from control.env import _cohort
+    from control.problem import default_cohort
 
-    cohort = _cohort(276, 0)
+    cohort = default_cohort(276, 0)
     heldout = {p.id for p in cohort.heldout()}
     assert {cohort.patients[i].id for i in ev["patients"]} <= heldout
 

@@ -30,9 +30,9 @@ def test_session_agrees_with_the_environment_under_nominal_dynamics(seed):
     """Tolerance: the episode return within 3 %, every continuous metric's episode mean within
     0.05 and the per-item yes/no metrics (coverage, clarity, cut consistency) within 2 of the 25
     items.
-    The rule assumes a backchannel lands 0.30 s after its onset; the nominal twin's nod peaks
-    after 0.26-0.28 s, so pauses in that 20-40 ms window count differently and rapport drifts
-    a little (measured: 1.0 % and 0.6 % on seeds 0 and 1)."""
+    The event level assumes a backchannel lands 0.27 s after its onset; the nominal twin's nod
+    peaks after 0.26-0.28 s, so pauses in that window can count differently and rapport drifts a
+    little."""
     result = Session(lambda obs: RULE, seed=seed).run()
     env_return, env_metrics = env_episode(seed, RULE)
     session_metrics = np.array([s["metrics"] for s in result["steps"]])

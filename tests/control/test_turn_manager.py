@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from control.env import PAUSE_MAX_S
+from control.problem import PAUSE_MAX_S
 from control.turn_manager import RULES, TurnManager, TurnManagerConfig
 from dialogue.turns import ACTION_HIGH, ACTION_LOW
 

@@ -7,14 +7,41 @@ import numpy as np
 import pytest
 
 from control.batched import WEAR_PER_TYPICAL_ITEM, BatchedInterviewEnv
+from control.fit_wear import collect
 from control.reference import reference_action
-from control.wear_surrogate import collect, fit
+from control.session import policy_from
+from control.wear_surrogate import FEATURES, features, fit, load
 
 
 def test_surrogate_fits_twin_sessions_and_predicts_held_out_ones():
-    result = fit(collect(3, seed=5), heldout_sessions=1)
+    rows = collect(3, seed=5, learned=policy_from("rule"))
+    assert {r["session"] for r in rows} == {0, 1, 2}
+    result = fit(rows, heldout_sessions=1)
     assert result["heldout_r2"] > 0.8 and result["heldout_relative_rms"] < 0.2
     assert result["coefficients"]["duration_s"] > 0
+
+
+def test_more_or_larger_nods_never_predict_less_wear():
+    coef = load()
+    assert np.all(coef >= 0) and len(coef) == len(FEATURES)
+    gains = np.linspace(0.85, 1.15, 7)
+    for gain in gains:
+        wear = features(10.0, 4.0, np.arange(6), gain) @ coef
+        assert np.all(np.diff(wear) >= 0)
+    for nods in range(1, 6):
+        wear = features(10.0, 4.0, nods, gains) @ coef
+        assert np.all(np.diff(wear) >= 0)
+    # a fitted coefficient the features would turn negative is refused at load
+    assert np.all(features(1.0, 1.0, 3, 0.85) >= 0)
+
+
+def test_a_surrogate_file_with_a_negative_coefficient_is_refused(tmp_path):
+    import json
+
+    bad = tmp_path / "s.json"
+    bad.write_text(json.dumps({"coefficients": dict(zip(FEATURES, [1e-8, 1e-9, -1e-8, 1e-8]))}))
+    with pytest.raises(ValueError, match=">= 0"):
+        load(bad)
 
 
 def test_hardware_economy_is_the_eleventh_metric_with_its_share_of_the_preference():
