@@ -1,0 +1,134 @@
+"""Risk language ends the screening with a hand-over in every mode: the text interview, the
+closed-loop session on the twin, the environment (single and batched) and the video's subtitles."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from control.batched import BatchedInterviewEnv, crisis_caught, crisis_sentence
+from control.env import AmecaInterviewEnv
+from control.problem import default_cohort
+from control.session import policy_from, run_session_to_dir
+from dialogue.interview import Interview
+from dialogue.patient import CRISIS_ITEM_MASK, CRISIS_PHRASES
+from dialogue.protocol import ITEMS, item_key
+from dialogue.safety import DEESCALATION_LINES, Probe, vet_probe
+
+COHORT = default_cohort(276, 0)
+PRONE = [p for p in COHORT.patients if p.crisis_prone]
+
+
+def test_the_detector_catches_every_crisis_sentence_the_patient_model_says():
+    assert PRONE, "the default cohort must exercise the safety path"
+    assert crisis_caught().all() and len(crisis_caught()) == len(CRISIS_PHRASES)
+
+
+@pytest.mark.parametrize("patient", PRONE, ids=lambda p: p.id)
+def test_closed_loop_escalates_whenever_the_text_interview_does(patient, tmp_path):
+    escalated = 0
+    for seed in range(3):
+        text = Interview.from_seed(patient, seed)
+        text.run()
+        text_crisis = [e["item"] for e in text.audit if e["kind"] == "crisis"]
+        result = run_session_to_dir("reference", tmp_path / str(seed), seed=seed, patient_id=patient.id)
+        audit = [json.loads(line) for line in (tmp_path / str(seed) / "audit.jsonl").read_text().splitlines()]
+        loop_crisis = [e["item"] for e in audit if e["kind"] == "crisis"]
+        assert loop_crisis == text_crisis  # the same seed discloses at the same item in both modes
+        if not text_crisis:
+            continue
+        escalated += 1
+        kinds = [e["kind"] for e in audit]
+        first = kinds.index("crisis")
+        assert kinds[first + 1:first + 3] == ["deescalate", "flag_clinician"]
+        assert audit[first + 1]["robot"] in DEESCALATION_LINES
+        assert result["ended_early"] and result["items_asked"] == ITEMS.index(
+            next(i for i in ITEMS if item_key(i) == text_crisis[0])) + 1
+        assert "clarify_decision" not in kinds[first:] and kinds[-1] == "end"
+        assert kinds.count("skip") == 25 - result["items_asked"]
+        assert result["screening"]["pclc_complete"] is False
+        transcript = (tmp_path / str(seed) / "transcript.md").read_text()
+        assert audit[first + 1]["robot"] in transcript and "flagged for a clinician" in transcript
+    assert escalated > 0
+
+
+def test_a_patient_without_crisis_content_is_not_escalated(tmp_path):
+    patient = next(p for p in COHORT.patients if not p.crisis_prone)
+    result = run_session_to_dir("reference", tmp_path, seed=0, patient_id=patient.id)
+    kinds = [json.loads(line)["kind"] for line in (tmp_path / "audit.jsonl").read_text().splitlines()]
+    assert not result["ended_early"] and result["items_asked"] == 25 and "crisis" not in kinds
+
+
+def _sessions_check(cases):
+    """Every probe and clarification spoken passes vet_probe; every decision has a reason."""
+    for patient_id, seed in cases:
+        session = policy_from("reference").session(seed=seed, patient_id=patient_id)
+        result = session.run()
+        audit = session.protocol.audit
+        assert all(isinstance(e["reason"], str) and e["reason"] for e in audit)
+        spoken = [e for e in audit if e["kind"] in ("clarify_decision", "probe_decision")]
+        for entry in spoken:
+            assert vet_probe(Probe(entry["template"], entry["robot"]))
+        robot = [text for _, _, kind, text in session.timeline if kind == "robot"]
+        clarifications = [e["robot"] for e in spoken]
+        assert sum(r in clarifications for r in robot) == sum(s["clarification"] for s in result["steps"])
+        # one decision line per item asked: the question, the timing, and accept or clarify
+        for kind in ("ask_decision", "timing"):
+            assert sum(e["kind"] == kind for e in audit) == result["items_asked"]
+        assert sum(e["kind"] in ("accept", "clarify_decision") for e in audit) == result["items_asked"]
+
+
+def test_session_probes_are_vetted_and_every_decision_is_logged():
+    heldout = [p.id for p in COHORT.heldout()]
+    _sessions_check([(heldout[k], k) for k in range(3)] + [(PRONE[0].id, 1)])
+
+
+@pytest.mark.slow
+def test_one_hundred_sessions_speak_only_vetted_prompts_and_log_every_decision():
+    ids = [p.id for p in COHORT.patients]
+    rng = np.random.default_rng(12)
+    _sessions_check([(ids[int(rng.integers(len(ids)))], int(rng.integers(10_000))) for _ in range(100)]
+                    + [(p.id, s) for p in PRONE for s in range(3)])
+
+
+def test_the_environment_ends_the_episode_at_the_crisis_item_in_batch_and_alone():
+    env = BatchedInterviewEnv(384)
+    env.reset(seed=5)
+    action = np.tile([12.0, 3.5, 0.6, 0.4, 1.0], (384, 1))
+    ended_at, sentences = {}, {}
+    for t in range(25):
+        _, _, terminated, _, info = env.step(action)
+        for i in np.flatnonzero(info["crisis"]):
+            ended_at.setdefault(int(i), t)
+            assert terminated[i] and not info["clarification"][i] and not info["pclc_complete"][i]
+        assert not np.any(terminated & ~info["crisis"]) or t == 24
+    assert ended_at, "no crisis in 384 episodes: pick another seed"
+    assert all(CRISIS_ITEM_MASK[t] for t in ended_at.values())
+    for i, t in list(ended_at.items())[:3]:  # sub-env i is the single env seeded seed + i
+        single = AmecaInterviewEnv()
+        single.reset(seed=5 + i)
+        for step in range(t + 1):
+            _, _, terminated, _, info = single.step(action[0])
+            assert terminated == (step == t)
+        assert info["crisis"] and info["crisis_sentence"] in {crisis_sentence(k) for k in range(len(CRISIS_PHRASES))}
+        assert info["screening"]["pclc"]["complete"] is False
+
+
+def test_the_video_subtitles_show_the_deescalation():
+    from control.video import PolicyDriver
+
+    patient, seed = next((p, s) for p in PRONE for s in range(6)
+                         if any(e["kind"] == "crisis" for e in _text_audit(p, s)))
+    driver = PolicyDriver("reference", patient.id, seed=seed, items=None)
+    robot = [seg.text for seg in driver.segments if seg.kind == "robot"]
+    said = [seg.text for seg in driver.segments if seg.kind == "patient"]
+    assert any(line in robot for line in DEESCALATION_LINES)
+    assert any(text in {crisis_sentence(k) for k in range(len(CRISIS_PHRASES))} for text in said)
+
+
+def _text_audit(patient, seed):
+    interview = Interview.from_seed(patient, seed)
+    interview.run()
+    return interview.audit
