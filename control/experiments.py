@@ -37,7 +37,7 @@ PRESETS = {
     "paper": {"episodes": 3000, "seeds": (0, 1, 2), "eval_every": 100},
 }
 ABLATIONS = {"CF": {"cf": False}, "UA": {"ua": False}, "TR": {"tr": False}, "XF": {"xf": False}, "PR": {"pr": False}}
-LABELS = {"reward": "Reward", "coverage": "Coverage", "rapport": "Rapport", "balance": "Balance", "pace": "Pace",
+LABELS = {"reward": "Reward", "coverage": "Coverage", "rapport": "Rapport", "balance": "Balance (severity accuracy)", "pace": "Pace",
           "wasted_wait_s": "Wasted wait (s)", "overlap_s": "Overlap (s)", "clarification_rate": "Clarifications",
           "cut_consistency": "Cut consistency", "backchannel_precision": "Backchannel precision"}
 
