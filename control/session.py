@@ -390,3 +390,24 @@ def write_session(session: Session, result: dict, policy: str, out) -> dict:
     if session.words:
         atomic_write_text(out / "transcript.md", transcript_markdown(session) + "\n")
     return {**result, "wear_total": wear["total"]}
+
+
+def run_text_interview_to_dir(patient_id: str, out, seed: int = 0, cohort_seed: int = 0) -> dict:
+    """The text interview (``dialogue.interview``, rule timing, probes by value of information) of
+    ``patient_id`` into ``out``: ``transcript.md``, ``result.json`` and ``audit.jsonl``. Returns the
+    result with ``patient`` and ``true_totals``."""
+    import json
+    from pathlib import Path
+
+    from dialogue.cohort import generate_cohort
+    from dialogue.interview import Interview
+    from twin.atomic import atomic_write_text
+
+    patient = generate_cohort(seed=cohort_seed).get(patient_id)
+    interview = Interview.from_seed(patient, seed)
+    result = interview.run()
+    out = Path(out)
+    atomic_write_text(out / "transcript.md", interview.transcript_markdown(patient.id))
+    atomic_write_text(out / "result.json", json.dumps({"patient": patient.id, "seed": seed, **result}, indent=2) + "\n")
+    atomic_write_text(out / "audit.jsonl", "".join(json.dumps(e) + "\n" for e in interview.audit))
+    return {**result, "patient": patient.id, "true_totals": {"phq8": patient.phq8_total, "pclc": patient.pclc_total}}

@@ -288,3 +288,12 @@ def render_interview(patient_id: str, out: str | os.PathLike[str], *, seconds: f
             audio_path.unlink(missing_ok=True)
     return {"frames": n_frames, "fps": fps, "duration_s": n_frames / fps, "audio": audio_path is not None,
             "appearance": key, "interview": driver.result, "driver": driver}
+
+
+def write_rendered_session(rendered: dict, policy: str, out) -> dict:
+    """A policy-driven video's closed-loop session (``render_interview(..., policy=...)``'s result)
+    into ``out``: ``result.json``, ``audit.jsonl``, ``transcript.md`` and the wear report."""
+    from control.session import write_session
+
+    driver = rendered["driver"]
+    return write_session(driver.session, driver.result, policy, out)

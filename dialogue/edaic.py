@@ -39,6 +39,7 @@ from dialogue.cohort import (
     category_probabilities,
     crisis_eligible,
     derive_traits,
+    generate_cohort,
     model_profile,
     sum_distribution,
 )
@@ -381,3 +382,15 @@ def load_edaic(root: str | os.PathLike[str], seed: int = 0, *, min_confidence: f
                                 traits=derive_traits(profile, d, p, rng), crisis_prone=bool(crisis),
                                 labels=dict(lab.labels)))
     return Cohort(tuple(patients), seed, "edaic")
+
+
+def load_cohort(source: str = "synthetic", path: str | None = None, seed: int = 0):
+    """The cohort from ``source``: "synthetic" (``generate_cohort(seed=seed)``) or "edaic" with the
+    ``path`` of a licensed E-DAIC release."""
+    if source not in ("synthetic", "edaic"):
+        raise ValueError(f"--source must be synthetic or edaic PATH, got {source!r}")
+    if source == "synthetic":
+        return generate_cohort(seed=seed)
+    if not path:
+        raise ValueError("--source edaic needs the path of the release: --source edaic PATH")
+    return load_edaic(path, seed=seed)

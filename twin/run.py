@@ -100,3 +100,18 @@ def run_script_to_dir(
     atomic_write_text(out / "tracking.json", json.dumps(tracking, indent=2) + "\n")
     write_report(twin.wear.summary(budget or WearBudget()), out)
     return tracking
+
+
+def snapshot_to_png(out: str | Path, size: tuple[int, int] = (480, 400),
+                    cameras: tuple[str, ...] = ("face_front", "three_quarter"), seed: int = 0) -> tuple[int, int]:
+    """The head after a second looking at the patient's eyes, rendered from ``cameras`` side by
+    side into the PNG ``out``; returns (width, height) of the image."""
+    from twin import behaviours as bh
+    from twin.render import render_views, write_png
+
+    twin = Twin.create(seed=seed)
+    twin.schedule(bh.GazeAt(0.0, (1.1, 0.0, 1.17)))
+    twin.run(1.0)
+    image = render_views(twin.model, twin.data, list(cameras), *size)
+    write_png(out, image)
+    return image.shape[1], image.shape[0]

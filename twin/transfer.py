@@ -24,6 +24,7 @@ shift of the setpoint stream). The other joints hold their first setpoint.
 from __future__ import annotations
 
 import csv
+import json
 import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -216,7 +217,6 @@ DEFAULT_RANGES = {"gain_scale": (0.7, 1.3), "damping_scale": (0.7, 1.3), "armatu
 def read_json_object(path: str | Path, what: str, shape: str) -> dict:
     """A user's JSON settings file as a dict; ValueError naming the file if it is unreadable or
     not an object (``what``: e.g. "ranges"; ``shape``: what its entries look like)."""
-    import json
 
     try:
         raw = json.loads(Path(path).read_text())
@@ -280,3 +280,22 @@ def randomised_twin(ranges: dict, rng: np.random.Generator, seed: int = 0):
              "friction_share": friction.tolist(), "delay_s": delay, "sensor_noise_rad": noise,
              "backlash_rad": backlash.tolist()}
     return twin, drawn, noise
+
+
+def identify_log(path: str | Path, actuator: str | None = None, out: str | Path | None = None) -> dict[str, dict]:
+    """Fit gain, damping, friction and delay per actuator of a joint log (``read_log`` format): every
+    actuator in the log, or only ``actuator``; with ``out``, the fits also go to ``out/sysid.json``.
+    A malformed log, an unknown actuator or one without samples raises ``LogFormatError``."""
+    from twin.specs import load_specs
+
+    names = {s.name for s in load_specs(mujoco.MjModel.from_xml_path(str(default_model_path())))}
+    logs = read_log(path, names)
+    chosen = [actuator] if actuator else sorted(logs)
+    missing = [a for a in chosen if a not in logs]
+    if missing:
+        raise LogFormatError(f"{path}: no samples for {missing}")
+    fits = {name: identify(logs[name]) for name in chosen}
+    if out is not None:
+        Path(out).mkdir(parents=True, exist_ok=True)
+        atomic_write_text(Path(out) / "sysid.json", json.dumps(fits, indent=2))
+    return fits

@@ -1,0 +1,107 @@
+"""Speed benchmarks: ``bench twin | dialogue | render | env | learners | session | help``. Each prints
+figures measured side by side in one run."""
+
+from __future__ import annotations
+
+import argparse
+
+from control.cli.common import Parser, fail, positive_float, positive_int, size
+
+
+def _print(result: dict) -> int:
+    for key, value in result.items():
+        print(f"{key}: {value}")
+    return 0
+
+
+def _twin(args: argparse.Namespace) -> int:
+    from twin.bench import bench_twin
+
+    result = bench_twin(seconds=args.seconds, script=args.script, repeats=args.repeats)
+    print(f"twin_real_time_factor: {result['twin_real_time_factor']:.1f}")
+    print(f"raw_rollout_real_time_factor: {result['raw_rollout_real_time_factor']:.1f}")
+    print(f"full_loop_cost_vs_raw_physics: {result['full_loop_cost_vs_raw_physics']:.3f}")
+    return 0
+
+
+def _dialogue(args: argparse.Namespace) -> int:
+    from dialogue.bench import bench_interviews
+
+    result = bench_interviews(args.interviews, seed=args.seed)
+    print(f"text_interviews_per_second: {result['interviews_per_second']:.2f}")
+    print(f"mean_interview_duration_s: {result['mean_duration_s']:.1f}")
+    return 0
+
+
+def _render(args: argparse.Namespace) -> int:
+    from twin.bench import bench_render
+
+    result = bench_render(frames=args.frames, size=size(args.size))
+    print(f"composite_frames_per_second: {result['composite_fps']:.2f}")
+    print(f"bare_renderer_frames_per_second: {result['bare_fps']:.2f}")
+    print(f"pipeline_cost_vs_bare_render: {result['ratio']:.3f}")
+    return 0
+
+
+def _env(args: argparse.Namespace) -> int:
+    from control.bench import bench_env
+
+    return _print(bench_env(batch=args.batch, steps=args.steps, check=not args.no_check, seed=args.seed))
+
+
+def _learners(args: argparse.Namespace) -> int:
+    from control.bench import bench_learners
+
+    return _print(bench_learners(steps=args.steps, eval_episodes=args.eval_episodes, seed=args.seed))
+
+
+def _session(args: argparse.Namespace) -> int:
+    from control.bench import bench_session
+
+    try:
+        return _print(bench_session(seed=args.seed, policy=args.policy))
+    except ValueError as error:
+        return fail(str(error))
+
+
+def _help(args: argparse.Namespace) -> int:
+    from control.bench import bench_help
+
+    return _print(bench_help(args.repeats))
+
+
+def add_commands(sub) -> None:
+    bench = sub.add_parser("bench", help="speed benchmarks").add_subparsers(
+        dest="bench_command", required=True, parser_class=Parser)
+    twin = bench.add_parser("twin", help="full twin loop vs raw mujoco.rollout")
+    twin.add_argument("--seconds", type=positive_float, default=20.0, help="simulated seconds per run (default 20)")
+    twin.add_argument("--script", default="listening", help="behaviour script (default listening)")
+    twin.add_argument("--repeats", type=positive_int, default=3, help="runs, best taken (default 3)")
+    twin.set_defaults(func=_twin)
+    dialogue = bench.add_parser("dialogue", help="text interviews per second (event timing only)")
+    dialogue.add_argument("--interviews", type=positive_int, default=50, help="interviews (default 50)")
+    dialogue.add_argument("--seed", type=int, default=0, help="cohort seed (default 0)")
+    dialogue.set_defaults(func=_dialogue)
+    render = bench.add_parser("render", help="composite video pipeline vs a bare mujoco.Renderer loop")
+    render.add_argument("--frames", type=positive_int, default=60, help="frames (default 60)")
+    render.add_argument("--size", default="960x540", help="WIDTHxHEIGHT (default 960x540)")
+    render.set_defaults(func=_render)
+    env = bench.add_parser("env", help="batched vs single environments; reference vs best constant action")
+    env.add_argument("--batch", type=positive_int, default=256, help="sub-environments of the batched env (default 256)")
+    env.add_argument("--steps", type=positive_int, default=200, help="steps timed (default 200)")
+    env.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    env.add_argument("--no-check", action="store_true", help="skip the reference-vs-constant comparison")
+    env.set_defaults(func=_env)
+    learners = bench.add_parser("learners", help="our TD3 vs Stable-Baselines3's TD3, same budget")
+    learners.add_argument("--steps", type=positive_int, default=5000, help="environment steps per learner (default 5000)")
+    learners.add_argument("--eval-episodes", type=positive_int, default=32,
+                          help="held-out evaluation episodes (default 32)")
+    learners.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    learners.set_defaults(func=_learners)
+    session = bench.add_parser("session", help="one closed-loop 25-item interview on the twin, no rendering")
+    session.add_argument("--policy", default="reference", help="reference, rule or a checkpoint")
+    session.add_argument("--seed", type=int, default=0, help="interview seed (default 0)")
+    session.set_defaults(func=_session)
+    help_ = bench.add_parser("help", help="wall time of `ameca-sim --help` as a new process (best of 5)")
+    help_.add_argument("--repeats", type=positive_int, default=5, help="processes timed (default 5)")
+    help_.set_defaults(func=_help)

@@ -1,0 +1,120 @@
+"""The clinical side: ``score``, ``interpret``, ``cohort``, ``interview``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from control.cli.common import fail
+
+
+def _score(args: argparse.Namespace) -> int:
+    from dialogue.instruments import score
+
+    try:
+        items = [None if v.strip().lower() in ("", "na", "none") else int(v) for v in args.items.split(",")]
+    except ValueError:
+        raise ValueError(f"--items must be comma-separated integers (NA for a missing item), got {args.items!r}") from None
+    result = score(args.instrument, items, args.cutpoint, prorate=args.prorate).to_dict()
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for key, value in result.items():
+            print(f"{key}: {value}")
+    return 0
+
+
+def _interpret(args: argparse.Namespace) -> int:
+    from dialogue.interpreter import interpret
+
+    result = interpret(args.text, args.instrument).to_dict()
+    if args.json:
+        print(json.dumps(result))
+    else:
+        posterior = ", ".join(f"{p:.2f}" for p in result["posterior"])
+        print(f"level: {result['level']}")
+        print(f"confidence: {result['confidence']:.3f}")
+        print(f"posterior: [{posterior}]")
+        print(f"crisis: {result['crisis']}")
+    return 0
+
+
+def _cohort(args: argparse.Namespace) -> int:
+    from dialogue.edaic import load_cohort
+    from twin.atomic import atomic_write_text
+
+    cohort = load_cohort(args.source[0], args.source[1] if len(args.source) > 1 else None, args.seed)
+    out = Path(args.out)
+    atomic_write_text(out / "cohort.json", json.dumps(cohort.to_json(), indent=1) + "\n")
+    print(f"wrote {out / 'cohort.json'}: {len(cohort.patients)} patients "
+          f"({len(cohort.train())} train, {len(cohort.heldout())} held out)")
+    return 0
+
+
+def _interview(args: argparse.Namespace) -> int:
+    from control.session import run_session_to_dir, run_text_interview_to_dir
+
+    if args.policy is None:
+        result = run_text_interview_to_dir(args.patient, args.out, seed=args.seed, cohort_seed=args.cohort_seed)
+        phq, pcl = result["screening"]["phq8"], result["screening"]["pclc"]
+        print(f"wrote {args.out}/: transcript.md result.json audit.jsonl")
+        print(f"items covered: {result['items_covered']} of 25; probes: {result['probes']}; "
+              f"safety events: {len(result['safety_events'])}")
+        for event in result["safety_events"]:
+            print(f"safety: {event['category']} at {event['item']}: de-escalated, handed over to a clinician; "
+                  "screening ended")
+        print(f"PHQ-8 expected total {phq['expected_total']:.1f} (true {result['true_totals']['phq8']}), "
+              f"P(>= {phq['cutpoint']}) = {phq['p_positive']:.2f}")
+        print(f"PCL-C expected total {pcl['expected_total']:.1f} (true {result['true_totals']['pclc']}), "
+              f"P(>= {pcl['cutpoint']}) = {pcl['p_positive']:.2f}")
+        return 0
+    # closed loop: the policy times every turn, the twin executes it
+    if args.cohort_seed != 0:
+        return fail("--policy runs on the default cohort (--cohort-seed 0)")
+    loop = run_session_to_dir(args.policy, args.out, seed=args.seed, patient_id=args.patient)
+    s = loop["screening"]
+    print(f"wrote {args.out}/: result.json transcript.md audit.jsonl wear.json wear.md wear.png")
+    for event in loop["safety_events"]:
+        print(f"safety: {event['category']} at {event['item']}: de-escalated, handed over to a clinician; "
+              f"screening ended after {loop['items_asked']} of 25 items")
+    print(f"closed-loop return {loop['return']:.2f}; {len(loop['backchannels'])} backchannels, "
+          f"{loop['mistimed_backchannels']} mistimed; {loop['simulated_s']:.0f} s simulated "
+          f"({loop['real_time_factor']:.0f}x real time)")
+    print(f"PHQ-8 {s['phq8_map_total']} (true {s['phq8_true_total']}), PCL-C {s['pclc_map_total']} "
+          f"(true {s['pclc_true_total']})")
+    return 0
+
+
+def add_commands(sub) -> None:
+    score = sub.add_parser("score", help="score a PHQ-8 or PCL-C by hand")
+    score.add_argument("--instrument", required=True, choices=["phq8", "pclc"], help="the questionnaire")
+    score.add_argument("--items", required=True, help="comma-separated answers, NA for a missing item")
+    score.add_argument("--cutpoint", type=int, default=None, help="default 10 (PHQ-8) or 44 (PCL-C)")
+    score.add_argument("--prorate", action="store_true", help="prorate up to a quarter of missing items")
+    score.add_argument("--json", action="store_true", help="print JSON instead of lines")
+    score.set_defaults(func=_score)
+
+    interp = sub.add_parser("interpret", help="interpret one answer")
+    interp.add_argument("--instrument", required=True, choices=["phq8", "pclc"], help="the questionnaire")
+    interp.add_argument("text", help="the answer text")
+    interp.add_argument("--json", action="store_true", help="print JSON instead of lines")
+    interp.set_defaults(func=_interpret)
+
+    cohort = sub.add_parser("cohort", help="write the patient cohort as JSON")
+    cohort.add_argument("--out", required=True, help="output folder")
+    cohort.add_argument("--source", nargs="+", default=["synthetic"], metavar="synthetic|edaic PATH",
+                        help="synthetic (default) or edaic PATH to a licensed E-DAIC release")
+    cohort.add_argument("--seed", type=int, default=0, help="cohort seed (default 0)")
+    cohort.set_defaults(func=_cohort)
+
+    interview = sub.add_parser("interview", help="one screening interview: text, or closed loop on the twin "
+                                                 "with --policy")
+    interview.add_argument("--patient", required=True, help="patient id, e.g. S012 (see `ameca-sim cohort`)")
+    interview.add_argument("--seed", type=int, default=0,
+                           help="interview seed: fixes the patient's draws, the crisis plan included (default 0)")
+    interview.add_argument("--cohort-seed", type=int, default=0, help="seed of the synthetic cohort (default 0)")
+    interview.add_argument("--out", required=True, help="output folder")
+    interview.add_argument("--policy", default=None,
+                           help="reference, rule or a checkpoint: a closed-loop interview on the twin instead")
+    interview.set_defaults(func=_interview)

@@ -1,0 +1,110 @@
+"""What every command group shares: the one-line-error parser, argument types, progress bars."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+class Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, like every other bad input
+        self.exit(2, f"ameca-sim: error: {message}\n")
+
+
+def fail(message: str) -> int:
+    print(f"ameca-sim: error: {message}", file=sys.stderr)
+    return 2
+
+
+def progress(label: str):
+    """A progress callback (done, total) drawing a bar on stderr when it is a terminal."""
+    if not sys.stderr.isatty():
+        return None
+    from rich.progress import Progress
+
+    bar = Progress(transient=True)
+    task = None
+
+    def update(done: float, total: float) -> None:
+        nonlocal task
+        if task is None:
+            bar.start()
+            task = bar.add_task(label, total=total)
+        bar.update(task, completed=done)
+        if done >= total:
+            bar.stop()
+
+    return update
+
+
+def log(line: str) -> None:
+    print(line, flush=True)
+
+
+def size(text: str) -> tuple[int, int]:
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"--size must look like 640x480, got {text!r}") from None
+    if not (16 <= width <= 4096 and 16 <= height <= 4096):
+        raise ValueError(f"--size must be between 16x16 and 4096x4096, got {text!r}")
+    return width, height
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text!r}")
+    return value
+
+
+def unit_interval(text: str) -> float:
+    value = positive_float(text) if text.strip() not in ("0", "0.0") else 0.0
+    if value > 1.0:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {value}")
+    return value
+
+
+def seeds(text: str) -> tuple[int, ...]:
+    try:
+        values = tuple(int(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated whole numbers, got {text!r}") from None
+    if len(set(values)) != len(values):
+        raise argparse.ArgumentTypeError(f"seeds repeat in {text!r}")
+    return values
+
+
+def hardware_weight(text: str) -> float:
+    from control.batched import check_hardware_weight
+
+    try:
+        return check_hardware_weight(float(text))
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def weights(text: str) -> tuple[float, ...]:
+    values = tuple(hardware_weight(x) for x in text.split(","))
+    if len(set(values)) != len(values):
+        raise argparse.ArgumentTypeError(f"weights repeat in {text!r}")
+    return values
+
+
+def print_tables(*tables) -> None:
+    for table in tables:
+        print(f"\n{table.title}\n")
+        print(table.markdown())

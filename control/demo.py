@@ -1,0 +1,60 @@
+"""The short end-to-end demo on built-in defaults (``ameca-sim demo``).
+
+A minute of attentive listening on the twin (logs and wear report); a CEM timing policy trained
+in seconds; that policy driving one closed-loop interview through the twin, its first two items
+rendered (where a GL context can be made), and the interview's result, transcript, audit log and
+wear report.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+
+def run_demo(out: str | Path = "renders/demo", seconds: float = 60.0, seed: int = 0, patient: str = "S012",
+             progress: Callable[[str], Callable | None] = lambda label: None,
+             log: Callable[[str], None] = print) -> dict:
+    """Run the demo into ``out``; ``progress(label)`` gives a (done, total) callback or None; ``log``
+    receives one line per stage. Returns the paths and figures of each stage."""
+    from control.session import run_session_to_dir
+    from control.train import RunConfig, run
+    from twin.render import RenderUnavailable
+    from twin.run import run_script_to_dir
+
+    out = Path(out)
+    tracking = run_script_to_dir("listening", out / "twin_listening", seconds=seconds, seed=seed,
+                                 progress=progress("demo: twin listening"))
+    log(f"twin ran 'listening' for {tracking['seconds']:.0f} s; worst joint tracking RMS "
+        f"{tracking['tracking_rms_deg_max']:.3f} deg")
+    log(f"logs and wear report in {out / 'twin_listening'}/ (wear.md, wear.png)")
+    policy_dir = out / "policy"
+    summary = run(RunConfig(algo="cem", episodes=3000, seed=seed), policy_dir)
+    log(f"trained a CEM timing policy (3000 episodes, {summary['wall_s']:.0f} s): evaluation return "
+        f"{summary['first_evaluation_return']:.2f} -> {summary['final_evaluation_return']:.2f}; {policy_dir}/")
+    policy = str(policy_dir / "final.pt")
+    loop_dir = out / "closed_loop"
+    try:
+        from control.video import render_interview, write_rendered_session
+
+        video = out / "interview.mp4"
+        # The first two items, 12 fps, at most 20 s: about two minutes of software rendering on 2 cores.
+        rendered = render_interview(patient, video, items=2, fps=12.0, seconds=20.0, seed=seed,
+                                    progress=progress("demo: rendering the closed-loop interview"),
+                                    notice=log, policy=policy)
+    except RenderUnavailable as exc:
+        log(f"no video: {exc}")
+        loop = run_session_to_dir(policy, loop_dir, seed=seed, patient_id=patient)
+        video, rendered = None, None
+    else:
+        log(f"rendered {video} ({rendered['frames']} frames, {rendered['duration_s']:.0f} s): the CEM policy "
+            f"timing the first 2 items of patient {patient}'s interview through the twin")
+        loop = write_rendered_session(rendered, policy, loop_dir)
+    log(f"closed-loop interview of {loop['patient_id']} under the CEM policy: return {loop['return']:.2f}, "
+        f"{loop['mistimed_backchannels']} of {len(loop['backchannels'])} backchannels mistimed, "
+        f"{loop['simulated_s']:.0f} s simulated at {loop['real_time_factor']:.0f}x real time")
+    for event in loop["safety_events"]:
+        log(f"safety: {event['category']} at {event['item']}: de-escalated, handed over to a clinician")
+    log(f"result.json, transcript.md, audit.jsonl and the wear report (wear.md, wear.png) in {loop_dir}/")
+    return {"tracking": tracking, "training": summary, "video": None if video is None else str(video),
+            "closed_loop": loop}
