@@ -53,7 +53,6 @@ from dialogue.safety import detect_crisis
 from dialogue.turns import (
     ACTION_HIGH,
     ACTION_LOW,
-    AWKWARD_AFTER_S,
     BACKCHANNEL_ELIGIBLE_S,
     BACKCHANNEL_LANDS_S,
     BACKCHANNEL_MIN_GAP_S,
@@ -121,13 +120,6 @@ GAZE_SAMPLE_SD = 0.25
 NO_PROSODY_CONTRAST, NO_PROSODY_NOISE_SD = 0.4, 0.15
 
 
-def _lognormal_params(mean, sd):
-    """mu, sigma of the lognormal with this arithmetic mean and SD (as ``dialogue.patient._lognormal``)."""
-    mean = np.maximum(np.asarray(mean, float), 1e-3)
-    sigma2 = np.log1p((np.maximum(np.asarray(sd, float), 0.0) / mean) ** 2)
-    return np.log(mean) - sigma2 / 2, np.sqrt(sigma2)
-
-
 _TABLES: dict[int, tuple[Cohort, dict]] = {}
 
 
@@ -156,16 +148,12 @@ def _patient_table(cohort: Cohort) -> dict[str, np.ndarray]:
          "head": np.array([f.head_motion_energy for f in prof]),
          "au12": np.array([f.au_mean["AU12"] for f in prof]), "au04": np.array([f.au_mean["AU04"] for f in prof]),
          "au12_sd": np.array([f.au_sd["AU12"] for f in prof]), "au04_sd": np.array([f.au_sd["AU04"] for f in prof])}
-    t["pause_mu"], t["pause_sigma"] = _lognormal_params(t["pause_s"], [f.pause_sd_s for f in prof])
-    t["onset_mu"], t["onset_sigma"] = _lognormal_params([f.onset_latency_s for f in prof],
+    t["pause_mu"], t["pause_sigma"] = pm.lognormal_params(t["pause_s"], [f.pause_sd_s for f in prof])
+    t["onset_mu"], t["onset_sigma"] = pm.lognormal_params([f.onset_latency_s for f in prof],
                                                         [f.onset_latency_sd_s for f in prof])
     t["long_mu"] = np.log(np.maximum(pm.THINK_MEDIAN_PER_PAUSE_S * t["pause_s"], 1e-3))
-    t["p_think"] = np.clip(pm.THINK_P_PER_S * (t["pause_s"] - pm.THINK_FROM_S), 0.0, pm.THINK_P_MAX)
-    ratio = t["pitch_var"] / pm.REFERENCE_PITCH_VARIABILITY_ST
-    t["contrast"] = np.clip(ratio, pm.MIN_PROSODIC_CONTRAST, 1.0)
-    drive = np.logaddexp(0.0, np.array([p.depression for p in ps]))
-    t["cue_sd"] = pm.CUE_NOISE_SD + pm.CUE_NOISE_FLAT_SD * (1.0 - np.clip(ratio, 0.0, 1.0)) \
-        + pm.CUE_NOISE_PER_DEPRESSION * np.maximum(0.0, drive - 0.5)
+    t["p_think"] = pm.think_probability(t["pause_s"])
+    t["contrast"], t["cue_sd"] = pm.prosody(t["pitch_var"], np.array([p.depression for p in ps]))
     # True level per item as an index into the item's scale (PHQ-8 0..3 -> 0..3, PCL-C 1..5 -> 0..4).
     t["true_index"] = np.array([[lv - PHQ8.min_level for lv in p.phq8] + [lv - PCLC.min_level for lv in p.pclc]
                                 for p in ps])
@@ -176,7 +164,7 @@ def _patient_table(cohort: Cohort) -> dict[str, np.ndarray]:
     return t
 
 
-_JITTER_MU, _JITTER_SIGMA = (float(v) for v in _lognormal_params(1.0, pm.UNIT_RATE_JITTER))
+_JITTER_MU, _JITTER_SIGMA = (float(v) for v in pm.lognormal_params(1.0, pm.UNIT_RATE_JITTER))
 _N_LEVELS = np.array([len(PHQ8.levels)] * N_PHQ + [len(PCLC.levels)] * len(PCLC.items))
 _LEVEL_AXIS = np.arange(answer_bank.MAX_LEVELS)
 
@@ -403,20 +391,19 @@ class InterviewCore:
         n = self.n
         rows = np.arange(n)
         U, Z = self.U[rows, t, x], self.Z[rows, t, x]
-        r = np.where(mask, self.rapport + pm.RAPPORT_RELAXATION_PER_TURN * (P["baseline"] - self.rapport),
-                     self.rapport)
-        closed = 1.0 - (pm.OPENNESS_RAPPORT_WEIGHT * r + (1 - pm.OPENNESS_RAPPORT_WEIGHT) * P["disclosure"])
-        vague_f, under_f = pm.FOLLOW_UP_FACTORS["answer" if x == 0 else "clarification"]
-        vague = U[:, U_VAGUE] < (pm.VAGUE_FLOOR + pm.VAGUE_SLOPE * closed) * vague_f
+        r = np.where(mask, pm.relax(self.rapport, P["baseline"]), self.rapport)
+        open_ = pm.openness(r, P["disclosure"])
+        p_vague, p_under = pm.disclosure_probabilities(open_, "answer" if x == 0 else "clarification")
+        vague = U[:, U_VAGUE] < p_vague
         true = P["true_index"][rows, t]
-        under = ~vague & (true > 0) & (U[:, U_UNDER] < pm.UNDER_REPORT_SLOPE * closed * under_f)
+        under = ~vague & (true > 0) & (U[:, U_UNDER] < p_under)
         reported = np.where(vague, 0, 1 + true - under)
         lam = pm.ELABORATIONS_PER_VERBOSITY * P["verbosity"]
         extra = (U[:, U_EXTRA] > np.exp(-lam)).astype(int) + (U[:, U_EXTRA] > np.exp(-lam) * (1 + lam))
         extra = np.minimum(extra, pm.MAX_ELABORATIONS if x == 0 else 1)
         digress = U[:, U_DIGRESS] < pm.DIGRESSION_PROBABILITY_PER_VERBOSITY * P["verbosity"]
         where = np.where(digress, np.where(U[:, U_WHERE] < 0.5, 1, 2), 0)
-        hedged = (U[:, U_HEDGE] < pm.HEDGE_FLOOR + pm.HEDGE_SLOPE * closed).astype(int)
+        hedged = (U[:, U_HEDGE] < pm.hedge_probability(open_)).astype(int)
         cell = answer_bank.cell_index(t, x, reported, hedged, extra * 3 + where)
         entry = np.minimum((U[:, U_ENTRY] * answer_bank.ENTRIES).astype(int), answer_bank.ENTRIES - 1)
         least, most = bank["least"][cell, entry].astype(int), bank["most"][cell, entry].astype(int)
@@ -504,24 +491,9 @@ class InterviewCore:
                                   "first_confidence": None if x == 0 else self._first_confidence})
         good = (placed & sound & lands).sum(1).astype(float)
 
-        # The patient reacts (PatientAgent.react, in its order, clipped after each event).
+        # The patient reacts (dialogue.patient.react_to_turn, the rule the text patient applies).
         if mask.any():
-            r = np.where(mask & cut, np.clip(r + pm.INTERRUPTION_STEP, 0, 1), r)
-            awkward = mask & (gap > AWKWARD_AFTER_S)
-            step = np.maximum(pm.AWKWARD_WAIT_STEP_PER_S * (gap - AWKWARD_AFTER_S), pm.AWKWARD_WAIT_MAX_STEP)
-            r = np.where(awkward, np.clip(r + step, 0, 1), r)
-            for j in range(int(bc.max(initial=0))):
-                r = np.where(mask & (good > j), np.clip(r + pm.GOOD_BACKCHANNEL_STEP, 0, 1), r)
-            for j in range(int((bc - good).max(initial=0))):
-                r = np.where(mask & (bc - good > j), np.clip(r + pm.BAD_BACKCHANNEL_STEP, 0, 1), r)
-            g_lo, g_hi = pm.IMMEDIACY_GAIN_RANGE
-            offered = np.clip((a[:, 4] - g_lo) / (g_hi - g_lo), 0.0, 1.0)
-            mismatch = np.abs(offered - P["preferred"])
-            mismatch = np.where(offered > P["preferred"], mismatch * (1.0 + pm.IMMEDIACY_THREAT_SENSITIVITY * P["wary"]),
-                                mismatch)
-            step = pm.IMMEDIACY_STEP * (1.0 + pm.IMMEDIACY_WARY_GAIN * P["wary"]) * (pm.IMMEDIACY_TOLERANCE - mismatch)
-            r = np.where(mask, np.clip(r + np.maximum(step, pm.IMMEDIACY_MAX_LOSS), 0, 1), r)
-            self.rapport = r
+            self.rapport = pm.react_to_turn(r, cut, gap, good, bc, a[:, 4], P["preferred"], P["wary"], mask)
 
         # What the robot heard: the bank's reading of the first `heard` units.
         posterior = bank["posterior"][cell, entry, K - 1, heard - 1]

@@ -53,7 +53,6 @@ from dialogue.safety import detect_crisis
 from dialogue.turns import (
     ACTION_HIGH,
     ACTION_LOW,
-    AWKWARD_AFTER_S,
     OVERLAP_YIELD_S,
     TimingAction,
     simulate_turn,
@@ -357,16 +356,7 @@ class AmecaInterviewEnv(gym.Env):
         durations = [u.duration_s for u in answer.units]
         turn = simulate_turn(answer.pauses_s, answer.pause_cues, answer.end_cue, durations,
                              answer.onset_latency_s, rule, self._turn_rng)
-        agent = self.agent
-        if turn.interrupted:
-            agent.react("interrupted")
-        if turn.response_gap_s > AWKWARD_AFTER_S:
-            agent.react("awkward_wait", turn.response_gap_s - AWKWARD_AFTER_S)
-        for _ in range(turn.good_backchannels):
-            agent.react("good_backchannel")
-        for _ in range(turn.backchannels - turn.good_backchannels):
-            agent.react("bad_backchannel")
-        agent.react("immediacy", rule.immediacy_gain)
+        self.agent.react_to_turn(turn, rule.immediacy_gain)
         heard_units = answer.units[:turn.units_heard]
         heard = " ".join(u.text for u in heard_units)
         reading = _read(heard, item.instrument, item)

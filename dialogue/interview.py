@@ -16,7 +16,7 @@ from dialogue.instruments import PCLC, PHQ8, Instrument, Item, score_pclc, score
 from dialogue.interpreter import interpret
 from dialogue.patient import Answer, PatientAgent, crisis_draws
 from dialogue.protocol import ITEMS, InterviewConfig, Protocol, question, speech_s
-from dialogue.turns import AWKWARD_AFTER_S, RULE_ACTION, TimingAction, simulate_turn
+from dialogue.turns import RULE_ACTION, TimingAction, simulate_turn
 
 __all__ = ["Interview", "InterviewConfig", "ItemRecord", "cluster_rule_probability", "prob_at_least",
            "total_distribution"]
@@ -178,15 +178,7 @@ class Interview:
             self.timeline.append((float(self.clock_s + when), float(self.clock_s + when + 0.5), "backchannel", ""))
 
     def _react(self, turn) -> None:
-        if turn.interrupted:
-            self.agent.react("interrupted")
-        if turn.response_gap_s > AWKWARD_AFTER_S:
-            self.agent.react("awkward_wait", turn.response_gap_s - AWKWARD_AFTER_S)
-        for _ in range(turn.good_backchannels):
-            self.agent.react("good_backchannel")
-        for _ in range(turn.backchannels - turn.good_backchannels):
-            self.agent.react("bad_backchannel")
-        self.agent.react("immediacy", self.action.immediacy_gain)
+        self.agent.react_to_turn(turn, self.action.immediacy_gain)
         self.rapport_trace.append((self.clock_s, self.agent.rapport))
 
     def _ask(self, record: ItemRecord, index: int) -> None:

@@ -262,6 +262,90 @@ class Answer:
         return self.onset_latency_s + sum(u.duration_s for u in self.units) + sum(self.pauses_s)
 
 
+# --- The patient's rules, vectorised: the one definition. PatientAgent applies them to one
+# patient, the batched interview (control.batched) to many. --------------------------------------
+
+def relax(rapport, baseline):
+    """Rapport after one answer's relaxation toward the patient's baseline."""
+    return rapport + RAPPORT_RELAXATION_PER_TURN * (baseline - rapport)
+
+
+def openness(rapport, disclosure):
+    """0..1 willingness to answer plainly: rapport now and the disclosure trait."""
+    return OPENNESS_RAPPORT_WEIGHT * rapport + (1 - OPENNESS_RAPPORT_WEIGHT) * disclosure
+
+
+def disclosure_probabilities(open_, kind: str):
+    """(p vague, p one step low given not vague and above the minimum) of an answer of ``kind``."""
+    closed = 1.0 - open_
+    vague_factor, under_factor = FOLLOW_UP_FACTORS[kind]
+    return (VAGUE_FLOOR + VAGUE_SLOPE * closed) * vague_factor, UNDER_REPORT_SLOPE * closed * under_factor
+
+
+def hedge_probability(open_):
+    """P(the answer is hedged): more hedging the less open the patient is."""
+    return HEDGE_FLOOR + HEDGE_SLOPE * (1.0 - open_)
+
+
+def lognormal_params(mean, sd):
+    """mu, sigma of the lognormal with this arithmetic mean and SD (mean floored at 1 ms)."""
+    mean = np.maximum(np.asarray(mean, float), 1e-3)
+    sigma2 = np.log1p((np.maximum(np.asarray(sd, float), 0.0) / mean) ** 2)
+    return np.log(mean) - sigma2 / 2, np.sqrt(sigma2)
+
+
+def think_probability(pause_s):
+    """P(a mid-answer pause is a long thinking pause), rising with the patient's typical pause."""
+    return np.clip(THINK_P_PER_S * (np.asarray(pause_s, float) - THINK_FROM_S), 0.0, THINK_P_MAX)
+
+
+def prosody(pitch_variability_st, depression):
+    """(contrast, noise SD) of the patient's prosodic turn-end cues: flat speech (low pitch
+    variability) and depression make the cue weaker and noisier."""
+    ratio = np.asarray(pitch_variability_st, float) / REFERENCE_PITCH_VARIABILITY_ST
+    contrast = np.clip(ratio, MIN_PROSODIC_CONTRAST, 1.0)
+    drive = np.logaddexp(0.0, np.asarray(depression, float))  # softplus, as the cohort
+    noise_sd = CUE_NOISE_SD + CUE_NOISE_FLAT_SD * (1.0 - np.clip(ratio, 0.0, 1.0)) \
+        + CUE_NOISE_PER_DEPRESSION * np.maximum(0.0, drive - 0.5)
+    return contrast, noise_sd
+
+
+def immediacy_step(gain, preferred, wary):
+    """Rapport change from one exchange's immediacy (nod amplitude, gaze contact) against the
+    patient's preference; too much threatens a vigilant or gaze-avoidant patient more."""
+    lo, hi = IMMEDIACY_GAIN_RANGE
+    offered = np.clip((np.asarray(gain, float) - lo) / (hi - lo), 0.0, 1.0)
+    mismatch = np.abs(offered - preferred)
+    mismatch = np.where(offered > preferred, mismatch * (1.0 + IMMEDIACY_THREAT_SENSITIVITY * wary), mismatch)
+    step = IMMEDIACY_STEP * (1.0 + IMMEDIACY_WARY_GAIN * wary) * (IMMEDIACY_TOLERANCE - mismatch)
+    return np.maximum(step, IMMEDIACY_MAX_LOSS)
+
+
+def awkward_wait_step(excess_s):
+    """Rapport change from a silence ``excess_s`` beyond the awkward threshold."""
+    return np.maximum(AWKWARD_WAIT_STEP_PER_S * np.asarray(excess_s, float), AWKWARD_WAIT_MAX_STEP)
+
+
+def react_to_turn(rapport, interrupted, response_gap_s, good_backchannels, backchannels, gain, preferred, wary,
+                  mask=True):
+    """Rapport after one exchange: interruption, awkward wait, each good then each bad backchannel,
+    immediacy, in that order, clipped to [0, 1] after each event (only where ``mask``)."""
+    from dialogue.turns import AWKWARD_AFTER_S
+
+    mask = np.asarray(mask, bool)
+    r = np.asarray(rapport, float)
+    r = np.where(mask & np.asarray(interrupted, bool), np.clip(r + INTERRUPTION_STEP, 0, 1), r)
+    gap = np.asarray(response_gap_s, float)
+    r = np.where(mask & (gap > AWKWARD_AFTER_S), np.clip(r + awkward_wait_step(gap - AWKWARD_AFTER_S), 0, 1), r)
+    good = np.asarray(good_backchannels, float)
+    bad = np.asarray(backchannels, float) - good
+    for j in range(int(np.max(good, initial=0))):
+        r = np.where(mask & (good > j), np.clip(r + GOOD_BACKCHANNEL_STEP, 0, 1), r)
+    for j in range(int(np.max(bad, initial=0))):
+        r = np.where(mask & (bad > j), np.clip(r + BAD_BACKCHANNEL_STEP, 0, 1), r)
+    return np.where(mask, np.clip(r + immediacy_step(gain, preferred, wary), 0, 1), r)
+
+
 def _pick(rng: np.random.Generator, options: tuple[str, ...]) -> str:
     return options[int(rng.integers(len(options)))]
 
@@ -274,9 +358,8 @@ def _sentence(text: str) -> str:
 
 def _lognormal(rng: np.random.Generator, mean: float, sd: float, size: int | None = None):
     """Lognormal draws with the given arithmetic mean and SD (a constant when sd is 0)."""
-    mean = max(float(mean), 1e-3)
-    sigma2 = math.log1p((max(float(sd), 0.0) / mean) ** 2)
-    return rng.lognormal(math.log(mean) - sigma2 / 2, math.sqrt(sigma2), size)
+    mu, sigma = lognormal_params(mean, sd)
+    return rng.lognormal(float(mu), float(sigma), size)
 
 
 def count_syllables(text: str) -> int:
@@ -336,6 +419,10 @@ class PatientAgent:
 
     # -- rapport -------------------------------------------------------------------------------
 
+    @property
+    def wary(self) -> float:
+        return max(self.patient.traits["gaze_avoidant"], self.patient.traits["vigilance"])
+
     def react(self, event: str, magnitude: float = 1.0) -> None:
         """Move rapport after a robot behaviour; see the step-size constants above."""
         if event not in EVENTS:
@@ -343,33 +430,27 @@ class PatientAgent:
         if not math.isfinite(magnitude) or magnitude < 0:
             raise ValueError(f"magnitude must be finite and >= 0, got {magnitude!r}")
         if event == "immediacy":
-            step = self._immediacy_step(magnitude)
+            step = immediacy_step(magnitude, float(self.patient.traits["preferred_immediacy"]), self.wary)
         elif event == "awkward_wait":
-            step = max(AWKWARD_WAIT_STEP_PER_S * magnitude, AWKWARD_WAIT_MAX_STEP)
+            step = awkward_wait_step(magnitude)
         else:
             step = _EVENT_STEPS[event] * magnitude
         self.rapport = float(np.clip(self.rapport + step, 0.0, 1.0))
 
-    def _immediacy_step(self, gain: float) -> float:
-        lo, hi = IMMEDIACY_GAIN_RANGE
-        offered = float(np.clip((gain - lo) / (hi - lo), 0.0, 1.0))
-        preferred = float(self.patient.traits["preferred_immediacy"])
-        mismatch = abs(offered - preferred)
-        if offered > preferred:  # too much eye contact and nodding threatens a vigilant patient
-            wary = max(self.patient.traits["gaze_avoidant"], self.patient.traits["vigilance"])
-            mismatch *= 1.0 + IMMEDIACY_THREAT_SENSITIVITY * wary
-        wary = max(self.patient.traits["gaze_avoidant"], self.patient.traits["vigilance"])
-        step = IMMEDIACY_STEP * (1.0 + IMMEDIACY_WARY_GAIN * wary) * (IMMEDIACY_TOLERANCE - mismatch)
-        return max(step, IMMEDIACY_MAX_LOSS)
+    def react_to_turn(self, turn, gain: float) -> None:
+        """Rapport after one exchange handled by ``turn`` (``dialogue.turns.TurnOutcome``) at immediacy
+        ``gain``: the same rule as the batched interview (``react_to_turn``)."""
+        self.rapport = float(react_to_turn(self.rapport, turn.interrupted, turn.response_gap_s, turn.good_backchannels,
+                                           turn.backchannels, gain, float(self.patient.traits["preferred_immediacy"]),
+                                           self.wary))
 
     def _relax(self) -> None:
-        self.rapport += RAPPORT_RELAXATION_PER_TURN * (self.baseline_rapport - self.rapport)
+        self.rapport = float(relax(self.rapport, self.baseline_rapport))
 
     @property
     def openness(self) -> float:
         """0..1 willingness to answer plainly: rapport now and the disclosure trait."""
-        disclosure = float(self.patient.traits["disclosure"])
-        return OPENNESS_RAPPORT_WEIGHT * self.rapport + (1 - OPENNESS_RAPPORT_WEIGHT) * disclosure
+        return float(openness(self.rapport, float(self.patient.traits["disclosure"])))
 
     # -- answering -----------------------------------------------------------------------------
 
@@ -409,12 +490,11 @@ class PatientAgent:
     def _disclose(self, item: Item, true: int, kind: str) -> int | None:
         """The level the words will express: None (vague), one step low, or the truth."""
         rng = self._speech_rng
-        closed = 1.0 - self.openness
-        vague_factor, under_factor = FOLLOW_UP_FACTORS[kind]
-        if rng.random() < (VAGUE_FLOOR + VAGUE_SLOPE * closed) * vague_factor:
+        p_vague, p_under = disclosure_probabilities(self.openness, kind)
+        if rng.random() < p_vague:
             return None
         above_minimum = true > get_instrument(item.instrument).min_level
-        if above_minimum and rng.random() < UNDER_REPORT_SLOPE * closed * under_factor:
+        if above_minimum and rng.random() < p_under:
             return true - 1
         return true
 
@@ -459,7 +539,7 @@ class PatientAgent:
         else:
             phrase = _pick(rng, LEVEL_PHRASES[item.instrument][reported])
         if hedge is None:
-            hedge = rng.random() < HEDGE_FLOOR + HEDGE_SLOPE * (1.0 - self.openness)
+            hedge = rng.random() < hedge_probability(self.openness)
         if hedge:
             at_minimum = reported == get_instrument(item.instrument).min_level
             if at_minimum or rng.random() < 0.5:  # "never, kind of" is not English: prefix only
@@ -514,17 +594,13 @@ class PatientAgent:
         units = tuple(SpeechUnit(t, max(count_syllables(t) / r, MIN_UNIT_S)) for t, r in zip(texts, rates))
         n_pauses = len(units) - 1
         pauses = _lognormal(rng, profile.pause_s, profile.pause_sd_s, n_pauses)
-        p_think = float(np.clip(THINK_P_PER_S * (profile.pause_s - THINK_FROM_S), 0.0, THINK_P_MAX))
+        p_think = float(think_probability(profile.pause_s))
         thinking = rng.random(n_pauses) < p_think
         long_pauses = rng.lognormal(math.log(max(THINK_MEDIAN_PER_PAUSE_S * profile.pause_s, 1e-3)), THINK_SIGMA,
                                     n_pauses)
         pauses = tuple(float(p) for p in np.where(thinking, np.maximum(long_pauses, pauses), pauses))
         onset = float(_lognormal(rng, profile.onset_latency_s, profile.onset_latency_sd_s))
-        ratio = profile.pitch_variability_st / REFERENCE_PITCH_VARIABILITY_ST
-        contrast = float(np.clip(ratio, MIN_PROSODIC_CONTRAST, 1.0))
-        drive = float(np.logaddexp(0.0, self.patient.depression))  # softplus, as the cohort
-        noise_sd = CUE_NOISE_SD + CUE_NOISE_FLAT_SD * (1.0 - float(np.clip(ratio, 0.0, 1.0))) \
-            + CUE_NOISE_PER_DEPRESSION * max(0.0, drive - 0.5)
+        contrast, noise_sd = (float(v) for v in prosody(profile.pitch_variability_st, self.patient.depression))
         noise = rng.normal(0.0, noise_sd, n_pauses + 1)
         end_cue = float(np.clip(0.5 + (rng.uniform(*END_CUE_RANGE) - 0.5) * contrast + noise[-1], 0.0, 1.0))
         cues = []
