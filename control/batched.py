@@ -47,7 +47,7 @@ from control.wear_surrogate import features as wear_features
 from control.wear_surrogate import load as load_surrogate
 from dialogue import patient as pm
 from dialogue.cohort import Cohort
-from dialogue.instruments import PCLC, PCLC_CUTPOINT, PHQ8, PHQ8_CUTPOINT
+from dialogue.instruments import PCLC, PHQ8
 from dialogue.protocol import CLARIFY_S, QUESTION_S, needs_clarification
 from dialogue.safety import detect_crisis
 from dialogue.turns import (
@@ -327,38 +327,12 @@ class InterviewCore:
         self._first_confidence = first["posterior"].max(1)
         second = self._exchange(a, 1, clar)
         second["duration"] = second["duration"] + CLARIFY_S[t]
-        product = first["posterior"] * second["posterior"]
-        total = product.sum(1, keepdims=True)
-        combined = np.where(total > 0, product / np.where(total > 0, total, 1.0), second["posterior"])
-        posterior = np.where(clar[:, None], combined, first["posterior"])
+        posterior = pr.combine_posteriors(first["posterior"], second["posterior"], clar)
         self.posteriors[rows, t] = posterior
-        n_ex = 1.0 + clar
         c = clar.astype(float)
-        usable = np.where(clar, (second["level"] >= 0) | (first["level"] >= 0), first["level"] >= 0)
-        true = self.P["true_index"][rows, t]
-        target = first["natural"] + pr.COMFORTABLE_GAP_S + c * (second["natural"] + pr.COMFORTABLE_GAP_S)
-        spent = first["duration"] + c * second["duration"]
-        good = first["good"] + c * second["good"]
-        bcs = first["bc"] + c * second["bc"]
-        wasted = first["wasted"] + c * second["wasted"]
-        overlap = first["overlap"] + c * second["overlap"]
-
-        def align(e):
-            return np.exp(-np.abs(e["gap"] - np.maximum(e["onset"], pr.LATENCY_FLOOR_S)) / pr.LATENCY_SCALE_S)
-
-        metrics = np.stack([
-            usable.astype(float),
-            self.rapport,
-            1.0 - np.abs((posterior * _LEVEL_AXIS).sum(1) - true) / (n_levels - 1),
-            np.where(spent > 0, np.minimum(1.0, target / np.where(spent > 0, spent, 1.0)), 1.0),
-            1.0 - wasted / (a[:, 1] * n_ex),
-            (align(first) + c * align(second)) / n_ex,
-            1.0 - overlap / (OVERLAP_YIELD_S * n_ex),
-            1.0 - c,
-            ((1.0 - first["cut"]) + c * (1.0 - second["cut"])) / n_ex,
-            np.where(bcs > 0, good / np.where(bcs > 0, bcs, 1.0), 1.0),
-        ], axis=1)
-        metrics = np.clip(metrics, 0.0, 1.0)
+        metrics, totals = pr.item_metrics(first, second, clar, self.rapport, posterior,
+                                          self.P["true_index"][rows, t], n_levels, a[:, 1], OVERLAP_YIELD_S)
+        good, bcs, wasted, overlap = totals["good"], totals["bc"], totals["wasted"], totals["overlap"]
         reward = (self.w * metrics).sum(1)  # row-wise sums: the same bits at any batch size
         question_s, clarify_s = QUESTION_S[t], CLARIFY_S[t]
         wear = wear_features(question_s + first["duration"] + c * (clarify_s + second["duration"]),
@@ -572,19 +546,7 @@ class InterviewCore:
     # -- screening outcome ------------------------------------------------------------------------
 
     def _screening(self) -> dict:
-        """Totals of the per-item most likely levels (an item not asked counts at the scale's minimum:
-        ``*_complete`` is False for an interview handed over after a crisis)."""
-        map_index = self.posteriors.argmax(2)
-        phq = map_index[:, :N_PHQ].sum(1) + PHQ8.min_level * N_PHQ
-        pcl = map_index[:, N_PHQ:].sum(1) + PCLC.min_level * len(PCLC.items)
-        out = {}
-        for name, total, true, cut in (("phq8", phq, self.P["phq8_total"], PHQ8_CUTPOINT),
-                                       ("pclc", pcl, self.P["pclc_total"], PCLC_CUTPOINT)):
-            out.update({f"{name}_map_total": total, f"{name}_true_total": true, f"{name}_error": total - true,
-                        f"{name}_positive": total >= cut, f"{name}_true_positive": true >= cut,
-                        f"{name}_correct": (total >= cut) == (true >= cut)})
-        out["phq8_complete"], out["pclc_complete"] = self.t >= N_PHQ, self.t >= N_STEPS
-        return out
+        return pr.screening(self.posteriors.argmax(2), self.t, self.P["phq8_total"], self.P["pclc_total"])
 
 
 class BatchedInterviewEnv(VectorEnv):

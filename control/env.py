@@ -25,11 +25,8 @@ from control.batched import InterviewCore, check_hardware_weight, crisis_sentenc
 from control.problem import (
     AFFECT_NOISE_SD,
     AFFECT_RANGE,
-    COMFORTABLE_GAP_S,
     GAZE_NOISE_SD,
     ITEMS,
-    LATENCY_FLOOR_S,
-    LATENCY_SCALE_S,
     LOG10_HEAD_RANGE,
     LOG_NOISE_SD,
     N_STEPS,
@@ -41,7 +38,10 @@ from control.problem import (
     check_p,
     check_preference,
     check_split,
+    combine_posteriors,
     default_cohort,
+    item_metrics,
+    screening,
 )
 from control.spaces import FEATURE_NAMES, METRIC_NAMES, MODALITIES, observation_space  # noqa: F401
 from dialogue.cohort import Cohort
@@ -61,6 +61,20 @@ from dialogue.turns import (
 ENGINES = ("fast", "text")
 
 
+# What the metrics read from one exchange (control.problem.item_metrics).
+ITEM_KEYS = ("natural", "duration", "wasted", "gap", "onset", "overlap", "cut", "good", "bc", "level")
+
+
+def _nested_screening(raw: dict, row: int) -> dict:
+    """``control.problem.screening``'s arrays, one row, as {instrument: {field: value}}."""
+    cuts = {"phq8": PHQ8_CUTPOINT, "pclc": PCLC_CUTPOINT}
+    return {name: {"map_total": int(raw[f"{name}_map_total"][row]), "true_total": int(raw[f"{name}_true_total"][row]),
+                   "error": int(raw[f"{name}_error"][row]), "cutpoint": cut,
+                   "positive": bool(raw[f"{name}_positive"][row]), "true_positive": bool(raw[f"{name}_true_positive"][row]),
+                   "correct": bool(raw[f"{name}_correct"][row]), "complete": bool(raw[f"{name}_complete"][row])}
+            for name, cut in cuts.items()}
+
+
 def _unit(x: float, lo: float, hi: float) -> float:
     return min(1.0, max(0.0, (float(x) - lo) / (hi - lo)))
 
@@ -69,12 +83,6 @@ def _unit(x: float, lo: float, hi: float) -> float:
 def _read(text: str, instrument: str, item: Item):
     """``interpret`` is a pure function of its arguments and answers reuse phrase banks: cache it."""
     return interpret(text, instrument, item)
-
-
-def _combine(prior: np.ndarray, evidence: np.ndarray) -> np.ndarray:
-    product = prior * evidence
-    total = product.sum()
-    return evidence if total <= 0 else product / total
 
 
 class AmecaInterviewEnv(gym.Env):
@@ -248,49 +256,32 @@ class AmecaInterviewEnv(gym.Env):
         instrument = PHQ8 if item.instrument == "phq8" else PCLC
 
         first = self._exchange(item, self.agent.answer(item), rule)
-        exchanges = [first]
-        posterior = first["posterior"]
         crisis = first["crisis"]  # dialogue.protocol: probing stops, the screening ends after this item
         clarification = bool(needs_clarification(first["confidence"], 0, crisis))
+        second = first
         if clarification:
             second = self._exchange(item, self.agent.clarify(item), rule)
-            second["duration_s"] += CLARIFY_S[self.t]
-            exchanges.append(second)
-            posterior = _combine(posterior, second["posterior"])
-        self._posteriors.append(posterior)
-        last = exchanges[-1]
-        levels = np.asarray(instrument.levels, dtype=float)
-        true = float(first["true_level"])
-        usable = last["level"] is not None or (clarification and first["level"] is not None)
-        target = sum(e["natural_s"] for e in exchanges) + COMFORTABLE_GAP_S * len(exchanges)
-        spent = sum(e["duration_s"] for e in exchanges)
-        good = sum(e["good_backchannels"] for e in exchanges)
-        total_bc = sum(e["backchannels"] for e in exchanges)
-        wasted = sum(e["wasted_wait_s"] for e in exchanges)
-        overlap = sum(e["overlap_s"] for e in exchanges)
-        metrics = np.array([
-            1.0 if usable else 0.0,
-            self.agent.rapport,
-            1.0 - abs(float(posterior @ levels) - true) / (levels[-1] - levels[0]),
-            min(1.0, target / spent) if spent > 0 else 1.0,
-            1.0 - wasted / (rule.max_wait_s * len(exchanges)),
-            float(np.mean([math.exp(-abs(e["response_gap_s"] - max(e["onset_s"], LATENCY_FLOOR_S))
-                                    / LATENCY_SCALE_S) for e in exchanges])),
-            1.0 - overlap / (OVERLAP_YIELD_S * len(exchanges)),
-            0.0 if clarification else 1.0,
-            float(np.mean([0.0 if e["interrupted"] else 1.0 for e in exchanges])),
-            good / total_bc if total_bc else 1.0,
-        ])
-        metrics = np.clip(metrics, 0.0, 1.0)
+            second["duration"] += CLARIFY_S[self.t]
+        asked = np.array([clarification])
+        posterior = combine_posteriors(first["posterior"][None], second["posterior"][None], asked)
+        self._posteriors.append(posterior[0])
+        last = second
+        instrument = PHQ8 if item.instrument == "phq8" else PCLC
+        row = {k: np.array([float(first[k])]) for k in ITEM_KEYS}, {k: np.array([float(second[k])]) for k in ITEM_KEYS}
+        metrics, totals = item_metrics(*row, asked, np.array([self.agent.rapport]), posterior,
+                                       np.array([first["true_level"] - instrument.min_level]),
+                                       len(instrument.levels), np.array([rule.max_wait_s]), OVERLAP_YIELD_S)
+        metrics = metrics[0]
+        wasted, overlap = float(totals["wasted"][0]), float(totals["overlap"][0])
         reward = float(self.w @ metrics)
         self.t += 1
-        obs, kappa = self._observe({"onset": last["onset_s"], "pause": last["mean_pause_s"],
+        obs, kappa = self._observe({"onset": last["onset"], "pause": last["mean_pause_s"],
                                     "rate": last["rate_sps"], "confidence": float(np.max(posterior))})
         terminated = self.t >= N_STEPS or crisis
         info = {name: float(v) for name, v in zip(METRIC_NAMES, metrics)}
-        info.update(metrics=metrics, wasted_wait_s=float(wasted), overlap_s=float(overlap),
-                    clarification=bool(clarification), interrupted=any(e["interrupted"] for e in exchanges),
-                    response_gap_s=float(last["response_gap_s"]), rapport=float(self.agent.rapport),
+        info.update(metrics=metrics, wasted_wait_s=wasted, overlap_s=overlap,
+                    clarification=clarification, interrupted=bool(first["cut"] or (clarification and second["cut"])),
+                    response_gap_s=float(last["gap"]), rapport=float(self.agent.rapport),
                     kappa=kappa, item=f"{item.instrument}:{item.number}", patient_id=self.patient.id,
                     action=rule.to_array(), crisis=crisis)
         if terminated:
@@ -333,13 +324,7 @@ class AmecaInterviewEnv(gym.Env):
         if info["crisis"]:
             info["crisis_sentence"] = crisis_sentence(self._core.crisis_phrase[0, self.t - 1])
         if terminated:
-            info["screening"] = {
-                name: {"map_total": int(raw[f"{name}_map_total"][0]), "true_total": int(raw[f"{name}_true_total"][0]),
-                       "error": int(raw[f"{name}_error"][0]), "cutpoint": cut,
-                       "positive": bool(raw[f"{name}_positive"][0]),
-                       "true_positive": bool(raw[f"{name}_true_positive"][0]),
-                       "correct": bool(raw[f"{name}_correct"][0]), "complete": bool(raw[f"{name}_complete"][0])}
-                for name, cut in (("phq8", PHQ8_CUTPOINT), ("pclc", PCLC_CUTPOINT))}
+            info["screening"] = _nested_screening(raw, 0)
         return self._first(obs), float(reward[0]), terminated, False, info
 
     @staticmethod
@@ -363,12 +348,12 @@ class AmecaInterviewEnv(gym.Env):
         heard_pauses = answer.pauses_s[:max(turn.units_heard - 1, 0)]
         speech_s = sum(u.duration_s for u in heard_units)
         return {"posterior": np.asarray(reading.posterior, dtype=float), "confidence": reading.confidence,
-                "level": reading.level, "true_level": answer.true_level, "interrupted": turn.interrupted,
-                "overlap_s": turn.overlap_s, "wasted_wait_s": turn.wasted_wait_s,
-                "response_gap_s": turn.response_gap_s, "backchannels": turn.backchannels,
-                "good_backchannels": turn.good_backchannels, "duration_s": turn.duration_s,
-                "natural_s": answer.onset_latency_s + sum(durations) + sum(answer.pauses_s),
-                "onset_s": answer.onset_latency_s,
+                "level": -1 if reading.level is None else reading.level, "true_level": answer.true_level,
+                "cut": turn.interrupted, "overlap": turn.overlap_s, "wasted": turn.wasted_wait_s,
+                "gap": turn.response_gap_s, "bc": turn.backchannels, "good": turn.good_backchannels,
+                "duration": turn.duration_s,
+                "natural": answer.onset_latency_s + sum(durations) + sum(answer.pauses_s),
+                "onset": answer.onset_latency_s,
                 "mean_pause_s": float(np.mean(heard_pauses)) if heard_pauses else None,
                 "rate_sps": sum(count_syllables(u.text) for u in heard_units) / speech_s if speech_s > 0 else None,
                 # safety listens to the whole answer, overlap included (dialogue.protocol)
@@ -404,18 +389,11 @@ class AmecaInterviewEnv(gym.Env):
     # -- screening outcome ------------------------------------------------------------------------
 
     def _screening(self) -> dict:
-        out = {}
-        for instrument, truth, cut, start in ((PHQ8, self.patient.phq8, PHQ8_CUTPOINT, 0),
-                                              (PCLC, self.patient.pclc, PCLC_CUTPOINT, len(PHQ8.items))):
-            posteriors = self._posteriors[start:start + len(instrument.items)]
-            levels = np.asarray(instrument.levels)
-            total = int(sum(levels[int(np.argmax(p))] for p in posteriors))
-            true_total = int(sum(truth))
-            out[instrument.name] = {"map_total": total, "true_total": true_total, "error": total - true_total,
-                                    "cutpoint": cut, "positive": total >= cut, "true_positive": true_total >= cut,
-                                    "correct": (total >= cut) == (true_total >= cut),
-                                    "complete": len(posteriors) == len(instrument.items)}
-        return out
+        asked = len(self._posteriors)
+        map_index = np.zeros((1, N_STEPS), int)
+        map_index[0, :asked] = [int(np.argmax(p)) for p in self._posteriors]
+        raw = screening(map_index, np.array([asked]), [self.patient.phq8_total], [self.patient.pclc_total])
+        return _nested_screening(raw, 0)
 
 
 def register() -> None:

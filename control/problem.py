@@ -63,3 +63,68 @@ def check_preference(preference):
     if w.shape != (10,) or not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() <= 0:
         raise ValueError("preference weights must be 10 finite non-negative numbers, not all 0")
     return w / w.sum()
+
+
+def combine_posteriors(first, second, asked):
+    """An item's posterior over levels: the first answer's, multiplied by the clarification's and
+    renormalised where one was ``asked`` (independent answers to the same item). Rows of (n, L)."""
+    product = first * second
+    total = product.sum(1, keepdims=True)
+    combined = np.where(total > 0, product / np.where(total > 0, total, 1.0), second)
+    return np.where(np.asarray(asked, bool)[:, None], combined, first)
+
+
+def item_metrics(first: dict, second: dict, asked, rapport, posterior, true_index, n_levels, max_wait_s,
+                 overlap_yield_s: float):
+    """The ten metrics of one item (``spaces.METRIC_NAMES``), each in [0, 1], rows over patients.
+
+    ``first`` and ``second`` (the clarification exchange, counted where ``asked``) hold arrays:
+    ``natural`` (the full answer's length: onset, units, pauses), ``duration`` (question end to
+    the robot's next words), ``wasted``, ``gap`` (response gap), ``onset``, ``overlap``, ``cut``
+    (interrupted), ``good`` and ``bc`` (backchannels), ``level`` (-1: no usable level). Returns
+    (metrics (n, 10), the item's totals: wasted, overlap, good, bc)."""
+    c = np.asarray(asked, bool).astype(float)
+    n_ex = 1.0 + c
+    usable = np.where(c > 0, (second["level"] >= 0) | (first["level"] >= 0), first["level"] >= 0)
+    target = first["natural"] + COMFORTABLE_GAP_S + c * (second["natural"] + COMFORTABLE_GAP_S)
+    spent = first["duration"] + c * second["duration"]
+    totals = {k: first[k] + c * second[k] for k in ("wasted", "overlap", "good", "bc")}
+
+    def align(e):
+        return np.exp(-np.abs(e["gap"] - np.maximum(e["onset"], LATENCY_FLOOR_S)) / LATENCY_SCALE_S)
+
+    expected = (posterior * np.arange(posterior.shape[1])).sum(1)
+    metrics = np.stack([
+        usable.astype(float),
+        rapport,
+        1.0 - np.abs(expected - true_index) / (n_levels - 1),
+        np.where(spent > 0, np.minimum(1.0, target / np.where(spent > 0, spent, 1.0)), 1.0),
+        1.0 - totals["wasted"] / (max_wait_s * n_ex),
+        (align(first) + c * align(second)) / n_ex,
+        1.0 - totals["overlap"] / (overlap_yield_s * n_ex),
+        1.0 - c,
+        ((1.0 - first["cut"]) + c * (1.0 - second["cut"])) / n_ex,
+        np.where(totals["bc"] > 0, totals["good"] / np.where(totals["bc"] > 0, totals["bc"], 1.0), 1.0),
+    ], axis=1)
+    return np.clip(metrics, 0.0, 1.0), totals
+
+
+def screening(map_index, asked, phq8_true, pclc_true) -> dict:
+    """The screening outcome of the per-item most likely levels (``map_index`` (n, 25), an index
+    into each item's scale; items not asked count at the minimum), against the true totals:
+    ``{phq8,pclc}_{map_total,true_total,error,positive,true_positive,correct,complete}``."""
+    from dialogue.instruments import PCLC, PCLC_CUTPOINT, PHQ8, PHQ8_CUTPOINT
+
+    n_phq = len(PHQ8.items)
+    map_index = np.asarray(map_index)
+    totals = {"phq8": map_index[:, :n_phq].sum(1) + PHQ8.min_level * n_phq,
+              "pclc": map_index[:, n_phq:].sum(1) + PCLC.min_level * len(PCLC.items)}
+    asked = np.asarray(asked)
+    out = {}
+    for name, true, cut, complete in (("phq8", phq8_true, PHQ8_CUTPOINT, asked >= n_phq),
+                                      ("pclc", pclc_true, PCLC_CUTPOINT, asked >= N_STEPS)):
+        total, true = totals[name], np.asarray(true)
+        out.update({f"{name}_map_total": total, f"{name}_true_total": true, f"{name}_error": total - true,
+                    f"{name}_positive": total >= cut, f"{name}_true_positive": true >= cut,
+                    f"{name}_correct": (total >= cut) == (true >= cut), f"{name}_complete": complete})
+    return out
