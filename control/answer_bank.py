@@ -3,7 +3,7 @@
 The batched environment (``control.batched``) cannot compose and read free-text answers at
 50 000 steps per second (one ``interpret`` call costs ~0.7 ms here). Everything in an answer that
 depends on the words is therefore drawn once, offline, by the text patient's own composer
-(``PatientAgent._compose`` / ``_cut``) and read by the real interpreter, and stored here:
+(``PatientAgent.compose`` / ``cut``) and read by the real interpreter, and stored here:
 
 * cells: item (25) x kind (answer, clarification) x reported level (vague, or one of the scale's
   levels) x hedged (no, yes) x structure (0-2 elaborations x digression none / before / after);
@@ -86,14 +86,14 @@ def _compose_cell(cell: tuple[int, int, int, int, int], seed: int):
     item = ITEMS[i]
     inst = PHQ8 if item.instrument == "phq8" else PCLC
     agent = PatientAgent(default_cohort(276, 0).patients[0], np.random.default_rng(0))
-    agent._speech_rng = np.random.default_rng([seed, cell_index(i, k, r, h, s)])
+    agent = agent.composer(np.random.default_rng([seed, cell_index(i, k, r, h, s)]))
     reported = None if r == 0 else int(inst.levels[r - 1])
     for e in range(ENTRIES):
-        sentences, _ = agent._compose(item, reported, KINDS[k], hedge=bool(h), structure=STRUCTURES[s])
+        sentences, _ = agent.compose(item, reported, KINDS[k], hedge=bool(h), structure=STRUCTURES[s])
         text = " ".join(sentences)
         words = text.split()
         least, most = unit_range(len(words), sum(CUT_WEIGHTS.get(w[-1], 1.0) > 1.0 for w in words[:-1]))
-        yield e, least, most, {n_units: agent._cut(text, n_units) for n_units in range(least, most + 1)}
+        yield e, least, most, {n_units: agent.cut(text, n_units) for n_units in range(least, most + 1)}
 
 
 def unit_texts(cell: int, entry: int, n_units: int, seed: int | None = None) -> list[str]:

@@ -498,6 +498,23 @@ class PatientAgent:
             return true - 1
         return true
 
+    def composer(self, speech_rng: np.random.Generator) -> PatientAgent:
+        """This patient speaking from ``speech_rng``: the event level's answer bank composes and cuts
+        answers with it (``compose``, ``cut``) by forced disclosure, hedge and structure."""
+        other = PatientAgent.__new__(PatientAgent)
+        other.__dict__.update(self.__dict__)
+        other._speech_rng = speech_rng
+        return other
+
+    def compose(self, item: Item, reported: int | None, kind: str, hedge: bool | None = None,
+                structure: tuple[int, str] | None = None) -> tuple[list[str], int]:
+        """The sentences of an answer that reports ``reported`` (None: vague) and the core's index."""
+        return self._compose(item, reported, kind, hedge, structure)
+
+    def cut(self, text: str, k: int) -> list[str]:
+        """``text`` cut into ``k`` inter-pausal units."""
+        return self._cut(text, k)
+
     def _compose(self, item: Item, reported: int | None, kind: str, hedge: bool | None = None,
                  structure: tuple[int, str] | None = None) -> tuple[list[str], int]:
         """Sentences [digression] core [elaborations] [digression], and the core's index.

@@ -97,7 +97,7 @@ def test_the_environment_ends_the_episode_at_the_crisis_item_in_batch_and_alone(
     env = BatchedInterviewEnv(384)
     env.reset(seed=5)
     action = np.tile([12.0, 3.5, 0.6, 0.4, 1.0], (384, 1))
-    ended_at, sentences = {}, {}
+    ended_at = {}
     for t in range(25):
         _, _, terminated, _, info = env.step(action)
         for i in np.flatnonzero(info["crisis"]):
