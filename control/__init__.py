@@ -8,4 +8,4 @@ import gymnasium as _gym
 
 ENV_ID = "AmecaInterview-v0"
 if ENV_ID not in _gym.envs.registry:
-    _gym.register(id=ENV_ID, entry_point="control.env:AmecaInterviewEnv", max_episode_steps=None)
+    _gym.register(id=ENV_ID, entry_point="control.interview.env:AmecaInterviewEnv", max_episode_steps=None)

@@ -263,7 +263,7 @@ class Answer:
 
 
 # --- The patient's rules, vectorised: the one definition. PatientAgent applies them to one
-# patient, the batched interview (control.batched) to many. --------------------------------------
+# patient, the batched interview (control.interview.batched) to many. --------------------------------------
 
 def relax(rapport, baseline):
     """Rapport after one answer's relaxation toward the patient's baseline."""
@@ -520,7 +520,7 @@ class PatientAgent:
         """Sentences [digression] core [elaborations] [digression], and the core's index.
 
         ``hedge`` and ``structure`` = (elaborations, digression "none" | "before" | "after") force
-        what is otherwise drawn (the event-level answer bank, ``control.answer_bank``, uses them)."""
+        what is otherwise drawn (the event-level answer bank, ``control.interview.answer_bank``, uses them)."""
         rng = self._speech_rng
         verbosity = float(self.patient.traits["verbosity"])
         core = self._core_phrase(item, reported, kind, hedge)

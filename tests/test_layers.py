@@ -99,7 +99,7 @@ def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 
 def test_the_packages_are_found():
-    assert {"control.session", "dialogue.protocol", "twin.runtime"} <= set(MODULES)
+    assert {"control.closed_loop.session", "dialogue.protocol", "twin.runtime"} <= set(MODULES)
 
 
 def test_no_import_cycles_including_imports_inside_functions():
@@ -124,7 +124,7 @@ def test_no_module_imports_another_modules_private_names():
 
 
 def test_no_module_reads_another_modules_private_attributes():
-    """``import control.env as e; e._cohort`` is the same leak as importing the name."""
+    """``import control.interview.env as e; e._cohort`` is the same leak as importing the name."""
     bad = []
     for module, path in MODULES.items():
         tree = ast.parse(path.read_text(), str(path))
@@ -148,7 +148,29 @@ def test_no_module_reads_another_modules_private_attributes():
 
 def test_the_checker_sees_what_it_must():
     """The walker is itself checked: a function-level import and a private name are both seen."""
-    imports = _imports("control.env")
-    assert any(t == "control.batched" for t, _, _ in imports)
+    imports = _imports("control.interview.env")
+    assert any(t == "control.interview.batched" for t, _, _ in imports)
     graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}}
     assert _cycle(graph) == ["a", "b", "c", "a"]
+
+
+CONTROL_LAYERS = ("control.interview", "control.learners", "control.closed_loop", "control.experiments", "control.cli")
+
+
+def _layer(module: str) -> int | None:
+    return next((k for k, layer in enumerate(CONTROL_LAYERS) if module == layer or module.startswith(layer + ".")), None)
+
+
+def test_control_layers_import_one_way_only():
+    """The interview problem <- learners <- closed loop <- experiments <- command line."""
+    bad = []
+    for module in MODULES:
+        low = _layer(module)
+        if low is None:
+            continue
+        for target, _, line in _imports(module):
+            high = _layer(target)
+            if high is not None and high > low:
+                bad.append(f"{module} (line {line}) imports {target}, a layer above it")
+    assert not bad, "\n".join(bad)
+    assert all(_layer(m) is not None for m in MODULES if m.startswith("control.") and m.count(".") >= 2)

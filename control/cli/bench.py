@@ -44,19 +44,19 @@ def _render(args: argparse.Namespace) -> int:
 
 
 def _env(args: argparse.Namespace) -> int:
-    from control.bench import bench_env
+    from control.experiments.bench import bench_env
 
     return _print(bench_env(batch=args.batch, steps=args.steps, check=not args.no_check, seed=args.seed))
 
 
 def _learners(args: argparse.Namespace) -> int:
-    from control.bench import bench_learners
+    from control.experiments.bench import bench_learners
 
     return _print(bench_learners(steps=args.steps, eval_episodes=args.eval_episodes, seed=args.seed))
 
 
 def _session(args: argparse.Namespace) -> int:
-    from control.bench import bench_session
+    from control.experiments.bench import bench_session
 
     try:
         return _print(bench_session(seed=args.seed, policy=args.policy))
@@ -65,7 +65,7 @@ def _session(args: argparse.Namespace) -> int:
 
 
 def _help(args: argparse.Namespace) -> int:
-    from control.bench import bench_help
+    from control.experiments.bench import bench_help
 
     return _print(bench_help(args.repeats))
 

@@ -53,7 +53,7 @@ def _cohort(args: argparse.Namespace) -> int:
 
 
 def _interview(args: argparse.Namespace) -> int:
-    from control.session import run_session_to_dir, run_text_interview_to_dir
+    from control.closed_loop.session import run_session_to_dir, run_text_interview_to_dir
 
     if args.policy is None:
         result = run_text_interview_to_dir(args.patient, args.out, seed=args.seed, cohort_seed=args.cohort_seed)

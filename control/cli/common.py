@@ -89,7 +89,7 @@ def seeds(text: str) -> tuple[int, ...]:
 
 
 def hardware_weight(text: str) -> float:
-    from control.batched import check_hardware_weight
+    from control.interview.batched import check_hardware_weight
 
     try:
         return check_hardware_weight(float(text))

@@ -9,7 +9,7 @@ from control.cli.common import fail, log, positive_float, positive_int
 
 
 def _wear_report(args: argparse.Namespace) -> int:
-    from control.wear_report import wear_report
+    from control.closed_loop.wear_report import wear_report
 
     try:
         report = wear_report(args.policy, args.out, patients=args.patients, hours=args.hours, seed=args.seed, log=log)
@@ -21,7 +21,7 @@ def _wear_report(args: argparse.Namespace) -> int:
 
 
 def _transfer(args: argparse.Namespace) -> int:
-    from control.transfer_test import transfer
+    from control.closed_loop.transfer_test import transfer
 
     try:
         transfer(args.policy, args.trials, args.out, ranges=args.ranges, thresholds=args.thresholds, seed=args.seed,

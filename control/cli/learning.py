@@ -32,7 +32,7 @@ def _algos(text: str) -> tuple[str, ...]:
 def _train(args: argparse.Namespace) -> int:
     import torch
 
-    from control.train import RunConfig, run
+    from control.experiments.train import RunConfig, run
 
     torch.set_num_threads(args.threads)
     try:
@@ -54,7 +54,7 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _study(args: argparse.Namespace) -> int:
-    from control.experiments import StudyError, study
+    from control.experiments.studies import StudyError, study
 
     try:
         result = study(args.out, preset=args.preset, jobs=args.jobs, resume=args.resume, algos=args.algos or ALGOS,
@@ -67,7 +67,7 @@ def _study(args: argparse.Namespace) -> int:
 
 
 def _ablate(args: argparse.Namespace) -> int:
-    from control.experiments import StudyError, ablate
+    from control.experiments.studies import StudyError, ablate
 
     try:
         result = ablate(args.out, preset=args.preset, jobs=args.jobs, resume=args.resume, seeds=args.seeds,
@@ -79,7 +79,7 @@ def _ablate(args: argparse.Namespace) -> int:
 
 
 def _tradeoff(args: argparse.Namespace) -> int:
-    from control.experiments import StudyError, tradeoff
+    from control.experiments.studies import StudyError, tradeoff
 
     if args.twin_sessions < 0:
         return fail("--twin-sessions must be >= 0")
@@ -95,7 +95,7 @@ def _tradeoff(args: argparse.Namespace) -> int:
 
 
 def _robustness(args: argparse.Namespace) -> int:
-    from control.experiments import StudyError, robustness
+    from control.experiments.studies import StudyError, robustness
 
     try:
         result = robustness(args.study, args.out, episodes=args.episodes, seed=args.seed, log=log)

@@ -9,7 +9,7 @@ from control.cli.common import fail, positive_float, positive_int, progress, siz
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from control.demo import run_demo
+    from control.experiments.demo import run_demo
 
     run_demo(args.out, seconds=args.seconds, seed=args.seed, patient=args.patient,
              progress=progress, log=lambda line: print(f"demo: {line}", flush=True))
@@ -17,7 +17,7 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _render(args: argparse.Namespace) -> int:
-    from control.video import render_interview, write_rendered_session
+    from control.closed_loop.video import render_interview, write_rendered_session
 
     if args.session_out is not None and args.policy is None:
         return fail("--session-out needs --policy (the scripted video has no closed-loop session)")

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from control import answer_bank
-from control.batched import BatchedInterviewEnv
-from control.env import AmecaInterviewEnv
-from control.reference import reference_action
-from control.spaces import DICT_SHAPES, MODALITIES, vector_part
+from control.interview import answer_bank
+from control.interview.batched import BatchedInterviewEnv
+from control.interview.env import AmecaInterviewEnv
+from control.interview.reference import reference_action
+from control.interview.spaces import DICT_SHAPES, MODALITIES, vector_part
 from dialogue.turns import RULE_ACTION
 
 

@@ -128,7 +128,7 @@ def test_render_with_a_policy_plays_the_closed_loop_session(tmp_path, capsys):
 
     import imageio.v3 as iio
 
-    from control.video import PolicyDriver
+    from control.closed_loop.video import PolicyDriver
 
     out = tmp_path / "loop.mp4"
     posed = []
@@ -138,14 +138,14 @@ def test_render_with_a_policy_plays_the_closed_loop_session(tmp_path, capsys):
         posed.append(t)
         return original(self, t)
 
-    import control.video
+    import control.closed_loop.video
 
-    control.video.PolicyDriver.robot_angles = spy
+    control.closed_loop.video.PolicyDriver.robot_angles = spy
     try:
         assert main(["render", "--patient", "S012", "--policy", "reference", "--seconds", "1.5", "--fps", "8",
                      "--size", "320x180", "--no-audio", "--out", str(out)]) == 0
     finally:
-        control.video.PolicyDriver.robot_angles = original
+        control.closed_loop.video.PolicyDriver.robot_angles = original
     assert posed == pytest.approx([k / 8 for k in range(12)])  # every frame posed from the session's log
     assert np.stack(list(iio.imiter(out))).shape == (12, 180, 320, 3)
     session = tmp_path / "loop"

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from control.counterfactual import Counterfactual, plausible_ranges
-from control.problem import default_cohort
-from control.spaces import DICT_SHAPES, MODALITIES, NONVERBAL_FEATURES
+from control.interview.problem import default_cohort
+from control.interview.spaces import DICT_SHAPES, MODALITIES, NONVERBAL_FEATURES
+from control.learners.counterfactual import Counterfactual, plausible_ranges
 from dialogue.cohort import feature_bounds
 
 NV = list(NONVERBAL_FEATURES)

@@ -8,10 +8,10 @@ import json
 import numpy as np
 import pytest
 
-from control.batched import BatchedInterviewEnv, crisis_caught, crisis_sentence
-from control.env import AmecaInterviewEnv
-from control.problem import default_cohort
-from control.session import policy_from, run_session_to_dir
+from control.closed_loop.session import policy_from, run_session_to_dir
+from control.interview.batched import BatchedInterviewEnv, crisis_caught, crisis_sentence
+from control.interview.env import AmecaInterviewEnv
+from control.interview.problem import default_cohort
 from dialogue.interview import Interview
 from dialogue.patient import CRISIS_ITEM_MASK, CRISIS_PHRASES
 from dialogue.protocol import ITEMS, item_key
@@ -117,7 +117,7 @@ def test_the_environment_ends_the_episode_at_the_crisis_item_in_batch_and_alone(
 
 
 def test_the_video_subtitles_show_the_deescalation():
-    from control.video import PolicyDriver
+    from control.closed_loop.video import PolicyDriver
 
     patient, seed = next((p, s) for p in PRONE for s in range(6)
                          if any(e["kind"] == "crisis" for e in _text_audit(p, s)))

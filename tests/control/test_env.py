@@ -3,9 +3,9 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import control.env  # noqa: F401  (registers AmecaInterview-v0)
-from control.env import ENV_ID, METRIC_NAMES, MODALITIES, N_STEPS, AmecaInterviewEnv
-from control.reference import best_constant_action, evaluate, reference_action
+import control.interview.env  # noqa: F401  (registers AmecaInterview-v0)
+from control.interview.env import ENV_ID, METRIC_NAMES, MODALITIES, N_STEPS, AmecaInterviewEnv
+from control.interview.reference import best_constant_action, evaluate, reference_action
 from dialogue.turns import ACTION_HIGH, ACTION_LOW
 
 MID = ((ACTION_LOW + ACTION_HIGH) / 2).astype(np.float32)
@@ -28,7 +28,7 @@ def rollout(env, seed, policy=None, options=None):
 def test_registered_and_check_env():
     env = gym.make(ENV_ID)
     check_env(env.unwrapped, skip_render_check=True)
-    control.env.register()  # a second registration is a no-op
+    control.interview.env.register()  # a second registration is a no-op
     assert ENV_ID in gym.envs.registry
 
 
@@ -175,8 +175,8 @@ def test_reference_and_constant_search_run():
 def test_reference_beats_good_constant_actions_on_heldout_patients():
     """DESIGN.md: a state-dependent rule must beat constant actions on held-out patients by a clear
     margin. Fast, deterministic version (60 held-out episodes, common seeds); the full comparison
-    (best constant searched on train, 200 held-out episodes) is ``python -m control.reference``."""
-    from control.reference import constant, episode_returns
+    (best constant searched on train, 200 held-out episodes) is ``python -m control.interview.reference``."""
+    from control.interview.reference import constant, episode_returns
     from dialogue.turns import RULE_ACTION
 
     ref = episode_returns(reference_action, AmecaInterviewEnv, 60, seed=20_000, split="heldout")

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from control.cli import main
-from control.experiments import StudyError, evaluate_checkpoint, mean_ci, study
+from control.experiments.studies import StudyError, evaluate_checkpoint, mean_ci, study
 
 SMALL = ["--algos", "ppo,cem", "--seeds", "0,1", "--episodes", "64", "--jobs", "1"]
 TABLES = ("key_outcomes", "decision_quality")
@@ -51,7 +51,7 @@ def test_study_writes_every_table_and_figure_and_refuses_to_overwrite(tmp_path, 
         assert (out / name).exists()
     assert "PHQ-8 ≥ 15" in (out / "robustness_cutpoints.md").read_text()
     ev = evaluate_checkpoint(out / "runs" / "ppo_s0" / "final.pt", "dict", 48, seed=3, split="heldout")
-    from control.problem import default_cohort
+    from control.interview.problem import default_cohort
 
     cohort = default_cohort(276, 0)
     heldout = {p.id for p in cohort.heldout()}
@@ -118,15 +118,15 @@ def test_bad_hardware_weights_are_refused(argv, capsys):
 def test_twin_wear_check_replays_the_first_evaluation_episodes():
     """Closed-loop session k plays evaluation episode k: the twin's wear and the surrogate's on
     that episode agree within the surrogate's fit error (held-out relative RMS 8 %, margin 2x)."""
-    from control.experiments import _tradeoff_episodes, _twin_wear
-    from control.reference import reference_action
-    from control.session import policy_from
+    from control.closed_loop.session import policy_from
+    from control.experiments.studies import _tradeoff_episodes, _twin_wear
+    from control.interview.reference import reference_action
 
     surrogate = _tradeoff_episodes(reference_action, "vector", 2, 7, 0.0)["wear"][0]
     twin = _twin_wear(policy_from("reference"), 1, 7)
     assert abs(twin / surrogate - 1.0) < 0.2
     with pytest.raises(StudyError, match="twin_sessions"):
-        from control.experiments import tradeoff
+        from control.experiments.studies import tradeoff
 
         tradeoff("unused", eval_episodes=2, twin_sessions=3)
 
@@ -134,7 +134,7 @@ def test_twin_wear_check_replays_the_first_evaluation_episodes():
 def test_hardware_weight_zero_trains_exactly_as_the_paper_reward(tmp_path):
     import csv
 
-    from control.train import RunConfig, run
+    from control.experiments.train import RunConfig, run
 
     for name, weight in (("none", None), ("zero", 0.0)):
         run(RunConfig(algo="cem", episodes=128, eval_every=64, hardware_weight=weight), tmp_path / name)

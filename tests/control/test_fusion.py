@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from control.fusion import FusionEncoder, channel_dropout, obs_to_tensors, random_dict_batch
-from control.spaces import DICT_SHAPES, MODALITIES, VECTOR_DIM, WINDOW_OF
+from control.interview.spaces import DICT_SHAPES, MODALITIES, VECTOR_DIM, WINDOW_OF
+from control.learners.fusion import FusionEncoder, channel_dropout, obs_to_tensors, random_dict_batch
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 

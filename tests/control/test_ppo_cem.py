@@ -10,10 +10,10 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from control.cem import CEM, CEMConfig
-from control.fusion import random_dict_batch
-from control.ppo import PPO, PPOConfig
-from control.spaces import MODALITIES, VECTOR_DIM, WINDOW_OF, observation_space
+from control.interview.spaces import MODALITIES, VECTOR_DIM, WINDOW_OF, observation_space
+from control.learners.cem import CEM, CEMConfig
+from control.learners.fusion import random_dict_batch
+from control.learners.ppo import PPO, PPOConfig
 
 LOW = np.array([10, 3, 0.40, 0.00, 0.85], np.float32)
 HIGH = np.array([24, 9, 0.85, 0.70, 1.15], np.float32)
@@ -258,7 +258,7 @@ def test_cem_improves_the_fake_return():
 
 @pytest.mark.parametrize("observation", ["vector", "dict"])
 def test_learners_run_on_the_real_batched_env(observation):
-    batched = pytest.importorskip("control.batched")
+    batched = pytest.importorskip("control.interview.batched")
     ppo_env = batched.BatchedInterviewEnv(4, observation=observation, modality_dropout=0.2)
     low, high = ppo_env.single_action_space.low, ppo_env.single_action_space.high
     ppo = PPO(ppo_env.single_observation_space, low, high,

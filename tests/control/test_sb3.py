@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import control  # noqa: F401  (registers AmecaInterview-v0)
-from control.bench import sb3_td3
-from control.td3 import TD3Config
+from control.experiments.bench import sb3_td3
+from control.learners.td3 import TD3Config
 
 sb3 = pytest.importorskip("stable_baselines3")
 

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from control.env import AmecaInterviewEnv
-from control.session import Session, slowed_specs
+from control.closed_loop.session import Session, slowed_specs
+from control.interview.env import AmecaInterviewEnv
 from twin.runtime import Twin
 
 RULE = np.array([12.0, 3.5, 0.6, 0.4, 1.0])
@@ -74,9 +74,9 @@ def test_interview_cli_with_a_policy_runs_the_closed_loop(tmp_path, capsys):
 
 
 def test_session_timeline_is_what_the_twin_and_the_patient_did():
-    from control.batched import OVERLAP_YIELD_S
-    from control.env import ITEMS
-    from control.session import transcript_markdown
+    from control.closed_loop.session import transcript_markdown
+    from control.interview.batched import OVERLAP_YIELD_S
+    from control.interview.env import ITEMS
 
     interrupting = np.array([10.0, 3.0, 0.85, 0.7, 1.0])  # short waits, high tolerance: cut-offs
     session = Session(lambda obs: interrupting, seed=0, words=True)
@@ -120,7 +120,7 @@ def test_session_timeline_is_what_the_twin_and_the_patient_did():
 
 
 def test_answer_bank_words_are_the_answers_the_bank_stores():
-    from control import answer_bank
+    from control.interview import answer_bank
     from dialogue.patient import count_syllables
 
     bank = answer_bank.load()
@@ -142,9 +142,9 @@ def test_answer_bank_words_are_the_answers_the_bank_stores():
 def test_a_learner_drives_the_session_behind_the_turn_manager_it_was_trained_with(tmp_path):
     import json
 
-    from control.session import policy_from
-    from control.train import RunConfig, run
-    from control.turn_manager import TurnManager
+    from control.closed_loop.session import policy_from
+    from control.experiments.train import RunConfig, run
+    from control.learners.turn_manager import TurnManager
 
     for ua in (True, False):
         run(RunConfig(algo="cem", episodes=64, eval_every=64, ua=ua), tmp_path / str(ua))

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import torch
 
-import control.env  # noqa: F401  (registers AmecaInterview-v0)
-from control.replay import ReplayBuffer
-from control.td3 import TD3, TD3Config, train
+import control.interview.env  # noqa: F401  (registers AmecaInterview-v0)
+from control.learners.replay import ReplayBuffer
+from control.learners.td3 import TD3, TD3Config, train
 
 LOW = np.array([10, 3, 0.40, 0.00, 0.85], np.float32)
 HIGH = np.array([24, 9, 0.85, 0.70, 1.15], np.float32)

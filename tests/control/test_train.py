@@ -11,7 +11,8 @@ import pytest
 import torch
 
 from control.cli import main
-from control.train import LAST_N, RunConfig, load_learner, run, summarise
+from control.experiments.train import LAST_N, RunConfig, run, summarise
+from control.learners.common import load_learner
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from control.problem import PAUSE_MAX_S
-from control.turn_manager import RULES, TurnManager, TurnManagerConfig
+from control.interview.problem import PAUSE_MAX_S
+from control.learners.turn_manager import RULES, TurnManager, TurnManagerConfig
 from dialogue.turns import ACTION_HIGH, ACTION_LOW
 
 CFG = TurnManagerConfig()

@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from control.batched import WEAR_PER_TYPICAL_ITEM, BatchedInterviewEnv
-from control.fit_wear import collect
-from control.reference import reference_action
-from control.session import policy_from
-from control.wear_surrogate import FEATURES, features, fit, load
+from control.closed_loop.session import policy_from
+from control.experiments.fit_wear import collect
+from control.interview.batched import WEAR_PER_TYPICAL_ITEM, BatchedInterviewEnv
+from control.interview.reference import reference_action
+from control.interview.wear_surrogate import FEATURES, features, fit, load
 
 
 def test_surrogate_fits_twin_sessions_and_predicts_held_out_ones():

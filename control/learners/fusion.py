@@ -1,6 +1,6 @@
 """Multimodal fusion encoders for the learners, and reliability-aware channel dropout.
 
-The ``"dict"`` observation (``control.spaces``) carries the 20-D ``[x_t ‖ w]`` vector, short
+The ``"dict"`` observation (``control.interview.spaces``) carries the 20-D ``[x_t ‖ w]`` vector, short
 windows of what the robot perceived during the last answer (speech units, face samples, pose
 samples) and the per-modality reliability κ (audio, face, pose; 1 present, 0 dropped).
 ``FusionEncoder`` turns either layout into one feature vector per sample:
@@ -30,7 +30,7 @@ so expect ±15 %): transformer d_model 16 (the default), 4 heads, 1 layer ≈ 4.
 ≈ 5.1 ms; d_model 32 ≈ 5.8 ms; concat d_model 16 ≈ 1.4 ms (32: ≈ 1.6 ms); the vector passthrough
 has nothing to measure. The transformer has one token per modality rather than one per window
 row because per-row tokens (24 instead of 5) measured ≈ 20 ms at d_model 32 here, and
-elementwise ops dominate at these sizes. Re-measure with ``python -m control.fusion``.
+elementwise ops dominate at these sizes. Re-measure with ``python -m control.learners.fusion``.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from control.spaces import DICT_SHAPES, MODALITIES, OBSERVATIONS, VECTOR_DIM, WINDOW_OF
+from control.interview.spaces import DICT_SHAPES, MODALITIES, OBSERVATIONS, VECTOR_DIM, WINDOW_OF
 
 FUSIONS = ("transformer", "concat")
 # The modalities in κ order, each with its window key in the dict observation.
@@ -111,7 +111,7 @@ def channel_dropout(obs_tensors: Obs, p: float, generator: torch.Generator) -> O
     """Reliability-aware channel dropout: each modality of each sample dropped with probability p.
 
     A dropped modality is made to look exactly as the environment's own dropout makes it: its
-    window is zeros, its vector features (``control.spaces.MODALITIES``) are zeros and its κ is 0.
+    window is zeros, its vector features (``control.interview.spaces.MODALITIES``) are zeros and its κ is 0.
     For the vector layout only the vector features are zeroed. ``p == 0`` returns the input
     itself; otherwise a new observation (the input is not modified). Draws one uniform per
     (sample, modality) from ``generator``, in ``MODALITIES`` order.

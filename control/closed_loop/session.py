@@ -1,5 +1,5 @@
 """One screening interview in continuous time: the policy chooses the timing action each turn, the
-turn manager adjusts it, the event-level patient (``control.batched``, a batch of one) plays the
+turn manager adjusts it, the event-level patient (``control.interview.batched``, a batch of one) plays the
 turn, and the physical twin executes it at its control rate: gaze on the patient, the question
 as speech motion, every backchannel the turn places, the robot's reply after its response gap.
 
@@ -20,9 +20,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from control import answer_bank
-from control.batched import InterviewCore, crisis_sentence
-from control.problem import ITEMS, N_STEPS, default_cohort
+from control.interview import answer_bank
+from control.interview.batched import InterviewCore, crisis_sentence
+from control.interview.problem import ITEMS, N_STEPS, default_cohort
 from dialogue.cohort import Cohort
 from dialogue.patient import MIN_UNIT_S, count_syllables, crisis_draws
 from dialogue.protocol import CLARIFY_S, QUESTION_S, Protocol, question, speech_s
@@ -306,7 +306,7 @@ def policy_from(spec: str, observation: str = "vector") -> Controller:
     """``"reference"``, ``"rule"`` or a learner checkpoint -> its ``Controller``. A learner acts
     behind the turn manager, as in training (``ua`` of the run's config.json beside the
     checkpoint; on when there is none); the reference and rule policies act alone."""
-    from control.reference import reference_action
+    from control.interview.reference import reference_action
     from dialogue.turns import RULE_ACTION
 
     if spec == "reference":
@@ -317,8 +317,8 @@ def policy_from(spec: str, observation: str = "vector") -> Controller:
     import json
     from pathlib import Path
 
-    from control.train import load_learner
-    from control.turn_manager import TurnManager
+    from control.learners.common import load_learner
+    from control.learners.turn_manager import TurnManager
 
     learner = load_learner(spec)
     kind = getattr(learner, "observation", None) or getattr(learner.config, "observation", "vector")

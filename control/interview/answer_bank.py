@@ -1,6 +1,6 @@
 """The answer bank: what the text level's words do at the event level, precomputed.
 
-The batched environment (``control.batched``) cannot compose and read free-text answers at
+The batched environment (``control.interview.batched``) cannot compose and read free-text answers at
 50 000 steps per second (one ``interpret`` call costs ~0.7 ms here). Everything in an answer that
 depends on the words is therefore drawn once, offline, by the text patient's own composer
 (``PatientAgent.compose`` / ``cut``) and read by the real interpreter, and stored here:
@@ -18,7 +18,7 @@ disclosure outcome, the hedge, the structure, the entry and K, exactly as the te
 and only the timing (rates, pauses, cues) is drawn fresh. Left out: crisis sentences (the
 environment never stops an interview; the safety layer is tested at the text level).
 
-Rebuild (about a minute on 2 cores): ``python -m control.answer_bank``. The file is deterministic
+Rebuild (about a minute on 2 cores): ``python -m control.interview.answer_bank``. The file is deterministic
 given ``seed``; a test rebuilds a sample of cells and compares.
 """
 
@@ -80,7 +80,7 @@ def decode_cell(index: int) -> tuple[int, int, int, int, int]:
 def _compose_cell(cell: tuple[int, int, int, int, int], seed: int):
     """The cell's answers in the order the bank draws them: per entry (entry, least, most,
     {K: the answer cut into K units})."""
-    from control.problem import default_cohort  # the carrier patient: only its generator is used
+    from control.interview.problem import default_cohort  # the carrier patient: only its generator is used
 
     i, k, r, h, s = cell
     item = ITEMS[i]
@@ -180,20 +180,20 @@ def load(path: str | Path = BANK_PATH) -> dict[str, np.ndarray]:
         with np.load(path, allow_pickle=False) as data:
             arrays = {key: data[key] for key in data.files}
     except FileNotFoundError:
-        raise ValueError(f"answer bank {path} is missing; rebuild it with `python -m control.answer_bank`") from None
+        raise ValueError(f"answer bank {path} is missing; rebuild it with `python -m control.interview.answer_bank`") from None
     except Exception as exc:
         raise ValueError(f"answer bank {path} is unreadable ({exc}); rebuild it with "
-                         "`python -m control.answer_bank`") from None
+                         "`python -m control.interview.answer_bank`") from None
     if str(arrays.get("format")) != FORMAT or arrays.get("posterior", np.zeros(0)).shape[:1] != (N_CELLS,):
         raise ValueError(f"answer bank {path} does not match this version ({FORMAT}, {N_CELLS} cells); "
-                         "rebuild it with `python -m control.answer_bank`")
+                         "rebuild it with `python -m control.interview.answer_bank`")
     post = arrays["posterior"].astype(np.float64)
     total = post.sum(-1, keepdims=True)
     arrays["posterior"] = np.divide(post, total, out=np.zeros_like(post), where=total > 0)
     return arrays
 
 
-if __name__ == "__main__":  # python -m control.answer_bank
+if __name__ == "__main__":  # python -m control.interview.answer_bank
     import time
 
     start = time.perf_counter()

@@ -41,7 +41,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from control.checkpoint import (
+from control.interview.spaces import OBSERVATIONS
+from control.learners.checkpoint import (
     atomic_torch_save,
     read_checkpoint,
     rebuilding,
@@ -49,7 +50,15 @@ from control.checkpoint import (
     saved_config,
     set_rng_state,
 )
-from control.fusion import (
+from control.learners.common import (
+    check_bounds,
+    check_env,
+    check_saved,
+    check_space,
+    space_from_shapes,
+    space_shapes,
+)
+from control.learners.fusion import (
     FUSIONS,
     FusionEncoder,
     batch_size,
@@ -59,7 +68,6 @@ from control.fusion import (
     is_single,
     obs_to_tensors,
 )
-from control.spaces import DICT_SHAPES, OBSERVATIONS, VECTOR_DIM
 
 CHECKPOINT_FORMAT = "ameca-sim/ppo/1"
 
@@ -94,61 +102,6 @@ class PPOConfig:
             raise ValueError(f"channel_dropout must be in [0, 1], got {self.channel_dropout}")
         if min(self.rollout_steps, self.epochs, self.minibatch_size, self.hidden) < 1:
             raise ValueError("rollout_steps, epochs, minibatch_size and hidden must be >= 1")
-
-
-# --- Shared helpers (also used by control.cem) ---------------------------------------------------
-
-
-def space_shapes(observation_space: gym.Space) -> dict[str, tuple[int, ...]]:
-    """``{part: shape}`` of a single-env observation space: ``{"vector": (20,)}`` for a Box."""
-    if isinstance(observation_space, gym.spaces.Dict):
-        return {k: tuple(s.shape) for k, s in observation_space.spaces.items()}
-    if isinstance(observation_space, gym.spaces.Box):
-        return {"vector": tuple(observation_space.shape)}
-    raise ValueError(f"observation space must be a Box or a Dict, got {type(observation_space).__name__}")
-
-
-def check_space(shapes: dict[str, tuple[int, ...]], observation: str) -> None:
-    """Refuses an observation space that is not ``observation``'s layout (a Dict may feed "vector")."""
-    expected = {"vector": (VECTOR_DIM,)} if observation == "vector" else DICT_SHAPES
-    if observation == "vector" and set(shapes) == set(DICT_SHAPES):
-        expected = DICT_SHAPES
-    if shapes != dict(expected):
-        raise ValueError(f"observation space has parts {shapes}, expected the {observation!r} layout {dict(expected)}")
-
-
-def space_from_shapes(shapes: dict[str, tuple[int, ...]]) -> gym.Space:
-    boxes = {k: gym.spaces.Box(0.0, 1.0, shape=tuple(s), dtype=np.float32) for k, s in shapes.items()}
-    return boxes["vector"] if set(boxes) == {"vector"} else gym.spaces.Dict(boxes)
-
-
-def check_bounds(action_low, action_high) -> tuple[np.ndarray, np.ndarray]:
-    low = np.asarray(action_low, np.float32).reshape(-1)
-    high = np.asarray(action_high, np.float32).reshape(-1)
-    if low.shape != high.shape or not np.all(high > low):
-        raise ValueError(f"action bounds must have equal shapes and high > low, got {action_low}, {action_high}")
-    return low, high
-
-
-def check_saved(path, state: dict, observation_space, action_low, action_high) -> None:
-    """Refuses a checkpoint made for another observation layout or other action bounds."""
-    saved = {k: tuple(v) for k, v in state["observation_shapes"].items()}
-    if observation_space is not None and space_shapes(observation_space) != saved:
-        raise ValueError(f"{path} was made for observation shapes {saved}, expected {space_shapes(observation_space)}")
-    for name, expected in (("action_low", action_low), ("action_high", action_high)):
-        if expected is None:
-            continue
-        expected = np.asarray(expected, np.float32).reshape(-1)
-        if expected.shape != np.shape(state[name]) or not np.allclose(expected, state[name]):
-            raise ValueError(f"{path} was made for {name} {state[name]}, expected {expected.tolist()}")
-
-
-def check_env(env, action_low: np.ndarray, action_high: np.ndarray) -> None:
-    space = env.single_action_space
-    if not isinstance(space, gym.spaces.Box) or space.shape != action_low.shape \
-            or not (np.allclose(space.low, action_low) and np.allclose(space.high, action_high)):
-        raise ValueError(f"env's action space {space} does not match the learner's bounds "
-                         f"{action_low.tolist()}..{action_high.tolist()}")
 
 
 # --- The actor-critic ----------------------------------------------------------------------------

@@ -1,6 +1,6 @@
-"""Refit the wear surrogate (``control.wear_surrogate``) to closed-loop interviews on the twin.
+"""Refit the wear surrogate (``control.interview.wear_surrogate``) to closed-loop interviews on the twin.
 
-``python -m control.fit_wear [SESSIONS]`` (default 12): a third of the sessions under random
+``python -m control.experiments.fit_wear [SESSIONS]`` (default 12): a third of the sessions under random
 constant actions (with enough backchannels to see their cost), a third under the reference policy
 and a third under a CEM timing policy trained for the fit (3 000 episodes, seconds); the last two
 sessions of each kind are held out for the reported error. Writes
@@ -15,15 +15,15 @@ import tempfile
 
 import numpy as np
 
-from control.session import Session, policy_from
-from control.wear_surrogate import SURROGATE_PATH, fit
+from control.closed_loop.session import Session, policy_from
+from control.interview.wear_surrogate import SURROGATE_PATH, fit
 from dialogue.turns import ACTION_HIGH, ACTION_LOW
 
 STEP_KEYS = ("duration_s", "robot_speech_s", "nods", "life_used")
 
 
 def _learned_policy(seed: int):
-    from control.train import RunConfig, run
+    from control.experiments.train import RunConfig, run
 
     folder = tempfile.mkdtemp(prefix="ameca-wear-fit-")
     run(RunConfig(algo="cem", episodes=3000, seed=seed), folder)
@@ -52,7 +52,7 @@ def collect(sessions: int = 12, seed: int = 0, log=None, learned=None) -> list[d
     return rows
 
 
-if __name__ == "__main__":  # python -m control.fit_wear [SESSIONS]
+if __name__ == "__main__":  # python -m control.experiments.fit_wear [SESSIONS]
     from twin.atomic import atomic_write_text
 
     result = fit(collect(int(sys.argv[1]) if len(sys.argv) > 1 else 12, log=print), heldout_sessions=3)

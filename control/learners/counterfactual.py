@@ -3,12 +3,12 @@
 DESIGN.md ("Learners"): the TD3 actor adds λ_cf·‖π(s) − π(s′)‖², s′ a plausible variant of s with
 the same words and interview state but the nonverbal behaviour another plausible patient might
 show. ``Counterfactual(cohort, scale)(obs, rng)`` builds s′ for a batch of either observation
-layout (``control.spaces``):
+layout (``control.interview.spaces``):
 
 * Only ``NONVERBAL_FEATURES`` move: affect (3), gaze aversion (4), head-motion energy (5), pitch
   variability (6). Each gets a Gaussian shift with SD = ``scale`` × the cohort's own 5–95 % spread
   of the corresponding profile feature, measured in the env's normalised units (the same maps as
-  ``control.env._observe``), and the result is clipped into the normalised image of the cohort's
+  ``control.interview.env._observe``), and the result is clipped into the normalised image of the cohort's
   [5 %, 95 %] range (and [0, 1]): a variant stays a plausible patient. An observed value outside
   that range is pulled into it even when its shift is small (perception noise and rapport-driven
   shifts put ~10-25 % of the env's observations there under the reference policy); with
@@ -36,8 +36,8 @@ import math
 
 import numpy as np
 
-from control.problem import AFFECT_RANGE, LOG10_HEAD_RANGE, PITCH_VAR_MAX_ST, default_cohort
-from control.spaces import AU_MAX, DICT_SHAPES, MODALITIES, NONVERBAL_FEATURES, VECTOR_DIM
+from control.interview.problem import AFFECT_RANGE, LOG10_HEAD_RANGE, PITCH_VAR_MAX_ST, default_cohort
+from control.interview.spaces import AU_MAX, DICT_SHAPES, MODALITIES, NONVERBAL_FEATURES, VECTOR_DIM
 from dialogue.cohort import Cohort, feature_bounds
 
 LO_Q, HI_Q = 0.05, 0.95  # the plausible range: the cohort's own 5 % and 95 % quantiles
@@ -53,7 +53,7 @@ def _to_unit(values: np.ndarray, lo: float, hi: float) -> np.ndarray:
     return np.clip((np.asarray(values, dtype=float) - lo) / (hi - lo), 0.0, 1.0)
 
 
-# Raw -> normalised maps of the four features, exactly as control.env._observe applies them.
+# Raw -> normalised maps of the four features, exactly as control.interview.env._observe applies them.
 # Mapping of BOUND_FEATURES (dialogue.cohort) onto the vector features:
 # * affect (3) = AU12 - AU04 of the profile, (a + 1) / 2. No single bound feature is that
 #   difference, so its range is the cohort's quantiles of the per-patient difference AU12 - AU04
@@ -89,7 +89,7 @@ class Counterfactual:
     """``s′ = Counterfactual(cohort, scale)(s, rng)``: a plausible nonverbal variant of each row.
 
     ``cohort``: the patients whose spread defines "plausible" (default: the env's default cohort,
-    ``control.problem.default_cohort(276, 0)``). ``scale``: shift SD as a fraction of each feature's
+    ``control.interview.problem.default_cohort(276, 0)``). ``scale``: shift SD as a fraction of each feature's
     normalised 5–95 % spread (0 = no shift, only the clip into the plausible range).
     ``keep_observed``: widen each row's clip range to include its observed value (see the module
     docstring; default False: clip into the cohort range as such).

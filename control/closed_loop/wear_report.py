@@ -1,6 +1,6 @@
 """``ameca-sim wear-report``: actuator wear of closed-loop interviews, per policy, side by side.
 
-Each policy interviews ``patients`` patients back to back on one twin (``control.session``), as a
+Each policy interviews ``patients`` patients back to back on one twin (``control.closed_loop.session``), as a
 robot running a screening clinic would; the twin's wear ledger (``twin.wear``) then gives, per
 actuator, the consumption per hour of interviewing, the share of each budget used, the projected
 service interval and the hottest winding. ``hours`` projects the per-hour rates over a planned
@@ -31,7 +31,7 @@ def _label(spec: str) -> str:
 
 def policy_wear(spec: str, patients: int, seed: int = 0) -> dict:
     """Interview ``patients`` patients with policy ``spec`` on one nominal twin; the ledger summary."""
-    from control.session import policy_from
+    from control.closed_loop.session import policy_from
     from twin.runtime import Twin
 
     controller = policy_from(spec)

@@ -32,9 +32,9 @@ from pathlib import Path
 
 import numpy as np
 
+from control.learners.common import ALGOS
 from twin.atomic import atomic_save_figure, atomic_write_text
 
-ALGOS = ("td3", "ppo", "cem")
 SUMMARY_METRICS = ("reward", "coverage", "rapport", "balance", "pace")
 DECISION_QUALITY = ("wasted_wait_s", "overlap_s", "clarification_rate", "cut_consistency", "backchannel_precision")
 LAST_N, DELTA_WINDOW = 120, 35  # DESIGN.md "Reporting"
@@ -65,7 +65,7 @@ class RunConfig:
     # 800 episodes, evaluation return 18.29 stuck at the bounds without, 20.02 with 0.01).
     saturation_penalty: float = 0.01
     # None: the paper's ten metrics; w_hw in [0, 1): hardware economy as the 11th metric with that
-    # share of the preference (control.batched.BatchedInterviewEnv), in training and evaluation.
+    # share of the preference (control.interview.batched.BatchedInterviewEnv), in training and evaluation.
     hardware_weight: float | None = None
     learner: dict = field(default_factory=dict)  # extra learner config fields by name
 
@@ -76,7 +76,7 @@ class RunConfig:
             raise ValueError("episodes, envs, eval_every and eval_envs must be >= 1")
         if self.eval_split not in ("train", "heldout"):
             raise ValueError(f"eval_split must be 'train' or 'heldout', got {self.eval_split!r}")
-        from control.batched import check_hardware_weight
+        from control.interview.batched import check_hardware_weight
 
         check_hardware_weight(self.hardware_weight)
 
@@ -105,7 +105,7 @@ def make_learner(cfg: RunConfig, observation_space, low, high):
     """The learner of ``cfg.algo`` with the run's switches applied to its config."""
     fusion = "transformer" if cfg.xf else "concat"
     if cfg.algo == "td3":
-        from control.td3 import TD3, TD3Config
+        from control.learners.td3 import TD3, TD3Config
 
         config = TD3Config(cf_weight=cfg.cf_weight if cfg.cf else 0.0, channel_dropout=cfg.channel_dropout,
                            fusion=fusion, d_model=16, updates_per_transition=cfg.updates_per_transition,
@@ -113,34 +113,14 @@ def make_learner(cfg: RunConfig, observation_space, low, high):
                            **cfg.learner)
         return TD3(observation_space, low, high, config, cfg.seed)
     if cfg.algo == "ppo":
-        from control.ppo import PPO, PPOConfig
+        from control.learners.ppo import PPO, PPOConfig
 
         config = PPOConfig(observation=env_options(cfg)["observation"], fusion=fusion,
                            channel_dropout=cfg.channel_dropout, **cfg.learner)
         return PPO(observation_space, low, high, config, cfg.seed)
-    from control.cem import CEM, CEMConfig
+    from control.learners.cem import CEM, CEMConfig
 
     return CEM(observation_space, low, high, CEMConfig(**cfg.learner), cfg.seed)
-
-
-def load_learner(path: str | Path, algo: str | None = None):
-    """A saved learner of any of the three algorithms (ValueError naming the problem)."""
-    import torch
-
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except FileNotFoundError:
-        raise ValueError(f"checkpoint {path} does not exist") from None
-    except Exception as error:
-        raise ValueError(f"{path} is not a readable checkpoint ({type(error).__name__})") from None
-    fmt = state.get("format", "") if isinstance(state, dict) else ""
-    found = next((a for a in ALGOS if fmt == f"ameca-sim/{a}/1"), None)
-    if found is None:
-        raise ValueError(f"{path} is not an ameca-sim learner checkpoint (format {fmt!r})")
-    if algo is not None and found != algo:
-        raise ValueError(f"{path} is a {found} checkpoint, expected {algo}")
-    module = __import__(f"control.{found}", fromlist=["x"])
-    return getattr(module, found.upper()).load(path)
 
 
 class ManagedEnv:
@@ -199,7 +179,7 @@ def play_first_episodes(env, act, seed: int, manager=None, uncertainty=None):
 def evaluate_round(learner, env, seed: int, manager=None) -> list[dict]:
     """One batched evaluation episode of the deterministic policy: one record per item (means over
     the sub-environments still in their interview), the screening outcome on the last."""
-    from control.spaces import METRIC_NAMES
+    from control.interview.spaces import METRIC_NAMES
 
     _, steps, final, _ = play_first_episodes(env, lambda obs: learner.act(obs, explore=False), seed, manager,
                                              learner.uncertainty)
@@ -266,15 +246,15 @@ def _tensorboard(out: Path):
 def run(cfg: RunConfig, out: str | Path, progress: Callable[[float, float], None] | None = None,
         log: Callable[[str], None] | None = None) -> dict:
     """Train one learner as ``cfg`` says, writing everything into ``out``; returns the summary."""
-    from control.batched import BatchedInterviewEnv
-    from control.counterfactual import Counterfactual
-    from control.turn_manager import TurnManager
+    from control.interview.batched import BatchedInterviewEnv
+    from control.learners.counterfactual import Counterfactual
+    from control.learners.turn_manager import TurnManager
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     n_train = cfg.envs
     if cfg.algo == "cem":  # one generation = one batched episode of the whole population
-        from control.cem import CEMConfig
+        from control.learners.cem import CEMConfig
 
         c = CEMConfig(**cfg.learner)
         n_train = c.population * c.episodes_per_candidate
@@ -331,7 +311,7 @@ def run(cfg: RunConfig, out: str | Path, progress: Callable[[float, float], None
     evaluate(0)
     next_eval = cfg.eval_every
     if cfg.algo == "td3":
-        from control.td3 import learn
+        from control.learners.td3 import learn
 
         counterfactual = Counterfactual() if cfg.cf and cfg.cf_weight > 0 else None
         learn(learner, train_env, cfg.episodes, seed=cfg.seed, callback=callback, counterfactual=counterfactual)

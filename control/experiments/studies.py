@@ -1,5 +1,5 @@
 """The comparative study (``ameca-sim study``), the ablations (``ablate``) and the robustness
-tests (``robustness``), built on ``control.train.run``.
+tests (``robustness``), built on ``control.experiments.train.run``.
 
 Every run lives in ``OUT/runs/<name>/`` and is finished when its ``summary.json`` exists; a study
 rerun with ``resume=True`` skips finished runs (after checking that each one was made with the
@@ -9,7 +9,7 @@ thread, every generator seeded), so an interrupted-and-resumed study writes the 
 uninterrupted one. Independent runs go to ``jobs`` worker processes.
 
 Statistics: per run, LastN (the final 120 evaluation steps) and Δ (last 35-step window minus the
-first), as ``control.train.summarise``; across seeds, the mean and a 95 % Student-t interval
+first), as ``control.experiments.train.summarise``; across seeds, the mean and a 95 % Student-t interval
 (mean ± t(0.975, n-1)·sd/√n; none for a single seed).
 """
 
@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from control.train import ALGOS, DECISION_QUALITY, SUMMARY_METRICS, RunConfig
+from control.experiments.train import ALGOS, DECISION_QUALITY, SUMMARY_METRICS, RunConfig
 from twin.atomic import atomic_save_figure, atomic_write_text
 
 PRESETS = {
@@ -52,7 +52,7 @@ class StudyError(ValueError):
 def _worker(cfg_dict: dict, out: str) -> tuple[str, dict]:
     import torch
 
-    from control.train import run
+    from control.experiments.train import run
 
     torch.set_num_threads(1)
     cfg = RunConfig(**cfg_dict)
@@ -349,9 +349,10 @@ def evaluate_checkpoint(path: Path, observation: str, episodes: int, seed: int, 
                         modality_dropout: float = 0.0, ua: bool = True, pr: bool = True, tr: bool = True) -> dict:
     """Mean return and per-episode screening totals of a checkpoint's deterministic policy on
     ``episodes`` fresh patients-episodes of ``split``."""
-    from control.batched import BatchedInterviewEnv
-    from control.train import load_learner, play_first_episodes
-    from control.turn_manager import TurnManager
+    from control.experiments.train import play_first_episodes
+    from control.interview.batched import BatchedInterviewEnv
+    from control.learners.common import load_learner
+    from control.learners.turn_manager import TurnManager
 
     learner = load_learner(path)
     env = BatchedInterviewEnv(episodes, observation=observation, split=split, modality_dropout=modality_dropout,
@@ -423,8 +424,8 @@ def _tradeoff_episodes(act, observation: str, episodes: int, seed: int, hardware
                        manager=None, uncertainty=None) -> dict[str, np.ndarray]:
     """Per episode: mean rapport and coverage over the items asked, the wear surrogate's life used
     by the interview, and the return under the run's 11-metric reward."""
-    from control.batched import BatchedInterviewEnv
-    from control.train import play_first_episodes
+    from control.experiments.train import play_first_episodes
+    from control.interview.batched import BatchedInterviewEnv
 
     env = BatchedInterviewEnv(episodes, observation=observation, hardware_weight=hardware_weight)
     total, steps, _, _ = play_first_episodes(env, act, seed, manager, uncertainty)
@@ -452,10 +453,10 @@ def tradeoff(out: str | Path, weights=TRADEOFF_WEIGHTS, algos=ALGOS, seeds=(0,),
     twin over ``twin_sessions`` closed-loop interviews per run). The rule and reference policies
     are the fixed points of comparison. Writes ``tradeoff.{md,csv,tex}``, ``tradeoff.png`` and
     ``tradeoff.json``."""
-    from control.reference import reference_action
-    from control.session import policy_from
-    from control.train import load_learner
-    from control.turn_manager import TurnManager
+    from control.closed_loop.session import policy_from
+    from control.interview.reference import reference_action
+    from control.learners.common import load_learner
+    from control.learners.turn_manager import TurnManager
     from dialogue.turns import RULE_ACTION
 
     out = Path(out)

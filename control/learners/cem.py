@@ -29,7 +29,8 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from control.checkpoint import (
+from control.interview.spaces import MODALITIES, OBSERVATIONS, VECTOR_DIM
+from control.learners.checkpoint import (
     atomic_torch_save,
     read_checkpoint,
     rebuilding,
@@ -37,9 +38,15 @@ from control.checkpoint import (
     saved_config,
     set_rng_state,
 )
-from control.fusion import is_single, obs_to_tensors, vector_and_kappa
-from control.ppo import check_bounds, check_env, check_saved, check_space, space_from_shapes, space_shapes
-from control.spaces import MODALITIES, OBSERVATIONS, VECTOR_DIM
+from control.learners.fusion import is_single, obs_to_tensors, vector_and_kappa
+from control.learners.ppo import (
+    check_bounds,
+    check_env,
+    check_saved,
+    check_space,
+    space_from_shapes,
+    space_shapes,
+)
 
 CHECKPOINT_FORMAT = "ameca-sim/cem/1"
 INPUTS = VECTOR_DIM + len(MODALITIES)  # [vector ‖ κ]

@@ -20,7 +20,7 @@ coefficients (``REFERENCE_PARAMS``) were tuned by coordinate search on TRAIN epi
   on TRAIN episodes (gaze aversion carries most of it); gaze-avoidant / vigilant patients are
   hurt more by an over-immediate robot.
 
-Full comparison: ``python -m control.reference`` (best constant searched on train, 200 held-out
+Full comparison: ``python -m control.interview.reference`` (best constant searched on train, 200 held-out
 episodes, paired).
 """
 
@@ -30,8 +30,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from control.problem import ONSET_MAX_S, PAUSE_MAX_S, PITCH_VAR_MAX_ST
-from control.spaces import MODALITIES
+from control.interview.problem import ONSET_MAX_S, PAUSE_MAX_S, PITCH_VAR_MAX_ST
+from control.interview.spaces import MODALITIES
 from dialogue.turns import ACTION_HIGH, ACTION_LOW, RULE_ACTION
 
 # Population defaults used when a modality is masked (roughly the cohort's means).
@@ -150,7 +150,7 @@ def best_constant_action(env_factory: Callable, n_episodes: int = 16, seed: int 
 def compare(n_train: int = 24, n_candidates: int = 48, n_heldout: int = 200, seed: int = 0) -> dict:
     """The DESIGN.md check: reference vs best constant (searched on train) on held-out patients,
     same episode seeds for both (paired), means with standard errors."""
-    from control.env import AmecaInterviewEnv
+    from control.interview.env import AmecaInterviewEnv
 
     action, train_score = best_constant_action(AmecaInterviewEnv, n_train, seed + 100, n_candidates)
     ref = episode_returns(reference_action, AmecaInterviewEnv, n_heldout, seed + 10_000, "heldout")
@@ -166,7 +166,7 @@ def compare(n_train: int = 24, n_candidates: int = 48, n_heldout: int = 200, see
             "n_heldout_episodes": n_heldout}
 
 
-if __name__ == "__main__":  # python -m control.reference
+if __name__ == "__main__":  # python -m control.interview.reference
     import json
 
     print(json.dumps(compare(), indent=2))
@@ -194,7 +194,7 @@ def compare_batched(n_train: int = 256, n_heldout: int = 1024, n_candidates: int
     The constant is searched on TRAIN patients (``n_candidates`` random actions plus the box
     centre and the interview's rule, then coordinate refinement), every candidate scored on the
     same ``n_train`` episodes; both policies then meet the same ``n_heldout`` held-out episodes."""
-    from control.batched import BatchedInterviewEnv
+    from control.interview.batched import BatchedInterviewEnv
 
     train_env = BatchedInterviewEnv(n_train)
 

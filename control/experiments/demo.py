@@ -17,8 +17,8 @@ def run_demo(out: str | Path = "renders/demo", seconds: float = 60.0, seed: int 
              log: Callable[[str], None] = print) -> dict:
     """Run the demo into ``out``; ``progress(label)`` gives a (done, total) callback or None; ``log``
     receives one line per stage. Returns the paths and figures of each stage."""
-    from control.session import run_session_to_dir
-    from control.train import RunConfig, run
+    from control.closed_loop.session import run_session_to_dir
+    from control.experiments.train import RunConfig, run
     from twin.render import RenderUnavailable
     from twin.run import run_script_to_dir
 
@@ -35,7 +35,7 @@ def run_demo(out: str | Path = "renders/demo", seconds: float = 60.0, seed: int 
     policy = str(policy_dir / "final.pt")
     loop_dir = out / "closed_loop"
     try:
-        from control.video import render_interview, write_rendered_session
+        from control.closed_loop.video import render_interview, write_rendered_session
 
         video = out / "interview.mp4"
         # The first two items, 12 fps, at most 20 s: about two minutes of software rendering on 2 cores.

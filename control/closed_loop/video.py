@@ -3,7 +3,7 @@
 Two drivers feed the renderer, which only sees a driver's ``robot_angles(t)``,
 ``patient_state(t)``, ``info_at(t)`` and ``wear_at(t)``:
 
-* ``PolicyDriver`` (``render --policy``): the closed-loop session (``control.session``). A
+* ``PolicyDriver`` (``render --policy``): the closed-loop session (``control.closed_loop.session``). A
   policy (a learner checkpoint, ``reference`` or ``rule``) times every turn, the twin executes
   it at its control rate, and the video replays the twin's logged joint angles; the patient's
   words are the answer bank's answers composed again, a nod that landed after the patient
@@ -176,7 +176,7 @@ class ScriptedDriver(_Driver):
 
 
 class PolicyDriver(_Driver):
-    """One closed-loop session (``control.session``) with ``policy``, replayed frame by frame.
+    """One closed-loop session (``control.closed_loop.session``) with ``policy``, replayed frame by frame.
 
     The whole 25-item interview runs first (its result and the twin's wear are the interview's);
     the video shows the first ``items`` items. The twin logs its joint angles at ``log_hz``,
@@ -184,7 +184,7 @@ class PolicyDriver(_Driver):
 
     def __init__(self, policy: str, patient_id: str, seed: int = 0, items: int | None = 2,
                  log_hz: float = 50.0) -> None:
-        from control.session import policy_from
+        from control.closed_loop.session import policy_from
 
         self.twin = Twin.create(seed=seed, log_hz=log_hz)
         session = policy_from(policy).session(seed=seed, patient_id=patient_id, twin=self.twin, words=True)
@@ -293,7 +293,7 @@ def render_interview(patient_id: str, out: str | os.PathLike[str], *, seconds: f
 def write_rendered_session(rendered: dict, policy: str, out) -> dict:
     """A policy-driven video's closed-loop session (``render_interview(..., policy=...)``'s result)
     into ``out``: ``result.json``, ``audit.jsonl``, ``transcript.md`` and the wear report."""
-    from control.session import write_session
+    from control.closed_loop.session import write_session
 
     driver = rendered["driver"]
     return write_session(driver.session, driver.result, policy, out)

@@ -6,7 +6,7 @@ life used per item ≈ c_time · item duration (s) + c_speech · robot speech (s
 
 (life used = Miner damage plus bearing-life fractions, summed over the 32 actuators). The
 coefficients come from non-negative least squares (``scipy.optimize.nnls``), and every feature is
-non-negative, so more or larger nods never predict less wear. ``python -m control.fit_wear``
+non-negative, so more or larger nods never predict less wear. ``python -m control.experiments.fit_wear``
 collects closed-loop items (random constant actions, the reference policy and a learned CEM
 policy), refits and writes ``control/data/wear_surrogate.json``; the fit error is reported on
 held-out sessions.
@@ -59,8 +59,8 @@ def load(path: Path = SURROGATE_PATH) -> np.ndarray:
         coef = np.array([float(data["coefficients"][k]) for k in FEATURES])
     except (OSError, ValueError, KeyError, TypeError) as error:
         raise ValueError(f"wear surrogate {path} is unusable ({error}); refit with "
-                         "`python -m control.fit_wear`") from None
+                         "`python -m control.experiments.fit_wear`") from None
     if not (np.all(np.isfinite(coef)) and np.all(coef >= 0)):
         raise ValueError(f"wear surrogate {path}: coefficients must be finite and >= 0; refit with "
-                         "`python -m control.fit_wear`")
+                         "`python -m control.experiments.fit_wear`")
     return coef

@@ -45,7 +45,7 @@ def _latencies(result: dict) -> np.ndarray:
 
 
 def transfer(policy: str, trials: int, out, ranges=None, thresholds=None, seed: int = 0, log=None) -> dict:
-    from control.session import PATIENT_EYES, policy_from
+    from control.closed_loop.session import PATIENT_EYES, policy_from
     from twin.transfer import load_ranges, randomised_twin
 
     if trials < 1:

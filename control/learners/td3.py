@@ -10,19 +10,19 @@ replay sampling, counterfactuals); nothing global is seeded.
 
 Beyond the paper (DESIGN.md):
 
-* Observations go through a ``control.fusion.FusionEncoder`` (the transformer fusion of the
+* Observations go through a ``control.learners.fusion.FusionEncoder`` (the transformer fusion of the
   Dict layout, its late-concatenation variant, or the plain vector), shared by actor and critics
   as in DrQ (Yarats et al. 2021): the critic loss trains it, the actor reads its features
   detached; the target networks have a Polyak-averaged copy. Any other 1-D Box environment
   (Pendulum) gets the identity.
 * The counterfactual consistency loss λ_cf·‖π(s) − π(s′)‖², added to the actor loss, where s′
-  comes from a ``counterfactual(obs_batch, rng)`` callable (``control.counterfactual``); measured
+  comes from a ``counterfactual(obs_batch, rng)`` callable (``control.learners.counterfactual``); measured
   on the normalised [0, 1] action so every action channel weighs alike.
-* Reliability-aware channel dropout (``control.fusion.channel_dropout``): in every update each
+* Reliability-aware channel dropout (``control.learners.fusion.channel_dropout``): in every update each
   modality of each replayed observation is dropped with probability ``channel_dropout``, exactly
   as the environment drops a sensor (features and window zeroed, κ = 0), so the policy learns
   to lean on the channels κ says are there.
-* ``learn`` runs on the batched environment (``control.batched``): every step adds
+* ``learn`` runs on the batched environment (``control.interview.batched``): every step adds
   ``num_envs`` transitions and makes ``updates_per_transition * num_envs`` updates.
 """
 
@@ -40,10 +40,10 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from control.checkpoint import atomic_torch_save, read_checkpoint, rebuilding, saved_config
-from control.fusion import FusionEncoder, channel_dropout, is_single, obs_to_tensors
-from control.replay import ReplayBuffer
-from control.spaces import DICT_FLAT_DIM, OBSERVATIONS, VECTOR_DIM, flatten, unflatten
+from control.interview.spaces import DICT_FLAT_DIM, OBSERVATIONS, VECTOR_DIM, flatten, unflatten
+from control.learners.checkpoint import atomic_torch_save, read_checkpoint, rebuilding, saved_config
+from control.learners.fusion import FusionEncoder, channel_dropout, is_single, obs_to_tensors
+from control.learners.replay import ReplayBuffer
 
 CHECKPOINT_FORMAT = "ameca-sim/td3/1"
 
@@ -131,7 +131,7 @@ def _init_from(module: nn.Module, generator: torch.Generator) -> None:
 
 class TD3:
     """``observation``: an int (a plain 1-D Box of that size, identity encoder), "vector" or
-    "dict" (the interview's layouts, ``control.spaces``), or the single observation space."""
+    "dict" (the interview's layouts, ``control.interview.spaces``), or the single observation space."""
 
     def __init__(self, observation, action_low, action_high, config: TD3Config = TD3Config(), seed: int = 0):
         self.observation = _layout(observation)
@@ -413,7 +413,7 @@ def train(env: gym.Env, total_steps: int, config: TD3Config = TD3Config(), seed:
 
 def learn(agent: TD3, env, episodes: int, seed: int = 0, callback: Callable[[int, dict], None] | None = None,
           counterfactual: Callable | None = None, replay: ReplayBuffer | None = None) -> ReplayBuffer:
-    """Trains ``agent`` on a batched environment (``control.batched.BatchedInterviewEnv``, or any
+    """Trains ``agent`` on a batched environment (``control.interview.batched.BatchedInterviewEnv``, or any
     Gymnasium vector env with SAME_STEP autoreset) until ``episodes`` episodes have finished.
 
     Each step stores ``num_envs`` transitions (the action the environment actually executed,

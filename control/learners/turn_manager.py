@@ -29,8 +29,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from control.problem import PAUSE_MAX_S
-from control.spaces import MODALITIES, VECTOR_DIM, vector_part
+from control.interview.problem import PAUSE_MAX_S
+from control.interview.spaces import MODALITIES, VECTOR_DIM, vector_part
 from dialogue.turns import ACTION_HIGH, ACTION_LOW
 
 LATENCY, MAX_WAIT, BACKCHANNEL, TOLERANCE, IMMEDIACY = range(5)

@@ -1,12 +1,12 @@
 """The event-level interview, batched: many patients stepped at once in numpy.
 
-The same decision problem and the same patient model as the text level (``control.env`` with
+The same decision problem and the same patient model as the text level (``control.interview.env`` with
 ``engine="text"``): every draw the text patient makes (disclosure, hedges, answer structure,
 unit count, unit rates, pauses and thinking pauses, onset latency, prosodic cues) and every rule
 of the turn (``dialogue.turns.simulate_turn``), of rapport (``PatientAgent.react``) and of the
 metrics is reproduced here with the same constants, vectorised over patients. Only the words
 are not composed and read at run time: they come from the answer bank
-(``control.answer_bank``), which the text patient's composer and the real interpreter filled
+(``control.interview.answer_bank``), which the text patient's composer and the real interpreter filled
 offline. ``tests/control/test_batched.py`` holds the two levels together statistically.
 
 Randomness: sub-environment i has its own ``numpy.random.Generator`` (``default_rng(seed + i)``
@@ -29,10 +29,10 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from control import answer_bank
-from control import problem as pr
-from control.problem import N_STEPS, check_p, check_preference, check_split, default_cohort
-from control.spaces import (
+from control.interview import answer_bank
+from control.interview import problem as pr
+from control.interview.problem import N_STEPS, check_p, check_preference, check_split, default_cohort
+from control.interview.spaces import (
     AU_MAX,
     HEAD_SPEED_MAX_RAD_S,
     METRIC_NAMES,
@@ -43,8 +43,8 @@ from control.spaces import (
     WINDOW,
     observation_space,
 )
-from control.wear_surrogate import features as wear_features
-from control.wear_surrogate import load as load_surrogate
+from control.interview.wear_surrogate import features as wear_features
+from control.interview.wear_surrogate import load as load_surrogate
 from dialogue import patient as pm
 from dialogue.cohort import Cohort
 from dialogue.instruments import PCLC, PHQ8
@@ -220,9 +220,9 @@ class InterviewCore:
         self.t = np.zeros(self.n, dtype=np.int64)  # per sub-environment: a crisis ends an episode early
         self.drop_rapport_reward, self.prosody = bool(drop_rapport_reward), bool(prosody)
         # Optional hook: timeline of one exchange -> (n, MAX_PAUSES) bool "this backchannel landed
-        # before the patient resumed" (control.session plays the exchange on the twin).
+        # before the patient resumed" (control.closed_loop.session plays the exchange on the twin).
         self.landing = None
-        # Wear surrogate (control.wear_surrogate, fitted to closed-loop twin sessions): life used
+        # Wear surrogate (control.interview.wear_surrogate, fitted to closed-loop twin sessions): life used
         # per item from what the turn did. ``hardware_weight`` (None: off) adds the hardware-economy
         # metric as the 11th entry of the metric vector with that share of the preference.
         self.wear_coef = load_surrogate()

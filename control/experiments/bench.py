@@ -11,9 +11,9 @@ import time
 
 import numpy as np
 
-from control.batched import BatchedInterviewEnv
-from control.env import AmecaInterviewEnv
-from control.reference import compare_batched, reference_action
+from control.interview.batched import BatchedInterviewEnv
+from control.interview.env import AmecaInterviewEnv
+from control.interview.reference import compare_batched, reference_action
 
 
 def bench_env(batch: int = 256, steps: int = 200, single_steps: int = 25, check: bool = True, seed: int = 0) -> dict:
@@ -52,7 +52,7 @@ def bench_env(batch: int = 256, steps: int = 200, single_steps: int = 25, check:
 
 
 def sb3_td3(env, config, seed: int):
-    """Stable-Baselines3's TD3 at our hyperparameters (``control.td3.TD3Config``), noise scales
+    """Stable-Baselines3's TD3 at our hyperparameters (``control.learners.td3.TD3Config``), noise scales
     converted from our [0, 1] action units to SB3's internal [-1, 1] (x 2)."""
     import torch
 
@@ -77,8 +77,8 @@ def bench_learners(steps: int = 5000, eval_episodes: int = 32, seed: int = 0) ->
     hyperparameters and sample budget, one update per step; final reward on held-out patients."""
     import torch
 
-    from control.reference import episode_returns
-    from control.td3 import TD3Config, train
+    from control.interview.reference import episode_returns
+    from control.learners.td3 import TD3Config, train
 
     torch.set_num_threads(1)
     config = TD3Config()
@@ -104,7 +104,7 @@ def bench_learners(steps: int = 5000, eval_episodes: int = 32, seed: int = 0) ->
 
 def bench_session(seed: int = 0, policy: str = "reference") -> dict:
     """Time of one closed-loop 25-item interview on the twin, no rendering."""
-    from control.session import policy_from
+    from control.closed_loop.session import policy_from
 
     session = policy_from(policy).session(seed=seed)
     result = session.run()

@@ -21,8 +21,8 @@ import numpy as np
 from gymnasium import spaces
 
 from control import ENV_ID
-from control.batched import InterviewCore, check_hardware_weight, crisis_sentence
-from control.problem import (
+from control.interview.batched import InterviewCore, check_hardware_weight, crisis_sentence
+from control.interview.problem import (
     AFFECT_NOISE_SD,
     AFFECT_RANGE,
     GAZE_NOISE_SD,
@@ -43,7 +43,7 @@ from control.problem import (
     item_metrics,
     screening,
 )
-from control.spaces import FEATURE_NAMES, METRIC_NAMES, MODALITIES, observation_space  # noqa: F401
+from control.interview.spaces import FEATURE_NAMES, METRIC_NAMES, MODALITIES, observation_space  # noqa: F401
 from dialogue.cohort import Cohort
 from dialogue.instruments import PCLC, PCLC_CUTPOINT, PHQ8, PHQ8_CUTPOINT, Item
 from dialogue.interpreter import interpret
@@ -61,12 +61,12 @@ from dialogue.turns import (
 ENGINES = ("fast", "text")
 
 
-# What the metrics read from one exchange (control.problem.item_metrics).
+# What the metrics read from one exchange (control.interview.problem.item_metrics).
 ITEM_KEYS = ("natural", "duration", "wasted", "gap", "onset", "overlap", "cut", "good", "bc", "level")
 
 
 def _nested_screening(raw: dict, row: int) -> dict:
-    """``control.problem.screening``'s arrays, one row, as {instrument: {field: value}}."""
+    """``control.interview.problem.screening``'s arrays, one row, as {instrument: {field: value}}."""
     cuts = {"phq8": PHQ8_CUTPOINT, "pclc": PCLC_CUTPOINT}
     return {name: {"map_total": int(raw[f"{name}_map_total"][row]), "true_total": int(raw[f"{name}_true_total"][row]),
                    "error": int(raw[f"{name}_error"][row]), "cutpoint": cut,
@@ -144,15 +144,15 @@ class AmecaInterviewEnv(gym.Env):
         the truth, and whether each form is ``complete``.
 
     Engines
-        ``engine="fast"`` (default): a batch of one of ``control.batched.InterviewCore``, the
+        ``engine="fast"`` (default): a batch of one of ``control.interview.batched.InterviewCore``, the
         numpy implementation of the same patient, turn and metric rules whose words come from
-        the answer bank (``control.answer_bank``); it equals sub-environment i of a
+        the answer bank (``control.interview.answer_bank``); it equals sub-environment i of a
         ``BatchedInterviewEnv`` reset with the same seed, number for number. ``engine="text"``:
         the words pipeline described here, composing every answer (``PatientAgent``) and
         reading it (``interpret``); the two agree on average (``tests/control/test_batched.py``).
 
     Arguments
-        observation: "vector" (default, the 20-D layout above) or "dict" (``control.spaces``:
+        observation: "vector" (default, the 20-D layout above) or "dict" (``control.interview.spaces``:
             the vector plus speech / face / pose windows and κ; fast engine only).
         split: "train" (default) or "heldout": which cohort patients are sampled.
         preference: "dirichlet" (default, w ~ Dirichlet(1) each episode), "fixed" (uniform
@@ -288,7 +288,7 @@ class AmecaInterviewEnv(gym.Env):
             info["screening"] = self._screening()
         return obs, reward, terminated, False, info
 
-    # -- the fast engine: a batch of one (control.batched) --------------------------------------
+    # -- the fast engine: a batch of one (control.interview.batched) --------------------------------------
 
     def _reset_fast(self, seed, options: dict):
         core = self._core
@@ -399,7 +399,7 @@ class AmecaInterviewEnv(gym.Env):
 def register() -> None:
     """Register ``AmecaInterview-v0`` once (importing ``control`` does it)."""
     if ENV_ID not in gym.envs.registry:
-        gym.register(id=ENV_ID, entry_point="control.env:AmecaInterviewEnv", max_episode_steps=None)
+        gym.register(id=ENV_ID, entry_point="control.interview.env:AmecaInterviewEnv", max_episode_steps=None)
 
 
 register()

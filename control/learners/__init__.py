@@ -1,0 +1,2 @@
+"""TD3, PPO and CEM, the fusion encoder, replay, checkpoints, counterfactuals, the turn manager and
+policy loading."""

@@ -1,0 +1,87 @@
+"""What the learners share: observation-space shapes and checks, action bounds, checkpoint and
+environment compatibility checks, and loading any saved learner by its format."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+from control.interview.spaces import DICT_SHAPES, VECTOR_DIM
+
+ALGOS = ("td3", "ppo", "cem")
+
+
+
+def space_shapes(observation_space: gym.Space) -> dict[str, tuple[int, ...]]:
+    """``{part: shape}`` of a single-env observation space: ``{"vector": (20,)}`` for a Box."""
+    if isinstance(observation_space, gym.spaces.Dict):
+        return {k: tuple(s.shape) for k, s in observation_space.spaces.items()}
+    if isinstance(observation_space, gym.spaces.Box):
+        return {"vector": tuple(observation_space.shape)}
+    raise ValueError(f"observation space must be a Box or a Dict, got {type(observation_space).__name__}")
+
+
+def check_space(shapes: dict[str, tuple[int, ...]], observation: str) -> None:
+    """Refuses an observation space that is not ``observation``'s layout (a Dict may feed "vector")."""
+    expected = {"vector": (VECTOR_DIM,)} if observation == "vector" else DICT_SHAPES
+    if observation == "vector" and set(shapes) == set(DICT_SHAPES):
+        expected = DICT_SHAPES
+    if shapes != dict(expected):
+        raise ValueError(f"observation space has parts {shapes}, expected the {observation!r} layout {dict(expected)}")
+
+
+def space_from_shapes(shapes: dict[str, tuple[int, ...]]) -> gym.Space:
+    boxes = {k: gym.spaces.Box(0.0, 1.0, shape=tuple(s), dtype=np.float32) for k, s in shapes.items()}
+    return boxes["vector"] if set(boxes) == {"vector"} else gym.spaces.Dict(boxes)
+
+
+def check_bounds(action_low, action_high) -> tuple[np.ndarray, np.ndarray]:
+    low = np.asarray(action_low, np.float32).reshape(-1)
+    high = np.asarray(action_high, np.float32).reshape(-1)
+    if low.shape != high.shape or not np.all(high > low):
+        raise ValueError(f"action bounds must have equal shapes and high > low, got {action_low}, {action_high}")
+    return low, high
+
+
+def check_saved(path, state: dict, observation_space, action_low, action_high) -> None:
+    """Refuses a checkpoint made for another observation layout or other action bounds."""
+    saved = {k: tuple(v) for k, v in state["observation_shapes"].items()}
+    if observation_space is not None and space_shapes(observation_space) != saved:
+        raise ValueError(f"{path} was made for observation shapes {saved}, expected {space_shapes(observation_space)}")
+    for name, expected in (("action_low", action_low), ("action_high", action_high)):
+        if expected is None:
+            continue
+        expected = np.asarray(expected, np.float32).reshape(-1)
+        if expected.shape != np.shape(state[name]) or not np.allclose(expected, state[name]):
+            raise ValueError(f"{path} was made for {name} {state[name]}, expected {expected.tolist()}")
+
+
+def check_env(env, action_low: np.ndarray, action_high: np.ndarray) -> None:
+    space = env.single_action_space
+    if not isinstance(space, gym.spaces.Box) or space.shape != action_low.shape \
+            or not (np.allclose(space.low, action_low) and np.allclose(space.high, action_high)):
+        raise ValueError(f"env's action space {space} does not match the learner's bounds "
+                         f"{action_low.tolist()}..{action_high.tolist()}")
+
+
+def load_learner(path: str | Path, algo: str | None = None):
+    """A saved learner of any of the three algorithms (ValueError naming the problem)."""
+    import importlib
+
+    import torch
+
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except FileNotFoundError:
+        raise ValueError(f"checkpoint {path} does not exist") from None
+    except Exception as error:
+        raise ValueError(f"{path} is not a readable checkpoint ({type(error).__name__})") from None
+    fmt = state.get("format", "") if isinstance(state, dict) else ""
+    found = next((a for a in ALGOS if fmt == f"ameca-sim/{a}/1"), None)
+    if found is None:
+        raise ValueError(f"{path} is not an ameca-sim learner checkpoint (format {fmt!r})")
+    if algo is not None and found != algo:
+        raise ValueError(f"{path} is a {found} checkpoint, expected {algo}")
+    return getattr(importlib.import_module(f"control.learners.{found}"), found.upper()).load(path)
