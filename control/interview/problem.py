@@ -123,7 +123,7 @@ def screening(map_index, asked, phq8_true, pclc_true) -> dict:
     out = {}
     for name, true, cut, complete in (("phq8", phq8_true, PHQ8_CUTPOINT, asked >= n_phq),
                                       ("pclc", pclc_true, PCLC_CUTPOINT, asked >= N_STEPS)):
-        total, true = totals[name], np.asarray(true)
+        total, true = totals[name], np.array(true)  # a copy: the caller's table is refilled at autoreset
         out.update({f"{name}_map_total": total, f"{name}_true_total": true, f"{name}_error": total - true,
                     f"{name}_positive": total >= cut, f"{name}_true_positive": true >= cut,
                     f"{name}_correct": (total >= cut) == (true >= cut), f"{name}_complete": complete})

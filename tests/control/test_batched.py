@@ -43,6 +43,9 @@ def test_batched_matches_single_environments_episode_after_episode(observation):
             if term:
                 assert info["screening"]["phq8"]["map_total"] == info_b["phq8_map_total"][i]
                 assert info["screening"]["pclc"]["correct"] == info_b["pclc_correct"][i]
+                for name in ("phq8", "pclc"):  # the finished episode's truth, not the next patient's
+                    assert info["screening"][name]["true_total"] == info_b[f"{name}_true_total"][i]
+                    assert info["screening"][name]["correct"] == info_b[f"{name}_correct"][i]
                 final = info_b["final_obs"]
                 np.testing.assert_array_equal(vector_part(o), vector_part(final)[i])
                 o, _ = env.reset()

@@ -95,7 +95,7 @@ def test_one_hundred_sessions_speak_only_vetted_prompts_and_log_every_decision()
 
 def test_the_environment_ends_the_episode_at_the_crisis_item_in_batch_and_alone():
     env = BatchedInterviewEnv(384)
-    env.reset(seed=5)
+    _, start = env.reset(seed=5)
     action = np.tile([12.0, 3.5, 0.6, 0.4, 1.0], (384, 1))
     ended_at = {}
     for t in range(25):
@@ -105,6 +105,12 @@ def test_the_environment_ends_the_episode_at_the_crisis_item_in_batch_and_alone(
             assert terminated[i] and not info["clarification"][i] and not info["pclc_complete"][i]
         assert not np.any(terminated & ~info["crisis"]) or t == 24
     assert ended_at, "no crisis in 384 episodes: pick another seed"
+    # At the last item only the interviews still running end (the crisis rows restarted earlier):
+    # their screening is against their own patients' truth, not the restarted rows' next patients.
+    full = np.setdiff1d(np.arange(384), list(ended_at))
+    truth = np.array([COHORT.patients[k].phq8_total for k in start["patient_index"]])
+    np.testing.assert_array_equal(info["phq8_true_total"][full], truth[full])
+    assert info["pclc_complete"][full].all()
     assert all(CRISIS_ITEM_MASK[t] for t in ended_at.values())
     for i, t in list(ended_at.items())[:3]:  # sub-env i is the single env seeded seed + i
         single = AmecaInterviewEnv()
