@@ -399,7 +399,7 @@ def robustness(study_dir: str | Path, out: str | Path | None = None, episodes: i
             log(f"robustness: {run_dir.name} evaluated")
     conditions = [f"dropout {p:g}" for p in ROBUST_DROPOUT] + ["held-out"]
     rows = [[g, str(len(r[conditions[0]]))] + [_fmt(*mean_ci(r[c])) for c in conditions] for g, r in results.items()]
-    returns = Table(f"Evaluation return (25 steps) under sensor dropout and on held-out patients, {episodes} episodes "
+    returns = Table(f"Evaluation return (one interview) under sensor dropout and on held-out patients, {episodes} episodes "
                     "per run, mean ± 95 % CI across seeds", ["Method", "Seeds"] + conditions, rows)
     cuts = [f"PHQ-8 ≥ {c}" for c in ROBUST_PHQ8_CUTS] + [f"PCL-C ≥ {c}" for c in ROBUST_PCLC_CUTS]
     rows = [[g, str(len(r[cuts[0]]))] + [_fmt(*mean_ci(r[c]), digits=3) for c in cuts] for g, r in results.items()]
