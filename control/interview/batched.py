@@ -176,9 +176,6 @@ def _poisson_cdf(lam: np.ndarray, kmax: int) -> np.ndarray:
     return np.cumsum(np.exp(log_pmf), axis=1)
 
 
-def _unit(x, lo, hi):
-    return np.clip((x - lo) / (hi - lo), 0.0, 1.0)
-
 
 _CRISIS_CAUGHT: np.ndarray | None = None
 
@@ -298,9 +295,10 @@ class InterviewCore:
         self.posteriors[rows] = 0.0
         self.episode_return[rows] = 0.0
         o = self.O[rows, 0]
-        self.last_pause[rows] = np.exp(np.log(np.maximum(self.P["pause_s"][rows], 1e-3)) + 0.2 * o[:, O_G_PAUSE])
-        heard = {"onset": self.P["onset_mean"][rows] * np.exp(0.2 * o[:, O_G_ONSET]),
-                 "pause": self.last_pause[rows], "rate": self.P["rate"][rows] * np.exp(0.08 * o[:, O_G_RATE]),
+        sd, rate_sd = pr.GREETING_TIMING_SD, pr.GREETING_RATE_SD
+        self.last_pause[rows] = np.exp(np.log(np.maximum(self.P["pause_s"][rows], 1e-3)) + sd * o[:, O_G_PAUSE])
+        heard = {"onset": self.P["onset_mean"][rows] * np.exp(sd * o[:, O_G_ONSET]),
+                 "pause": self.last_pause[rows], "rate": self.P["rate"][rows] * np.exp(rate_sd * o[:, O_G_RATE]),
                  "confidence": np.zeros(m), "speech": None}
         obs, kappa = self._observe(heard, rows)
         return obs, {"patient_index": patient.copy(), "kappa": kappa, "w": w.copy()}
@@ -511,15 +509,9 @@ class InterviewCore:
         self.last_pause[rows] = np.where(np.isnan(heard["pause"]), self.last_pause[rows], heard["pause"])
         last_pause = self.last_pause[rows]
         rate = np.where(np.isnan(heard["rate"]), P["rate"], heard["rate"])
-        affect = P["au12"] - P["au04"] + pm.RAPPORT_SMILE_GAIN * shift + pr.AFFECT_NOISE_SD * o[:, O_AFFECT]
-        gaze = P["gaze"] - pm.RAPPORT_GAZE_GAIN * shift + pr.GAZE_NOISE_SD * o[:, O_GAZE]
-        head = np.maximum(P["head"], 1e-6) * np.exp(pr.LOG_NOISE_SD * o[:, O_HEAD])
-        pitch = P["pitch_var"] * np.exp(pr.LOG_NOISE_SD * o[:, O_PITCH])
-        proxy = rapport + pr.RAPPORT_PROXY_SD * o[:, O_PROXY]
-        x = np.stack([_unit(heard["onset"], 0.0, pr.ONSET_MAX_S), _unit(last_pause, 0.0, pr.PAUSE_MAX_S),
-                      _unit(rate, *pr.RATE_RANGE_SPS), _unit(affect, *pr.AFFECT_RANGE), _unit(gaze, 0.0, 1.0),
-                      _unit(np.log10(head), *pr.LOG10_HEAD_RANGE), _unit(pitch, 0.0, pr.PITCH_VAR_MAX_ST), np.clip(heard["confidence"], 0.0, 1.0), _unit(proxy, 0.0, 1.0),
-                      t / N_STEPS], axis=1)
+        x, gaze, head = pr.turn_features(heard["onset"], last_pause, rate, heard["confidence"], t / N_STEPS,
+                                         P["au12"] - P["au04"], shift, P["gaze"], P["head"], P["pitch_var"], rapport,
+                                         o[:, [O_AFFECT, O_GAZE, O_HEAD, O_PITCH, O_PROXY]])
         if not self.prosody:
             x[:, 6] = 0.0  # pitch variability is prosody
         dropped = self.D[rows, t] < self.p_episode

@@ -23,18 +23,10 @@ from gymnasium import spaces
 from control import ENV_ID
 from control.interview.batched import InterviewCore, check_hardware_weight, crisis_sentence
 from control.interview.problem import (
-    AFFECT_NOISE_SD,
-    AFFECT_RANGE,
-    GAZE_NOISE_SD,
+    GREETING_RATE_SD,
+    GREETING_TIMING_SD,
     ITEMS,
-    LOG10_HEAD_RANGE,
-    LOG_NOISE_SD,
     N_STEPS,
-    ONSET_MAX_S,
-    PAUSE_MAX_S,
-    PITCH_VAR_MAX_ST,
-    RAPPORT_PROXY_SD,
-    RATE_RANGE_SPS,
     check_p,
     check_preference,
     check_split,
@@ -42,12 +34,13 @@ from control.interview.problem import (
     default_cohort,
     item_metrics,
     screening,
+    turn_features,
 )
 from control.interview.spaces import FEATURE_NAMES, METRIC_NAMES, MODALITIES, observation_space  # noqa: F401
 from dialogue.cohort import Cohort
 from dialogue.instruments import PCLC, PCLC_CUTPOINT, PHQ8, PHQ8_CUTPOINT, Item
 from dialogue.interpreter import interpret
-from dialogue.patient import RAPPORT_GAZE_GAIN, RAPPORT_SMILE_GAIN, Answer, PatientAgent, count_syllables
+from dialogue.patient import Answer, PatientAgent, count_syllables
 from dialogue.protocol import CLARIFY_S, needs_clarification
 from dialogue.safety import detect_crisis
 from dialogue.turns import (
@@ -74,9 +67,6 @@ def _nested_screening(raw: dict, row: int) -> dict:
                    "correct": bool(raw[f"{name}_correct"][row]), "complete": bool(raw[f"{name}_complete"][row])}
             for name, cut in cuts.items()}
 
-
-def _unit(x: float, lo: float, hi: float) -> float:
-    return min(1.0, max(0.0, (float(x) - lo) / (hi - lo)))
 
 
 @lru_cache(maxsize=1 << 16)
@@ -232,10 +222,10 @@ class AmecaInterviewEnv(gym.Env):
         self._posteriors: list[np.ndarray] = []
         prof = self.patient.profile
         rng = self._obs_rng
-        pauses = rng.lognormal(math.log(max(prof.pause_s, 1e-3)), 0.2)
+        pauses = rng.lognormal(math.log(max(prof.pause_s, 1e-3)), GREETING_TIMING_SD)
         self._last_pause = float(pauses)
-        greeting = {"onset": prof.onset_latency_s * rng.lognormal(0.0, 0.2), "pause": self._last_pause,
-                    "rate": prof.speech_rate_sps * rng.lognormal(0.0, 0.08), "confidence": 0.0}
+        greeting = {"onset": prof.onset_latency_s * rng.lognormal(0.0, GREETING_TIMING_SD), "pause": self._last_pause,
+                    "rate": prof.speech_rate_sps * rng.lognormal(0.0, GREETING_RATE_SD), "confidence": 0.0}
         obs, kappa = self._observe(greeting)
         return obs, {"patient_id": self.patient.id, "kappa": kappa, "w": self.w.copy()}
 
@@ -367,16 +357,11 @@ class AmecaInterviewEnv(gym.Env):
         if heard["pause"] is not None:
             self._last_pause = heard["pause"]
         rate = heard["rate"] if heard["rate"] is not None else prof.speech_rate_sps
-        affect = prof.au_mean["AU12"] - prof.au_mean["AU04"] + RAPPORT_SMILE_GAIN * shift \
-            + rng.normal(0.0, AFFECT_NOISE_SD)
-        gaze = prof.gaze_aversion - RAPPORT_GAZE_GAIN * shift + rng.normal(0.0, GAZE_NOISE_SD)
-        head = max(prof.head_motion_energy, 1e-6) * rng.lognormal(0.0, LOG_NOISE_SD)
-        pitch = prof.pitch_variability_st * rng.lognormal(0.0, LOG_NOISE_SD)
-        proxy = agent.rapport + rng.normal(0.0, RAPPORT_PROXY_SD)
-        x = np.array([_unit(heard["onset"], 0.0, ONSET_MAX_S), _unit(self._last_pause, 0.0, PAUSE_MAX_S),
-                      _unit(rate, *RATE_RANGE_SPS), _unit(affect, *AFFECT_RANGE), _unit(gaze, 0.0, 1.0),
-                      _unit(math.log10(head), *LOG10_HEAD_RANGE), _unit(pitch, 0.0, PITCH_VAR_MAX_ST),
-                      float(np.clip(heard["confidence"], 0.0, 1.0)), _unit(proxy, 0.0, 1.0), self.t / N_STEPS])
+        x, _, _ = turn_features(heard["onset"], self._last_pause, rate, heard["confidence"], self.t / N_STEPS,
+                                prof.au_mean["AU12"] - prof.au_mean["AU04"], shift, prof.gaze_aversion,
+                                prof.head_motion_energy, prof.pitch_variability_st, np.array([agent.rapport]),
+                                rng.standard_normal((1, 5)))
+        x = x[0]
         drops = self._drop_rng.random(len(MODALITIES)) < self._p_drop
         kappa = {}
         for dropped, (name, index) in zip(drops, MODALITIES.items()):

@@ -128,3 +128,35 @@ def screening(map_index, asked, phq8_true, pclc_true) -> dict:
                     f"{name}_positive": total >= cut, f"{name}_true_positive": true >= cut,
                     f"{name}_correct": (total >= cut) == (true >= cut), f"{name}_complete": complete})
     return out
+
+
+# The greeting exchange before the first item: its onset latency and pause vary around the
+# patient's profile with this lognormal sigma, its speech rate with GREETING_RATE_SD.
+GREETING_TIMING_SD, GREETING_RATE_SD = 0.2, 0.08
+
+
+def _unit(x, lo, hi):
+    return np.clip((np.asarray(x, float) - lo) / (hi - lo), 0.0, 1.0)
+
+
+def turn_features(onset_s, last_pause_s, rate_sps, confidence, progress, smile_minus_brow, rapport_shift,
+                  gaze_share, head_energy, pitch_variability_st, rapport, z):
+    """The 10 turn features ``x_t`` (``spaces.FEATURE_NAMES``), rows over patients, each mapped onto
+    [0, 1]: what a perception stack reads after a turn from the patient's profile (AU12 - AU04,
+    gaze-aversion share, head-motion energy, pitch variability), moved by rapport and perturbed by
+    the standard normals ``z`` (n, 5: affect, gaze, head, pitch, rapport proxy). Returns
+    (x (n, 10), the perceived gaze share, the perceived head energy)."""
+    from dialogue.patient import RAPPORT_GAZE_GAIN, RAPPORT_SMILE_GAIN
+
+    z = np.asarray(z, float)
+    affect = smile_minus_brow + RAPPORT_SMILE_GAIN * rapport_shift + AFFECT_NOISE_SD * z[:, 0]
+    gaze = gaze_share - RAPPORT_GAZE_GAIN * rapport_shift + GAZE_NOISE_SD * z[:, 1]
+    head = np.maximum(head_energy, 1e-6) * np.exp(LOG_NOISE_SD * z[:, 2])
+    pitch = pitch_variability_st * np.exp(LOG_NOISE_SD * z[:, 3])
+    proxy = rapport + RAPPORT_PROXY_SD * z[:, 4]
+    columns = (_unit(onset_s, 0.0, ONSET_MAX_S), _unit(last_pause_s, 0.0, PAUSE_MAX_S),
+               _unit(rate_sps, *RATE_RANGE_SPS), _unit(affect, *AFFECT_RANGE), _unit(gaze, 0.0, 1.0),
+               _unit(np.log10(head), *LOG10_HEAD_RANGE), _unit(pitch, 0.0, PITCH_VAR_MAX_ST),
+               np.clip(np.asarray(confidence, float), 0.0, 1.0), _unit(proxy, 0.0, 1.0), np.asarray(progress, float))
+    x = np.stack(np.broadcast_arrays(*columns), axis=1)
+    return x, gaze, head
