@@ -38,8 +38,7 @@ from control.learners.checkpoint import (
     saved_config,
     set_rng_state,
 )
-from control.learners.fusion import is_single, obs_to_tensors, vector_and_kappa
-from control.learners.ppo import (
+from control.learners.common import (
     check_bounds,
     check_env,
     check_saved,
@@ -47,6 +46,7 @@ from control.learners.ppo import (
     space_from_shapes,
     space_shapes,
 )
+from control.learners.fusion import is_single, obs_to_tensors, vector_and_kappa
 
 CHECKPOINT_FORMAT = "ameca-sim/cem/1"
 INPUTS = VECTOR_DIM + len(MODALITIES)  # [vector ‖ κ]
