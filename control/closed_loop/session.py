@@ -287,6 +287,7 @@ class Session:
         self._deescalation = None
         return line_s
 
+
 class Controller(NamedTuple):
     """What drives a session: the policy, its uncertainty (for the turn manager's backchannels),
     the observation layout it reads and the turn manager it was trained behind (None: none)."""
