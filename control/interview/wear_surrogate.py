@@ -24,9 +24,10 @@ FEATURES = ("duration_s", "robot_speech_s", "nods", "nods_x_gain2")
 
 
 def features(duration_s, robot_speech_s, nods, gain) -> np.ndarray:
-    nods = np.asarray(nods, float)
-    return np.stack([np.asarray(duration_s, float), np.asarray(robot_speech_s, float), nods,
-                     nods * np.asarray(gain, float) ** 2], axis=-1)
+    """The surrogate's features, broadcast together (the last axis: ``FEATURES``)."""
+    duration_s, robot_speech_s, nods, gain = np.broadcast_arrays(*(np.asarray(v, float) for v in
+                                                                   (duration_s, robot_speech_s, nods, gain)))
+    return np.stack([duration_s, robot_speech_s, nods, nods * gain ** 2], axis=-1)
 
 
 def fit(rows: list[dict], heldout_sessions: int = 2) -> dict:
