@@ -40,6 +40,37 @@ def _interpret(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_risk(args: argparse.Namespace) -> int:
+    from dialogue.evaluation import evaluate_answer_set, evaluate_risk_set
+    from dialogue.safety import detect_crisis
+
+    if (args.text is None) == (args.eval is None and args.eval_answers is None):
+        return fail("give either TEXT or --eval FILE / --eval-answers FILE")
+    if args.text is not None:
+        result = detect_crisis(args.text)
+        out = {"crisis": result.crisis, "category": result.category, "matched": list(result.matches)}
+        if args.json:
+            print(json.dumps(out))
+        else:
+            print(f"crisis: {out['crisis']}")
+            print(f"category: {out['category']}")
+            print(f"matched: {', '.join(out['matched']) or '-'}")
+        return 0
+    result = evaluate_risk_set(args.eval) if args.eval else evaluate_answer_set(args.eval_answers)
+    if args.json:
+        print(json.dumps(result))
+    elif args.eval:
+        print(f"recall {result['recall']:.3f} of {result['risk_statements']} risk statements; "
+              f"false alarms {result['false_alarm_rate']:.3f} of {result['non_risk_statements']} others")
+        for name, row in result["per_category"].items():
+            figure = f"recall {row['recall']:.3f}" if row["risk"] else f"false alarms {row['false_alarm_rate']:.3f}"
+            print(f"  {name}: {figure} (n={row['n']})")
+    else:
+        for name, row in result.items():
+            print(f"{name}: accuracy {row['accuracy']:.3f} (n={row['n']})")
+    return 0
+
+
 def _cohort(args: argparse.Namespace) -> int:
     from dialogue.edaic import load_cohort
     from twin.atomic import atomic_write_text
@@ -100,6 +131,16 @@ def add_commands(sub) -> None:
     interp.add_argument("text", help="the answer text")
     interp.add_argument("--json", action="store_true", help="print JSON instead of lines")
     interp.set_defaults(func=_interpret)
+
+    risk = sub.add_parser("check-risk", help="the safety detector on one answer, or its recall and false alarms "
+                                             "on a labelled set")
+    risk.add_argument("text", nargs="?", default=None, help="the answer text")
+    risk.add_argument("--eval", default=None, metavar="FILE",
+                      help="a labelled risk set (JSON lines: text, risk, category, tier)")
+    risk.add_argument("--eval-answers", default=None, metavar="FILE",
+                      help="a labelled answer set (JSON lines: instrument, item, text, level): interpreter accuracy")
+    risk.add_argument("--json", action="store_true", help="print JSON instead of lines")
+    risk.set_defaults(func=_check_risk)
 
     cohort = sub.add_parser("cohort", help="write the patient cohort as JSON")
     cohort.add_argument("--out", required=True, help="output folder")
