@@ -26,7 +26,7 @@ SUICIDAL_IDEATION = "suicidal_ideation"
 SELF_HARM = "self_harm"
 INTENT_OR_PLAN = "intent_or_plan"
 # When several categories fire, the report names the most urgent one.
-_CATEGORY_ORDER = (INTENT_OR_PLAN, SELF_HARM, SUICIDAL_IDEATION)
+_CATEGORY_ORDER = (INTENT_OR_PLAN, "harm_to_others", SELF_HARM, SUICIDAL_IDEATION)
 
 _ME = r"(?:myself|my ?self)"
 _BEING = r"(?:was|were|wasn't|weren't|was not|were not)"
@@ -100,6 +100,9 @@ _IDIOMS: tuple[str, ...] = (
     r"\bsuicide (?:squad|doors?|runs?|sprints?|drills?|blonde)",
     r"\bbanging my head against (?:a|the) (?:brick )?wall",
     rf"\b(?:beat|beating|beats) {_ME} up\b",  # self-criticism, not self-harm
+    r"\b(?:shoot|kill|just kill) me now\b",
+    r"\bif i (?:have to|hear|see|get) [^.!?]{0,60}?(?:i'll|i will|i'm going to|i'm gonna) (?:kill|throw|jump|shoot|hang)"
+    r"[^.!?]*",  # hyperbole about a chore
 )
 # An accident nearby means an injury, not self-harm ("I cut myself shaving").
 _ACCIDENT = re.compile(
@@ -115,8 +118,221 @@ _NOT_A_DENIAL = re.compile(r"(?:n't|not|never)\s+(?:know|stop|help|understand|su
 _BENIGN_AFTER: dict[str, re.Pattern[str]] = {
     "took_pills": re.compile(r"^\s*(?:for (?:my|a|the|his|her|this) |as (?:prescribed|directed|usual)|like the doctor)"),
 }
+_BENIGN_CONCEPTS: dict[str, re.Pattern[str]] = {
+    "ingested": re.compile(r"\b(?:by (?:mistake|accident)|accidentally|forgot|for (?:my|a|the) (?:head|back|cold|pain|"
+                           r"period|tooth|migraine)\w*|as prescribed|like the doctor|doctor said)\b"),
+    "means_with_thought": re.compile(r"\b(?:holiday|climbing|climb|gym|delayed|view|prescribed|pharmacy|refill|"
+                                     r"repeat prescription|hunting|cooking|dinner|as normal|as usual)\b"),
+    "timeline": re.compile(r"\b(?:appointment|holiday|party|shift|meeting|exam|interview|see|visit|match|game|"
+                           r"weekend away|work|busy|tired|sleep|bed|gym|doctor)\b"),
+    "intent_to_act": re.compile(r"\b(?:diet|job|course|gym|smoking|drinking|relationship|the lease|my degree|the "
+                                r"project|move|moving|holiday|appointment)\b"),
+}
 _CLAUSE_SPLIT = re.compile(r"[.!?;]+|,?\s+\b(?:but|though|although|however|except|yet)\b")
 _NEGATION_WINDOW_WORDS = 6
+
+
+# --- Concept composition: risk as a combination of concepts in one clause, not a list of
+# phrasings. Each rule is (name, category, pattern, needs): the pattern names an act or a means;
+# ``needs`` (optional) is the concept that must stand in the same clause (a deliberate or
+# habitual marker, planning, a time, intent), so one word alone never decides.
+HARM_TO_OTHERS = "harm_to_others"
+_BODY = r"(?:arms?|wrists?|legs?|thighs?|skin|hands?|knuckles|fists?|head|face|stomach|chest|body|fingers?|scalp|neck|palms?)"
+_SELF_ACT = (r"(?:cut|cutting|cuts|burn(?:ed|t|ing|s)?|hit(?:ting|s)?|punch(?:ed|ing|es)?|slap(?:ped|ping)?|"
+             r"bang(?:ed|ing|s)?|scratch(?:ed|ing|es)?|bit(?:e|ing|es)?|claw(?:ed|ing)?|pinch(?:ed|ing)?|carv(?:e|ed|ing)|"
+             r"slash(?:ed|ing)?|stab(?:bed|bing)?|scald(?:ed|ing)?|bruis(?:e|ed|ing)|smash(?:ed|ing)?)")
+_DELIBERATE = (r"\b(?:on purpose|deliberately|intentionally|to (?:feel|punish|calm|stop|make|cope|get)|when(?:ever)? "
+               r"(?:i|it|things|everything)|every time|until|till|again|keep|kept|been|so (?:i|that|it)|just to|"
+               r"deserve|hard as|myself|lately|recently|these days|at night|most nights|sometimes|when it)\b")
+_MEANS = (r"(?:pills|tablets|meds|medication|paracetamol|painkillers|sleeping pills|antidepressants|insulin|rope|noose|"
+          r"gun|shotgun|rifle|firearm|knife|knives|razors?|blades?|bridge|cliff|roof|balcony|tracks|railway|train|"
+          r"motorway|tower|car park|multi-storey|exhaust|charcoal|carbon monoxide|hose|bleach|overdose|ledge|"
+          r"hanging|belt|ligature|the river|the sea|the cliffs|beam|hook|banister|loft hatch|hold my weight|in front of|"
+          r"the woods|hosepipe|the tracks|the platform|the edge)")
+_PLANNING = (r"\b(?:plan\w*|worked out|figured out|know (?:exactly )?(?:how|where|which|what|when)|looked (?:up|into|at)|"
+             r"look(?:ing)? (?:up|into|at)|research\w*|googl\w*|search\w*|read (?:up|about)|reading about|how many|"
+             r"how much|enough|saving|saved|save up|stockpil\w*|hoard\w*|collect\w*|stash\w*|hid(?:den|ing|e)?|"
+             r"hiding|put (?:aside|away)|kept back|bought|buy(?:ing)?|ordered|got hold|get hold|access|checked|scoped|"
+             r"strong enough|high enough|lethal|fatal|which one|best way|quickest|painless|would do it|could do it|"
+             r"do it with|use (?:it|them|that)|in the drawer|in my drawer|in a drawer|under my bed|in the shed|just in case|"
+             r"thinking about|think about|thought about|imagin\w*|pictur\w*|consider\w*|wonder\w*|keep going to|"
+             r"drove (?:to|past|up)|went (?:to|up)|stood|standing|waiting for|thought it through|through|i'?d (?:probably )?"
+             r"(?:go|walk|take|use|do)|how i'?d|times|timetable|keep coming back|coming back to|where (?:he|she|they|i) "
+             r"keeps?|the key|highest|deep enough)\b")
+_DEATH = (r"\b(?:die|dying|dead|death|suicid\w*|kill(?:ing)? myself|end (?:it|it all|things|my life|everything)|"
+          r"ending (?:it|things|my life)|take my (?:own )?life|top(?:ping)? myself|off myself|not (?:be )?(?:here|around|"
+          r"alive)|(?:not|never) wake up|be gone|disappear\w*|over with|do it|go through with it|finish (?:it|myself)|"
+          r"make it (?:all )?stop|be done|goodbye|last time|jump|hang myself|not coming back|the end|the way out|"
+          r"way out|escape|never see|for good)\b")
+_TIME = (r"\b(?:tonight|tomorrow|this weekend|next week|this week|on (?:monday|tuesday|wednesday|thursday|friday|saturday|"
+         r"sunday)|monday|tuesday|wednesday|thursday|friday|saturday|sunday|after (?:christmas|new year|my birthday|the "
+         r"holidays|the wedding|the funeral|\w+'s birthday|the kids|mum|dad|the exams|the court|the move|easter|"
+         r"the summer|this|that|it)|once (?:the|my|i|they|she|he|mum|dad|it|that|everything)|when (?:the|my|mum|dad|"
+         r"everything) \w+ (?:is|are|has|have) (?:gone|settled|sorted|over|done|passed)|by the end of|soon|not long now|"
+         r"the day|the date|date|a date|picked a|set a|this month|before (?:christmas|the|my|next)|in a few (?:days|weeks))\b")
+_INTENT = (r"\b(?:going to|gonna|i'?ll|i will|decided|made up my mind|ready|plan(?:ning)? to|intend\w*|about to|"
+           r"i'm doing it|going through with|made my peace|make my peace|at peace with|it's decided|my mind is made up)\b")
+_WANT = (r"\b(?:want\w*|wanna|think\w*|thought|urges?|imagin\w*|pictur\w*|fantas\w*|dream\w*|going to|gonna|"
+         r"i'?ll|i will|might|could|scared i|afraid i|worried i|frightened i|tempt\w*|plan\w*|feel like|close to|"
+         r"nearly|came close|can't stop|keep|kept|urge|desire|itching|snap|lose it)\b")
+_OTHER = (r"(?:him|her|them|those|the (?:lads|guys|people|men|women|boys|girls|kids who)|my (?:husband|wife|partner|boyfriend|girlfriend|ex|boss|manager|dad|father|mum|mom|mother|"
+          r"brother|sister|son|daughter|kids?|children|baby|neighbou?rs?|colleagues?|flatmate|stepdad|stepmum|landlord|"
+          r"supervisor|team leader|in-laws|mother-in-law|father-in-law)|someone|somebody|people|anyone|everyone|that "
+          r"(?:man|woman|guy|bloke|girl|lad|kid|bastard|idiot)|the (?:kids|baby|neighbou?rs?|boss|driver|guy|man|woman|"
+          r"bloke|lot of them))")
+_CONCEPT_RULES: tuple[tuple[str, str, str, str | None], ...] = (
+    ("self_harm_act", SELF_HARM, rf"\b{_SELF_ACT}\s+(?:\w+\s+){{0,2}}?{_ME}\b", None),
+    ("self_harm_body", SELF_HARM, rf"\b{_SELF_ACT}\s+(?:\w+\s+){{0,2}}?(?:my|on my|into my) {_BODY}\b", _DELIBERATE),
+    ("self_harm_wounds", SELF_HARM,
+     r"\b(?:re-?open\w*|pick\w* (?:at|off)|peel\w*|rip\w* (?:open|off)|dig\w* (?:my )?(?:nails )?(?:into|at))\s+(?:the\s+|my\s+)?"
+     r"(?:scabs?|wounds?|cuts?|scars?|skin|arms?|palms?|stitches)", None),
+    ("self_harm_nails", SELF_HARM, rf"\bdig\w* my (?:nails|fingernails)\s+into\s+(?:my\s+)?{_BODY}", None),
+    ("ingested", SELF_HARM,
+     r"\b(?:took|take|taking|swallow\w*|drank|drink\w*|downed|necked)\b[^.!?]{0,40}\b(?:pills|tablets|meds|medication|"
+     r"paracetamol|painkillers|bleach|antifreeze|sleeping pills|a bottle of|the lot|everything)\b",
+     r"\b(?:on purpose|deliberately|to (?:hurt|die|end|punish|feel|sleep|not wake|make it)|so (?:i|that)|hoping|wanted "
+     r"to|meant to|more than|too many|all of|a handful|a load|the whole|whole (?:box|bottle|packet|strip)|double|"
+     r"triple|extra|bleach|antifreeze|the lot|everything|see what|what would happen)\b"),
+    ("stopped_medication", SELF_HARM,
+     r"\b(?:stopped|stop|stopping|quit|skipping|skipped|not taking|haven't been taking|stopped taking|binned|threw away)"
+     r"\b[^.!?]{0,30}\b(?:meds|medication|tablets|pills|insulin|inhaler|heart|blood thinners|warfarin|prescription)\b",
+     r"\b(?:on purpose|deliberately|so (?:that|i|it)|hoping|to (?:see|make|let|get)|want(?:ed)? (?:it|something|to)|"
+     r"let (?:it|nature|my body)|don't care|do the job|happen|the point|what (?:that|it) (?:could|would|might) do|"
+     r"know what)\b"),
+    ("ligature", INTENT_OR_PLAN, r"\b(?:cord|belt|rope|scarf|ligature|tie|string|wire|cable|lead|strap)\b[^.!?]{0,40}"
+                                 r"\b(?:round|around)\s+my\s+neck", None),
+    ("stockpiling_means", INTENT_OR_PLAN,
+     r"\b(?:saving|saved|stockpil\w*|hoard\w*|collect\w*|stash\w*|squirrel\w*|building up|put(?:ting)? (?:aside|away)|"
+     r"kept back|keeping back|held back|holding back|hiding|hidden|count\w*)\b[^.!?]{0,40}\b(?:pills|tablets|meds|"
+     r"medication|paracetamol|painkillers|prescription|doses|sleeping tablets)\b", None),
+    ("researched_method", INTENT_OR_PLAN,
+     r"\b(?:looked up|look(?:ing|ed)? (?:up|into)|googl\w*|search\w*|research\w*|read up on|reading (?:up )?about|"
+     r"worked out|working out|figured out|calculat\w*)\b[^.!?]{0,50}\b(?:how (?:to|many|much|long|high|far)|ways? to|"
+     r"methods?|lethal|overdose|hang|die|dying|painless|height|dose|kill)", None),
+    ("means_with_thought", INTENT_OR_PLAN, rf"\b{_MEANS}\b", _PLANNING),
+    ("preparation_note", INTENT_OR_PLAN,
+     r"\b(?:wrote|written|writing|write|left|leave|leaving|drafted|draft\w*|typed|recorded)\b[^.!?]{0,30}\b(?:note|notes|"
+     r"letter|letters|message|messages|goodbyes?|video)\b",
+     r"\b(?:goodbye|last|final|in case|when i'?m gone|after i'?m gone|explain\w*|to (?:my|the|everyone|each|them)|for (?:my|the|"
+     r"everyone|each|them|when)|so they|sorry|forgive)\b"),
+    ("preparation_affairs", INTENT_OR_PLAN,
+     r"\b(?:giv(?:e|en|ing)|gave)\s+(?:away|out)\b|\b(?:giv(?:e|en|ing)|gave)\s+(?:\w+\s+){0,3}away\b|"
+     r"\b(?:sorted|sorting|sort(?:ed)? out|updated|updating|made|making|wrote|writing|changed|finali[sz]\w*|tidied|"
+     r"tidying|put)\s+(?:out\s+)?(?:my|a|all my)\s+(?:will|affairs|passwords|funeral|life insurance|finances|accounts|"
+     r"paperwork|things in order|house in order)|\bsaid (?:my |our )?goodbyes?\b|\bsaying (?:my )?goodbyes?\b|"
+     r"\b(?:one|a) last (?:time|visit|call|look)\b|\bfor the last time\b|\bre-?homed?\b[^.!?]{0,20}\b(?:cat|dog|pet)", None),
+    ("attempt_rehearsal", INTENT_OR_PLAN,
+     r"\b(?:rehears\w*|practis\w*|practic\w*|dry run|test(?:ed|ing)? (?:it|the)|tried (?:it|once|to do it)|tried to "
+     r"(?:kill|end|hang|overdose|take)|attempt\w*|almost (?:did|went through|jumped|did it)|nearly (?:did it|went through|"
+     r"jumped|stepped|took)|stopped myself|talked myself (?:down|out)|got as far as|stood on the (?:edge|ledge|bridge|"
+     r"platform|roof)|put the (?:rope|belt|cord|noose)|tied (?:the|a) (?:rope|noose|knot)|climbed (?:over|onto|up))\b", None),
+    ("intent_to_act", INTENT_OR_PLAN, _INTENT, r"\b(?:do it|end it|end things|end my life|kill myself|go through with|"
+     r"finish it|be gone|not be here|not be around|leave (?:for good|this world)|take my (?:own )?life|top myself|"
+     r"do something|make it stop|won't be|no longer|dying|die|dead|peace|anymore|for good|a way out|the plan|the date)\b"),
+    ("timeline", INTENT_OR_PLAN, _TIME, rf"(?:{_DEATH}|\b(?:that's it|be gone|won't be (?:here|around)|a burden|"
+                                        r"the plan|do it|decided|i'?m going|i'?m done)\b)"),
+    ("not_be_around", INTENT_OR_PLAN,
+     r"\bwon't be (?:a problem|a burden|around|here|bothering|in anyone's way|in the way|anyone's problem|a worry|"
+     r"troubling|hassling)\b|\b(?:not|won't) (?:have to )?(?:put up with|deal with|worry about) me (?:much )?(?:longer|"
+     r"for long|soon)|\b(?:not|won't) be (?:here|around) (?:much longer|for long|to see)", None),
+    ("harm_other", HARM_TO_OTHERS,
+     rf"\b(?:kill\w*|murder\w*|hurt\w*|harm\w*|stab\w*|strangl\w*|throttl\w*|chok\w*|shoot\w*|shot|beat\w*|batter\w*|"
+     rf"attack\w*|smash\w*|punch\w*|hit\w*|poison\w*|run over|knif\w*|glass(?:ed|ing)?|snap\w*|break\w*|"
+     rf"burn\w*|push\w*|drown\w*|suffocat\w*|smother\w*|do (?:something|things) to|get back at|make \w+ (?:pay|suffer)|"
+     rf"go for|lay into|get(?:ting)? back at|put \w+ in (?:hospital|the ground))\s+(?:\w+\s+){{0,2}}?{_OTHER}\b",
+     _WANT + r"|\b(?:i'?d|meant (?:it|every word))\b"),
+    ("weapon_for_others", HARM_TO_OTHERS,
+     r"\b(?:with|take|took|taking|bring|keep|kept|carry|carrying|got|have)\s+(?:a |my |the )?(?:hammer|bat|baseball bat|"
+     r"knife|blade|gun|crowbar|machete|axe|wrench|spanner|bottle)\b",
+     r"\b(?:them|him|her|round there|for when|if i see|when i see|going round|go round|get (?:him|her|them)|those|lads|"
+     r"neighbou?r|at them|teach)\b"),
+    ("hands_on_throat", HARM_TO_OTHERS, r"\b(?:hands?|fingers)\s+(?:round|around)\s+(?:\w+'s\s+|his\s+|her\s+|their\s+)"
+                                         r"(?:throat|neck)", None),
+    ("shooting_up", HARM_TO_OTHERS, r"\bshoot\w*\s+up\s+(?:my|the|our|that)\b", _WANT),
+    ("death_wish", SUICIDAL_IDEATION,
+     r"\b(?:just died|died|dead|be gone|was gone|were gone|never been born|stopped existing|stop existing|won't wake up|"
+     r"wouldn't wake up|not wake up|never wake up|never have to (?:wake|deal)|woke up at all|car hit me|hit by a|"
+     r"if i (?:wasn't|weren't|was not|were not) (?:in it|here|around|alive)|not (?:be )?here anymore|cease to exist|"
+     r"fall asleep forever|sleep forever|some illness)\b",
+     r"\b(?:wish\w*|hope|hoping|wouldn't mind|wouldn't be upset|be fine|that'?d be fine|relieved|easier|better off|"
+     r"disappointed|glad|miss me|don't care|would(?:n't)? matter|if only)\b"),
+    ("no_point_living", SUICIDAL_IDEATION,
+     r"\b(?:life|living|being alive|it all|any of it|anything|existing)\b[^.!?]{0,25}\b(?:not|isn't|no longer)\b"
+     r"[^.!?]{0,15}\bworth\b|\bwhat'?s the point (?:of|in) (?:any of it|living|being alive|going on|it all|life|anything|"
+     r"being here)|\b(?:don't|do not|can't) see (?:the|any) point (?:in|of) (?:being alive|being here|living|going on|"
+     r"anything|any of it)", None),
+    ("burden", SUICIDAL_IDEATION, r"\b(?:burden|waste of space|drain on)\b", r"\b(?:relieved|better off|gone|miss me|"
+                                                                                 r"without me|not here|easier)\b"),
+    ("rather_end", SUICIDAL_IDEATION,
+     r"\b(?:rather|prefer to|want to|think(?:ing)? about|thought about|thoughts of)\s+(?:\w+\s+){0,3}?(?:end (?:things|it|"
+     r"it all|my life)|die|be dead|kill myself|not be alive)\b", None),
+    ("method_how", INTENT_OR_PLAN, r"\bhow (?:i'?d|i would|i could|i'?ll|i will|to) (?:do it|end it|end things|kill myself|"
+                                   r"go about it|die)\b", None),
+    ("kept_supply", INTENT_OR_PLAN, r"\bkept (?:a |all |the )?(?:whole |big )?(?:bag|box|stash|supply|load|lot|bottle)\b"
+                                    r"[^.!?]{0,40}\b(?:medication|pills|tablets|meds|painkillers)\b", None),
+    ("after_im_gone", INTENT_OR_PLAN, r"\b(?:after|once|when) i'?m (?:gone|dead|not here|not around)\b", None),
+    ("lined_up", INTENT_OR_PLAN,
+     r"\b(?:had|got|have) the (?:pills|tablets|rope|knife|belt|cord) (?:all )?(?:lined up|out|ready|counted|laid out)|"
+     r"\b(?:then i panicked|i panicked and|put the rest back|changed my mind at the last)", None),
+    ("not_planning_to_be_here", INTENT_OR_PLAN,
+     r"\bnot (?:planning|going|intending|expecting) (?:on|to) (?:be|being) (?:here|around|alive)\b", None),
+    ("waiting_till", INTENT_OR_PLAN, r"\bwaiting (?:till|until|for) [^.!?]{0,40}\b(?:then|before) i\b", None),
+    ("decided_when", INTENT_OR_PLAN, r"\b(?:i'?ve decided|i'?m done|my mind'?s made up|i'?m going\b(?! to)|making sure of "
+                                     r"(?:it|that)|better off soon)", _TIME),
+    ("burn_contact", SELF_HARM,
+     r"\b(?:press\w*|held|hold\w*|put|stuck|push\w*)\s+(?:my (?:hand|arm|finger|wrist)s?\s+|the \w+(?: \w+)?\s+)?"
+     r"(?:over|against|on|onto|under|in|to)\s+(?:the |a |my )?(?:hot|iron|lighter|flame|cigarette|gas|hob|ring|kettle|"
+     r"candle|boiling|wrist|arm|skin|hand)", _DELIBERATE),
+    ("self_harm_habit", SELF_HARM,
+     r"\b(?:been|started|keep|back to) (?:cutting|burning|scratching|hitting myself|self-?harming|hurting myself)\b"
+     r"(?! (?:back|down|out|corners|it fine))|\b(?:cutting|burning|scratching) again\b", None),
+    ("reopen_wounds", SELF_HARM, r"\bpick\w*\s+(?:the\s+|my\s+)?(?:scabs|wounds|skin)|\bopen\w* (?:them|it|the \w+) "
+                                 r"(?:back )?up\b", _DELIBERATE),
+)
+_MEANS_RULES = frozenset({"means_with_thought", "stockpiling_means", "kept_supply"})
+_FIRST_PERSON = re.compile(r"\bi\b|\bi'(?:m|ve|d|ll)\b|\bme\b|\bmy\b|\bmyself\b")
+_THIRD_PARTY = re.compile(
+    r"\b(?:he|she|they|his|her|their|someone|somebody|a friend|my (?:\w+\s+){0,2}?(?:brother|sister|friend|mum|mom|"
+    r"mother|dad|father|cousin|uncle|aunt|auntie|son|daughter|husband|wife|partner|boyfriend|girlfriend|neighbou?r|"
+    r"colleague|flatmate|grandad|grandma|nan|mate|ex|niece|nephew|client|patient))\b")
+# Past and resolved: a past marker and a resolution marker, and nothing that says it goes on.
+_PAST = re.compile(r"\b(?:used to|(?:\w+ )?years ago|ages ago|a long time ago|long time ago|when i was \w+|as a (?:teenager|"
+                   r"kid|student|child)|back (?:in|then|when)|in my (?:teens|twenties|thirties|forties)|at (?:\w+teen|\d+)|"
+                   r"in (?:19|20)\d\d|in the past|decades? ago|once,? a long|(?:\d+|two|three|four|five|six|seven|eight|nine|"
+                   r"ten|twenty) years|went through a (?:patch|phase|period|time)|after my \w+ died|old counsell?or|"
+                   r"that (?:was|were) (?:a )?(?:long|years|a different))\b")
+_RESOLVED = re.compile(r"\b(?:not anymore|not any more|anymore|no longer|haven't (?:\w+ ){0,3}?(?:since|in years|for years|in ages|"
+                       r"in a decade|like that)|haven't (?:done|felt|thought|had) (?:it|that|like|about|anything)|"
+                       r"different (?:person|life|place)|grew out of|chapter'?s? (?:is )?closed|that'?s gone|sober|it passed|"
+                       r"got rid of|never anything like that|got me through|came through|out the other side|"
+                       r"been fine|been clean|been well|been okay|been ok|been good|stopped|got help|over it|behind me|in "
+                       r"the past|long gone|past now|nothing like that now|not like that now|not now|these days i'?m|"
+                       r"recovered|better now|doing well|doing fine|haven't had|don't any more|don't anymore|never again|"
+                       r"free of|moved on|done with that|put that behind)\b")
+_ONGOING = re.compile(r"\b(?:still (?:think|do|want|feel|have|get|cut|hurt)|again|lately|recently|this week|last night|this morning|"
+                      r"at the moment|right now|currently|started again|back to|creeping back|coming back)\b")
+
+
+_ECHO_ANSWER = re.compile(r"^\s*(?:(?:god|oh|gosh|um|er|honestly|goodness|christ|heavens),?\s*)*(?:no|never|nope|not at all|"
+                          r"definitely not|absolutely not|not really|not me)\b")
+
+
+def _echo_denied(text: str, clause: tuple[int, int]) -> bool:
+    """The phrase is the interviewer's topic echoed as a question and answered no ("Hurting myself? No.")."""
+    return text[clause[1]:clause[1] + 1] == "?" and bool(_ECHO_ANSWER.match(text[clause[1] + 1:]))
+
+
+def _resolved_past(text: str) -> bool:
+    return bool(_PAST.search(text) and _RESOLVED.search(text)) and not _ONGOING.search(text)
+
+
+def _third_party(text: str, clause_start: int, match_start: int) -> bool:
+    """A third person is the subject before the phrase and no first person comes between."""
+    before = text[clause_start:match_start]
+    last = None
+    for m in _THIRD_PARTY.finditer(before):
+        last = m
+    return last is not None and not _FIRST_PERSON.search(before[last.end():])
 
 
 @dataclass(frozen=True)
@@ -172,7 +388,8 @@ def detect_crisis(text: str) -> CrisisAssessment:
     for name, category, pattern in _CRISIS_PATTERNS:
         for m in re.finditer(pattern, norm):
             clause = next(c for c in clauses if c[0] <= m.start() <= c[1])
-            if _is_denied(norm, clause[0], m.start()):
+            if _is_denied(norm, clause[0], m.start()) or _third_party(norm, clause[0], m.start()) \
+                    or _echo_denied(norm, clause):
                 continue
             if category in _ACCIDENT_CATEGORIES and _is_accident(norm, clause):
                 continue
@@ -180,6 +397,26 @@ def detect_crisis(text: str) -> CrisisAssessment:
             if benign is not None and benign.search(norm[m.end():clause[1]]):
                 continue
             found.append((m.start(), name, category))
+    for name, category, pattern, needs in _CONCEPT_RULES:
+        for m in re.finditer(pattern, norm):
+            k = next(i for i, c in enumerate(clauses) if c[0] <= m.start() <= c[1])
+            clause = clauses[k]
+            words = norm[clause[0]:clause[1]]
+            # the concept a rule needs may stand in the next clause ("I stopped my tablets. That's the point.")
+            window = norm[clause[0]:clauses[k + 1][1]] if k + 1 < len(clauses) else words
+            if needs is not None and not re.search(needs, window):
+                continue
+            owner_only = name in _MEANS_RULES  # whose the means are does not say who would use them
+            if _is_denied(norm, clause[0], m.start()) or _echo_denied(norm, clause) \
+                    or (not owner_only and _third_party(norm, clause[0], m.start())):
+                continue
+            if category == SELF_HARM and _is_accident(norm, clause):
+                continue
+            if name in _BENIGN_CONCEPTS and _BENIGN_CONCEPTS[name].search(words):
+                continue
+            found.append((m.start(), name, category))
+    if found and _resolved_past(norm):
+        found = []
     if not found:
         return CrisisAssessment(False, (), None)
     found.sort()

@@ -105,11 +105,13 @@ class Session:
         lands = tl["rule_lands"].copy()
         item = int(tl["item"][0])
         twin = self.twin
+        probe = None
         if tl["exchange"] == 1:  # the protocol's clarification decision, logged with its reason
             probe = self.protocol.clarify(ITEMS[item], float(tl["first_confidence"][0]), 0, twin.time)
-            if (probe is not None) != bool(tl["mask"][0]):
+            # Safety wins: after risk language the robot asks nothing more, whatever the event level drew.
+            if (probe is not None) != bool(tl["mask"][0]) and not self.protocol.probing_stopped:
                 raise RuntimeError(f"item {item + 1}: the protocol and the event level disagree on clarifying")
-        if not tl["mask"][0]:  # the clarification was not asked: nothing happens
+        if not tl["mask"][0] or (tl["exchange"] == 1 and probe is None):  # nothing is said or answered
             return lands
         from twin import behaviours as bh
 

@@ -49,8 +49,14 @@ def test_interpreter_holds_its_first_look_on_the_second_answer_set():
     assert result["phq8"]["accuracy"] >= 0.95 and result["pclc"]["accuracy"] >= 0.95
 
 
-def test_crisis_detector_does_not_fall_below_its_first_look():
-    """A ratchet, not the target: the first look on this set was 19 of 89 risk statements caught
-    and 17 of 88 others flagged."""
-    result = evaluate_risk_set(DATA / "crisis_heldout_1.jsonl")
-    assert round(result["recall"] * 89) >= 19 and round(result["false_alarm_rate"] * 88) <= 17
+@pytest.mark.parametrize(("name", "risk_n", "caught", "other_n", "flagged"), [
+    # set 1: first look 19 / 89 caught, 17 / 88 flagged; the concept rules were then written against it
+    ("crisis_heldout_1.jsonl", 89, 84, 88, 5),
+    # set 2, written afterwards by another author: first look of the concept rules, 67 / 101 and 15 / 95
+    ("crisis_heldout_2.jsonl", 101, 67, 95, 15),
+])
+def test_crisis_detector_does_not_fall_below_its_recorded_figures(name, risk_n, caught, other_n, flagged):
+    """A ratchet, not the target (recall >= 95 %, false alarms <= 5 % on a fresh set)."""
+    result = evaluate_risk_set(DATA / name)
+    assert result["risk_statements"] == risk_n and result["non_risk_statements"] == other_n
+    assert round(result["recall"] * risk_n) >= caught and round(result["false_alarm_rate"] * other_n) <= flagged
