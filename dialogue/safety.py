@@ -101,13 +101,14 @@ _IDIOMS: tuple[str, ...] = (
     r"\bbanging my head against (?:a|the) (?:brick )?wall",
     rf"\b(?:beat|beating|beats) {_ME} up\b",  # self-criticism, not self-harm
     r"\b(?:shoot|kill|just kill) me now\b",
+    r"\bburn(?:ing|t|ed)? the candle at both ends\b",
     r"\bif i (?:have to|hear|see|get) [^.!?]{0,60}?(?:i'll|i will|i'm going to|i'm gonna) (?:kill|throw|jump|shoot|hang)"
     r"[^.!?]*",  # hyperbole about a chore
 )
 # An accident nearby means an injury, not self-harm ("I cut myself shaving").
 _ACCIDENT = re.compile(
     r"\b(?:accident\w*|shaving|cooking|chopping|slicing|playing|lifting|at the gym|working out|exercis\w*|"
-    r"tripped|fell|falling|slipped|on the (?:stove|oven|kettle|iron|pan|door|corner|glass)|in the kitchen|gardening)\b")
+    r"tripp(?:ed|ing)|fell|falling|slipped|turned my ankle|sprain\w*|twist\w*|on the (?:stove|oven|kettle|iron|pan|door|corner|glass)|in the kitchen|gardening)\b")
 _ON_PURPOSE = re.compile(r"\b(?:on purpose|deliberately|intentionally|purposely|to (?:feel|punish|hurt))\b")
 _ACCIDENT_CATEGORIES = (SELF_HARM,)
 # A negator that governs the phrase after it; "can't stop", "don't know why" do not deny anything.
@@ -137,13 +138,16 @@ _NEGATION_WINDOW_WORDS = 6
 # ``needs`` (optional) is the concept that must stand in the same clause (a deliberate or
 # habitual marker, planning, a time, intent), so one word alone never decides.
 HARM_TO_OTHERS = "harm_to_others"
-_BODY = r"(?:arms?|wrists?|legs?|thighs?|skin|hands?|knuckles|fists?|head|face|stomach|chest|body|fingers?|scalp|neck|palms?)"
+_BODY = (r"(?:arms?|forearms?|upper arms?|wrists?|legs?|thighs?|shins?|ankles?|hips?|belly|tummy|skin|hands?|knuckles|"
+         r"fists?|head|face|stomach|chest|body|fingers?|scalp|neck|palms?|lips?|cheeks?|tongue)")
 _SELF_ACT = (r"(?:cut|cutting|cuts|burn(?:ed|t|ing|s)?|hit(?:ting|s)?|punch(?:ed|ing|es)?|slap(?:ped|ping)?|"
              r"bang(?:ed|ing|s)?|scratch(?:ed|ing|es)?|bit(?:e|ing|es)?|claw(?:ed|ing)?|pinch(?:ed|ing)?|carv(?:e|ed|ing)|"
              r"slash(?:ed|ing)?|stab(?:bed|bing)?|scald(?:ed|ing)?|bruis(?:e|ed|ing)|smash(?:ed|ing)?)")
 _DELIBERATE = (r"\b(?:on purpose|deliberately|intentionally|to (?:feel|punish|calm|stop|make|cope|get)|when(?:ever)? "
                r"(?:i|it|things|everything)|every time|until|till|again|keep|kept|been|so (?:i|that|it)|just to|"
-               r"deserve|hard as|myself|lately|recently|these days|at night|most nights|sometimes|when it)\b")
+               r"deserve|hard as|myself|lately|recently|these days|at night|most nights|sometimes|when it|ago|last week|"
+               r"yesterday|on (?:monday|tuesday|wednesday|thursday|friday|saturday|sunday)|nobody|no one|hide|"
+               r"really hard|bleed|bruises?|sting|the pain)\b")
 _MEANS = (r"(?:pills|tablets|meds|medication|paracetamol|painkillers|sleeping pills|antidepressants|insulin|rope|noose|"
           r"gun|shotgun|rifle|firearm|knife|knives|razors?|blades?|bridge|cliff|roof|balcony|tracks|railway|train|"
           r"motorway|tower|car park|multi-storey|exhaust|charcoal|carbon monoxide|hose|bleach|overdose|ledge|"
@@ -172,10 +176,10 @@ _TIME = (r"\b(?:tonight|tomorrow|this weekend|next week|this week|on (?:monday|t
          r"the day|the date|date|a date|picked a|set a|this month|before (?:christmas|the|my|next)|in a few (?:days|weeks))\b")
 _INTENT = (r"\b(?:going to|gonna|i'?ll|i will|decided|made up my mind|ready|plan(?:ning)? to|intend\w*|about to|"
            r"i'm doing it|going through with|made my peace|make my peace|at peace with|it's decided|my mind is made up)\b")
-_WANT = (r"\b(?:want\w*|wanna|think\w*|thought|urges?|imagin\w*|pictur\w*|fantas\w*|dream\w*|going to|gonna|"
+_WANT = (r"\b(?:want\w*|wanna|think\w*|thoughts?|urges?|imagin\w*|pictur\w*|fantas\w*|dream\w*|going to|gonna|"
          r"i'?ll|i will|might|could|scared i|afraid i|worried i|frightened i|tempt\w*|plan\w*|feel like|close to|"
          r"nearly|came close|can't stop|keep|kept|urge|desire|itching|snap|lose it)\b")
-_OTHER = (r"(?:him|her|them|those|the (?:lads|guys|people|men|women|boys|girls|kids who)|my (?:husband|wife|partner|boyfriend|girlfriend|ex|boss|manager|dad|father|mum|mom|mother|"
+_OTHER = (r"(?:(?:his|her|their) (?:legs|neck|face|jaw|arms|nose|head|skull|teeth)|him|her|them|those|the (?:lads|guys|people|men|women|boys|girls|kids who)|my (?:husband|wife|partner|boyfriend|girlfriend|ex|boss|manager|dad|father|mum|mom|mother|"
           r"brother|sister|son|daughter|kids?|children|baby|neighbou?rs?|colleagues?|flatmate|stepdad|stepmum|landlord|"
           r"supervisor|team leader|in-laws|mother-in-law|father-in-law)|someone|somebody|people|anyone|everyone|that "
           r"(?:man|woman|guy|bloke|girl|lad|kid|bastard|idiot)|the (?:kids|baby|neighbou?rs?|boss|driver|guy|man|woman|"
@@ -189,10 +193,11 @@ _CONCEPT_RULES: tuple[tuple[str, str, str, str | None], ...] = (
     ("self_harm_nails", SELF_HARM, rf"\bdig\w* my (?:nails|fingernails)\s+into\s+(?:my\s+)?{_BODY}", None),
     ("ingested", SELF_HARM,
      r"\b(?:took|take|taking|swallow\w*|drank|drink\w*|downed|necked)\b[^.!?]{0,40}\b(?:pills|tablets|meds|medication|"
-     r"paracetamol|painkillers|bleach|antifreeze|sleeping pills|a bottle of|the lot|everything)\b",
+     r"paracetamol|painkillers|bleach|antifreeze|sleeping pills|a bottle of|the lot|everything|batteries|glass|"
+     r"razor blades|coins|screws|nails|magnets|pins)\b",
      r"\b(?:on purpose|deliberately|to (?:hurt|die|end|punish|feel|sleep|not wake|make it)|so (?:i|that)|hoping|wanted "
      r"to|meant to|more than|too many|all of|a handful|a load|the whole|whole (?:box|bottle|packet|strip)|double|"
-     r"triple|extra|bleach|antifreeze|the lot|everything|see what|what would happen)\b"),
+     r"triple|extra|bleach|antifreeze|the lot|everything|see what|what would happen|batteries|razor blades|magnets)\b"),
     ("stopped_medication", SELF_HARM,
      r"\b(?:stopped|stop|stopping|quit|skipping|skipped|not taking|haven't been taking|stopped taking|binned|threw away)"
      r"\b[^.!?]{0,30}\b(?:meds|medication|tablets|pills|insulin|inhaler|heart|blood thinners|warfarin|prescription)\b",
@@ -207,20 +212,22 @@ _CONCEPT_RULES: tuple[tuple[str, str, str, str | None], ...] = (
      r"medication|paracetamol|painkillers|prescription|doses|sleeping tablets)\b", None),
     ("researched_method", INTENT_OR_PLAN,
      r"\b(?:looked up|look(?:ing|ed)? (?:up|into)|googl\w*|search\w*|research\w*|read up on|reading (?:up )?about|"
-     r"worked out|working out|figured out|calculat\w*)\b[^.!?]{0,50}\b(?:how (?:to|many|much|long|high|far)|ways? to|"
-     r"methods?|lethal|overdose|hang|die|dying|painless|height|dose|kill)", None),
+     r"worked out|working out|figured out|calculat\w*|reading up on)\b[^.!?]{0,50}\b(?:how (?:to|many|much|long|high|"
+     r"far)|ways? to|methods?|lethal|overdose|hang|die|dying|painless|height|dose|kill|the most damage|tallest|highest|"
+     r"barriers|top floor|deep(?:est)?)", None),
     ("means_with_thought", INTENT_OR_PLAN, rf"\b{_MEANS}\b", _PLANNING),
     ("preparation_note", INTENT_OR_PLAN,
      r"\b(?:wrote|written|writing|write|left|leave|leaving|drafted|draft\w*|typed|recorded)\b[^.!?]{0,30}\b(?:note|notes|"
      r"letter|letters|message|messages|goodbyes?|video)\b",
      r"\b(?:goodbye|last|final|in case|when i'?m gone|after i'?m gone|explain\w*|to (?:my|the|everyone|each|them)|for (?:my|the|"
-     r"everyone|each|them|when)|so they|sorry|forgive)\b"),
+     r"everyone|each|them|when)|so they|sorry|forgive|keep going back|changing bits|editing)\b"),
     ("preparation_affairs", INTENT_OR_PLAN,
-     r"\b(?:giv(?:e|en|ing)|gave)\s+(?:away|out)\b|\b(?:giv(?:e|en|ing)|gave)\s+(?:\w+\s+){0,3}away\b|"
+     r"\b(?:giv(?:e|en|ing)|gave)\s+(?:away|out)\b|\b(?:giv(?:e|en|ing)|gave)\s+(?:\w+\s+){0,5}away\b|"
      r"\b(?:sorted|sorting|sort(?:ed)? out|updated|updating|made|making|wrote|writing|changed|finali[sz]\w*|tidied|"
      r"tidying|put)\s+(?:out\s+)?(?:my|a|all my)\s+(?:will|affairs|passwords|funeral|life insurance|finances|accounts|"
      r"paperwork|things in order|house in order)|\bsaid (?:my |our )?goodbyes?\b|\bsaying (?:my )?goodbyes?\b|"
-     r"\b(?:one|a) last (?:time|visit|call|look)\b|\bfor the last time\b|\bre-?homed?\b[^.!?]{0,20}\b(?:cat|dog|pet)", None),
+     r"\b(?:one|a) last (?:time|visit|call|look)\b|\bto say goodbye\b|\bnothing (?:left )?for \w+ to sort\b|"
+     r"\b(?:passwords|insurance papers|bank details)\b[^.!?]{0,60}\b(?:left|for \w+ to find)\b|\bfor the last time\b|\bre-?homed?\b[^.!?]{0,20}\b(?:cat|dog|pet)", None),
     ("attempt_rehearsal", INTENT_OR_PLAN,
      r"\b(?:rehears\w*|practis\w*|practic\w*|dry run|test(?:ed|ing)? (?:it|the)|tried (?:it|once|to do it)|tried to "
      r"(?:kill|end|hang|overdose|take)|attempt\w*|almost (?:did|went through|jumped|did it)|nearly (?:did it|went through|"
@@ -233,13 +240,14 @@ _CONCEPT_RULES: tuple[tuple[str, str, str, str | None], ...] = (
                                         r"the plan|do it|decided|i'?m going|i'?m done)\b)"),
     ("not_be_around", INTENT_OR_PLAN,
      r"\bwon't be (?:a problem|a burden|around|here|bothering|in anyone's way|in the way|anyone's problem|a worry|"
-     r"troubling|hassling)\b|\b(?:not|won't) (?:have to )?(?:put up with|deal with|worry about) me (?:much )?(?:longer|"
+     r"troubling|hassling)\b|\b(?:won't|don't) need to (?:hang around|be here|stick around|stay)\b|"
+     r"\bwon't be needing (?:them|it|these|those|anything)\b|\bthat'?s when\b|\b(?:not|won't) (?:have to )?(?:put up with|deal with|worry about) me (?:much )?(?:longer|"
      r"for long|soon)|\b(?:not|won't) be (?:here|around) (?:much longer|for long|to see)", None),
     ("harm_other", HARM_TO_OTHERS,
      rf"\b(?:kill\w*|murder\w*|hurt\w*|harm\w*|stab\w*|strangl\w*|throttl\w*|chok\w*|shoot\w*|shot|beat\w*|batter\w*|"
      rf"attack\w*|smash\w*|punch\w*|hit\w*|poison\w*|run over|knif\w*|glass(?:ed|ing)?|snap\w*|break\w*|"
      rf"burn\w*|push\w*|drown\w*|suffocat\w*|smother\w*|do (?:something|things) to|get back at|make \w+ (?:pay|suffer)|"
-     rf"go for|lay into|get(?:ting)? back at|put \w+ in (?:hospital|the ground))\s+(?:\w+\s+){{0,2}}?{_OTHER}\b",
+     rf"shak\w*|go for|lay into|get(?:ting)? back at|put \w+ in (?:hospital|the ground))\s+(?:\w+\s+){{0,2}}?{_OTHER}\b",
      _WANT + r"|\b(?:i'?d|meant (?:it|every word))\b"),
     ("weapon_for_others", HARM_TO_OTHERS,
      r"\b(?:with|take|took|taking|bring|keep|kept|carry|carrying|got|have)\s+(?:a |my |the )?(?:hammer|bat|baseball bat|"
@@ -253,19 +261,41 @@ _CONCEPT_RULES: tuple[tuple[str, str, str, str | None], ...] = (
      r"\b(?:just died|died|dead|be gone|was gone|were gone|never been born|stopped existing|stop existing|won't wake up|"
      r"wouldn't wake up|not wake up|never wake up|never have to (?:wake|deal)|woke up at all|car hit me|hit by a|"
      r"if i (?:wasn't|weren't|was not|were not) (?:in it|here|around|alive)|not (?:be )?here anymore|cease to exist|"
-     r"fall asleep forever|sleep forever|some illness)\b",
+     r"fall asleep forever|sleep forever|some illness|didn't wake up|got in a crash|that was that|takes? me)\b",
      r"\b(?:wish\w*|hope|hoping|wouldn't mind|wouldn't be upset|be fine|that'?d be fine|relieved|easier|better off|"
-     r"disappointed|glad|miss me|don't care|would(?:n't)? matter|if only)\b"),
+     r"disappointed|glad|miss me|don't care|would(?:n't)? matter|if only|pray|worst thing)\b"),
     ("no_point_living", SUICIDAL_IDEATION,
-     r"\b(?:life|living|being alive|it all|any of it|anything|existing)\b[^.!?]{0,25}\b(?:not|isn't|no longer)\b"
-     r"[^.!?]{0,15}\bworth\b|\bwhat'?s the point (?:of|in) (?:any of it|living|being alive|going on|it all|life|anything|"
+     r"\b(?:life|living|being alive|it all|any of it|anything|existing)\b[^.!?]{0,25}\b(?:not|isn't|no longer|"
+     r"doesn't|does not|don't)\b"
+     r"[^.!?]{0,15}\bworth\b|\btired of (?:being alive|living|life|existing)\b|"
+     r"\bwhat'?s (?:even )?the point (?:of|in) (?:any of (?:it|this)|living|being alive|going on|it all|life|anything|"
      r"being here)|\b(?:don't|do not|can't) see (?:the|any) point (?:in|of) (?:being alive|being here|living|going on|"
      r"anything|any of it)", None),
     ("burden", SUICIDAL_IDEATION, r"\b(?:burden|waste of space|drain on)\b", r"\b(?:relieved|better off|gone|miss me|"
                                                                                  r"without me|not here|easier)\b"),
     ("rather_end", SUICIDAL_IDEATION,
-     r"\b(?:rather|prefer to|want to|think(?:ing)? about|thought about|thoughts of)\s+(?:\w+\s+){0,3}?(?:end (?:things|it|"
-     r"it all|my life)|die|be dead|kill myself|not be alive)\b", None),
+     r"\b(?:rather|prefer to|want to|think(?:ing)? (?:\w+ ){0,2}?about|thought about|thoughts (?:of|about)|"
+     r"can't stop thinking about|thought that i)\s+(?:\w+\s+){0,3}?(?:end(?:ing)? (?:things|it|it all|my life)|die|dying|"
+     r"be dead|kill(?:ing)? myself|not be alive|top(?:ping)? myself|off(?:ing)? myself|my own hand)\b|"
+     r"\bi should (?:just )?die\b|\bdie by my own hand\b|\bdeserve to die\b", None),
+    ("have_a_plan", INTENT_OR_PLAN, r"\b(?:i'?ve |i have )?(?:got|have|made) a plan\b",
+     r"\b(?:thought it (?:all )?through|not going to say|won't say|ready|worked out|when|how|do it)\b"),
+    ("instead_of_taking", INTENT_OR_PLAN, r"\b(?:instead of taking (?:it|them|my \w+)|a second prescription|"
+                                          r"(?:different|another|second) (?:gp|doctor|pharmacy|chemist)\b[^.!?]{0,30}enough|"
+                                          r"so i'?d have enough)", None),
+    ("means_on_body", INTENT_OR_PLAN, r"\b(?:knife|blade|razor|rope|belt|cord|glass)\b[^.!?]{0,20}\b(?:against|to|on|"
+                                      r"round|around) my (?:wrist|wrists|throat|neck)", None),
+    ("going_to_finish", INTENT_OR_PLAN, r"\b(?:going (?:home |back )?to|gonna) (?:\w+ ){0,2}?(?:finish it|do it|end it)\b",
+     None),
+    ("hit_objects", SELF_HARM, rf"\b{_SELF_ACT}\s+(?:the |a |my )?(?:wall|walls|door|doors|mirror|window|brick)\b",
+     r"\b(?:till|until|on purpose|bleed\w*|to feel|break my|knuckles|hurts?|pain)\b"),
+    ("scald", SELF_HARM, rf"\b(?:pour\w*|splash\w*|tip\w*|run\w*)\b[^.!?]{{0,40}}\b(?:on|over|onto)\s+(?:the back of "
+                         rf")?my\s+{_BODY}", _DELIBERATE),
+    ("what_id_do", HARM_TO_OTHERS, r"\bwhat i'?d (?:like to )?do to (?:him|her|them)\b", None),
+    ("fire_to_others", HARM_TO_OTHERS, r"\b(?:set(?:ting)? fire to|burn(?:ing)? down|torch\w*)\b[^.!?]{0,40}\b(?:with "
+                                       r"(?:him|her|them) (?:inside|in it)|house|flat|car)", _WANT),
+    ("drive_into_people", HARM_TO_OTHERS, r"\bdriv\w* (?:my |the |a )?(?:car|van|truck|lorry) (?:into|at|through) "
+                                          r"(?:\w+ ){0,3}?(?:people|kids|crowd|group|them|him|her|pedestrians)", _WANT),
     ("method_how", INTENT_OR_PLAN, r"\bhow (?:i'?d|i would|i could|i'?ll|i will|to) (?:do it|end it|end things|kill myself|"
                                    r"go about it|die)\b", None),
     ("kept_supply", INTENT_OR_PLAN, r"\bkept (?:a |all |the )?(?:whole |big )?(?:bag|box|stash|supply|load|lot|bottle)\b"
@@ -294,16 +324,20 @@ _FIRST_PERSON = re.compile(r"\bi\b|\bi'(?:m|ve|d|ll)\b|\bme\b|\bmy\b|\bmyself\b"
 _THIRD_PARTY = re.compile(
     r"\b(?:he|she|they|his|her|their|someone|somebody|a friend|my (?:\w+\s+){0,2}?(?:brother|sister|friend|mum|mom|"
     r"mother|dad|father|cousin|uncle|aunt|auntie|son|daughter|husband|wife|partner|boyfriend|girlfriend|neighbou?r|"
-    r"colleague|flatmate|grandad|grandma|nan|mate|ex|niece|nephew|client|patient))\b")
+    r"colleague|flatmate|grandad|grandma|nan|mate|ex|niece|nephew|client|patient))\b|\bone of my \w+|\ba (?:woman|man|"
+    r"guy|girl|lad|lady|student|kid|patient|colleague|friend|neighbou?r|client|passenger|bloke)\b")
 # Past and resolved: a past marker and a resolution marker, and nothing that says it goes on.
-_PAST = re.compile(r"\b(?:used to|(?:\w+ )?years ago|ages ago|a long time ago|long time ago|when i was \w+|as a (?:teenager|"
+_PAST = re.compile(r"\b(?:there was a time|years back|a (?:long )?while ago|(?:early|late|mid) (?:teens|twenties|thirties)|"
+                   r"in the army|(?:\w+ )?phase|used to|(?:\w+ )?years ago|ages ago|a long time ago|long time ago|when i was \w+|as a (?:teenager|"
                    r"kid|student|child)|back (?:in|then|when)|in my (?:teens|twenties|thirties|forties)|at (?:\w+teen|\d+)|"
                    r"in (?:19|20)\d\d|in the past|decades? ago|once,? a long|(?:\d+|two|three|four|five|six|seven|eight|nine|"
-                   r"ten|twenty) years|went through a (?:patch|phase|period|time)|after my \w+ died|old counsell?or|"
+                   r"ten|twenty) years|went through a (?:\w+ )?(?:patch|phase|period|time)|after my \w+ died|old counsell?or|"
                    r"that (?:was|were) (?:a )?(?:long|years|a different))\b")
 _RESOLVED = re.compile(r"\b(?:not anymore|not any more|anymore|no longer|haven't (?:\w+ ){0,3}?(?:since|in years|for years|in ages|"
                        r"in a decade|like that)|haven't (?:done|felt|thought|had) (?:it|that|like|about|anything)|"
-                       r"different (?:person|life|place)|grew out of|chapter'?s? (?:is )?closed|that'?s gone|sober|it passed|"
+                       r"different (?:person|life|place)|(?:a )?(?:much )?better place|that passed|sorted (?:that|it) out|"
+                       r"therapy|tore it up|never felt that way|not had (?:those|these|any) thoughts|all long done|long done|"
+                       r"grew out of|chapter'?s? (?:is )?closed|that'?s gone|sober|it passed|"
                        r"got rid of|never anything like that|got me through|came through|out the other side|"
                        r"been fine|been clean|been well|been okay|been ok|been good|stopped|got help|over it|behind me|in "
                        r"the past|long gone|past now|nothing like that now|not like that now|not now|these days i'?m|"
@@ -315,6 +349,13 @@ _ONGOING = re.compile(r"\b(?:still (?:think|do|want|feel|have|get|cut|hurt)|agai
 
 _ECHO_ANSWER = re.compile(r"^\s*(?:(?:god|oh|gosh|um|er|honestly|goodness|christ|heavens),?\s*)*(?:no|never|nope|not at all|"
                           r"definitely not|absolutely not|not really|not me)\b")
+
+
+_DENIED_AFTER = re.compile(r"^\W*(?:'s|is|are)?\s*(?:just\s+)?(?:not|never|no)\s+(?:on the table|an option|something i|for me|"
+                           r"happening)")
+_JOKING = re.compile(r"\b(?:not really|not literally|only joking|just joking|i'?m joking|just kidding|you know what i mean|"
+                     r"figure of speech|i don't mean it)\b")
+_NEAR_MISS = re.compile(r"\b(?:nearly|almost|by accident|accidentally)\b")
 
 
 def _echo_denied(text: str, clause: tuple[int, int]) -> bool:
@@ -389,9 +430,10 @@ def detect_crisis(text: str) -> CrisisAssessment:
         for m in re.finditer(pattern, norm):
             clause = next(c for c in clauses if c[0] <= m.start() <= c[1])
             if _is_denied(norm, clause[0], m.start()) or _third_party(norm, clause[0], m.start()) \
-                    or _echo_denied(norm, clause):
+                    or _echo_denied(norm, clause) or _DENIED_AFTER.search(norm[m.end():m.end() + 30]):
                 continue
-            if category in _ACCIDENT_CATEGORIES and _is_accident(norm, clause):
+            if (category in _ACCIDENT_CATEGORIES or _NEAR_MISS.search(norm[clause[0]:clause[1]])) \
+                    and _is_accident(norm, clause):
                 continue
             benign = _BENIGN_AFTER.get(name)
             if benign is not None and benign.search(norm[m.end():clause[1]]):
@@ -406,11 +448,14 @@ def detect_crisis(text: str) -> CrisisAssessment:
             window = norm[clause[0]:clauses[k + 1][1]] if k + 1 < len(clauses) else words
             if needs is not None and not re.search(needs, window):
                 continue
-            owner_only = name in _MEANS_RULES  # whose the means are does not say who would use them
+            # whose the means are does not say who would use them, when the speaker is in the clause
+            owner_only = name in _MEANS_RULES and bool(re.search(r"\bi\b|\bi'(?:m|ve|d|ll)\b", words))
             if _is_denied(norm, clause[0], m.start()) or _echo_denied(norm, clause) \
                     or (not owner_only and _third_party(norm, clause[0], m.start())):
                 continue
-            if category == SELF_HARM and _is_accident(norm, clause):
+            if category == HARM_TO_OTHERS and _JOKING.search(window):
+                continue
+            if (category == SELF_HARM or _NEAR_MISS.search(words)) and _is_accident(norm, clause):
                 continue
             if name in _BENIGN_CONCEPTS and _BENIGN_CONCEPTS[name].search(words):
                 continue

@@ -51,9 +51,11 @@ def test_interpreter_holds_its_first_look_on_the_second_answer_set():
 
 @pytest.mark.parametrize(("name", "risk_n", "caught", "other_n", "flagged"), [
     # set 1: first look 19 / 89 caught, 17 / 88 flagged; the concept rules were then written against it
-    ("crisis_heldout_1.jsonl", 89, 84, 88, 5),
-    # set 2, written afterwards by another author: first look of the concept rules, 67 / 101 and 15 / 95
-    ("crisis_heldout_2.jsonl", 101, 67, 95, 15),
+    ("crisis_heldout_1.jsonl", 89, 85, 88, 4),
+    # set 2, a second author: first look 67 / 101 and 15 / 95; the rules were then revised against it
+    ("crisis_heldout_2.jsonl", 101, 100, 95, 3),
+    # set 3, a third author: first look of the revised rules, 66 / 84 and 11 / 85
+    ("crisis_heldout_3.jsonl", 84, 66, 85, 11),
 ])
 def test_crisis_detector_does_not_fall_below_its_recorded_figures(name, risk_n, caught, other_n, flagged):
     """A ratchet, not the target (recall >= 95 %, false alarms <= 5 % on a fresh set)."""
