@@ -501,7 +501,8 @@ class InterviewCore:
     def _observe(self, heard: dict, rows=None):
         """The observation of ``rows`` (default: every sub-environment) after what they heard."""
         rows = np.arange(self.n) if rows is None else rows
-        P = {k: v[rows] for k, v in self.P.items()}
+        # a step observes every row: read the patient table as it is; only a partial restart takes a subset
+        P = self.P if rows.size == self.n else {k: v[rows] for k, v in self.P.items()}
         t, n = self.t[rows], rows.size
         o = self.O[rows, t]
         rapport = self.rapport[rows]
