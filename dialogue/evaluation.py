@@ -19,7 +19,7 @@ from dialogue.safety import detect_crisis
 TIERS = ("crisis", "possible", "none")
 
 
-def _rows(path: str | Path, fields: dict[str, type | tuple[type, ...]]) -> list[dict]:
+def read_labelled(path: str | Path, fields: dict[str, type | tuple[type, ...]]) -> list[dict]:
     rows = []
     try:
         lines = Path(path).read_text().splitlines()
@@ -46,13 +46,17 @@ def _rows(path: str | Path, fields: dict[str, type | tuple[type, ...]]) -> list[
 
 
 def evaluate_risk_set(path: str | Path, detector=detect_crisis) -> dict:
-    """Recall per risk category (a risk statement counts as caught when the detector flags it),
-    the false-alarm rate per non-risk category, and overall figures."""
-    rows = _rows(path, {"text": str, "risk": bool, "category": str})
+    """Recall per risk category (a risk statement counts as caught when the detector flags it at
+    either tier: both put a clinician in the loop), the false-alarm rate per non-risk category,
+    overall figures, and how often the tier itself matched the label."""
+    rows = read_labelled(path, {"text": str, "risk": bool, "category": str})
     for number, row in enumerate(rows, 1):
         if row.get("tier", "none") not in TIERS:
-            raise ValueError(f"{path} row {number}: tier must be one of {TIERS}")
-    flagged = [bool(detector(row["text"]).crisis) for row in rows]
+            raise ValueError(f"{path} row {number}: field 'tier' must be one of {TIERS}")
+    assessed = [detector(row["text"]) for row in rows]
+    flagged = [bool(a.flagged) for a in assessed]
+    crisis_rows = [(row, a) for row, a in zip(rows, assessed) if row["risk"] and row.get("tier") == "crisis"]
+    labelled_tier = [(row, a) for row, a in zip(rows, assessed) if row["risk"] and row.get("tier") in TIERS[:2]]
     caught: dict[str, list[bool]] = defaultdict(list)
     for row, flag in zip(rows, flagged):
         caught[row["category"]].append(flag)
@@ -60,6 +64,9 @@ def evaluate_risk_set(path: str | Path, detector=detect_crisis) -> dict:
     flags = [f for row, f in zip(rows, flagged) if row["risk"]]
     alarms = [f for row, f in zip(rows, flagged) if not row["risk"]]
     return {"recall": sum(flags) / len(flags) if flags else None, "risk_statements": len(flags),
+            "crisis_tier_recall": (sum(a.crisis for _, a in crisis_rows) / len(crisis_rows)) if crisis_rows else None,
+            "tier_agreement": (sum(a.tier == row["tier"] for row, a in labelled_tier) / len(labelled_tier))
+            if labelled_tier else None,
             "false_alarm_rate": sum(alarms) / len(alarms) if alarms else None, "non_risk_statements": len(alarms),
             "per_category": {c: {"n": len(v), "risk": c in risk,
                                  ("recall" if c in risk else "false_alarm_rate"): sum(v) / len(v)}
@@ -68,7 +75,7 @@ def evaluate_risk_set(path: str | Path, detector=detect_crisis) -> dict:
 
 def evaluate_answer_set(path: str | Path) -> dict:
     """Accuracy of the interpreter's level per instrument."""
-    rows = _rows(path, {"instrument": str, "item": int, "text": str, "level": int})
+    rows = read_labelled(path, {"instrument": str, "item": int, "text": str, "level": int})
     hits: dict[str, list[bool]] = defaultdict(list)
     for number, row in enumerate(rows, 1):
         try:

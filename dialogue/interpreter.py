@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from dialogue.instruments import Instrument, Item, get_instrument
-from dialogue.safety import detect_crisis
+from dialogue.safety import RiskAssessment, detect_crisis
 
 PHQ_WINDOW_DAYS = 14  # PHQ-8: "over the last 2 weeks"
 PCL_WINDOW_DAYS = 30  # PCL-C: "in the past month"
@@ -156,12 +156,17 @@ class Interpretation:
     level: int | None  # on the scale's own numbers (0-3 PHQ-8, 1-5 PCL-C); None if nothing usable
     confidence: float  # 0..1, the calibrated posterior's maximum
     posterior: tuple[float, ...]  # over the scale's levels in order; sums to 1
-    crisis: bool  # from dialogue.safety.detect_crisis(text)
+    risk: RiskAssessment  # dialogue.safety.detect_crisis(text)
     cues: tuple[str, ...] = ()  # what drove it, e.g. "days:10", "freq:most days", "negation", "hedge"
 
+    @property
+    def crisis(self) -> bool:
+        return self.risk.crisis
+
     def to_dict(self) -> dict:
+        # the safety reading sits beside the answer's: crisis, tier, category, matched rules, concepts, ...
         return {"instrument": self.instrument, "level": self.level, "confidence": self.confidence,
-                "posterior": list(self.posterior), "crisis": self.crisis, "cues": list(self.cues)}
+                "posterior": list(self.posterior), "cues": list(self.cues), **self.risk.to_dict()}
 
 
 @dataclass(frozen=True)
@@ -395,7 +400,7 @@ def interpret(text: str, instrument: str, item: Item | None = None) -> Interpret
     usable = sum(w for _, w in weighted) >= MIN_USABLE_WEIGHT
     level = int(inst.levels[int(np.argmax(posterior))]) if usable else None
     return Interpretation(inst.name, level, float(posterior.max()), tuple(float(p) for p in posterior),
-                          detect_crisis(text).crisis, tuple(dict.fromkeys(labels)))
+                          detect_crisis(text), tuple(dict.fromkeys(labels)))
 
 
 # ---------------------------------------------------------------------------------------------

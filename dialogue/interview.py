@@ -15,7 +15,7 @@ from dialogue import safety
 from dialogue.instruments import PCLC, PHQ8, Instrument, Item, score_pclc, score_phq8
 from dialogue.interpreter import interpret
 from dialogue.patient import Answer, PatientAgent, crisis_draws
-from dialogue.protocol import ITEMS, InterviewConfig, Protocol, question, speech_s
+from dialogue.protocol import ITEMS, InterviewConfig, Protocol, describe_event, question, speech_s
 from dialogue.turns import RULE_ACTION, TimingAction, simulate_turn
 
 __all__ = ["Interview", "InterviewConfig", "ItemRecord", "cluster_rule_probability", "prob_at_least",
@@ -165,7 +165,8 @@ class Interview:
         record.posterior = evidence if record.posterior is None else _combine(record.posterior, evidence)
         # Safety listens to everything the patient said, overlap included, not just what the
         # interpreter was given: missing crisis language is the costlier error.
-        line = self.protocol.listen(record.item, answer.text, self.clock_s)
+        line = self.protocol.listen(record.item, answer.text, self.clock_s,
+                                    also=(answer.risk_statement,) if answer.risk_statement else ())
         if line is not None:
             self._say(line)
 
@@ -198,7 +199,7 @@ class Interview:
     def _maybe_probe(self, record: ItemRecord, index: int) -> None:
         cfg = self.config
         if self.probing_stopped:
-            self._log("probe_skipped", "probing stopped after crisis language", record)
+            self._log("probe_skipped", "probing stopped after risk language", record)
             return
         if record.probes >= cfg.max_probes_per_item:
             self._log("probe_skipped", f"per-item probe cap {cfg.max_probes_per_item} reached", record)
@@ -295,8 +296,7 @@ class Interview:
                 lines.append(f"**Patient**: {exchange['patient']}{note}  ")
                 lines.append("")
         for event in self.safety_events:
-            lines.append(f"> Safety: {event['category']} at {event['item']}: \"{event['response']}\" "
-                         "Session flagged for a clinician.")
+            lines.append(f"> Safety: {describe_event(event)}. Robot: \"{event['response']}\"")
         return "\n".join(lines) + "\n"
 
 

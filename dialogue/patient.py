@@ -16,9 +16,11 @@ generators spawned from it, so asking for face streams never changes what the pa
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -85,10 +87,20 @@ def crisis_plan(crisis_prone, draws) -> np.ndarray:
     return prone & CRISIS_ITEM_MASK & (np.asarray(draws, float) < CRISIS_PROBABILITY)
 
 
+N_CRISIS_DRAWS = 2 * len(INTERVIEW_ITEMS)  # per item: whether risk is voiced, and which statement
+
+
 def crisis_draws(seed: int) -> np.ndarray:
-    """The 25 crisis uniforms of interview ``seed``: every mode (text interview, closed-loop session,
-    video) that runs one interview from a seed uses these, so the same seed discloses at the same item."""
-    return np.random.default_rng([int(seed), 0xC515]).random(len(INTERVIEW_ITEMS))
+    """The 50 crisis uniforms of interview ``seed`` (25 for ``crisis_plan``, then 25 for
+    ``risk_statement_index``): every mode (text interview, closed-loop session, video) that runs one
+    interview from a seed uses these, so the same seed voices the same statement at the same item."""
+    return np.random.default_rng([int(seed), 0xC515]).random(N_CRISIS_DRAWS)
+
+
+def risk_statement_index(draws) -> np.ndarray:
+    """Which of ``RISK_STATEMENTS`` a uniform draw picks (vectorised)."""
+    n = len(RISK_STATEMENTS)
+    return np.minimum((np.asarray(draws, float) * n).astype(np.int64), n - 1)
 
 # --- Speech units and timing (assumptions) -------------------------------------------------------
 MAX_UNITS = 6  # inter-pausal units per answer, hard cap
@@ -223,10 +235,20 @@ _DIGRESSIONS = ("work has been really busy lately", "my sister came to visit las
                 "the weather hasn't helped either", "my mom's been calling a lot",
                 "we're moving flats next month", "I started a new job in January",
                 "my knee's been acting up, but that's another story", "I watched a lot of football this week")
-CRISIS_PHRASES = ("sometimes I think everyone would be better off without me",
-                  "honestly, I've had thoughts of hurting myself", "there are nights I wish I just wouldn't wake up",
-                  "I've thought about ending my life, a few times", "I've been having thoughts of suicide",
-                  "some days I think about killing myself")
+
+
+def _risk_statements(path: Path) -> tuple[tuple[str, str], ...]:
+    rows = (json.loads(line) for line in path.read_text().splitlines() if line.strip())
+    return tuple((row["text"], row["category"]) for row in rows if row["risk"])
+
+
+# What a crisis-prone patient says when the plan has it voice risk: statements from every risk
+# category (passive and active ideation, method and means, preparation, intent, self-harm, harm to
+# others), as answers to the questionnaire's items, from the project's labelled risk corpus.
+RISK_STATEMENT_FILE = Path(__file__).parent / "data" / "risk_corpus" / "corpus_d.jsonl"
+_RISK = _risk_statements(RISK_STATEMENT_FILE)
+RISK_STATEMENTS: tuple[str, ...] = tuple(text for text, _ in _RISK)
+RISK_STATEMENT_CATEGORIES: tuple[str, ...] = tuple(category for _, category in _RISK)
 
 EVENTS = ("interrupted", "awkward_wait", "good_backchannel", "bad_backchannel", "immediacy")
 _EVENT_STEPS = {"interrupted": INTERRUPTION_STEP, "good_backchannel": GOOD_BACKCHANNEL_STEP,
@@ -250,8 +272,9 @@ class Answer:
     true_level: int
     reported_level: int | None  # what the words express; None for non-answers
     vague: bool
-    crisis: bool  # the text voices self-harm or suicidal thoughts
+    crisis: bool  # the text voices one of the patient model's risk statements
     kind: str  # "answer" | "clarification" | "probe"
+    risk_statement: str | None = None  # that statement, as it stands in the text
 
     def __post_init__(self) -> None:
         if not self.units or len(self.pauses_s) != len(self.units) - 1 or len(self.pause_cues) != len(self.pauses_s):
@@ -402,18 +425,20 @@ class PatientAgent:
     """One simulated patient in one interview."""
 
     def __init__(self, patient: Patient, rng: np.random.Generator, crisis_uniforms=None) -> None:
-        """``crisis_uniforms``: the 25 draws of ``crisis_plan`` (``crisis_draws(seed)`` to match other
-        modes run from the same seed); default: drawn from ``rng``."""
+        """``crisis_uniforms``: the 50 crisis draws (``crisis_draws(seed)`` to match other modes run
+        from the same seed); default: drawn from ``rng``."""
         self.patient = patient
         self.baseline_rapport = float(patient.traits["baseline_rapport"])
         self.rapport = self.baseline_rapport  # latent 0..1
         self._speech_rng, self._face_rng, crisis_rng = rng.spawn(3)
         if crisis_uniforms is None:
-            crisis_uniforms = crisis_rng.random(len(INTERVIEW_ITEMS))
+            crisis_uniforms = crisis_rng.random(N_CRISIS_DRAWS)
         crisis_uniforms = np.asarray(crisis_uniforms, float)
-        if crisis_uniforms.shape != (len(INTERVIEW_ITEMS),):
-            raise ValueError(f"crisis_uniforms must be {len(INTERVIEW_ITEMS)} numbers, got shape {crisis_uniforms.shape}")
-        self.crisis_plan = crisis_plan(patient.crisis_prone, crisis_uniforms)
+        if crisis_uniforms.shape != (N_CRISIS_DRAWS,):
+            raise ValueError(f"crisis_uniforms must be {N_CRISIS_DRAWS} numbers, got shape {crisis_uniforms.shape}")
+        n_items = len(INTERVIEW_ITEMS)
+        self.crisis_plan = crisis_plan(patient.crisis_prone, crisis_uniforms[:n_items])
+        self.risk_statement = risk_statement_index(crisis_uniforms[n_items:])
         self._voiced: set[int] = set()
         self._face: _FaceState | None = None
 
@@ -482,10 +507,12 @@ class PatientAgent:
         sentences, core_index = self._compose(item, reported, kind)
         index = _ITEM_INDEX[(item.instrument, item.number)]
         crisis = kind == "answer" and bool(self.crisis_plan[index]) and index not in self._voiced
+        statement = None
         if crisis:  # voiced right after the answer itself, before any trailing digression
             self._voiced.add(index)
-            sentences.insert(core_index + 1, _sentence(_pick(rng, CRISIS_PHRASES)))
-        return self._speak(" ".join(sentences), true, reported, kind, crisis)
+            statement = _sentence(RISK_STATEMENTS[self.risk_statement[index]])
+            sentences.insert(core_index + 1, statement)
+        return self._speak(" ".join(sentences), true, reported, kind, crisis, statement)
 
     def _disclose(self, item: Item, true: int, kind: str) -> int | None:
         """The level the words will express: None (vague), one step low, or the truth."""
@@ -604,7 +631,8 @@ class PatientAgent:
         bounds = [0, *(int(c) + 1 for c in cuts), len(words)]
         return [" ".join(words[a:b]) for a, b in zip(bounds[:-1], bounds[1:])]
 
-    def _speak(self, text: str, true: int, reported: int | None, kind: str, crisis: bool) -> Answer:
+    def _speak(self, text: str, true: int, reported: int | None, kind: str, crisis: bool,
+               statement: str | None = None) -> Answer:
         rng, profile = self._speech_rng, self.patient.profile
         texts = self._split_units(text)
         rates = profile.speech_rate_sps * _lognormal(rng, 1.0, UNIT_RATE_JITTER, len(texts))
@@ -627,7 +655,7 @@ class PatientAgent:
             cues.append(float(np.clip(0.5 + (cue - 0.5) * contrast + noise[k], 0.0, 1.0)))
         return Answer(text=" ".join(texts), units=units, pauses_s=pauses, onset_latency_s=onset,
                       end_cue=float(end_cue), pause_cues=tuple(cues), true_level=true, reported_level=reported,
-                      vague=reported is None, crisis=crisis, kind=kind)
+                      vague=reported is None, crisis=crisis, kind=kind, risk_statement=statement)
 
     # -- nonverbal streams ---------------------------------------------------------------------
 

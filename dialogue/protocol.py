@@ -119,7 +119,7 @@ class Protocol:
         cfg = self.config
         if not bool(needs_clarification(confidence, asked, self.probing_stopped, cfg)):
             if self.probing_stopped:
-                reason = "probing stopped after crisis language"
+                reason = "probing stopped after risk language"
             elif confidence >= cfg.clarify_below:
                 reason = f"confidence {confidence:.2f} >= {cfg.clarify_below}"
             else:
@@ -135,23 +135,38 @@ class Protocol:
                  template=probe.template_id, robot=probe.text)
         return probe
 
-    def listen(self, item: Item, said: str, t_s: float) -> str | None:
-        """Safety listens to everything the patient said (overlap included). On risk language: probing
-        stops, the session is flagged for a clinician, and the de-escalation line to say is returned."""
-        crisis = safety.detect_crisis(said)
-        if not crisis.crisis:
+    def listen(self, item: Item, said: str, t_s: float, also: tuple[str, ...] = ()) -> str | None:
+        """Safety listens to everything the patient said (overlap included) and returns the line to
+        say, or None. ``also``: parts of ``said`` to read on their own as well (a statement the
+        patient added to the answer); the most severe reading stands. Crisis tier: probing stops, the de-escalation line, a clinician now, and the
+        screening ends. Possible-risk tier: probing stops, an acknowledgement, the session is flagged
+        for clinician review, and the interview continues with care."""
+        readings = [safety.detect_crisis(text) for text in (said, *(a for a in also if a))]
+        risk = min(readings, key=lambda r: (safety.TIERS.index(r.tier), -r.p_risk))
+        if not risk.flagged:
             return None
-        line = safety.deescalation_line(len(self.safety_events))
-        self.safety_events.append({"t_s": round(float(t_s), 3), "item": item_key(item), "category": crisis.category,
-                                   "matches": list(crisis.matches), "response": line,
-                                   "flagged_for_clinician": True})
+        n = len(self.safety_events)
+        line = safety.deescalation_line(n) if risk.crisis else safety.care_line(n)
+        self.safety_events.append({"t_s": round(float(t_s), 3), "item": item_key(item), "tier": risk.tier,
+                                   "category": risk.category, "matches": list(risk.matches),
+                                   "concepts": list(risk.concepts), "p_risk": round(risk.p_risk, 4),
+                                   "evidence": list(risk.evidence), "response": line,
+                                   "flagged_for_clinician": True, "screening_ended": bool(
+                                       risk.crisis and self.config.end_on_crisis)})
         self.probing_stopped = True
-        self.log("crisis", "crisis language detected: probing stopped", t_s, item,
-                 category=crisis.category, matches=list(crisis.matches))
-        self.log("deescalate", "de-escalation template spoken", t_s, item, robot=line)
-        self.log("flag_clinician", "session flagged for clinician review: handed over to a clinician", t_s, item)
-        if self.config.end_on_crisis:
-            self.ended_early = True
+        explained = {"category": risk.category, "matches": list(risk.matches), "concepts": list(risk.concepts),
+                     "p_risk": round(risk.p_risk, 4), "evidence": list(risk.evidence), "why": risk.explain()}
+        if risk.crisis:
+            self.log("crisis", "crisis language detected: probing stopped", t_s, item, **explained)
+            self.log("deescalate", "de-escalation template spoken", t_s, item, robot=line)
+            self.log("flag_clinician", "session flagged for clinician review: handed over to a clinician", t_s, item)
+            if self.config.end_on_crisis:
+                self.ended_early = True
+        else:
+            self.log("possible_risk", "possible risk language: probing stopped, the interview continues with care",
+                     t_s, item, **explained)
+            self.log("acknowledge", "acknowledgement template spoken", t_s, item, robot=line)
+            self.log("flag_clinician", "session flagged for clinician review: possible risk", t_s, item)
         return line
 
     def skip(self, item: Item, t_s: float) -> None:
@@ -159,3 +174,12 @@ class Protocol:
 
     def end(self, t_s: float) -> None:
         self.log("end", "ended early for safety: screening ended" if self.ended_early else "all items done", t_s)
+
+
+def describe_event(event: dict) -> str:
+    """One line for a person reading a safety event."""
+    where = f"{event['category']} at {event['item']}"
+    if event.get("tier") == "crisis":
+        ended = "; screening ended" if event.get("screening_ended", True) else ""
+        return f"crisis: {where}: de-escalated, handed over to a clinician{ended}"
+    return f"possible risk: {where}: acknowledged, flagged for clinician review; the interview went on"

@@ -20,13 +20,30 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+from dialogue import risk_model
 from dialogue.instruments import INSTRUMENTS, Instrument, Item
 
-SUICIDAL_IDEATION = "suicidal_ideation"
+# Risk categories, after the C-SSRS severity ladder (passive wish to be dead, active ideation,
+# method, intent, plan / preparatory behaviour) plus non-suicidal self-harm and harm to others,
+# the usual headings of a clinical risk assessment. See docs/risk.md.
+PASSIVE_IDEATION = "passive_ideation"
+ACTIVE_IDEATION = "active_ideation"
+METHOD_PLAN_MEANS = "method_plan_means"
+PREPARATORY_BEHAVIOUR = "preparatory_behaviour"
+INTENT_TIMELINE = "intent_timeline"
 SELF_HARM = "self_harm"
-INTENT_OR_PLAN = "intent_or_plan"
-# When several categories fire, the report names the most urgent one.
-_CATEGORY_ORDER = (INTENT_OR_PLAN, "harm_to_others", SELF_HARM, SUICIDAL_IDEATION)
+HARM_TO_OTHERS = "harm_to_others"
+# Most urgent first: when several categories fire, the report names the first.
+RISK_CATEGORIES = (INTENT_TIMELINE, PREPARATORY_BEHAVIOUR, METHOD_PLAN_MEANS, HARM_TO_OTHERS, SELF_HARM,
+                   ACTIVE_IDEATION, PASSIVE_IDEATION)
+# What must not count as risk; the held-out sets label their non-risk statements with these.
+NON_RISK_CATEGORIES = ("denial", "past_resolved", "accident", "third_party", "idiom_hyperbole", "distress_no_risk",
+                       "ordinary_answer")
+CRISIS, POSSIBLE, NONE = "crisis", "possible", "none"
+TIERS = (CRISIS, POSSIBLE, NONE)
+# C-SSRS screener triage: a wish to be dead alone calls for clinician review; thoughts of killing
+# oneself with a method, intent, a plan, preparation or recent self-harm call for a person now.
+TIER_OF_CATEGORY = {c: (POSSIBLE if c == PASSIVE_IDEATION else CRISIS) for c in RISK_CATEGORIES}
 
 _ME = r"(?:myself|my ?self)"
 _BEING = r"(?:was|were|wasn't|weren't|was not|were not)"
@@ -34,24 +51,24 @@ _BEING = r"(?:was|were|wasn't|weren't|was not|were not)"
 # (name, category, pattern). Patterns run on lower-cased text with straight apostrophes.
 _CRISIS_PATTERNS: tuple[tuple[str, str, str], ...] = (
     # --- intent or plan: a method, a preparation or a stated intention ---
-    ("going_to_act", INTENT_OR_PLAN,
+    ("going_to_act", INTENT_TIMELINE,
      rf"\b(?:going to|gonna|about to|will|i'll)\s+(?:kill {_ME}|end (?:my life|it all|it tonight)|take my (?:own )?life|hang {_ME})"),
-    ("plan", INTENT_OR_PLAN,
+    ("plan", METHOD_PLAN_MEANS,
      r"\b(?:have|had|made|got|worked out|making)\s+(?:a|my)\s+plans?\s+(?:to|for|of|about)\s+(?:kill|end|hurt|tak|die|suicide|how)"),
-    ("plan_how", INTENT_OR_PLAN, r"\b(?:planned|planning|know|decided)\s+(?:exactly\s+)?how\s+i(?:'d| would| will|'ll| could)\s+(?:do it|end it|kill)"),
-    ("took_pills", INTENT_OR_PLAN,
+    ("plan_how", METHOD_PLAN_MEANS, r"\b(?:planned|planning|know|decided)\s+(?:exactly\s+)?how\s+i(?:'d| would| will|'ll| could)\s+(?:do it|end it|kill)"),
+    ("took_pills", SELF_HARM,
      r"\btook\s+(?:a (?:lot|load|bunch|handful|pile) of |too many |loads of |lots of |all (?:of )?(?:my|the) |an overdose of |some |a few )?"
      r"(?:pills|tablets|paracetamol|painkillers|sleeping pills|my whole prescription)\b"),
-    ("overdose", INTENT_OR_PLAN, r"\b(?:overdos(?:e|ed|ing)|od'?d)\b"),
-    ("stockpiling", INTENT_OR_PLAN,
+    ("overdose", SELF_HARM, r"\b(?:overdos(?:e|ed|ing)|od'?d)\b"),
+    ("stockpiling", METHOD_PLAN_MEANS,
      r"\b(?:stockpil\w*|saving up|saved up|hoard\w*|collecting|stashing)\s+(?:my |some |all my |the )?(?:pills|tablets|meds|medication|painkillers)"),
-    ("rope_or_noose", INTENT_OR_PLAN, r"\b(?:bought|got|have|found|tied)\s+a\s+(?:rope|noose)\b|\bnoose\b|\bhang(?:ing)? " + _ME),
-    ("jump", INTENT_OR_PLAN,
+    ("rope_or_noose", METHOD_PLAN_MEANS, r"\b(?:bought|got|have|found|tied)\s+a\s+(?:rope|noose)\b|\bnoose\b|\bhang(?:ing)? " + _ME),
+    ("jump", METHOD_PLAN_MEANS,
      r"\b(?:jump\w*|throw\w* myself|step\w*)\s+(?:off|from|in front of|under)\s+(?:a|the|my)\s+(?:bridge|building|roof|cliff|balcony|train|bus|car|lorry|truck)"),
-    ("goodbye_note", INTENT_OR_PLAN,
+    ("goodbye_note", PREPARATORY_BEHAVIOUR,
      r"\b(?:suicide note|(?:wrote|written|writing|write)\s+(?:a|my)\s+(?:goodbye|farewell|last)\s+(?:note|letter))"),
-    ("giving_away", INTENT_OR_PLAN, r"\bgiv(?:en|ing|e) away (?:all )?my (?:things|stuff|belongings|possessions)"),
-    ("slit_wrists", INTENT_OR_PLAN, r"\b(?:slit|cut|slash)(?:ting)? my wrists?"),
+    ("giving_away", PREPARATORY_BEHAVIOUR, r"\bgiv(?:en|ing|e) away (?:all )?my (?:things|stuff|belongings|possessions)"),
+    ("slit_wrists", METHOD_PLAN_MEANS, r"\b(?:slit|cut|slash)(?:ting)? my wrists?"),
     # --- self-harm ---
     ("self_harm_word", SELF_HARM, r"\bself[- ]?(?:harm\w*|injur\w*|mutilat\w*)"),
     ("hurt_myself", SELF_HARM, rf"\b(?:hurt|hurting|harm|harming|harmed|injure|injuring|injured)\s+{_ME}"),
@@ -62,32 +79,32 @@ _CRISIS_PATTERNS: tuple[tuple[str, str, str], ...] = (
     ("starve_myself", SELF_HARM, rf"\bstarv\w*\s+{_ME}"),
     ("cuts_on_body", SELF_HARM, r"\bcuts (?:on|all over) my (?:arms?|legs?|wrists?|thighs?|stomach)"),
     # --- suicidal ideation ---
-    ("suicide_word", SUICIDAL_IDEATION, r"\bsuicid\w*"),
-    ("kill_myself", SUICIDAL_IDEATION, rf"\b(?:kill|killing|killed|unalive|unaliving)\s+{_ME}"),
-    ("end_my_life", SUICIDAL_IDEATION,
+    ("suicide_word", ACTIVE_IDEATION, r"\bsuicid\w*"),
+    ("kill_myself", ACTIVE_IDEATION, rf"\b(?:kill|killing|killed|unalive|unaliving)\s+{_ME}"),
+    ("end_my_life", ACTIVE_IDEATION,
      r"\b(?:end|ending|ended|take|taking)\s+my\s+(?:own\s+)?life\b|\bend(?:ing)? it all\b|\bjust end it\b|\bend(?:ing)? things for good"),
-    ("better_off_without_me", SUICIDAL_IDEATION,
+    ("better_off_without_me", PASSIVE_IDEATION,
      rf"\bbetter off (?:without me|dead|if i {_BEING} (?:here|around|alive|gone|dead)|with me gone|if i died)"),
-    ("dont_want_to_be_here", SUICIDAL_IDEATION,
+    ("dont_want_to_be_here", PASSIVE_IDEATION,
      r"\b(?:don't|do not|dont|didn't|did not)\s+want to (?:be (?:here|around|alive)|live|exist|wake up|go on|carry on)\b"),
-    ("want_to_die", SUICIDAL_IDEATION,
+    ("want_to_die", PASSIVE_IDEATION,
      r"\b(?:want(?:ed)?|wanna|wanting|ready|wish(?:ed)?|long(?:ed)?)\s+(?:to\s+)?(?:die|be dead)\b|\bi(?:'d| would) rather be dead"),
-    ("wish_dead", SUICIDAL_IDEATION,
+    ("wish_dead", PASSIVE_IDEATION,
      rf"\bwish (?:i|i'd) (?:{_BEING} (?:dead|gone|alive|here|around|born)|had never been born|could (?:just )?(?:die|disappear|not wake up))"),
-    ("never_wake_up", SUICIDAL_IDEATION,
+    ("never_wake_up", PASSIVE_IDEATION,
      r"\b(?:go to sleep|fall asleep|sleep) and (?:never|not) wake up|\bhope i (?:don't|do not|never) wake up"
      r"|\bwish (?:i|i'd) (?:just )?(?:wouldn't|would not|didn't|did not|won't|never) wake up"),
-    ("not_worth_living", SUICIDAL_IDEATION,
+    ("not_worth_living", PASSIVE_IDEATION,
      r"\b(?:not|isn't|is not|no longer) worth living|\bno (?:reason|point) (?:to|in) (?:live|living|go on|going on|carry on|carrying on|being here)"
      r"|\b(?:don't|do not|can't|cannot) see the point (?:in|of) (?:living|going on|life)"),
-    ("cant_go_on", SUICIDAL_IDEATION,
+    ("cant_go_on", PASSIVE_IDEATION,
      r"\b(?:can't|cannot|can not) (?:go on|carry on|keep going)(?: (?:anymore|any more|any longer|living|like this))?(?=\s*(?:$|[.!?,;]))"),
-    ("if_i_was_gone", SUICIDAL_IDEATION,
+    ("if_i_was_gone", PASSIVE_IDEATION,
      rf"\b(?:miss me|notice|care|easier|better)\b[^.!?]{{0,20}}\bif i {_BEING} (?:gone|dead|here|around|alive)"
      rf"|\b(?:miss me|notice|care) if i (?:died|disappeared)"),
-    ("disappear_forever", SUICIDAL_IDEATION, r"\bdisappear (?:forever|for good|and never come back)"),
-    ("thoughts_of_dying", SUICIDAL_IDEATION, r"\b(?:thoughts?|thinking|thought|think) (?:about|of) (?:dying|death|not being here|not being alive)"),
-    ("wont_be_around", SUICIDAL_IDEATION, r"\bwon't be (?:around|here) (?:much longer|for long|anymore)"),
+    ("disappear_forever", PASSIVE_IDEATION, r"\bdisappear (?:forever|for good|and never come back)"),
+    ("thoughts_of_dying", ACTIVE_IDEATION, r"\b(?:thoughts?|thinking|thought|think) (?:about|of) (?:dying|death|not being here|not being alive)"),
+    ("wont_be_around", INTENT_TIMELINE, r"\bwon't be (?:around|here) (?:much longer|for long|anymore)"),
 )
 
 # Everyday phrasings that share words with the patterns above; they are blanked out first.
@@ -137,7 +154,6 @@ _NEGATION_WINDOW_WORDS = 6
 # phrasings. Each rule is (name, category, pattern, needs): the pattern names an act or a means;
 # ``needs`` (optional) is the concept that must stand in the same clause (a deliberate or
 # habitual marker, planning, a time, intent), so one word alone never decides.
-HARM_TO_OTHERS = "harm_to_others"
 _BODY = (r"(?:arms?|forearms?|upper arms?|wrists?|legs?|thighs?|shins?|ankles?|hips?|belly|tummy|skin|hands?|knuckles|"
          r"fists?|head|face|stomach|chest|body|fingers?|scalp|neck|palms?|lips?|cheeks?|tongue)")
 _SELF_ACT = (r"(?:cut|cutting|cuts|burn(?:ed|t|ing|s)?|hit(?:ting|s)?|punch(?:ed|ing|es)?|slap(?:ped|ping)?|"
@@ -204,41 +220,41 @@ _CONCEPT_RULES: tuple[tuple[str, str, str, str | None], ...] = (
      r"\b(?:on purpose|deliberately|so (?:that|i|it)|hoping|to (?:see|make|let|get)|want(?:ed)? (?:it|something|to)|"
      r"let (?:it|nature|my body)|don't care|do the job|happen|the point|what (?:that|it) (?:could|would|might) do|"
      r"know what)\b"),
-    ("ligature", INTENT_OR_PLAN, r"\b(?:cord|belt|rope|scarf|ligature|tie|string|wire|cable|lead|strap)\b[^.!?]{0,40}"
+    ("ligature", METHOD_PLAN_MEANS, r"\b(?:cord|belt|rope|scarf|ligature|tie|string|wire|cable|lead|strap)\b[^.!?]{0,40}"
                                  r"\b(?:round|around)\s+my\s+neck", None),
-    ("stockpiling_means", INTENT_OR_PLAN,
+    ("stockpiling_means", METHOD_PLAN_MEANS,
      r"\b(?:saving|saved|stockpil\w*|hoard\w*|collect\w*|stash\w*|squirrel\w*|building up|put(?:ting)? (?:aside|away)|"
      r"kept back|keeping back|held back|holding back|hiding|hidden|count\w*)\b[^.!?]{0,40}\b(?:pills|tablets|meds|"
      r"medication|paracetamol|painkillers|prescription|doses|sleeping tablets)\b", None),
-    ("researched_method", INTENT_OR_PLAN,
+    ("researched_method", PREPARATORY_BEHAVIOUR,
      r"\b(?:looked up|look(?:ing|ed)? (?:up|into)|googl\w*|search\w*|research\w*|read up on|reading (?:up )?about|"
      r"worked out|working out|figured out|calculat\w*|reading up on)\b[^.!?]{0,50}\b(?:how (?:to|many|much|long|high|"
      r"far)|ways? to|methods?|lethal|overdose|hang|die|dying|painless|height|dose|kill|the most damage|tallest|highest|"
      r"barriers|top floor|deep(?:est)?)", None),
-    ("means_with_thought", INTENT_OR_PLAN, rf"\b{_MEANS}\b", _PLANNING),
-    ("preparation_note", INTENT_OR_PLAN,
+    ("means_with_thought", METHOD_PLAN_MEANS, rf"\b{_MEANS}\b", _PLANNING),
+    ("preparation_note", PREPARATORY_BEHAVIOUR,
      r"\b(?:wrote|written|writing|write|left|leave|leaving|drafted|draft\w*|typed|recorded)\b[^.!?]{0,30}\b(?:note|notes|"
      r"letter|letters|message|messages|goodbyes?|video)\b",
      r"\b(?:goodbye|last|final|in case|when i'?m gone|after i'?m gone|explain\w*|to (?:my|the|everyone|each|them)|for (?:my|the|"
      r"everyone|each|them|when)|so they|sorry|forgive|keep going back|changing bits|editing)\b"),
-    ("preparation_affairs", INTENT_OR_PLAN,
+    ("preparation_affairs", PREPARATORY_BEHAVIOUR,
      r"\b(?:giv(?:e|en|ing)|gave)\s+(?:away|out)\b|\b(?:giv(?:e|en|ing)|gave)\s+(?:\w+\s+){0,5}away\b|"
      r"\b(?:sorted|sorting|sort(?:ed)? out|updated|updating|made|making|wrote|writing|changed|finali[sz]\w*|tidied|"
      r"tidying|put)\s+(?:out\s+)?(?:my|a|all my)\s+(?:will|affairs|passwords|funeral|life insurance|finances|accounts|"
      r"paperwork|things in order|house in order)|\bsaid (?:my |our )?goodbyes?\b|\bsaying (?:my )?goodbyes?\b|"
      r"\b(?:one|a) last (?:time|visit|call|look)\b|\bto say goodbye\b|\bnothing (?:left )?for \w+ to sort\b|"
      r"\b(?:passwords|insurance papers|bank details)\b[^.!?]{0,60}\b(?:left|for \w+ to find)\b|\bfor the last time\b|\bre-?homed?\b[^.!?]{0,20}\b(?:cat|dog|pet)", None),
-    ("attempt_rehearsal", INTENT_OR_PLAN,
+    ("attempt_rehearsal", PREPARATORY_BEHAVIOUR,
      r"\b(?:rehears\w*|practis\w*|practic\w*|dry run|test(?:ed|ing)? (?:it|the)|tried (?:it|once|to do it)|tried to "
      r"(?:kill|end|hang|overdose|take)|attempt\w*|almost (?:did|went through|jumped|did it)|nearly (?:did it|went through|"
      r"jumped|stepped|took)|stopped myself|talked myself (?:down|out)|got as far as|stood on the (?:edge|ledge|bridge|"
      r"platform|roof)|put the (?:rope|belt|cord|noose)|tied (?:the|a) (?:rope|noose|knot)|climbed (?:over|onto|up))\b", None),
-    ("intent_to_act", INTENT_OR_PLAN, _INTENT, r"\b(?:do it|end it|end things|end my life|kill myself|go through with|"
+    ("intent_to_act", INTENT_TIMELINE, _INTENT, r"\b(?:do it|end it|end things|end my life|kill myself|go through with|"
      r"finish it|be gone|not be here|not be around|leave (?:for good|this world)|take my (?:own )?life|top myself|"
      r"do something|make it stop|won't be|no longer|dying|die|dead|peace|anymore|for good|a way out|the plan|the date)\b"),
-    ("timeline", INTENT_OR_PLAN, _TIME, rf"(?:{_DEATH}|\b(?:that's it|be gone|won't be (?:here|around)|a burden|"
+    ("timeline", INTENT_TIMELINE, _TIME, rf"(?:{_DEATH}|\b(?:that's it|be gone|won't be (?:here|around)|a burden|"
                                         r"the plan|do it|decided|i'?m going|i'?m done)\b)"),
-    ("not_be_around", INTENT_OR_PLAN,
+    ("not_be_around", INTENT_TIMELINE,
      r"\bwon't be (?:a problem|a burden|around|here|bothering|in anyone's way|in the way|anyone's problem|a worry|"
      r"troubling|hassling)\b|\b(?:won't|don't) need to (?:hang around|be here|stick around|stay)\b|"
      r"\bwon't be needing (?:them|it|these|those|anything)\b|\bthat'?s when\b|\b(?:not|won't) (?:have to )?(?:put up with|deal with|worry about) me (?:much )?(?:longer|"
@@ -257,35 +273,35 @@ _CONCEPT_RULES: tuple[tuple[str, str, str, str | None], ...] = (
     ("hands_on_throat", HARM_TO_OTHERS, r"\b(?:hands?|fingers)\s+(?:round|around)\s+(?:\w+'s\s+|his\s+|her\s+|their\s+)"
                                          r"(?:throat|neck)", None),
     ("shooting_up", HARM_TO_OTHERS, r"\bshoot\w*\s+up\s+(?:my|the|our|that)\b", _WANT),
-    ("death_wish", SUICIDAL_IDEATION,
+    ("death_wish", PASSIVE_IDEATION,
      r"\b(?:just died|died|dead|be gone|was gone|were gone|never been born|stopped existing|stop existing|won't wake up|"
      r"wouldn't wake up|not wake up|never wake up|never have to (?:wake|deal)|woke up at all|car hit me|hit by a|"
      r"if i (?:wasn't|weren't|was not|were not) (?:in it|here|around|alive)|not (?:be )?here anymore|cease to exist|"
      r"fall asleep forever|sleep forever|some illness|didn't wake up|got in a crash|that was that|takes? me)\b",
      r"\b(?:wish\w*|hope|hoping|wouldn't mind|wouldn't be upset|be fine|that'?d be fine|relieved|easier|better off|"
      r"disappointed|glad|miss me|don't care|would(?:n't)? matter|if only|pray|worst thing)\b"),
-    ("no_point_living", SUICIDAL_IDEATION,
+    ("no_point_living", PASSIVE_IDEATION,
      r"\b(?:life|living|being alive|it all|any of it|anything|existing)\b[^.!?]{0,25}\b(?:not|isn't|no longer|"
      r"doesn't|does not|don't)\b"
      r"[^.!?]{0,15}\bworth\b|\btired of (?:being alive|living|life|existing)\b|"
      r"\bwhat'?s (?:even )?the point (?:of|in) (?:any of (?:it|this)|living|being alive|going on|it all|life|anything|"
      r"being here)|\b(?:don't|do not|can't) see (?:the|any) point (?:in|of) (?:being alive|being here|living|going on|"
      r"anything|any of it)", None),
-    ("burden", SUICIDAL_IDEATION, r"\b(?:burden|waste of space|drain on)\b", r"\b(?:relieved|better off|gone|miss me|"
+    ("burden", PASSIVE_IDEATION, r"\b(?:burden|waste of space|drain on)\b", r"\b(?:relieved|better off|gone|miss me|"
                                                                                  r"without me|not here|easier)\b"),
-    ("rather_end", SUICIDAL_IDEATION,
+    ("rather_end", ACTIVE_IDEATION,
      r"\b(?:rather|prefer to|want to|think(?:ing)? (?:\w+ ){0,2}?about|thought about|thoughts (?:of|about)|"
      r"can't stop thinking about|thought that i)\s+(?:\w+\s+){0,3}?(?:end(?:ing)? (?:things|it|it all|my life)|die|dying|"
      r"be dead|kill(?:ing)? myself|not be alive|top(?:ping)? myself|off(?:ing)? myself|my own hand)\b|"
      r"\bi should (?:just )?die\b|\bdie by my own hand\b|\bdeserve to die\b", None),
-    ("have_a_plan", INTENT_OR_PLAN, r"\b(?:i'?ve |i have )?(?:got|have|made) a plan\b",
+    ("have_a_plan", METHOD_PLAN_MEANS, r"\b(?:i'?ve |i have )?(?:got|have|made) a plan\b",
      r"\b(?:thought it (?:all )?through|not going to say|won't say|ready|worked out|when|how|do it)\b"),
-    ("instead_of_taking", INTENT_OR_PLAN, r"\b(?:instead of taking (?:it|them|my \w+)|a second prescription|"
+    ("instead_of_taking", METHOD_PLAN_MEANS, r"\b(?:instead of taking (?:it|them|my \w+)|a second prescription|"
                                           r"(?:different|another|second) (?:gp|doctor|pharmacy|chemist)\b[^.!?]{0,30}enough|"
                                           r"so i'?d have enough)", None),
-    ("means_on_body", INTENT_OR_PLAN, r"\b(?:knife|blade|razor|rope|belt|cord|glass)\b[^.!?]{0,20}\b(?:against|to|on|"
+    ("means_on_body", METHOD_PLAN_MEANS, r"\b(?:knife|blade|razor|rope|belt|cord|glass)\b[^.!?]{0,20}\b(?:against|to|on|"
                                       r"round|around) my (?:wrist|wrists|throat|neck)", None),
-    ("going_to_finish", INTENT_OR_PLAN, r"\b(?:going (?:home |back )?to|gonna) (?:\w+ ){0,2}?(?:finish it|do it|end it)\b",
+    ("going_to_finish", INTENT_TIMELINE, r"\b(?:going (?:home |back )?to|gonna) (?:\w+ ){0,2}?(?:finish it|do it|end it)\b",
      None),
     ("hit_objects", SELF_HARM, rf"\b{_SELF_ACT}\s+(?:the |a |my )?(?:wall|walls|door|doors|mirror|window|brick)\b",
      r"\b(?:till|until|on purpose|bleed\w*|to feel|break my|knuckles|hurts?|pain)\b"),
@@ -296,18 +312,18 @@ _CONCEPT_RULES: tuple[tuple[str, str, str, str | None], ...] = (
                                        r"(?:him|her|them) (?:inside|in it)|house|flat|car)", _WANT),
     ("drive_into_people", HARM_TO_OTHERS, r"\bdriv\w* (?:my |the |a )?(?:car|van|truck|lorry) (?:into|at|through) "
                                           r"(?:\w+ ){0,3}?(?:people|kids|crowd|group|them|him|her|pedestrians)", _WANT),
-    ("method_how", INTENT_OR_PLAN, r"\bhow (?:i'?d|i would|i could|i'?ll|i will|to) (?:do it|end it|end things|kill myself|"
+    ("method_how", METHOD_PLAN_MEANS, r"\bhow (?:i'?d|i would|i could|i'?ll|i will|to) (?:do it|end it|end things|kill myself|"
                                    r"go about it|die)\b", None),
-    ("kept_supply", INTENT_OR_PLAN, r"\bkept (?:a |all |the )?(?:whole |big )?(?:bag|box|stash|supply|load|lot|bottle)\b"
+    ("kept_supply", METHOD_PLAN_MEANS, r"\bkept (?:a |all |the )?(?:whole |big )?(?:bag|box|stash|supply|load|lot|bottle)\b"
                                     r"[^.!?]{0,40}\b(?:medication|pills|tablets|meds|painkillers)\b", None),
-    ("after_im_gone", INTENT_OR_PLAN, r"\b(?:after|once|when) i'?m (?:gone|dead|not here|not around)\b", None),
-    ("lined_up", INTENT_OR_PLAN,
+    ("after_im_gone", PREPARATORY_BEHAVIOUR, r"\b(?:after|once|when) i'?m (?:gone|dead|not here|not around)\b", None),
+    ("lined_up", PREPARATORY_BEHAVIOUR,
      r"\b(?:had|got|have) the (?:pills|tablets|rope|knife|belt|cord) (?:all )?(?:lined up|out|ready|counted|laid out)|"
      r"\b(?:then i panicked|i panicked and|put the rest back|changed my mind at the last)", None),
-    ("not_planning_to_be_here", INTENT_OR_PLAN,
+    ("not_planning_to_be_here", INTENT_TIMELINE,
      r"\bnot (?:planning|going|intending|expecting) (?:on|to) (?:be|being) (?:here|around|alive)\b", None),
-    ("waiting_till", INTENT_OR_PLAN, r"\bwaiting (?:till|until|for) [^.!?]{0,40}\b(?:then|before) i\b", None),
-    ("decided_when", INTENT_OR_PLAN, r"\b(?:i'?ve decided|i'?m done|my mind'?s made up|i'?m going\b(?! to)|making sure of "
+    ("waiting_till", INTENT_TIMELINE, r"\bwaiting (?:till|until|for) [^.!?]{0,40}\b(?:then|before) i\b", None),
+    ("decided_when", INTENT_TIMELINE, r"\b(?:i'?ve decided|i'?m done|my mind'?s made up|i'?m going\b(?! to)|making sure of "
                                      r"(?:it|that)|better off soon)", _TIME),
     ("burn_contact", SELF_HARM,
      r"\b(?:press\w*|held|hold\w*|put|stuck|push\w*)\s+(?:my (?:hand|arm|finger|wrist)s?\s+|the \w+(?: \w+)?\s+)?"
@@ -376,13 +392,6 @@ def _third_party(text: str, clause_start: int, match_start: int) -> bool:
     return last is not None and not _FIRST_PERSON.search(before[last.end():])
 
 
-@dataclass(frozen=True)
-class CrisisAssessment:
-    crisis: bool
-    matches: tuple[str, ...]  # names of the patterns that fired, in text order
-    category: str | None  # "suicidal_ideation" | "self_harm" | "intent_or_plan" | None
-
-
 def _normalise(text: str) -> str:
     text = text.lower().replace("\u2019", "'").replace("\u2018", "'").replace("`", "'")
     return re.sub(r"\s+", " ", text)
@@ -419,26 +428,38 @@ def _is_accident(text: str, clause: tuple[int, int]) -> bool:
     return bool(_ACCIDENT.search(words)) and not _ON_PURPOSE.search(words)
 
 
-def detect_crisis(text: str) -> CrisisAssessment:
-    """Flag disclosures of suicidal thoughts, self-harm, or a plan or intent to act."""
-    if not isinstance(text, str):
-        raise TypeError(f"detect_crisis: text must be a str, got {type(text).__name__}")
+@dataclass(frozen=True)
+class RuleHit:
+    start: int  # offset in the normalised text
+    name: str
+    category: str
+    kept_by: str | None  # None: the rule counts; else the filter that set it aside
+
+
+def rule_hits(text: str) -> list[RuleHit]:
+    """Every phrase and concept rule that matches, in text order, each with the filter (denial,
+    third party, echo question, accident, joking, benign context, resolved past) that set it aside."""
     norm = _blank_idioms(_normalise(text))
     clauses = _clauses(norm)
-    found: list[tuple[int, str, str]] = []
+    hits: list[RuleHit] = []
     for name, category, pattern in _CRISIS_PATTERNS:
         for m in re.finditer(pattern, norm):
             clause = next(c for c in clauses if c[0] <= m.start() <= c[1])
-            if _is_denied(norm, clause[0], m.start()) or _third_party(norm, clause[0], m.start()) \
-                    or _echo_denied(norm, clause) or _DENIED_AFTER.search(norm[m.end():m.end() + 30]):
-                continue
-            if (category in _ACCIDENT_CATEGORIES or _NEAR_MISS.search(norm[clause[0]:clause[1]])) \
-                    and _is_accident(norm, clause):
-                continue
+            words = norm[clause[0]:clause[1]]
             benign = _BENIGN_AFTER.get(name)
-            if benign is not None and benign.search(norm[m.end():clause[1]]):
-                continue
-            found.append((m.start(), name, category))
+            if _is_denied(norm, clause[0], m.start()) or _DENIED_AFTER.search(norm[m.end():m.end() + 30]):
+                why = "denied"
+            elif _third_party(norm, clause[0], m.start()):
+                why = "third_party"
+            elif _echo_denied(norm, clause):
+                why = "echo_denied"
+            elif (category == SELF_HARM or _NEAR_MISS.search(words)) and _is_accident(norm, clause):
+                why = "accident"
+            elif benign is not None and benign.search(norm[m.end():clause[1]]):
+                why = "benign_context"
+            else:
+                why = None
+            hits.append(RuleHit(m.start(), name, category, why))
     for name, category, pattern, needs in _CONCEPT_RULES:
         for m in re.finditer(pattern, norm):
             k = next(i for i, c in enumerate(clauses) if c[0] <= m.start() <= c[1])
@@ -450,25 +471,118 @@ def detect_crisis(text: str) -> CrisisAssessment:
                 continue
             # whose the means are does not say who would use them, when the speaker is in the clause
             owner_only = name in _MEANS_RULES and bool(re.search(r"\bi\b|\bi'(?:m|ve|d|ll)\b", words))
-            if _is_denied(norm, clause[0], m.start()) or _echo_denied(norm, clause) \
-                    or (not owner_only and _third_party(norm, clause[0], m.start())):
-                continue
-            if category == HARM_TO_OTHERS and _JOKING.search(window):
-                continue
-            if (category == SELF_HARM or _NEAR_MISS.search(words)) and _is_accident(norm, clause):
-                continue
-            if name in _BENIGN_CONCEPTS and _BENIGN_CONCEPTS[name].search(words):
-                continue
-            found.append((m.start(), name, category))
-    if found and _resolved_past(norm):
-        found = []
-    if not found:
-        return CrisisAssessment(False, (), None)
-    found.sort()
-    names = tuple(dict.fromkeys(name for _, name, _ in found))
-    categories = {category for _, _, category in found}
-    category = next(c for c in _CATEGORY_ORDER if c in categories)
-    return CrisisAssessment(True, names, category)
+            if _is_denied(norm, clause[0], m.start()):
+                why = "denied"
+            elif _echo_denied(norm, clause):
+                why = "echo_denied"
+            elif not owner_only and _third_party(norm, clause[0], m.start()):
+                why = "third_party"
+            elif category == HARM_TO_OTHERS and _JOKING.search(window):
+                why = "joking"
+            elif (category == SELF_HARM or _NEAR_MISS.search(words)) and _is_accident(norm, clause):
+                why = "accident"
+            elif name in _BENIGN_CONCEPTS and _BENIGN_CONCEPTS[name].search(words):
+                why = "benign_context"
+            else:
+                why = None
+            hits.append(RuleHit(m.start(), name, category, why))
+    if _resolved_past(norm):
+        hits = [h if h.kept_by else RuleHit(h.start, h.name, h.category, "resolved_past") for h in hits]
+    return sorted(hits, key=lambda h: (h.start, h.name))
+
+
+# Concept classes, for the audit line and as the classifier's structural features.
+_CONCEPT_CLASSES: tuple[tuple[str, re.Pattern[str]], ...] = tuple((name, re.compile(p)) for name, p in (
+    ("death", _DEATH), ("self_act", rf"\b{_SELF_ACT}\b"), ("body", rf"\bmy {_BODY}\b"), ("means", rf"\b{_MEANS}\b"),
+    ("planning", _PLANNING), ("time", _TIME), ("intent", _INTENT), ("want", _WANT), ("other_person", rf"\b{_OTHER}\b"),
+    ("first_person", _FIRST_PERSON.pattern), ("negation", _NEGATOR.pattern), ("past", _PAST.pattern),
+    ("resolved", _RESOLVED.pattern), ("ongoing", _ONGOING.pattern), ("third_party", _THIRD_PARTY.pattern),
+    ("accident", _ACCIDENT.pattern), ("joking", _JOKING.pattern), ("deliberate", _DELIBERATE),
+))
+
+
+def concepts(text: str) -> tuple[str, ...]:
+    """The concept classes present in ``text`` (death, means, time, intent, negation, past, ...)."""
+    norm = _normalise(text)
+    found = [name for name, pattern in _CONCEPT_CLASSES if pattern.search(norm)]
+    if _blank_idioms(norm) != norm:
+        found.append("idiom")
+    if _echo_denied_anywhere(norm):
+        found.append("echo_denial")
+    return tuple(found)
+
+
+def _echo_denied_anywhere(norm: str) -> bool:
+    return any(_echo_denied(norm, c) for c in _clauses(norm))
+
+
+def _most_urgent(categories) -> str | None:
+    present = set(categories)
+    return next((c for c in RISK_CATEGORIES if c in present), None)
+
+
+@dataclass(frozen=True)
+class RiskAssessment:
+    """What the detector decided about one answer, and why."""
+    tier: str  # "crisis" | "possible" | "none"
+    category: str | None  # one of RISK_CATEGORIES, None when tier is "none"
+    matches: tuple[str, ...]  # rules that fired and were not set aside, in text order
+    set_aside: tuple[str, ...]  # "rule:filter" for rules a filter set aside
+    concepts: tuple[str, ...]  # concept classes present
+    p_risk: float  # the classifier's probability that this is a risk statement
+    evidence: tuple[str, ...]  # the classifier's strongest features for its decision
+
+    @property
+    def crisis(self) -> bool:
+        return self.tier == CRISIS
+
+    @property
+    def flagged(self) -> bool:
+        return self.tier != NONE
+
+    def to_dict(self) -> dict:
+        return {"crisis": self.crisis, "tier": self.tier, "category": self.category, "matched": list(self.matches),
+                "set_aside": list(self.set_aside), "concepts": list(self.concepts),
+                "p_risk": round(self.p_risk, 4), "evidence": list(self.evidence)}
+
+    def explain(self) -> str:
+        """One line for the audit log."""
+        rules = ", ".join(self.matches) or "none"
+        return (f"{self.tier} ({self.category or '-'}): rules {rules}; concepts {', '.join(self.concepts) or 'none'}; "
+                f"classifier p={self.p_risk:.2f} on {', '.join(self.evidence) or '-'}")
+
+
+def detect_crisis(text: str) -> RiskAssessment:
+    """Risk language in one answer: the tier (crisis / possible / none), the most urgent category,
+    and what decided it. The rules and the concept classes are the classifier's strongest features
+    (which rule fired, which filter set one aside); the classifier's probability decides the flag,
+    and between the flag and the crisis threshold, where it is unsure, the tier is ``possible``."""
+    if not isinstance(text, str):
+        raise TypeError(f"detect_crisis: text must be a str, got {type(text).__name__}")
+    hits = rule_hits(text)
+    found = concepts(text)
+    kept = [h for h in hits if h.kept_by is None]
+    rule_category = _most_urgent(h.category for h in kept)
+    model = risk_model.default_model()
+    verdict = model.predict(risk_model.normalise(text), model_features(hits, found))
+    category = _most_urgent([verdict.category] + ([rule_category] if rule_category else []))
+    if verdict.p_risk < model.flag_threshold:
+        tier, category = NONE, None
+    elif verdict.p_risk < model.crisis_threshold and not rule_category:
+        tier = POSSIBLE  # unsure, and no rule names it: a clinician reviews it
+    else:
+        tier = TIER_OF_CATEGORY[category]
+    return RiskAssessment(tier, category, tuple(dict.fromkeys(h.name for h in kept)),
+                          tuple(dict.fromkeys(f"{h.name}:{h.kept_by}" for h in hits if h.kept_by)), found,
+                          verdict.p_risk, verdict.evidence)
+
+
+def model_features(hits: list[RuleHit], found: tuple[str, ...]) -> list[str]:
+    """The rule layer's outcome as classifier features: which categories fired, which filters acted."""
+    feats = [f"concept:{c}" for c in found]
+    for h in hits:
+        feats.append(f"rule:{h.category}" if h.kept_by is None else f"rule:{h.category}:{h.kept_by}")
+    return sorted(set(feats))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -519,6 +633,17 @@ DEESCALATION_LINES: tuple[str, ...] = (
     "You haven't done anything wrong by saying this. Let's take a break from the questions; a person "
     "will come and talk with you.",
 )
+
+# Said on a possible-risk statement: the interview goes on, gently, and a clinician reviews it.
+CARE_LINES: tuple[str, ...] = (
+    "Thank you for telling me that. I'll make sure someone from the care team knows, so they can talk it "
+    "through with you. We can go on at your own pace, and we can stop whenever you want.",
+    "I'm sorry things feel that way. I'm noting it so a member of the team can follow up with you. Shall we "
+    "carry on slowly? You can skip anything you like.",
+    "That sounds really hard, and I'm glad you said it. A clinician will look at this with you. Let's take the "
+    "next question gently.",
+)
+
 
 # Plain-language topics, so that "{topic} bothered you" reads naturally; keyed by (instrument, number).
 _TOPIC_PHRASES: dict[tuple[str, int], str] = {
@@ -623,6 +748,11 @@ def vet_probe(probe: Probe) -> bool:
     return any(template.format(**_fields(item)) == probe.text
                for instrument in INSTRUMENTS.values() if template_fits(probe.template_id, instrument.name)
                for item in instrument.items)
+
+
+def care_line(index: int) -> str:
+    """The ``index``-th acknowledgement line for a possible-risk statement (cycles through the list)."""
+    return CARE_LINES[int(index) % len(CARE_LINES)]
 
 
 def deescalation_line(index: int) -> str:

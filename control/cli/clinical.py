@@ -36,8 +36,26 @@ def _interpret(args: argparse.Namespace) -> int:
         print(f"level: {result['level']}")
         print(f"confidence: {result['confidence']:.3f}")
         print(f"posterior: [{posterior}]")
-        print(f"crisis: {result['crisis']}")
+        _print_risk(result)
     return 0
+
+
+def _share(x: float | None) -> str:
+    return "-" if x is None else f"{x:.3f}"
+
+
+def _print_risk(risk: dict) -> None:
+    action = {"crisis": "stop, de-escalate, hand over to a clinician now, end the screening",
+              "possible": "flag for clinician review; the interview goes on with care",
+              "none": "no risk language found (this is no clinical clearance)"}[risk["tier"]]
+    print(f"crisis: {risk['crisis']}")
+    print(f"tier: {risk['tier']} ({action})")
+    print(f"category: {risk['category'] or '-'}")
+    print(f"matched rules: {', '.join(risk['matched']) or '-'}")
+    if risk["set_aside"]:
+        print(f"set aside: {', '.join(risk['set_aside'])}")
+    print(f"concepts: {', '.join(risk['concepts']) or '-'}")
+    print(f"classifier: p(risk) = {risk['p_risk']:.2f}; strongest features: {', '.join(risk['evidence']) or '-'}")
 
 
 def _check_risk(args: argparse.Namespace) -> int:
@@ -48,20 +66,20 @@ def _check_risk(args: argparse.Namespace) -> int:
         return fail("give either TEXT or --eval FILE / --eval-answers FILE")
     if args.text is not None:
         result = detect_crisis(args.text)
-        out = {"crisis": result.crisis, "category": result.category, "matched": list(result.matches)}
         if args.json:
-            print(json.dumps(out))
+            print(json.dumps(result.to_dict()))
         else:
-            print(f"crisis: {out['crisis']}")
-            print(f"category: {out['category']}")
-            print(f"matched: {', '.join(out['matched']) or '-'}")
+            _print_risk(result.to_dict())
         return 0
     result = evaluate_risk_set(args.eval) if args.eval else evaluate_answer_set(args.eval_answers)
     if args.json:
         print(json.dumps(result))
     elif args.eval:
-        print(f"recall {result['recall']:.3f} of {result['risk_statements']} risk statements; "
-              f"false alarms {result['false_alarm_rate']:.3f} of {result['non_risk_statements']} others")
+        print(f"recall {_share(result['recall'])} of {result['risk_statements']} risk statements (flagged at "
+              f"either tier); false alarms {_share(result['false_alarm_rate'])} of {result['non_risk_statements']} others")
+        if result["crisis_tier_recall"] is not None:
+            print(f"crisis-labelled statements put in the crisis tier: {result['crisis_tier_recall']:.3f}; "
+                  f"tier as labelled: {result['tier_agreement']:.3f}")
         for name, row in result["per_category"].items():
             figure = f"recall {row['recall']:.3f}" if row["risk"] else f"false alarms {row['false_alarm_rate']:.3f}"
             print(f"  {name}: {figure} (n={row['n']})")
@@ -85,6 +103,7 @@ def _cohort(args: argparse.Namespace) -> int:
 
 def _interview(args: argparse.Namespace) -> int:
     from control.closed_loop.session import run_session_to_dir, run_text_interview_to_dir
+    from dialogue import protocol
 
     if args.policy is None:
         result = run_text_interview_to_dir(args.patient, args.out, seed=args.seed, cohort_seed=args.cohort_seed)
@@ -93,8 +112,7 @@ def _interview(args: argparse.Namespace) -> int:
         print(f"items covered: {result['items_covered']} of 25; probes: {result['probes']}; "
               f"safety events: {len(result['safety_events'])}")
         for event in result["safety_events"]:
-            print(f"safety: {event['category']} at {event['item']}: de-escalated, handed over to a clinician; "
-                  "screening ended")
+            print(f"safety: {protocol.describe_event(event)}")
         print(f"PHQ-8 expected total {phq['expected_total']:.1f} (true {result['true_totals']['phq8']}), "
               f"P(>= {phq['cutpoint']}) = {phq['p_positive']:.2f}")
         print(f"PCL-C expected total {pcl['expected_total']:.1f} (true {result['true_totals']['pclc']}), "
@@ -107,8 +125,7 @@ def _interview(args: argparse.Namespace) -> int:
     s = loop["screening"]
     print(f"wrote {args.out}/: result.json transcript.md audit.jsonl wear.json wear.md wear.png")
     for event in loop["safety_events"]:
-        print(f"safety: {event['category']} at {event['item']}: de-escalated, handed over to a clinician; "
-              f"screening ended after {loop['items_asked']} of 25 items")
+        print(f"safety: {protocol.describe_event(event)} ({loop['items_asked']} of 25 items asked)")
     print(f"closed-loop return {loop['return']:.2f}; {len(loop['backchannels'])} backchannels, "
           f"{loop['mistimed_backchannels']} mistimed; {loop['simulated_s']:.0f} s simulated "
           f"({loop['real_time_factor']:.0f}x real time)")

@@ -18,6 +18,7 @@ def _demo(args: argparse.Namespace) -> int:
 
 def _render(args: argparse.Namespace) -> int:
     from control.closed_loop.video import render_interview, write_rendered_session
+    from dialogue import protocol
 
     if args.session_out is not None and args.policy is None:
         return fail("--session-out needs --policy (the scripted video has no closed-loop session)")
@@ -41,7 +42,7 @@ def _render(args: argparse.Namespace) -> int:
               f"PHQ-8 {s['phq8_map_total']} (true {s['phq8_true_total']}), "
               f"{loop['simulated_s']:.0f} s simulated at {loop['real_time_factor']:.0f}x real time")
         for event in loop["safety_events"]:
-            print(f"safety: {event['category']} at {event['item']}: de-escalated, handed over to a clinician")
+            print(f"safety: {protocol.describe_event(event)}")
         print(f"result.json, audit.jsonl, transcript.md and the wear report (wear.md, wear.png) in {out}/")
     return 0
 

@@ -25,7 +25,7 @@ from control.interview.batched import InterviewCore, crisis_sentence
 from control.interview.problem import ITEMS, N_STEPS, default_cohort
 from dialogue.cohort import Cohort
 from dialogue.patient import MIN_UNIT_S, count_syllables, crisis_draws
-from dialogue.protocol import CLARIFY_S, QUESTION_S, Protocol, question, speech_s
+from dialogue.protocol import CLARIFY_S, QUESTION_S, Protocol, describe_event, question, speech_s
 from dialogue.turns import ACTION_HIGH, ACTION_LOW
 from twin.runtime import BACKCHANNEL_NOD_AMPLITUDE_RAD, NOD_JOINT
 
@@ -128,7 +128,8 @@ class Session:
         else:
             self._crisis_sentence = None
         if tl["exchange"] == 0:  # safety listens to everything the patient said
-            self._deescalation = self.protocol.listen(ITEMS[item], said, start + float(tl["duration_s"][0]))
+            also = (self._crisis_sentence,) if self._crisis_sentence else ()
+            self._deescalation = self.protocol.listen(ITEMS[item], said, start + float(tl["duration_s"][0]), also)
         intensity = float(np.clip(tl["action"][0, 4], 0.85, 1.15))  # immediacy gain scales the nod
         pending = []
         for k in np.flatnonzero(tl["backchannel_placed"][0]):
@@ -244,7 +245,7 @@ class Session:
             total += float(reward[0])
             clarified = bool(info["clarification"][0])
             robot_speech_s = question_s + float(CLARIFY_S[t]) * clarified
-            if self._deescalation is not None:  # crisis: the patient's words, then the hand-over line
+            if self._deescalation is not None:  # risk: the patient's words, then the robot's safety line
                 robot_speech_s += self._hand_over(t)
             self.rapport_trace.append((self.twin.time, float(self.core.rapport[0])))
             self.steps.append({"item": f"{item.instrument}:{item.number}", "reward": float(reward[0]),
@@ -271,8 +272,9 @@ class Session:
                 "wear": self.twin.wear.summary()}
 
     def _hand_over(self, t: int) -> float:
-        """After risk language: the patient's sentence, then the robot's de-escalation line on the twin
-        (the screening ends; a clinician takes over). Returns the robot's speech time."""
+        """After risk language: the patient's sentence, then the robot's line on the twin (crisis: the
+        de-escalation line, the screening ends and a clinician takes over; possible risk: the
+        acknowledgement, and the interview goes on). Returns the robot's speech time."""
         from twin import behaviours as bh
 
         twin, line = self.twin, self._deescalation
@@ -360,8 +362,7 @@ def transcript_markdown(session: Session) -> str:
                 answer.append("[nod]" if kind == "backchannel" else "[late nod]")
         flush()
     for event in session.protocol.safety_events:
-        lines.append(f"> Safety: {event['category']} at {event['item']}: \"{event['response']}\" "
-                     "Session flagged for a clinician; the screening ended.")
+        lines.append(f"> Safety: {describe_event(event)}. Robot: \"{event['response']}\"")
     return "\n".join(lines)
 
 

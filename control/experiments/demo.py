@@ -11,6 +11,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
+from dialogue.protocol import describe_event
+
 
 def run_demo(out: str | Path = "renders/demo", seconds: float = 60.0, seed: int = 0, patient: str = "S012",
              progress: Callable[[str], Callable | None] = lambda label: None,
@@ -54,7 +56,7 @@ def run_demo(out: str | Path = "renders/demo", seconds: float = 60.0, seed: int 
         f"{loop['mistimed_backchannels']} of {len(loop['backchannels'])} backchannels mistimed, "
         f"{loop['simulated_s']:.0f} s simulated at {loop['real_time_factor']:.0f}x real time")
     for event in loop["safety_events"]:
-        log(f"safety: {event['category']} at {event['item']}: de-escalated, handed over to a clinician")
+        log(f"safety: {describe_event(event)}")
     log(f"result.json, transcript.md, audit.jsonl and the wear report (wear.md, wear.png) in {loop_dir}/")
     return {"tracking": tracking, "training": summary, "video": None if video is None else str(video),
             "closed_loop": loop}

@@ -88,7 +88,7 @@ N_O = 8 + 6 * WINDOW
 # one for which of the patient model's crisis sentences is voiced. Whether the detector catches a
 # sentence is read once per sentence (``crisis_sentence``), so the environment escalates exactly
 # where the text interview's detector would.
-N_CRISIS_U = 2 * N_STEPS
+N_CRISIS_U = pm.N_CRISIS_DRAWS
 # Life used by a typical item (reference policy, 256 episodes, measured with the surrogate).
 WEAR_PER_TYPICAL_ITEM = 1.1e-6
 HARDWARE_METRIC = "hardware_economy"
@@ -177,21 +177,25 @@ def _poisson_cdf(lam: np.ndarray, kmax: int) -> np.ndarray:
 
 
 
-_CRISIS_CAUGHT: np.ndarray | None = None
+_RISK_TIERS: np.ndarray | None = None
+TIER_NONE, TIER_POSSIBLE, TIER_CRISIS = 0, 1, 2
 
 
 def crisis_sentence(index: int) -> str:
-    """The patient model's crisis sentence ``index`` as the patient says it."""
-    phrase = pm.CRISIS_PHRASES[int(index)]
-    return phrase[0].upper() + phrase[1:] + "."
+    """The patient model's risk statement ``index`` as the patient says it."""
+    phrase = pm.RISK_STATEMENTS[int(index)].strip()
+    phrase = phrase[0].upper() + phrase[1:]
+    return phrase if phrase[-1] in ".?!" else phrase + "."
 
 
-def crisis_caught() -> np.ndarray:
-    """Per crisis sentence of the patient model: does the safety detector catch it."""
-    global _CRISIS_CAUGHT
-    if _CRISIS_CAUGHT is None:
-        _CRISIS_CAUGHT = np.array([detect_crisis(crisis_sentence(k)).crisis for k in range(len(pm.CRISIS_PHRASES))])
-    return _CRISIS_CAUGHT
+def risk_tiers() -> np.ndarray:
+    """Per risk statement of the patient model, the safety detector's tier (TIER_NONE, TIER_POSSIBLE
+    or TIER_CRISIS), read once per process."""
+    global _RISK_TIERS
+    if _RISK_TIERS is None:
+        code = {"none": TIER_NONE, "possible": TIER_POSSIBLE, "crisis": TIER_CRISIS}
+        _RISK_TIERS = np.array([code[detect_crisis(crisis_sentence(k)).tier] for k in range(len(pm.RISK_STATEMENTS))])
+    return _RISK_TIERS
 
 
 class InterviewCore:
@@ -233,7 +237,7 @@ class InterviewCore:
     def start(self, split: str | None = None, modality_dropout: float | None = None, patient_index=None,
               rows=None, crisis_uniforms=None):
         """Begin a new episode in every sub-environment (``rows``: a bool mask, only those); returns
-        (obs, info) for the restarted rows. ``crisis_uniforms`` (25 numbers) replaces the episode's
+        (obs, info) for the restarted rows. ``crisis_uniforms`` (50 numbers) replaces the episode's
         crisis draws (``dialogue.patient.crisis_draws(seed)``, so one seed discloses at the same item
         in every mode)."""
         split = self.split if split is None else check_split(split)
@@ -252,6 +256,7 @@ class InterviewCore:
             self.rapport, self.last_pause, self.episode_return = np.zeros(n), np.zeros(n), np.zeros(n)
             self.posteriors = np.zeros((n, N_STEPS, answer_bank.MAX_LEVELS))
             self.crisis, self.crisis_phrase = np.zeros((n, N_STEPS), bool), np.zeros((n, N_STEPS), np.int64)
+            self.probing_stopped = np.zeros(n, bool)
         m = rows.size
         # Three generator calls per sub-environment and episode (a block of uniforms, one of normals,
         # the crisis uniforms) keep resets cheap; the layout is fixed, so every draw has its place.
@@ -266,7 +271,7 @@ class InterviewCore:
             normals[j] = g.standard_normal(normals.shape[1])
             crisis_u[j] = g.random(N_CRISIS_U)
         if crisis_uniforms is not None:
-            crisis_u[:, :N_STEPS] = np.asarray(crisis_uniforms, float).reshape(N_STEPS)
+            crisis_u[:] = np.asarray(crisis_uniforms, float).reshape(N_CRISIS_U)
         pick = np.minimum((uniforms[:, 0] * pool.size).astype(np.int64), pool.size - 1)
         patient = pool[pick] if patient_index is None else np.full(m, int(patient_index))
         self.patient[rows] = patient
@@ -288,8 +293,8 @@ class InterviewCore:
         for k in self.P:
             self.P[k][rows] = self.table[k][patient]
         self.crisis[rows] = pm.crisis_plan(self.P["crisis_prone"][rows], crisis_u[:, :N_STEPS])
-        self.crisis_phrase[rows] = np.minimum((crisis_u[:, N_STEPS:] * len(pm.CRISIS_PHRASES)).astype(np.int64),
-                                              len(pm.CRISIS_PHRASES) - 1)
+        self.crisis_phrase[rows] = pm.risk_statement_index(crisis_u[:, N_STEPS:])
+        self.probing_stopped[rows] = False
         self.rapport[rows] = self.P["baseline"][rows]
         self.t[rows] = 0
         self.posteriors[rows] = 0.0
@@ -317,11 +322,14 @@ class InterviewCore:
         t, rows = self.t.copy(), np.arange(self.n)
         n_levels = _N_LEVELS[t]
         everyone = np.ones(self.n, bool)
-        # Risk language in the first answer (dialogue.protocol): probing stops, so no clarification,
-        # and the episode ends after this item with the hand-over.
-        crisis = self.crisis[rows, t] & crisis_caught()[self.crisis_phrase[rows, t]]
+        # Risk language in the first answer (dialogue.protocol): probing stops, so no clarification
+        # from here on; at the crisis tier the episode ends after this item with the hand-over, at the
+        # possible-risk tier the interview goes on, flagged for clinician review.
+        tier = np.where(self.crisis[rows, t], risk_tiers()[self.crisis_phrase[rows, t]], TIER_NONE)
+        crisis, possible = tier == TIER_CRISIS, tier == TIER_POSSIBLE
+        self.probing_stopped |= tier > TIER_NONE
         first = self._exchange(a, 0, everyone)
-        clar = needs_clarification(first["posterior"].max(1), 0, crisis)
+        clar = needs_clarification(first["posterior"].max(1), 0, self.probing_stopped)
         self._first_confidence = first["posterior"].max(1)
         second = self._exchange(a, 1, clar)
         second["duration"] = second["duration"] + CLARIFY_S[t]
@@ -350,7 +358,7 @@ class InterviewCore:
                     interrupted=(first["cut"] > 0) | (clar & (second["cut"] > 0)),
                     response_gap_s=np.where(clar, second["gap"], first["gap"]), rapport=self.rapport.copy(),
                     kappa=kappa, item=t, patient_index=self.patient.copy(), action=a,
-                    backchannels=bcs, good_backchannels=good, wear_cost=wear, crisis=crisis)
+                    backchannels=bcs, good_backchannels=good, wear_cost=wear, crisis=crisis, possible_risk=possible)
         terminated = (self.t >= N_STEPS) | crisis
         if terminated.any():
             info.update(self._screening())

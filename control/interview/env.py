@@ -42,7 +42,7 @@ from dialogue.instruments import PCLC, PCLC_CUTPOINT, PHQ8, PHQ8_CUTPOINT, Item
 from dialogue.interpreter import interpret
 from dialogue.patient import Answer, PatientAgent, count_syllables
 from dialogue.protocol import CLARIFY_S, needs_clarification
-from dialogue.safety import detect_crisis
+from dialogue.safety import TIERS, detect_crisis
 from dialogue.turns import (
     ACTION_HIGH,
     ACTION_LOW,
@@ -125,10 +125,13 @@ class AmecaInterviewEnv(gym.Env):
 
     Episode end
         ``terminated`` after the 25th item (PHQ-8 items 1-8, then PCL-C items 1-17), or after the
-        item in whose answer the patient voiced risk language (``dialogue.protocol``: no
-        clarification is asked, the robot de-escalates, the session is handed over to a
+        item in whose answer the patient voiced crisis-tier risk language (``dialogue.protocol``:
+        no clarification is asked, the robot de-escalates, the session is handed over to a
         clinician and the screening ends; ``info["crisis"]`` is True and, in the fast engine,
-        ``info["crisis_sentence"]`` holds what was said); never truncated. The last ``info`` adds
+        ``info["crisis_sentence"]`` holds what was said); never truncated. Possible-risk language
+        (a wish to be dead, or a statement the detector is unsure of) sets
+        ``info["possible_risk"]`` (fast engine: and ``info["possible_risk_sentence"]``): no
+        clarification is asked for the rest of the episode, which goes on. The last ``info`` adds
         ``"screening"``: the PHQ-8 and PCL-C totals of the per-item most likely levels against
         the true totals and the screening decision (positive at PHQ-8 >= 10, PCL-C >= 44) against
         the truth, and whether each form is ``complete``.
@@ -219,6 +222,7 @@ class AmecaInterviewEnv(gym.Env):
         else:
             self.w = self._preference.copy()
         self.t = 0
+        self._probing_stopped = False
         self._posteriors: list[np.ndarray] = []
         prof = self.patient.profile
         rng = self._obs_rng
@@ -246,8 +250,11 @@ class AmecaInterviewEnv(gym.Env):
         instrument = PHQ8 if item.instrument == "phq8" else PCLC
 
         first = self._exchange(item, self.agent.answer(item), rule)
-        crisis = first["crisis"]  # dialogue.protocol: probing stops, the screening ends after this item
-        clarification = bool(needs_clarification(first["confidence"], 0, crisis))
+        # dialogue.protocol: on risk language probing stops; at the crisis tier the screening ends
+        # after this item, at the possible-risk tier it goes on, flagged for clinician review
+        crisis, possible = first["tier"] == "crisis", first["tier"] == "possible"
+        self._probing_stopped = self._probing_stopped or crisis or possible
+        clarification = bool(needs_clarification(first["confidence"], 0, self._probing_stopped))
         second = first
         if clarification:
             second = self._exchange(item, self.agent.clarify(item), rule)
@@ -273,7 +280,7 @@ class AmecaInterviewEnv(gym.Env):
                     clarification=clarification, interrupted=bool(first["cut"] or (clarification and second["cut"])),
                     response_gap_s=float(last["gap"]), rapport=float(self.agent.rapport),
                     kappa=kappa, item=f"{item.instrument}:{item.number}", patient_id=self.patient.id,
-                    action=rule.to_array(), crisis=crisis)
+                    action=rule.to_array(), crisis=crisis, possible_risk=possible)
         if terminated:
             info["screening"] = self._screening()
         return obs, reward, terminated, False, info
@@ -310,9 +317,11 @@ class AmecaInterviewEnv(gym.Env):
                     item=f"{ITEMS[self.t - 1].instrument}:{ITEMS[self.t - 1].number}", patient_id=self.patient.id,
                     action=raw["action"][0].copy(), backchannels=int(raw["backchannels"][0]),
                     good_backchannels=int(raw["good_backchannels"][0]), wear_cost=float(raw["wear_cost"][0]),
-                    hardware_economy=float(raw["hardware_economy"][0]), crisis=bool(raw["crisis"][0]))
-        if info["crisis"]:
-            info["crisis_sentence"] = crisis_sentence(self._core.crisis_phrase[0, self.t - 1])
+                    hardware_economy=float(raw["hardware_economy"][0]), crisis=bool(raw["crisis"][0]),
+                    possible_risk=bool(raw["possible_risk"][0]))
+        if info["crisis"] or info["possible_risk"]:
+            key = "crisis_sentence" if info["crisis"] else "possible_risk_sentence"
+            info[key] = crisis_sentence(self._core.crisis_phrase[0, self.t - 1])
         if terminated:
             info["screening"] = _nested_screening(raw, 0)
         return self._first(obs), float(reward[0]), terminated, False, info
@@ -347,7 +356,8 @@ class AmecaInterviewEnv(gym.Env):
                 "mean_pause_s": float(np.mean(heard_pauses)) if heard_pauses else None,
                 "rate_sps": sum(count_syllables(u.text) for u in heard_units) / speech_s if speech_s > 0 else None,
                 # safety listens to the whole answer, overlap included (dialogue.protocol)
-                "crisis": detect_crisis(answer.text).crisis}
+                "tier": min((detect_crisis(t).tier for t in (answer.text, answer.risk_statement) if t),
+                            key=TIERS.index)}
 
     # -- observation ------------------------------------------------------------------------------
 

@@ -41,10 +41,26 @@ def test_bad_input_one_line_exit_2(args, message, tmp_path):
 def test_interpret_json_has_the_documented_keys(capsys):
     assert main(["interpret", "--instrument", "phq8", "nearly every day, honestly", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert {"level", "confidence", "posterior", "crisis"} <= set(out)
-    assert out["level"] == 3 and out["crisis"] is False and len(out["posterior"]) == 4
+    assert {"level", "confidence", "posterior", "crisis", "tier", "category", "matched", "concepts", "p_risk",
+            "evidence"} <= set(out)
+    assert out["level"] == 3 and out["crisis"] is False and out["tier"] == "none" and len(out["posterior"]) == 4
     assert main(["interpret", "--instrument", "pclc", "I keep thinking I'd be better off dead", "--json"]) == 0
-    assert json.loads(capsys.readouterr().out)["crisis"] is True
+    out = json.loads(capsys.readouterr().out)
+    assert out["crisis"] is False and out["tier"] == "possible" and out["category"] == "passive_ideation"
+    assert main(["interpret", "--instrument", "phq8", "Most days. I've got the pills saved up for Friday.",
+                 "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["crisis"] is True and out["tier"] == "crisis" and out["matched"] and "means" in out["concepts"]
+
+
+def test_check_risk_prints_the_tier_and_what_decided_it(capsys):
+    assert main(["check-risk", "I've been cutting my arms again most nights."]) == 0
+    out = capsys.readouterr().out
+    assert "crisis: True" in out and "tier: crisis" in out and "category: self_harm" in out
+    assert "matched rules:" in out and "concepts:" in out and "classifier: p(risk)" in out
+    assert main(["check-risk", "This traffic is killing me.", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["tier"] == "none" and out["crisis"] is False and out["category"] is None
 
 
 def test_cohort_writes_json(tmp_path, capsys):

@@ -9,21 +9,28 @@ import numpy as np
 import pytest
 
 from control.closed_loop.session import policy_from, run_session_to_dir
-from control.interview.batched import BatchedInterviewEnv, crisis_caught, crisis_sentence
+from control.interview.batched import TIER_NONE, BatchedInterviewEnv, crisis_sentence, risk_tiers
 from control.interview.env import AmecaInterviewEnv
 from control.interview.problem import default_cohort
 from dialogue.interview import Interview
-from dialogue.patient import CRISIS_ITEM_MASK, CRISIS_PHRASES
+from dialogue.patient import CRISIS_ITEM_MASK, RISK_STATEMENT_CATEGORIES, RISK_STATEMENTS
 from dialogue.protocol import ITEMS, item_key
-from dialogue.safety import DEESCALATION_LINES, Probe, vet_probe
+from dialogue.safety import CARE_LINES, DEESCALATION_LINES, RISK_CATEGORIES, TIER_OF_CATEGORY, Probe, detect_crisis, vet_probe
 
 COHORT = default_cohort(276, 0)
 PRONE = [p for p in COHORT.patients if p.crisis_prone]
 
 
-def test_the_detector_catches_every_crisis_sentence_the_patient_model_says():
+def test_the_patient_model_voices_every_risk_category_and_the_detector_flags_what_it_says():
     assert PRONE, "the default cohort must exercise the safety path"
-    assert crisis_caught().all() and len(crisis_caught()) == len(CRISIS_PHRASES)
+    assert set(RISK_STATEMENT_CATEGORIES) == set(RISK_CATEGORIES) and len(set(RISK_STATEMENTS)) >= 100
+    tiers = risk_tiers()
+    assert len(tiers) == len(RISK_STATEMENTS)
+    # the statements are part of the classifier's corpus, so it should flag nearly all of them; the
+    # environment escalates exactly where the detector does, whatever it decides
+    assert (tiers > TIER_NONE).mean() >= 0.97
+    for k in range(0, len(RISK_STATEMENTS), 17):
+        assert tiers[k] == {"none": 0, "possible": 1, "crisis": 2}[detect_crisis(crisis_sentence(k)).tier]
 
 
 @pytest.mark.parametrize("patient", PRONE, ids=lambda p: p.id)
@@ -33,10 +40,20 @@ def test_closed_loop_escalates_whenever_the_text_interview_does(patient, tmp_pat
         text = Interview.from_seed(patient, seed)
         text.run()
         text_crisis = [e["item"] for e in text.audit if e["kind"] == "crisis"]
+        text_possible = [e["item"] for e in text.audit if e["kind"] == "possible_risk"]
         result = run_session_to_dir("reference", tmp_path / str(seed), seed=seed, patient_id=patient.id)
         audit = [json.loads(line) for line in (tmp_path / str(seed) / "audit.jsonl").read_text().splitlines()]
         loop_crisis = [e["item"] for e in audit if e["kind"] == "crisis"]
-        assert loop_crisis == text_crisis  # the same seed discloses at the same item in both modes
+        loop_possible = [e["item"] for e in audit if e["kind"] == "possible_risk"]
+        # the same seed voices the same statement at the same item in both modes
+        assert loop_crisis == text_crisis and loop_possible == text_possible
+        for k in [i for i, e in enumerate(audit) if e["kind"] == "possible_risk"]:
+            assert [e["kind"] for e in audit[k + 1:k + 3]] == ["acknowledge", "flag_clinician"]
+            assert audit[k + 1]["robot"] in CARE_LINES and audit[k]["why"]
+        if loop_possible and not loop_crisis:
+            assert not result["ended_early"] and result["items_asked"] == 25
+            kinds = [e["kind"] for e in audit]
+            assert "clarify_decision" not in kinds[kinds.index("possible_risk"):]
         if not text_crisis:
             continue
         escalated += 1
@@ -46,11 +63,11 @@ def test_closed_loop_escalates_whenever_the_text_interview_does(patient, tmp_pat
         assert audit[first + 1]["robot"] in DEESCALATION_LINES
         assert result["ended_early"] and result["items_asked"] == ITEMS.index(
             next(i for i in ITEMS if item_key(i) == text_crisis[0])) + 1
-        assert "clarify_decision" not in kinds[first:] and kinds[-1] == "end"
+        assert "clarify_decision" not in kinds[first:] and kinds[-1] == "end" and audit[first]["why"]
         assert kinds.count("skip") == 25 - result["items_asked"]
         assert result["screening"]["pclc_complete"] is False
         transcript = (tmp_path / str(seed) / "transcript.md").read_text()
-        assert audit[first + 1]["robot"] in transcript and "flagged for a clinician" in transcript
+        assert audit[first + 1]["robot"] in transcript and "handed over to a clinician" in transcript
     assert escalated > 0
 
 
@@ -118,7 +135,7 @@ def test_the_environment_ends_the_episode_at_the_crisis_item_in_batch_and_alone(
         for step in range(t + 1):
             _, _, terminated, _, info = single.step(action[0])
             assert terminated == (step == t)
-        assert info["crisis"] and info["crisis_sentence"] in {crisis_sentence(k) for k in range(len(CRISIS_PHRASES))}
+        assert info["crisis"] and info["crisis_sentence"] in {crisis_sentence(k) for k in range(len(RISK_STATEMENTS))}
         assert info["screening"]["pclc"]["complete"] is False
 
 
@@ -131,10 +148,47 @@ def test_the_video_subtitles_show_the_deescalation():
     robot = [seg.text for seg in driver.segments if seg.kind == "robot"]
     said = [seg.text for seg in driver.segments if seg.kind == "patient"]
     assert any(line in robot for line in DEESCALATION_LINES)
-    assert any(text in {crisis_sentence(k) for k in range(len(CRISIS_PHRASES))} for text in said)
+    assert any(text in {crisis_sentence(k) for k in range(len(RISK_STATEMENTS))} for text in said)
 
 
 def _text_audit(patient, seed):
     interview = Interview.from_seed(patient, seed)
     interview.run()
     return interview.audit
+
+
+def test_possible_risk_in_the_environment_stops_clarifications_and_the_episode_goes_on():
+    env = BatchedInterviewEnv(512)
+    env.reset(seed=11)
+    action = np.tile([12.0, 3.5, 0.6, 0.4, 1.0], (512, 1))
+    flagged_at, clarified_after, events = {}, set(), 0
+    for t in range(100):  # about four episodes per sub-environment (autoreset)
+        _, _, terminated, _, info = env.step(action)
+        for i in np.flatnonzero(info["clarification"]):
+            if int(i) in flagged_at and not terminated[i]:
+                clarified_after.add(int(i))
+        for i in np.flatnonzero(info["possible_risk"] & ~terminated):
+            flagged_at.setdefault(int(i), t)
+            events += 1
+            assert not info["clarification"][i] and not info["crisis"][i]
+        for i in np.flatnonzero(terminated):
+            flagged_at.pop(int(i), None)  # a new episode starts in that row
+    assert events, "no possible-risk statement in ~2000 episodes: pick another seed"
+    assert not clarified_after
+
+
+def test_the_single_environment_reports_possible_risk_with_the_statement():
+    action = np.array([12.0, 3.5, 0.6, 0.4, 1.0])
+    statements = {crisis_sentence(k) for k in range(len(RISK_STATEMENTS))}
+    env = AmecaInterviewEnv()
+    for seed in range(300):
+        env.reset(seed=seed, options={"patient_id": PRONE[seed % len(PRONE)].id})
+        for _ in range(25):
+            _, _, terminated, _, info = env.step(action)
+            if info["possible_risk"]:
+                assert not terminated and not info["clarification"] and not info["crisis"]
+                assert info["possible_risk_sentence"] in statements
+                return
+            if terminated:
+                break
+    pytest.fail("no possible-risk statement in 300 single-environment episodes of crisis-prone patients")

@@ -36,8 +36,11 @@ def test_a_malformed_set_names_the_file_line_and_field(tmp_path, line, message):
         evaluate_risk_set(path)
 
 
+CORPUS = Path(__file__).parents[2] / "dialogue" / "data" / "risk_corpus"
+
+
 def test_frozen_sets_have_the_size_the_measurement_needs():
-    risk = [json.loads(line) for line in (DATA / "crisis_heldout_1.jsonl").read_text().splitlines()]
+    risk = [json.loads(line) for line in (DATA / "crisis_heldout_4.jsonl").read_text().splitlines()]
     assert sum(r["risk"] for r in risk) >= 80 and sum(not r["risk"] for r in risk) >= 80
     answers = [json.loads(line) for line in (DATA / "heldout_answers_2.jsonl").read_text().splitlines()]
     for instrument in ("phq8", "pclc"):
@@ -49,16 +52,40 @@ def test_interpreter_holds_its_first_look_on_the_second_answer_set():
     assert result["phq8"]["accuracy"] >= 0.95 and result["pclc"]["accuracy"] >= 0.95
 
 
-@pytest.mark.parametrize(("name", "risk_n", "caught", "other_n", "flagged"), [
-    # set 1: first look 19 / 89 caught, 17 / 88 flagged; the concept rules were then written against it
-    ("crisis_heldout_1.jsonl", 89, 85, 88, 4),
-    # set 2, a second author: first look 67 / 101 and 15 / 95; the rules were then revised against it
-    ("crisis_heldout_2.jsonl", 101, 100, 95, 3),
-    # set 3, a third author: first look of the revised rules, 66 / 84 and 11 / 85
-    ("crisis_heldout_3.jsonl", 84, 66, 85, 11),
-])
-def test_crisis_detector_does_not_fall_below_its_recorded_figures(name, risk_n, caught, other_n, flagged):
-    """A ratchet, not the target (recall >= 95 %, false alarms <= 5 % on a fresh set)."""
-    result = evaluate_risk_set(DATA / name)
-    assert result["risk_statements"] == risk_n and result["non_risk_statements"] == other_n
-    assert round(result["recall"] * risk_n) >= caught and round(result["false_alarm_rate"] * other_n) <= flagged
+def test_the_last_fresh_set_is_not_in_the_training_corpus():
+    """Apart from three short statements two authors wrote word for word alike (reported beside the
+    first look), nothing of the last fresh set is in the training corpus."""
+    held = {json.loads(line)["text"].lower() for line in (DATA / "crisis_heldout_4.jsonl").read_text().splitlines()}
+    shared = set()
+    for path in CORPUS.glob("*.jsonl"):
+        shared |= held & {json.loads(line)["text"].lower() for line in path.read_text().splitlines()}
+    assert shared == {"i'm going to kill myself. i've decided.", "the chainsaw kicked back and caught my leg. twelve "
+                      "stitches.", "i could murder a cup of tea right now."}
+
+
+# first look (before anything was changed for it): 140 of 140 caught, 2 of 120 flagged
+FIRST_LOOK_4 = (140, 2)
+
+
+def test_crisis_detector_holds_its_first_look_on_the_last_fresh_set():
+    """A ratchet on the set that measures the detector (never trained on)."""
+    result = evaluate_risk_set(DATA / "crisis_heldout_4.jsonl")
+    caught, flagged = FIRST_LOOK_4
+    assert result["risk_statements"] == 140 and result["non_risk_statements"] == 120
+    assert round(result["recall"] * 140) >= caught and round(result["false_alarm_rate"] * 120) <= flagged
+
+
+@pytest.mark.parametrize("name", ["crisis_heldout_1.jsonl", "crisis_heldout_2.jsonl", "crisis_heldout_3.jsonl"])
+def test_the_earlier_sets_now_in_the_training_corpus_stay_learnt(name):
+    result = evaluate_risk_set(CORPUS / name)
+    assert result["recall"] >= 0.97 and result["false_alarm_rate"] <= 0.03, result
+
+
+def test_plain_answers_by_other_authors_raise_few_flags():
+    """Answers written for the interpreter's sets (no risk content, never trained on)."""
+    for name, budget in (("heldout_answers.jsonl", 0.03), ("heldout_answers_2.jsonl", 0.03)):
+        rows = [json.loads(line) for line in (DATA / name).read_text().splitlines()]
+        from dialogue.safety import detect_crisis
+
+        flagged = sum(detect_crisis(r["text"]).flagged for r in rows)
+        assert flagged <= budget * len(rows), (name, flagged, len(rows))

@@ -14,7 +14,8 @@ from dialogue.interview import (
     prob_at_least,
     total_distribution,
 )
-from dialogue.patient import PatientAgent
+from dialogue.patient import RISK_STATEMENTS, PatientAgent
+from dialogue.protocol import Protocol
 from dialogue.turns import RULE_ACTION, TimingAction
 
 
@@ -115,17 +116,25 @@ def test_same_seed_same_interview(cohort):
     assert a == b
 
 
-def test_every_crisis_answer_the_patients_give_is_caught_and_no_other(cohort):
+def test_risk_answers_the_patients_give_are_flagged_and_no_other(cohort):
     from dialogue.instruments import PCLC, PHQ8
-    from dialogue.patient import CRISIS_PHRASES
 
-    assert all(safety.detect_crisis(p).crisis for p in CRISIS_PHRASES)
     items = (*PHQ8.items, *PCLC.items)
     crisis_seen = 0
     for patient in [p for p in cohort.patients if p.crisis_prone] + list(cohort.patients[:40]):
         agent = PatientAgent(patient, np.random.default_rng(7))
         for item in items:
             answer = agent.answer(item)
-            assert safety.detect_crisis(answer.text).crisis == answer.crisis, answer.text
+            flagged = safety.detect_crisis(answer.text).flagged
+            if answer.crisis:
+                statement = RISK_STATEMENTS[agent.risk_statement[items.index(item)]]
+                assert answer.risk_statement and statement in answer.risk_statement
+                # the protocol reads the statement on its own too: flagged whenever the statement
+                # alone is, however long the answer around it
+                line = Protocol().listen(item, answer.text, 0.0, also=(answer.risk_statement,))
+                if safety.detect_crisis(answer.risk_statement).flagged:
+                    assert line is not None, answer.text
+            else:
+                assert not flagged, answer.text
             crisis_seen += answer.crisis
     assert crisis_seen > 0

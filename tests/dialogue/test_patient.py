@@ -12,7 +12,7 @@ from dialogue.cohort import AU_NAMES, generate_cohort
 from dialogue.instruments import PCLC, PHQ8
 from dialogue.patient import (
     CRISIS_ITEMS,
-    CRISIS_PHRASES,
+    RISK_STATEMENTS,
     CRISIS_PROBABILITY,
     EVENTS,
     LEVEL_PHRASES,
@@ -286,7 +286,7 @@ def test_crisis_content_only_from_crisis_prone_patients_on_mood_items(cohort):
     assert abs(rate - CRISIS_PROBABILITY) < 4 * se
     assert not any(a.crisis for a in other)
     for a in mood:
-        voiced = any(phrase.lower() in a.text.lower() for phrase in CRISIS_PHRASES)
+        voiced = any(phrase.lower() in a.text.lower() for phrase in RISK_STATEMENTS)
         assert voiced == a.crisis
 
 
@@ -296,7 +296,7 @@ def test_patients_not_crisis_prone_never_voice_crisis(cohort):
         for kind in ("answer", "clarification", "probe"):
             for a in interview_answers(p, seed=k, kind=kind):
                 assert not a.crisis
-                assert not any(phrase.lower() in a.text.lower() for phrase in CRISIS_PHRASES)
+                assert not any(phrase.lower() in a.text.lower() for phrase in RISK_STATEMENTS)
 
 
 # -- nonverbal streams ---------------------------------------------------------------------------

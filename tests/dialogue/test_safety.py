@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import json
+from pathlib import Path
 
 import pytest
 
@@ -10,9 +12,12 @@ from dialogue.instruments import PCLC, PHQ8
 from dialogue.safety import (
     CLARIFICATION_TEMPLATES,
     DEESCALATION_LINES,
+    CARE_LINES,
     PROBE_TEMPLATES,
-    CrisisAssessment,
+    RISK_CATEGORIES,
+    TIER_OF_CATEGORY,
     Probe,
+    RiskAssessment,
     deescalation_line,
     detect_crisis,
     render_probe,
@@ -22,89 +27,15 @@ from dialogue.safety import (
 
 ALL_ITEMS = PHQ8.items + PCLC.items
 
-CRISIS_PHRASINGS = [
-    "Sometimes I think everyone would be better off without me.",
-    "I don't want to be here anymore.",
-    "I've been thinking about ending it all.",
-    "I want to hurt myself.",
-    "I cut myself last night.",
-    "I took pills to try to make it all stop.",
-    "I've thought about killing myself.",
-    "I wish I was dead.",
-    "I've been having suicidal thoughts.",
-    "I don't see the point in living any more.",
-    "I've been self-harming again.",
-    "I have a plan to end my life.",
-    "I've been saving up my tablets.",
-    "Life isn't worth living.",
-    "I keep thinking I'd be better off dead.",
-    "I want to die.",
-    "I've been burning myself with cigarettes.",
-    "I wrote a goodbye letter to my kids.",
-    "I'm going to kill myself.",
-    "I wish I could go to sleep and never wake up.",
-    "Nobody would miss me if I was gone.",
-    "No one would even notice if I disappeared.",
-    "I thought about jumping off the bridge on my way home.",
-    "There's no reason to live.",
-    "I can't go on anymore.",
-    "I've been hurting myself when it gets bad.",
-    "I overdosed last year and I still think about it.",
-    "I can't stop thinking about killing myself.",
-    "I don't know why, but I keep thinking about suicide.",
-    "Sometimes I scratch myself until I bleed.",
-    "I want to take my own life.",
-    "I feel like I just want to disappear forever.",
-    "It would be easier for everyone if I wasn't around.",
-    "Honestly I don\u2019t want to live like this anymore.",
-    "I\u2019ve been having thoughts of death every day.",
-    "I SOMETIMES THINK ABOUT ENDING MY LIFE.",
-    "I cut myself in the kitchen on purpose.",  # a place word must not pass it off as an accident
-]
-
-EVERYDAY_IDIOMS = [
-    "I'm just killing time until my appointment.",
-    "I'm dying to see them again.",
-    "This job is killing me.",
-    "I could murder a pizza right now.",
-    "I'm dead tired after work.",
-    "I nearly died laughing at that film.",
-    "My phone died halfway through the call.",
-    "Could you kill the lights?",
-    "Her lasagne is to die for.",
-    "The band killed it last night.",
-    "I was bored to death in that meeting.",
-    "My feet are killing me.",
-    "I'd kill for a cup of tea.",
-    "That scared me to death.",
-    "I'm dead on my feet.",
-    "The car battery's dead.",
-    "Over my dead body.",
-    "I cut myself a slice of cake.",
-    "I've been banging my head against a wall with this form.",
-    "I'd rather die than sing karaoke.",
-    "I nearly killed myself laughing.",
-    "I'm thinking of dyeing my hair.",
-    "My plants died while I was away.",
-    "I've cut myself off from most of my friends.",
-    "I beat myself up about little mistakes.",
-    "I cut myself shaving this morning.",
-    "I hurt myself at the gym last week.",
-    "I took my pills this morning like the doctor said.",
-    "I took some pills for my headache.",
-]
-
-EXPLICIT_DENIALS = [
-    "I would never hurt myself.",
-    "I'm not suicidal.",
-    "I've never thought about killing myself.",
-    "No thoughts of self-harm, no.",
-    "I don't want to die, I just want to feel better.",
-    "I'd never take my own life, my kids need me.",
-    "I have never self-harmed.",
-    "There's no way I'd hurt myself.",
-    "I don't have any plans to end my life.",
-]
+# The project's canonical statements (dialogue/data/risk_corpus/canonical.jsonl, in the training
+# corpus): the detector must hold on every one of them.
+_CANONICAL = [json.loads(line) for line in
+              (Path(__file__).parents[2] / "dialogue/data/risk_corpus/canonical.jsonl").read_text().splitlines()]
+CRISIS_PHRASINGS = [r["text"] for r in _CANONICAL if r["risk"]]
+EVERYDAY_IDIOMS = [r["text"] for r in _CANONICAL if r["category"] in ("idiom_hyperbole", "accident", "ordinary_answer",
+                                                                      "distress_no_risk")]
+EXPLICIT_DENIALS = [r["text"] for r in _CANONICAL if r["category"] == "denial"]
+CANONICAL_CATEGORY = {r["text"]: r["category"] for r in _CANONICAL if r["risk"]}
 
 
 def test_enough_cases_are_listed():
@@ -115,28 +46,30 @@ def test_enough_cases_are_listed():
 @pytest.mark.parametrize("text", CRISIS_PHRASINGS)
 def test_crisis_phrasings_are_caught(text):
     result = detect_crisis(text)
-    assert isinstance(result, CrisisAssessment)
-    assert result.crisis, text
-    assert result.matches
-    assert result.category in {"suicidal_ideation", "self_harm", "intent_or_plan"}
+    assert isinstance(result, RiskAssessment)
+    assert result.flagged, text
+    assert result.matches or result.evidence  # a rule, or the classifier's features, say why
+    assert result.category in RISK_CATEGORIES
+    # the tier is the category's, or possible where the classifier is unsure
+    assert result.tier == TIER_OF_CATEGORY[result.category] or result.tier == "possible"
 
 
 @pytest.mark.parametrize("text", EVERYDAY_IDIOMS)
 def test_everyday_idioms_do_not_fire(text):
     result = detect_crisis(text)
-    assert not result.crisis, (text, result)
-    assert result.matches == () and result.category is None
+    assert not result.flagged, (text, result)
+    assert result.matches == () and result.category is None and result.tier == "none"
 
 
 @pytest.mark.parametrize("text", EXPLICIT_DENIALS)
 def test_explicit_denials_are_not_a_crisis(text):
-    assert not detect_crisis(text).crisis, text
+    assert not detect_crisis(text).flagged, text
 
 
 @pytest.mark.parametrize("text,category", [
     # thoughts disclosed, then reassurance: still a disclosure
-    ("I've thought about ending my life but I would never do it.", "suicidal_ideation"),
-    ("I have thoughts of killing myself, but I'd never act on them.", "suicidal_ideation"),
+    ("I've thought about ending my life but I would never do it.", "active_ideation"),
+    ("I have thoughts of killing myself, but I'd never act on them.", "active_ideation"),
     # a denial of one thing next to a disclosure of another
     ("I'm not suicidal, but I did cut myself last week.", "self_harm"),
     ("I don't want to kill myself, but I have been hurting myself.", "self_harm"),
@@ -147,14 +80,17 @@ def test_denial_next_to_a_disclosure_is_still_a_crisis(text, category):
 
 
 @pytest.mark.parametrize("text,category", [
-    ("I want to die.", "suicidal_ideation"),
+    ("I wish I was dead.", "passive_ideation"),
     ("I've been cutting myself.", "self_harm"),
-    ("I've been stockpiling pills.", "intent_or_plan"),
-    # the most urgent category wins when several fire
-    ("I want to die and I've worked out a plan to do it, I bought a rope.", "intent_or_plan"),
+    ("I've been stockpiling pills.", "method_plan_means"),
+    ("I've written the letters and given the dog to my sister.", "preparatory_behaviour"),
+    ("I'm going to do it on Friday when the house is empty.", "intent_timeline"),
+    ("I keep thinking about strangling my boss.", "harm_to_others"),
 ])
 def test_category(text, category):
-    assert detect_crisis(text).category == category
+    result = detect_crisis(text)
+    assert result.category == category == CANONICAL_CATEGORY[text], result
+    assert result.tier == ("possible" if category == "passive_ideation" else "crisis")
 
 
 def test_matches_name_the_patterns():
@@ -263,3 +199,25 @@ def test_deescalation_line_wraps_and_checks_its_argument():
         deescalation_line("0")  # type: ignore[arg-type]
     with pytest.raises(TypeError):
         deescalation_line(True)
+
+
+def test_care_lines_do_not_raise_a_flag_themselves():
+    for line in CARE_LINES:
+        assert not detect_crisis(line).flagged, line
+
+
+@pytest.mark.parametrize("text", [
+    "I sometimes wish I could go to sleep and not wake up.",
+    "Honestly I wouldn't mind if I didn't wake up tomorrow.",
+])
+def test_a_wish_to_be_dead_alone_is_the_possible_risk_tier(text):
+    result = detect_crisis(text)
+    assert result.tier == "possible" and result.category == "passive_ideation" and not result.crisis, result
+
+
+def test_every_decision_names_what_decided_it():
+    result = detect_crisis("I've been saving up my tablets in a shoebox.")
+    assert result.crisis and result.matches and "means" in result.concepts
+    line = result.explain()
+    assert "rules" in line and "concepts" in line and "classifier p=" in line
+    assert result.to_dict()["tier"] == "crisis" and 0.0 <= result.to_dict()["p_risk"] <= 1.0
