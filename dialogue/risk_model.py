@@ -104,11 +104,20 @@ class RiskModel:
         p_risk = float(p[self.risk].sum())
         risky = np.flatnonzero(self.risk)
         k = int(risky[np.argmax(p[risky])])
-        # in log-odds, so that a sure decision still ranks what it rests on
-        full = _log_odds(p_risk)
-        drops = sorted(((full - _log_odds(float(self._p([r for r in rows if r != i])[self.risk].sum())),
-                         self.features[i]) for i in rows), reverse=True)
-        evidence = tuple(f for drop, f in drops[:4] if drop > 0.05)
+        # each feature left out in turn, all at once; in log-odds, so that a sure decision still
+        # ranks what it rests on
+        evidence: tuple[str, ...] = ()
+        if rows:
+            pre = self.w1[:, rows].sum(axis=1) + self.b1  # (members, hidden)
+            hidden = np.maximum(pre[:, None, :] - self.w1[:, rows], 0.0)  # (members, features, hidden)
+            z = np.einsum("efh,ehc->efc", hidden, self.w2) + self.b2[:, None, :]
+            z -= z.max(axis=2, keepdims=True)
+            q = np.exp(z)
+            q = (q / q.sum(axis=2, keepdims=True)).mean(axis=0)  # (features, classes)
+            without = np.clip(q[:, self.risk].sum(axis=1), 1e-12, 1 - 1e-12)
+            drop = _log_odds(p_risk) - np.log(without / (1 - without))
+            order = np.argsort(-drop, kind="stable")[:4]
+            evidence = tuple(self.features[rows[i]] for i in order if drop[i] > 0.05)
         return Prediction(p_risk, self.classes[k], {c: float(v) for c, v in zip(self.classes, p)}, evidence)
 
     def save(self, path: str | Path) -> None:
