@@ -107,7 +107,43 @@ def _robustness(args: argparse.Namespace) -> int:
     return 0
 
 
+def _compare(args: argparse.Namespace) -> int:
+    from control.closed_loop.session import policy_from
+    from control.experiments.paired import compare, write
+
+    out = Path(args.out)
+    if (out / "paired.json").exists():
+        return fail(f"{out / 'paired.json'} exists: a finished comparison is never overwritten; pick another --out")
+    policies = {}
+    for spec in args.policy or []:
+        try:
+            controller = policy_from(spec)
+        except (OSError, ValueError, KeyError) as error:
+            return fail(f"--policy {spec}: {error}")
+        if controller.observation != "vector":
+            return fail(f"--policy {spec}: a {controller.observation}-observation policy; compare plays "
+                        "vector-observation policies")
+        policies[spec] = (controller.act, controller.manager, controller.uncertainty) \
+            if controller.manager is not None else controller.act
+    result = compare(policies, args.episodes, args.seed, args.constant_episodes, progress=print)
+    write(result, out)
+    print((out / "paired.md").read_text(), end="")
+    print(f"wrote {out}/: paired.json paired.md paired.csv paired.png")
+    return 0
+
+
 def add_commands(sub) -> None:
+    cmp = sub.add_parser("compare", help="paired comparison on held-out patients: policies against the best "
+                                         "constant, the reference and an oracle, intervals clustered by patient")
+    cmp.add_argument("--policy", action="append", metavar="reference|rule|CKPT",
+                     help="a policy to compare (repeat; the reference and the oracle are always in)")
+    cmp.add_argument("--episodes", type=positive_int, default=2048, help="held-out episodes (default 2048)")
+    cmp.add_argument("--constant-episodes", type=positive_int, default=256,
+                     help="training episodes scoring each constant candidate (default 256)")
+    cmp.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    cmp.add_argument("--out", required=True, help="output folder")
+    cmp.set_defaults(func=_compare)
+
     train = sub.add_parser("train", help="train a timing policy (TD3, PPO or CEM) on the batched interview")
     train.add_argument("--algo", choices=ALGOS, default="td3", help="learner (default td3)")
     train.add_argument("--episodes", type=positive_int, default=3000, help="training episodes (default 3000)")

@@ -1,0 +1,74 @@
+"""Paired comparisons on held-out patients: the clustered interval, pairing, the oracle and the
+command's files."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from control.cli import main
+from control.experiments.paired import capture_ratio, clustered_difference, paired_returns
+from control.interview.reference import reference_action
+
+
+def test_the_clustered_standard_error_is_the_cr1_formula():
+    a = np.array([1.0, 2.0, 3.0, 5.0, 4.0, 6.0])
+    b = np.zeros(6)
+    clusters = np.array([0, 0, 1, 1, 2, 2])
+    out = clustered_difference(a, b, clusters)
+    d = a - a.mean()
+    sums = np.array([d[:2].sum(), d[2:4].sum(), d[4:].sum()])
+    assert out["mean"] == pytest.approx(3.5)
+    assert out["se_clustered"] == pytest.approx(np.sqrt(3 / 2 * (sums ** 2).sum()) / 6)
+    lo, hi = out["ci95"]
+    assert lo < 3.5 < hi and out["patients"] == 3 and out["episodes"] == 6
+    # one patient's episodes moving together widen the interval against the unclustered one
+    assert out["se_clustered"] > out["se_unclustered"]
+
+
+def test_bad_shapes_are_refused():
+    with pytest.raises(ValueError, match="equal-length"):
+        clustered_difference(np.ones(3), np.ones(2), np.zeros(3))
+    with pytest.raises(ValueError, match=">= 2 patients"):
+        clustered_difference(np.ones(3), np.zeros(3), np.zeros(3))
+
+
+def test_every_policy_meets_the_same_episodes():
+    returns, patients = paired_returns({"a": reference_action, "b": reference_action}, 64, seed=3)
+    np.testing.assert_array_equal(returns["a"], returns["b"])
+    diff = clustered_difference(returns["a"], returns["b"], patients)
+    assert diff["mean"] == 0.0 and diff["ci95"] == [0.0, 0.0]
+    assert "oracle" in returns and len(np.unique(patients)) > 10
+
+
+def test_the_oracle_told_the_true_preference_beats_the_reference():
+    returns, patients = paired_returns({"reference": reference_action}, 512, seed=7)
+    diff = clustered_difference(returns["oracle"], returns["reference"], patients)
+    assert diff["ci95"][0] > 0.0, diff
+
+
+def test_capture_ratio_is_one_for_the_oracle_and_zero_for_the_constant():
+    rng = np.random.default_rng(0)
+    constant = rng.normal(size=40)
+    oracle = constant + 1.0
+    clusters = np.repeat(np.arange(10), 4)
+    assert capture_ratio(oracle, constant, oracle, clusters, rng)["ratio"] == pytest.approx(1.0)
+    assert capture_ratio(constant, constant, oracle, clusters, rng)["ratio"] == pytest.approx(0.0)
+    assert capture_ratio(oracle, constant, constant, clusters, rng)["ratio"] is None
+
+
+def test_compare_writes_its_table_and_never_overwrites(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    args = ["compare", "--policy", "rule", "--episodes", "48", "--constant-episodes", "16", "--out", str(out)]
+    assert main(args) == 0
+    result = json.loads((out / "paired.json").read_text())
+    assert set(result["policies"]) == {"best constant", "reference", "rule", "oracle"}
+    rule = result["policies"]["rule"]
+    assert rule["difference_from_best_constant"]["episodes"] == 48 and "capture_ratio" in rule
+    for name in ("paired.md", "paired.csv", "paired.png"):
+        assert (out / name).stat().st_size > 0
+    assert "NaN" not in (out / "paired.json").read_text() and "| rule |" in (out / "paired.md").read_text()
+    assert main(args) == 2
+    assert "never overwritten" in capsys.readouterr().err
