@@ -120,11 +120,7 @@ def _compare(args: argparse.Namespace) -> int:
             controller = policy_from(spec)
         except (OSError, ValueError, KeyError) as error:
             return fail(f"--policy {spec}: {error}")
-        if controller.observation != "vector":
-            return fail(f"--policy {spec}: a {controller.observation}-observation policy; compare plays "
-                        "vector-observation policies")
-        policies[spec] = (controller.act, controller.manager, controller.uncertainty) \
-            if controller.manager is not None else controller.act
+        policies[spec] = controller
     result = compare(policies, args.episodes, args.seed, args.constant_episodes, progress=print)
     write(result, out)
     print((out / "paired.md").read_text(), end="")

@@ -22,22 +22,45 @@ from dialogue.turns import ACTION_HIGH, ACTION_LOW
 BOOTSTRAP = 2000  # patient-cluster resamples for the capture ratio's interval
 
 
-def paired_returns(policies: dict[str, Callable | tuple], episodes: int, seed: int, split: str = "heldout",
+class _VectorView:
+    """A dict-observation batched env seen as its 20-D vector observation."""
+
+    def __init__(self, env) -> None:
+        self.env, self.num_envs, self.metadata = env, env.num_envs, env.metadata
+        self.single_observation_space = env.single_observation_space["vector"]
+        self.observation_space = env.observation_space["vector"]
+        self.single_action_space, self.action_space = env.single_action_space, env.action_space
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        return obs["vector"], info
+
+    def step(self, actions):
+        obs, reward, terminated, truncated, info = self.env.step(actions)
+        return obs["vector"], reward, terminated, truncated, info
+
+
+def paired_returns(policies: dict, episodes: int, seed: int, split: str = "heldout",
                    oracle: bool = True) -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """The return of each policy on the same ``episodes`` episodes (one per sub-environment of a
-    batched env reset with ``seed``), and each episode's patient index. A policy maps a batch of
-    observations to actions, or is ``(act, manager, uncertainty)`` to act behind a turn manager;
-    with ``oracle`` an "oracle" row is added."""
+    """The return of each policy on the same ``episodes`` episodes (one per sub-environment of one
+    batched env reset with ``seed``), and each episode's patient index. A policy is a callable on
+    the vector observation, or a ``control.closed_loop.session.Controller`` (its observation kind,
+    behind its turn manager); with ``oracle`` an "oracle" row is added."""
     from control.experiments.train import ManagedEnv
 
-    env = BatchedInterviewEnv(episodes)
+    env = BatchedInterviewEnv(episodes, observation="dict")  # one env: the same draws for every policy
+    vector_env = _VectorView(env)
     out, patients = {}, None
     rows = dict(policies)
     if oracle:
         rows["oracle"] = oracle_policy(env)
     for name, policy in rows.items():
-        act, manager, uncertainty = policy if isinstance(policy, tuple) else (policy, None, None)
-        run_env = ManagedEnv(env, manager, uncertainty) if manager is not None else env
+        if callable(policy):
+            act, manager, uncertainty, kind = policy, None, None, "vector"
+        else:
+            act, manager, uncertainty, kind = policy.act, policy.manager, policy.uncertainty, policy.observation
+        base = env if kind == "dict" else vector_env
+        run_env = ManagedEnv(base, manager, uncertainty) if manager is not None else base
         obs, start = run_env.reset(seed=seed, options={"split": split})
         if patients is None:
             patients = np.asarray(start["patient_index"]).copy()
@@ -66,6 +89,38 @@ def oracle_policy(env: BatchedInterviewEnv) -> Callable:
         return np.clip(action, ACTION_LOW, ACTION_HIGH).astype(np.float32)
 
     return act
+
+
+def _oracle_gains(episodes: int, seed: int, split: str) -> tuple[np.ndarray, np.ndarray]:
+    """(vector observation, the oracle's immediacy gain) at every step of ``episodes`` episodes."""
+    env = BatchedInterviewEnv(episodes, observation="dict")
+    act = oracle_policy(env)
+    obs, _ = env.reset(seed=seed, options={"split": split})
+    xs, ys, active = [], [], np.ones(episodes, bool)
+    while active.any():
+        action = act(obs)
+        xs.append(obs["vector"][active])
+        ys.append(action[active, 4])
+        obs, _, terminated, _, _ = env.step(action)
+        active &= ~np.asarray(terminated, bool)
+    return np.concatenate(xs).astype(float), np.concatenate(ys).astype(float)
+
+
+def headroom(episodes: int = 512, seed: int = 0) -> dict:
+    """How much of the oracle's one privileged input the observation carries: R² on held-out
+    patients of a least-squares fit (on training patients) of the oracle's immediacy gain from the
+    20-D observation. Near 1: a learner could in principle read it; near 0: it cannot."""
+    x_train, y_train = _oracle_gains(episodes, seed + 20_000, "train")
+    x_test, y_test = _oracle_gains(episodes, seed + 30_000, "heldout")
+
+    def design(x):
+        return np.hstack([np.ones((len(x), 1)), x])
+
+    coef, *_ = np.linalg.lstsq(design(x_train), y_train, rcond=None)
+    residual = y_test - design(x_test) @ coef
+    total = ((y_test - y_test.mean()) ** 2).sum()
+    r2 = float(1.0 - (residual ** 2).sum() / total) if total > 0 else 0.0
+    return {"r2_oracle_gain_from_observation": r2, "steps_fitted": int(len(y_train)), "steps_scored": int(len(y_test))}
 
 
 def best_constant(episodes: int = 256, seed: int = 0, candidates: int = 96, refine_rounds: int = 4) -> np.ndarray:
@@ -139,8 +194,7 @@ def compare(policies: dict[str, Callable], episodes: int = 2048, seed: int = 0, 
     say = progress or (lambda message: None)
     say(f"searching the best constant on {constant_episodes} training episodes")
     action = best_constant(constant_episodes, seed)
-    rows = {"best constant": lambda obs: np.tile(action, (obs.shape[0], 1)), "reference": reference_action,
-            **policies}
+    rows = {"best constant": lambda obs: action, "reference": reference_action, **policies}
     say(f"playing {len(rows) + 1} policies on the same {episodes} held-out episodes")
     returns, patients = paired_returns(rows, episodes, seed + 10_000)
     base = returns["best constant"]
@@ -153,8 +207,12 @@ def compare(policies: dict[str, Callable], episodes: int = 2048, seed: int = 0, 
             if name != "oracle":
                 entry["capture_ratio"] = capture_ratio(values, base, returns["oracle"], patients, rng)
         table[name] = entry
+    say("measuring how much of the oracle's input the observation carries")
+    room = headroom(min(episodes, 512), seed)
+    room["oracle_gap"] = table["oracle"]["difference_from_best_constant"]["mean"]
     return {"best_constant_action": [round(float(v), 4) for v in action], "episodes": episodes,
-            "patients": int(np.unique(patients).size), "split": "heldout", "seed": seed, "policies": table}
+            "patients": int(np.unique(patients).size), "split": "heldout", "seed": seed, "headroom": room,
+            "policies": table}
 
 
 def markdown(result: dict) -> str:
@@ -170,6 +228,11 @@ def markdown(result: dict) -> str:
         ci = "–" if diff is None else f"[{diff['ci95'][0]:+.3f}, {diff['ci95'][1]:+.3f}]"
         c = "–" if not cap or cap["ratio"] is None else f"{cap['ratio']:.2f} [{cap['ci95'][0]:.2f}, {cap['ci95'][1]:.2f}]"
         lines.append(f"| {name} | {entry['mean_return']:.3f} | {d} | {ci} | {c} |")
+    room = result.get("headroom")
+    if room:
+        lines += ["", f"Headroom: the oracle beats the best constant by {room['oracle_gap']:+.3f}; a linear read-out "
+                  f"of the observation explains R² = {room['r2_oracle_gain_from_observation']:.2f} of the oracle's "
+                  f"immediacy gain on held-out patients (fitted on training patients)."]
     return "\n".join(lines) + "\n"
 
 

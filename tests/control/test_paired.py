@@ -70,5 +70,28 @@ def test_compare_writes_its_table_and_never_overwrites(tmp_path, capsys):
     for name in ("paired.md", "paired.csv", "paired.png"):
         assert (out / name).stat().st_size > 0
     assert "NaN" not in (out / "paired.json").read_text() and "| rule |" in (out / "paired.md").read_text()
+    room = result["headroom"]
+    assert -1.0 <= room["r2_oracle_gain_from_observation"] <= 1.0 and room["steps_scored"] > 0
+    assert room["oracle_gap"] == result["policies"]["oracle"]["difference_from_best_constant"]["mean"]
     assert main(args) == 2
     assert "never overwritten" in capsys.readouterr().err
+
+
+def test_a_dict_observation_learner_is_compared_behind_its_turn_manager(tmp_path, capsys):
+    from control.experiments.train import RunConfig, run
+
+    run(RunConfig(algo="ppo", episodes=32, eval_every=32, envs=8), tmp_path / "ppo")
+    out = tmp_path / "cmp"
+    checkpoint = str(tmp_path / "ppo" / "final.pt")
+    assert main(["compare", "--policy", checkpoint, "--episodes", "32", "--constant-episodes", "8",
+                 "--out", str(out)]) == 0
+    result = json.loads((out / "paired.json").read_text())
+    assert result["policies"][checkpoint]["difference_from_best_constant"]["episodes"] == 32
+
+
+def test_a_bad_checkpoint_is_one_clear_line(tmp_path, capsys):
+    bad = tmp_path / "final.pt"
+    bad.write_bytes(b"not a checkpoint")
+    assert main(["compare", "--policy", str(bad), "--episodes", "8", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(bad) in err[0]
