@@ -3,6 +3,7 @@ closed-loop session on the twin, the environment (single and batched) and the vi
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -192,3 +193,60 @@ def test_the_single_environment_reports_possible_risk_with_the_statement():
             if terminated:
                 break
     pytest.fail("no possible-risk statement in 300 single-environment episodes of crisis-prone patients")
+
+
+# -- risk at any item, in every mode ---------------------------------------------------------------
+
+CRISIS_K = next(k for k, t in enumerate(risk_tiers()) if t == 2 and RISK_STATEMENT_CATEGORIES[k] == "intent_timeline")
+ANY_ITEMS = (0, 9, 17, 24)  # PHQ-8 1, PCL-C 2, PCL-C 10, PCL-C 17: mood and non-mood items alike
+
+
+@pytest.mark.parametrize("t", ANY_ITEMS)
+def test_the_text_interview_hands_over_at_any_item(t):
+    from dialogue.patient import PatientAgent
+
+    patient = next(p for p in COHORT.patients if not p.crisis_prone)
+    interview = Interview.from_seed(patient, 0)
+    agent: PatientAgent = interview.agent
+    answer = agent.answer
+
+    def answer_with_risk(item):
+        a = answer(item)
+        if item == ITEMS[t]:
+            statement = crisis_sentence(CRISIS_K)
+            a = dataclasses.replace(a, text=f"{a.text} {statement}", crisis=True, risk_statement=statement)
+        return a
+
+    agent.answer = answer_with_risk
+    result = interview.run()
+    kinds = [e["kind"] for e in interview.audit]
+    first = kinds.index("crisis")
+    assert interview.audit[first]["item"] == item_key(ITEMS[t]) and interview.audit[first]["why"]
+    assert kinds[first + 1:first + 3] == ["deescalate", "flag_clinician"]
+    assert result["ended_early"] and kinds.count("skip") == 24 - t and kinds[-1] == "end"
+
+
+@pytest.mark.parametrize("t", ANY_ITEMS)
+def test_the_closed_loop_session_hands_over_at_any_item(t):
+    patient = next(p for p in COHORT.patients if not p.crisis_prone)
+    session = policy_from("reference").session(seed=0, patient_id=patient.id)
+    session.core.crisis[0, t], session.core.crisis_phrase[0, t] = True, CRISIS_K
+    result = session.run()
+    audit = session.protocol.audit
+    crisis = [e for e in audit if e["kind"] == "crisis"]
+    assert [e["item"] for e in crisis] == [item_key(ITEMS[t])] and crisis[0]["why"]
+    assert result["ended_early"] and result["items_asked"] == t + 1
+    assert any(e["kind"] == "flag_clinician" for e in audit)
+
+
+@pytest.mark.parametrize("t", ANY_ITEMS)
+def test_the_environment_ends_at_any_item(t):
+    env = BatchedInterviewEnv(4)
+    env.reset(seed=1)
+    env.core.crisis[:] = False
+    env.core.crisis[2, t], env.core.crisis_phrase[2, t] = True, CRISIS_K
+    action = np.tile([12.0, 3.5, 0.6, 0.4, 1.0], (4, 1))
+    for step in range(t + 1):
+        _, _, terminated, _, info = env.step(action)
+        assert terminated[2] == (step == t) and not terminated[[0, 1, 3]].any() or step == 24
+    assert info["crisis"][2] and not info["clarification"][2]
