@@ -237,8 +237,8 @@ def markdown(result: dict) -> str:
 
 
 def write(result: dict, out: Path) -> None:
-    """paired.json, paired.md, paired.csv and paired.png into ``out`` (each written to a temporary
-    file, then renamed)."""
+    """paired.json, paired.md, paired.csv, paired.tex and paired.png into ``out`` (each written to a
+    temporary file, then renamed)."""
     from twin.atomic import atomic_write_text
 
     out.mkdir(parents=True, exist_ok=True)
@@ -252,7 +252,22 @@ def write(result: dict, out: Path) -> None:
             diff.get("mean"), *(diff.get("ci95") or (None, None)), diff.get("se_clustered"), cap)]
         csv.append(",".join(cells))
     atomic_write_text(out / "paired.csv", "\n".join(csv) + "\n")
+    atomic_write_text(out / "paired.tex", latex(result))
     _figure(result, out / "paired.png")
+
+
+def latex(result: dict) -> str:
+    rows = [r"\begin{tabular}{lrrrr}", r"\hline",
+            r"policy & return & $\Delta$ vs best constant & 95\% CI (patient-clustered) & capture \\", r"\hline"]
+    for name, entry in result["policies"].items():
+        diff, cap = entry.get("difference_from_best_constant"), entry.get("capture_ratio")
+        d = "--" if diff is None else f"{diff['mean']:+.3f}"
+        ci = "--" if diff is None else f"[{diff['ci95'][0]:+.3f}, {diff['ci95'][1]:+.3f}]"
+        c = "--" if not cap or cap["ratio"] is None else f"{cap['ratio']:.2f}"
+        label = name.replace("_", "\\_")
+        rows.append(f"{label} & {entry['mean_return']:.3f} & {d} & {ci} & {c} \\\\")
+    rows += [r"\hline", r"\end{tabular}"]
+    return "\n".join(rows) + "\n"
 
 
 def _figure(result: dict, path: Path) -> None:

@@ -32,9 +32,10 @@ from twin.atomic import atomic_save_figure, atomic_write_text
 
 PRESETS = {
     # a few minutes on 2 cores: 3 learners x 2 seeds x 150 episodes
-    "quick": {"episodes": 150, "seeds": (0, 1), "eval_every": 25},
+    "quick": {"episodes": 150, "seeds": (0, 1), "eval_every": 25, "paired_episodes": 256, "constant_episodes": 32},
     # the paper's scale: 3 learners x 3 seeds x 3000 episodes
-    "paper": {"episodes": 3000, "seeds": (0, 1, 2), "eval_every": 100},
+    "paper": {"episodes": 3000, "seeds": (0, 1, 2), "eval_every": 100, "paired_episodes": 2048,
+              "constant_episodes": 256},
 }
 ABLATIONS = {"CF": {"cf": False}, "UA": {"ua": False}, "TR": {"tr": False}, "XF": {"xf": False}, "PR": {"pr": False}}
 LABELS = {"reward": "Reward", "coverage": "Coverage", "rapport": "Rapport", "balance": "Balance (severity accuracy)", "pace": "Pace",
@@ -311,9 +312,19 @@ def study(out: str | Path, preset: str = "quick", jobs: int = 2, resume: bool = 
     key.write(out, "key_outcomes")
     quality.write(out, "decision_quality")
     written = figures(dirs, by_algo, out)
+    # every final policy on the same held-out episodes, beside the best constant, reference and oracle
+    from control.closed_loop.session import policy_from
+    from control.experiments import paired
+
+    policies = {f"{c.algo.upper()} seed {c.seed}": policy_from(str(out / "runs" / n / "final.pt"))
+                for n, c in runs.items()}
+    comparison = paired.compare(policies, int(p["paired_episodes"]), 0, int(p["constant_episodes"]),
+                                progress=log)
+    paired.write(comparison, out)
     timing = {n: s["wall_s"] for n, s in summaries.items()}
     atomic_write_text(out / "timing.json", json.dumps(timing, indent=2))  # wall times vary; kept out of the tables
-    return {"key_outcomes": key, "decision_quality": quality, "figures": written, "summaries": summaries}
+    return {"key_outcomes": key, "decision_quality": quality, "figures": written, "summaries": summaries,
+            "paired": comparison}
 
 
 def ablate(out: str | Path, preset: str = "quick", jobs: int = 2, resume: bool = False, seeds=None,

@@ -3,6 +3,7 @@ held-out evaluation on held-out patients only, clear errors on mismatched folder
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -34,11 +35,15 @@ def test_study_writes_every_table_and_figure_and_refuses_to_overwrite(tmp_path, 
     out = tmp_path / "study"
     assert main(["study", "--out", str(out), *SMALL]) == 0
     for name in [f"{t}.{ext}" for t in TABLES for ext in ("md", "csv", "tex")] + \
-            ["learning_curves.png", "core_metrics.png", "delta_bars.png", "study.json", "timing.json"]:
+            ["learning_curves.png", "core_metrics.png", "delta_bars.png", "study.json", "timing.json",
+             "paired.json", "paired.md", "paired.csv", "paired.tex", "paired.png"]:
         assert (out / name).stat().st_size > 0, name
     key = (out / "key_outcomes.md").read_text()
     assert "| PPO | 2 |" in key and "| CEM | 2 |" in key and "±" in key
     assert r"\begin{tabular}" in (out / "key_outcomes.tex").read_text()
+    paired = json.loads((out / "paired.json").read_text())
+    assert {"PPO seed 0", "CEM seed 1", "best constant", "reference", "oracle"} <= set(paired["policies"])
+    assert r"\begin{tabular}" in (out / "paired.tex").read_text() and "PPO seed 0" in (out / "paired.md").read_text()
     assert main(["study", "--out", str(out), *SMALL]) == 2  # exists, no --resume
     assert "--resume" in capsys.readouterr().err
     changed = ["--algos", "ppo,cem", "--seeds", "0,1", "--episodes", "32", "--jobs", "1"]
