@@ -14,9 +14,7 @@ from pathlib import Path
 
 from dialogue.instruments import get_instrument
 from dialogue.interpreter import interpret
-from dialogue.safety import detect_crisis
-
-TIERS = ("crisis", "possible", "none")
+from dialogue.safety import TIERS, detect_crisis
 
 
 def read_labelled(path: str | Path, fields: dict[str, type | tuple[type, ...]]) -> list[dict]:

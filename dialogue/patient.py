@@ -97,6 +97,11 @@ def crisis_draws(seed: int) -> np.ndarray:
     return np.random.default_rng([int(seed), 0xC515]).random(N_CRISIS_DRAWS)
 
 
+def risk_sentence(index: int) -> str:
+    """Risk statement ``index`` as the patient says it (capitalised, ending in a full stop)."""
+    return _sentence(RISK_STATEMENTS[int(index)])
+
+
 def risk_statement_index(draws) -> np.ndarray:
     """Which of ``RISK_STATEMENTS`` a uniform draw picks (vectorised)."""
     n = len(RISK_STATEMENTS)
@@ -510,7 +515,7 @@ class PatientAgent:
         statement = None
         if crisis:  # voiced right after the answer itself, before any trailing digression
             self._voiced.add(index)
-            statement = _sentence(RISK_STATEMENTS[self.risk_statement[index]])
+            statement = risk_sentence(self.risk_statement[index])
             sentences.insert(core_index + 1, statement)
         return self._speak(" ".join(sentences), true, reported, kind, crisis, statement)
 

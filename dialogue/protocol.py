@@ -141,8 +141,7 @@ class Protocol:
         patient added to the answer); the most severe reading stands. Crisis tier: probing stops, the de-escalation line, a clinician now, and the
         screening ends. Possible-risk tier: probing stops, an acknowledgement, the session is flagged
         for clinician review, and the interview continues with care."""
-        readings = [safety.detect_crisis(text) for text in (said, *(a for a in also if a))]
-        risk = min(readings, key=lambda r: (safety.TIERS.index(r.tier), -r.p_risk))
+        risk = safety.most_severe((said, *(a for a in also if a)))
         if not risk.flagged:
             return None
         n = len(self.safety_events)

@@ -32,6 +32,11 @@ def normalise(text: str) -> str:
     return re.sub(r"\s+", " ", text).strip()
 
 
+def features(norm: str, extra: list[str]) -> list[str]:
+    """The classifier's input: ``text_features(norm)`` and the rule layer's ``extra`` features."""
+    return sorted(set(text_features(norm)) | set(extra))
+
+
 def text_features(norm: str) -> list[str]:
     """Word, word-pair, stem and negation-scope features of normalised text."""
     feats: set[str] = set()
@@ -98,7 +103,7 @@ class RiskModel:
         return self._p(sorted({self.index[f] for f in feats if f in self.index}))
 
     def predict(self, norm: str, extra: list[str]) -> Prediction:
-        feats = sorted(set(text_features(norm)) | set(extra))
+        feats = features(norm, extra)
         rows = sorted({self.index[f] for f in feats if f in self.index})
         p = self._p(rows)
         p_risk = float(p[self.risk].sum())

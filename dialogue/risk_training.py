@@ -84,9 +84,8 @@ def robot_lines() -> list[str]:
 
 
 def featurise(text: str) -> list[str]:
-    found = safety.concepts(text)
-    return sorted(set(risk_model.text_features(risk_model.normalise(text)))
-                  | set(safety.model_features(safety.rule_hits(text), found)))
+    return risk_model.features(risk_model.normalise(text),
+                               safety.model_features(safety.rule_hits(text), safety.concepts(text)))
 
 
 def fit(feats: list[list[str]], labels: list[str], seed: int = 0):

@@ -392,11 +392,6 @@ def _third_party(text: str, clause_start: int, match_start: int) -> bool:
     return last is not None and not _FIRST_PERSON.search(before[last.end():])
 
 
-def _normalise(text: str) -> str:
-    text = text.lower().replace("\u2019", "'").replace("\u2018", "'").replace("`", "'")
-    return re.sub(r"\s+", " ", text)
-
-
 def _blank_idioms(text: str) -> str:
     # Same length, so offsets keep their meaning; "#" is not a word character.
     for pattern in _IDIOMS:
@@ -439,7 +434,11 @@ class RuleHit:
 def rule_hits(text: str) -> list[RuleHit]:
     """Every phrase and concept rule that matches, in text order, each with the filter (denial,
     third party, echo question, accident, joking, benign context, resolved past) that set it aside."""
-    norm = _blank_idioms(_normalise(text))
+    return _rule_hits(risk_model.normalise(text))
+
+
+def _rule_hits(norm: str) -> list[RuleHit]:
+    norm = _blank_idioms(norm)
     clauses = _clauses(norm)
     hits: list[RuleHit] = []
     for name, category, pattern in _CRISIS_PATTERNS:
@@ -503,7 +502,10 @@ _CONCEPT_CLASSES: tuple[tuple[str, re.Pattern[str]], ...] = tuple((name, re.comp
 
 def concepts(text: str) -> tuple[str, ...]:
     """The concept classes present in ``text`` (death, means, time, intent, negation, past, ...)."""
-    norm = _normalise(text)
+    return _concepts(risk_model.normalise(text))
+
+
+def _concepts(norm: str) -> tuple[str, ...]:
     found = [name for name, pattern in _CONCEPT_CLASSES if pattern.search(norm)]
     if _blank_idioms(norm) != norm:
         found.append("idiom")
@@ -559,12 +561,12 @@ def detect_crisis(text: str) -> RiskAssessment:
     and between the flag and the crisis threshold, where it is unsure, the tier is ``possible``."""
     if not isinstance(text, str):
         raise TypeError(f"detect_crisis: text must be a str, got {type(text).__name__}")
-    hits = rule_hits(text)
-    found = concepts(text)
+    norm = risk_model.normalise(text)
+    hits, found = _rule_hits(norm), _concepts(norm)
     kept = [h for h in hits if h.kept_by is None]
     rule_category = _most_urgent(h.category for h in kept)
     model = risk_model.default_model()
-    verdict = model.predict(risk_model.normalise(text), model_features(hits, found))
+    verdict = model.predict(norm, model_features(hits, found))
     category = _most_urgent([verdict.category] + ([rule_category] if rule_category else []))
     if verdict.p_risk < model.flag_threshold:
         tier, category = NONE, None
@@ -575,6 +577,15 @@ def detect_crisis(text: str) -> RiskAssessment:
     return RiskAssessment(tier, category, tuple(dict.fromkeys(h.name for h in kept)),
                           tuple(dict.fromkeys(f"{h.name}:{h.kept_by}" for h in hits if h.kept_by)), found,
                           verdict.p_risk, verdict.evidence)
+
+
+def most_severe(texts) -> RiskAssessment:
+    """``detect_crisis`` of each text (an answer, and parts of it read on their own); the most severe
+    reading stands: the highest tier, then the highest P(risk)."""
+    readings = [detect_crisis(text) for text in texts]
+    if not readings:
+        raise ValueError("most_severe: no text to read")
+    return min(readings, key=lambda r: (TIERS.index(r.tier), -r.p_risk))
 
 
 def model_features(hits: list[RuleHit], found: tuple[str, ...]) -> list[str]:

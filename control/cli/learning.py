@@ -124,7 +124,7 @@ def _compare(args: argparse.Namespace) -> int:
     result = compare(policies, args.episodes, args.seed, args.constant_episodes, progress=print)
     write(result, out)
     print((out / "paired.md").read_text(), end="")
-    print(f"wrote {out}/: paired.json paired.md paired.csv paired.png")
+    print(f"wrote {out}/: paired.json paired.md paired.csv paired.tex paired.png")
     return 0
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from control.interview.batched import BatchedInterviewEnv
-from control.interview.reference import REFERENCE_PARAMS, reference_action, search_constant
+from control.interview.reference import REFERENCE_PARAMS, batched_returns, reference_action, search_constant
 from dialogue.turns import ACTION_HIGH, ACTION_LOW
 
 BOOTSTRAP = 2000  # patient-cluster resamples for the capture ratio's interval
@@ -129,13 +129,7 @@ def best_constant(episodes: int = 256, seed: int = 0, candidates: int = 96, refi
     env = BatchedInterviewEnv(episodes)
 
     def score(a: np.ndarray) -> float:
-        obs, _ = env.reset(seed=seed + 100, options={"split": "train"})
-        total, active = np.zeros(episodes), np.ones(episodes, bool)
-        while active.any():
-            obs, reward, terminated, _, _ = env.step(np.tile(a, (episodes, 1)))
-            total += np.where(active, reward, 0.0)
-            active &= ~np.asarray(terminated, bool)
-        return float(total.mean())
+        return float(batched_returns(lambda obs: np.tile(a, (episodes, 1)), env, seed + 100, "train").mean())
 
     action, _ = search_constant(score, np.random.default_rng(seed), candidates, refine_rounds)
     return action

@@ -183,9 +183,7 @@ TIER_NONE, TIER_POSSIBLE, TIER_CRISIS = 0, 1, 2
 
 def crisis_sentence(index: int) -> str:
     """The patient model's risk statement ``index`` as the patient says it."""
-    phrase = pm.RISK_STATEMENTS[int(index)].strip()
-    phrase = phrase[0].upper() + phrase[1:]
-    return phrase if phrase[-1] in ".?!" else phrase + "."
+    return pm.risk_sentence(index)
 
 
 def risk_tiers() -> np.ndarray:

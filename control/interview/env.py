@@ -42,7 +42,7 @@ from dialogue.instruments import PCLC, PCLC_CUTPOINT, PHQ8, PHQ8_CUTPOINT, Item
 from dialogue.interpreter import interpret
 from dialogue.patient import Answer, PatientAgent, count_syllables
 from dialogue.protocol import CLARIFY_S, needs_clarification
-from dialogue.safety import TIERS, detect_crisis
+from dialogue.safety import most_severe
 from dialogue.turns import (
     ACTION_HIGH,
     ACTION_LOW,
@@ -356,8 +356,7 @@ class AmecaInterviewEnv(gym.Env):
                 "mean_pause_s": float(np.mean(heard_pauses)) if heard_pauses else None,
                 "rate_sps": sum(count_syllables(u.text) for u in heard_units) / speech_s if speech_s > 0 else None,
                 # safety listens to the whole answer, overlap included (dialogue.protocol)
-                "tier": min((detect_crisis(t).tier for t in (answer.text, answer.risk_statement) if t),
-                            key=TIERS.index)}
+                "tier": most_severe(t for t in (answer.text, answer.risk_statement) if t).tier}
 
     # -- observation ------------------------------------------------------------------------------
 
