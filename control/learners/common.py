@@ -79,7 +79,12 @@ def load_learner(path: str | Path, algo: str | None = None):
     except Exception as error:
         raise ValueError(f"{path} is not a readable checkpoint ({type(error).__name__})") from None
     fmt = state.get("format", "") if isinstance(state, dict) else ""
-    found = next((a for a in ALGOS if fmt == f"ameca-sim/{a}/1"), None)
+    formats = {a: importlib.import_module(f"control.learners.{a}").CHECKPOINT_FORMAT for a in ALGOS}
+    found = next((a for a, f in formats.items() if fmt == f), None)
+    older = next((a for a, f in formats.items() if fmt.startswith(f"ameca-sim/{a}/")), None) if found is None else None
+    if older is not None:
+        raise ValueError(f"{path} is a {older} checkpoint in an older format ({fmt!r}; this version reads "
+                         f"{formats[older]!r}): train it again")
     if found is None:
         raise ValueError(f"{path} is not an ameca-sim learner checkpoint (format {fmt!r})")
     if algo is not None and found != algo:

@@ -45,7 +45,7 @@ from control.learners.checkpoint import atomic_torch_save, read_checkpoint, rebu
 from control.learners.fusion import FusionEncoder, channel_dropout, is_single, obs_to_tensors
 from control.learners.replay import ReplayBuffer
 
-CHECKPOINT_FORMAT = "ameca-sim/td3/1"
+CHECKPOINT_FORMAT = "ameca-sim/td3/2"  # 2: the twin critics stacked into one module
 
 
 @dataclass(frozen=True)
@@ -100,20 +100,45 @@ class Actor(nn.Module):
 
 
 class TwinCritic(nn.Module):
-    """Two independent Q(s, a) heads, each Dense+SiLU ×2 → 1, fed the normalised action."""
+    """Two independent Q(s, a) heads, each Dense+SiLU ×2 → 1, fed the normalised action.
+
+    The heads' weights are stacked on a leading axis of 2 and run as one batched matmul per layer
+    (the same arithmetic as two separate networks, at half the kernel launches)."""
 
     def __init__(self, obs_dim: int, action_dim: int, hidden: int):
         super().__init__()
+        sizes = ((obs_dim + action_dim, hidden), (hidden, hidden), (hidden, 1))
+        self.weights = nn.ParameterList(nn.Parameter(torch.zeros(2, i, o)) for i, o in sizes)
+        self.biases = nn.ParameterList(nn.Parameter(torch.zeros(2, 1, o)) for _, o in sizes)
 
-        def q_net():
-            return nn.Sequential(nn.Linear(obs_dim + action_dim, hidden), nn.SiLU(),
-                                 nn.Linear(hidden, hidden), nn.SiLU(), nn.Linear(hidden, 1))
-
-        self.q1, self.q2 = q_net(), q_net()
+    def reset_from(self, generator: torch.Generator) -> None:
+        """PyTorch's Linear init, U(±1/√fan_in), head 1 then head 2, layer by layer."""
+        with torch.no_grad():
+            for head in range(2):
+                for w, b in zip(self.weights, self.biases):
+                    bound = 1.0 / math.sqrt(w.shape[1])
+                    w[head].uniform_(-bound, bound, generator=generator)
+                    b[head].uniform_(-bound, bound, generator=generator)
 
     def forward(self, obs: torch.Tensor, action01: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        x = torch.cat([obs, action01], dim=-1).expand(2, -1, -1)
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            x = torch.baddbmm(b, x, w)
+            if i < last:
+                x = F.silu(x)
+        q = x.squeeze(-1)
+        return q[0], q[1]
+
+    def q1_frozen(self, obs: torch.Tensor, action01: torch.Tensor) -> torch.Tensor:
+        """Q1 with the critic's weights detached: the actor's gradient flows through the action only."""
         x = torch.cat([obs, action01], dim=-1)
-        return self.q1(x).squeeze(-1), self.q2(x).squeeze(-1)
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            x = torch.addmm(b[0].detach(), x, w[0].detach())
+            if i < last:
+                x = F.silu(x)
+        return x.squeeze(-1)
 
 
 def _init_from(module: nn.Module, generator: torch.Generator) -> None:
@@ -156,12 +181,15 @@ class TD3:
             self.actor_target = Actor(feat, self.action_dim, config.hidden)
             self.critic_target = TwinCritic(feat, self.action_dim, config.hidden)
         _init_from(self.actor, self.generator)
-        _init_from(self.critic, self.generator)
+        self.critic.reset_from(self.generator)
         self.actor_target.load_state_dict(self.actor.state_dict())
         self.critic_target.load_state_dict(self.critic.state_dict())
-        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.learning_rate)
+        # fused Adam: one kernel per step instead of a dozen per parameter (same update rule)
+        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.learning_rate, fused=True)
         self.critic_optimizer = torch.optim.Adam([*self.critic.parameters(), *self.encoder.parameters()],
-                                                 lr=config.learning_rate)
+                                                 lr=config.learning_rate, fused=True)
+        self._polyak = [(list(net.parameters()), list(target.parameters())) for net, target in (
+            (self.actor, self.actor_target), (self.critic, self.critic_target), (self.encoder, self.encoder_target))]
         self.updates = 0  # critic updates done; the actor moves every policy_delay-th
 
     def _make_encoder(self) -> nn.Module:
@@ -253,7 +281,7 @@ class TD3:
         features = features.detach()
         logits = self.actor.logits(features)
         policy01 = torch.sigmoid(logits)
-        actor_loss = -self.critic(features, policy01)[0].mean()
+        actor_loss = -self.critic.q1_frozen(features, policy01).mean()
         total = actor_loss  # every term below adds to it
         if cfg.saturation_penalty > 0.0:  # keeps the sigmoid out of its flat tails, where no gradient returns
             saturation = logits.pow(2).mean()
@@ -269,10 +297,9 @@ class TD3:
         total.backward()
         self.actor_optimizer.step()
         with torch.no_grad():
-            for net, target in ((self.actor, self.actor_target), (self.critic, self.critic_target),
-                                (self.encoder, self.encoder_target)):
-                for p, p_target in zip(net.parameters(), target.parameters()):
-                    p_target.lerp_(p, cfg.tau)
+            for params, targets in self._polyak:
+                if params:
+                    torch._foreach_lerp_(targets, params, cfg.tau)
         losses["actor_loss"] = actor_loss.item()
         return losses
 
