@@ -349,6 +349,27 @@ def immediacy_step(gain, preferred, wary):
     return np.maximum(step, IMMEDIACY_MAX_LOSS)
 
 
+# Compensation (Argyle & Dean 1965, "Eye-contact, distance and affiliation": equilibrium
+# theory; Patterson 1976, the arousal model of intimacy): when a partner's immediacy exceeds what
+# a person finds comfortable they withdraw, looking away and leaning back; when it falls short
+# they seek contact. Assumption: the patient's gaze aversion while the robot nods and holds gaze
+# moves by 0.25 of the time per unit of (offered - preferred) on the 0..1 immediacy scale, an
+# over-immediate robot amplified for wary patients as in immediacy_step. Seen by the face
+# channel as the difference of two gaze shares, so with sqrt(2) x their noise (REACTION_NOISE_SD).
+COMPENSATION_GAZE_GAIN = 0.25
+REACTION_NOISE_SD = 0.07
+
+
+def immediacy_reaction(gain, preferred, wary):
+    """Signed withdrawal (+) or approach (-) of the patient's gaze in reaction to the robot's
+    immediacy ``gain`` (share of time, before perception noise)."""
+    lo, hi = IMMEDIACY_GAIN_RANGE
+    offered = np.clip((np.asarray(gain, float) - lo) / (hi - lo), 0.0, 1.0)
+    excess = offered - np.asarray(preferred, float)
+    excess = np.where(excess > 0, excess * (1.0 + IMMEDIACY_THREAT_SENSITIVITY * np.asarray(wary, float)), excess)
+    return COMPENSATION_GAZE_GAIN * excess
+
+
 def awkward_wait_step(excess_s):
     """Rapport change from a silence ``excess_s`` beyond the awkward threshold."""
     return np.maximum(AWKWARD_WAIT_STEP_PER_S * np.asarray(excess_s, float), AWKWARD_WAIT_MAX_STEP)

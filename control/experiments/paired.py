@@ -41,11 +41,12 @@ class _VectorView:
 
 
 def paired_returns(policies: dict, episodes: int, seed: int, split: str = "heldout",
-                   oracle: bool = True) -> tuple[dict[str, np.ndarray], np.ndarray]:
+                   oracle: bool = True, rule_shares: dict | None = None) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """The return of each policy on the same ``episodes`` episodes (one per sub-environment of one
     batched env reset with ``seed``), and each episode's patient index. A policy is a callable on
     the vector observation, or a ``control.closed_loop.session.Controller`` (its observation kind,
-    behind its turn manager); with ``oracle`` an "oracle" row is added."""
+    behind its turn manager); with ``oracle`` an "oracle" row is added. ``rule_shares`` (a dict)
+    receives, per policy behind a turn manager, the share of its turns each manager rule changed."""
     from control.experiments.train import ManagedEnv
 
     env = BatchedInterviewEnv(episodes, observation="dict")  # one env: the same draws for every policy
@@ -67,12 +68,19 @@ def paired_returns(policies: dict, episodes: int, seed: int, split: str = "heldo
         elif not np.array_equal(patients, start["patient_index"]):
             raise RuntimeError("paired_returns: the episodes differ between policies")
         total, active = np.zeros(episodes), np.ones(episodes, bool)
+        fired, turns = {}, 0
         while active.any():  # 25 items, fewer where a crisis handed the interview over
             action = np.asarray(act(obs), float)
             obs, reward, terminated, _, _ = run_env.step(np.tile(action, (episodes, 1)) if action.ndim == 1 else action)
             total += np.where(active, reward, 0.0)
+            if manager is not None and manager.enabled:
+                for rule, changed in run_env.rules_fired.items():
+                    fired[rule] = fired.get(rule, 0) + int(np.count_nonzero(changed & active))
+                turns += int(active.sum())
             active &= ~np.asarray(terminated, bool)
         out[name] = total
+        if rule_shares is not None and turns:
+            rule_shares[name] = {rule: count / turns for rule, count in fired.items()}
     return out, patients
 
 
@@ -91,48 +99,93 @@ def oracle_policy(env: BatchedInterviewEnv) -> Callable:
     return act
 
 
-def _oracle_gains(episodes: int, seed: int, split: str) -> tuple[np.ndarray, np.ndarray]:
-    """(vector observation, the oracle's immediacy gain) at every step of ``episodes`` episodes."""
+def _oracle_gains(episodes: int, seed: int, split: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(vector, history, the oracle's immediacy gain) at every step of ``episodes`` episodes played
+    by the reference policy (which does not know the trait; the oracle's own actions would leak
+    it into the history's last action)."""
     env = BatchedInterviewEnv(episodes, observation="dict")
-    act = oracle_policy(env)
+    oracle = oracle_policy(env)
     obs, _ = env.reset(seed=seed, options={"split": split})
-    xs, ys, active = [], [], np.ones(episodes, bool)
+    xs, hs, ys, active = [], [], [], np.ones(episodes, bool)
     while active.any():
-        action = act(obs)
         xs.append(obs["vector"][active])
-        ys.append(action[active, 4])
-        obs, _, terminated, _, _ = env.step(action)
+        hs.append(obs["history"][active])
+        ys.append(oracle(obs)[active, 4])
+        obs, _, terminated, _, _ = env.step(reference_action(obs))
         active &= ~np.asarray(terminated, bool)
-    return np.concatenate(xs).astype(float), np.concatenate(ys).astype(float)
+    return (np.concatenate(xs).astype(float), np.concatenate(hs).astype(float), np.concatenate(ys).astype(float))
 
 
 def headroom(episodes: int = 512, seed: int = 0) -> dict:
     """How much of the oracle's one privileged input the observation carries: R² on held-out
-    patients of a least-squares fit (on training patients) of the oracle's immediacy gain from the
-    20-D observation. Near 1: a learner could in principle read it; near 0: it cannot."""
-    x_train, y_train = _oracle_gains(episodes, seed + 20_000, "train")
-    x_test, y_test = _oracle_gains(episodes, seed + 30_000, "heldout")
+    patients of a least-squares fit (on training patients) of the oracle's immediacy gain from
+    the 20-D vector, from the vector and the dict observation's history without the patient's
+    reaction to the robot's immediacy, and from both with it. Near 1: a learner could in
+    principle read it; near 0: it cannot."""
+    from control.interview.spaces import HISTORY_NAMES
 
-    def design(x):
-        return np.hstack([np.ones((len(x), 1)), x])
+    x_train, h_train, y_train = _oracle_gains(episodes, seed + 20_000, "train")
+    x_test, h_test, y_test = _oracle_gains(episodes, seed + 30_000, "heldout")
+    no_reaction = [i for i, name in enumerate(HISTORY_NAMES) if "reaction" not in name]
 
-    coef, *_ = np.linalg.lstsq(design(x_train), y_train, rcond=None)
-    residual = y_test - design(x_test) @ coef
-    total = ((y_test - y_test.mean()) ** 2).sum()
-    r2 = float(1.0 - (residual ** 2).sum() / total) if total > 0 else 0.0
-    return {"r2_oracle_gain_from_observation": r2, "steps_fitted": int(len(y_train)), "steps_scored": int(len(y_test))}
+    def r2(train, test) -> float:
+        design_train = np.hstack([np.ones((len(train), 1)), train])
+        coef, *_ = np.linalg.lstsq(design_train, y_train, rcond=None)
+        residual = y_test - np.hstack([np.ones((len(test), 1)), test]) @ coef
+        total = ((y_test - y_test.mean()) ** 2).sum()
+        return float(1.0 - (residual ** 2).sum() / total) if total > 0 else 0.0
+
+    return {"r2_oracle_gain_from_observation": r2(x_train, x_test),
+            "r2_with_history_no_reaction": r2(np.hstack([x_train, h_train[:, no_reaction]]),
+                                              np.hstack([x_test, h_test[:, no_reaction]])),
+            "r2_with_history": r2(np.hstack([x_train, h_train]), np.hstack([x_test, h_test])),
+            "steps_fitted": int(len(y_train)), "steps_scored": int(len(y_test))}
 
 
-def best_constant(episodes: int = 256, seed: int = 0, candidates: int = 96, refine_rounds: int = 4) -> np.ndarray:
+def best_constant(episodes: int = 256, seed: int = 0, candidates: int = 96, refine_rounds: int = 4,
+                  managed: bool = False, **env_options) -> np.ndarray:
     """The constant action with the best mean return on TRAINING patients (random search, then
-    coordinate refinement), every candidate on the same ``episodes`` episodes."""
-    env = BatchedInterviewEnv(episodes)
+    coordinate refinement), every candidate on the same ``episodes`` episodes; ``managed``: as
+    executed behind the turn manager (``control.learners.turn_manager``)."""
+    from control.experiments.train import ManagedEnv
+    from control.learners.turn_manager import TurnManager
+
+    env = BatchedInterviewEnv(episodes, **env_options)
+    if managed:
+        env = ManagedEnv(env, TurnManager(), None)
 
     def score(a: np.ndarray) -> float:
         return float(batched_returns(lambda obs: np.tile(a, (episodes, 1)), env, seed + 100, "train").mean())
 
     action, _ = search_constant(score, np.random.default_rng(seed), candidates, refine_rounds)
     return action
+
+
+def static_cem(episodes_per_candidate: int = 16, seed: int = 0, generations: int = 30, population: int = 64,
+               elite_frac: float = 0.25, managed: bool = True) -> np.ndarray:
+    """The paper's static CEM: the cross-entropy method over ONE 5-D action (not a policy),
+    population 64, elite 25 %, each candidate scored on ``episodes_per_candidate`` training
+    episodes per generation (new episodes every generation), behind the turn manager when
+    ``managed``. Starts at the box centre with σ = 0.3 of the span; returns the final mean."""
+    from control.experiments.train import ManagedEnv
+    from control.learners.turn_manager import TurnManager
+
+    rng = np.random.default_rng([seed, 0xCE5])
+    n = population * episodes_per_candidate
+    env = BatchedInterviewEnv(n)
+    if managed:
+        env = ManagedEnv(env, TurnManager(), None)
+    span = ACTION_HIGH - ACTION_LOW
+    mean, std = np.full(5, 0.5), np.full(5, 0.3)
+    elite_n = max(1, int(np.ceil(elite_frac * population)))
+    for g in range(generations):
+        candidates = np.clip(mean + std * rng.standard_normal((population, 5)), 0.0, 1.0)
+        actions = np.repeat(ACTION_LOW + candidates * span, episodes_per_candidate, axis=0).astype(np.float32)
+        returns = batched_returns(lambda obs: actions, env, seed + 200 + g * n, "train")
+        scores = returns.reshape(population, episodes_per_candidate).mean(1)
+        elite = candidates[np.argsort(-scores, kind="stable")[:elite_n]]
+        mean, std = elite.mean(0), np.sqrt(elite.var(0) + 1e-4 * max(0.0, 1.0 - g / generations))
+    return (ACTION_LOW + mean * span).astype(np.float32)
 
 
 def clustered_difference(a: np.ndarray, b: np.ndarray, clusters: np.ndarray) -> dict:
@@ -181,52 +234,95 @@ def capture_ratio(policy: np.ndarray, constant: np.ndarray, oracle: np.ndarray, 
     return {"ratio": point, "ci95": [float(lo), float(hi)]}
 
 
-def compare(policies: dict[str, Callable], episodes: int = 2048, seed: int = 0, constant_episodes: int = 256,
+def compare(policies: dict, episodes: int = 2048, seed: int = 0, constant_episodes: int = 256,
             progress: Callable[[str], None] | None = None) -> dict:
-    """The paired table: every policy, the reference and the oracle against the best constant on
-    ``episodes`` held-out episodes."""
+    """The paired table: every policy, the best constant alone and behind the turn manager, the
+    paper's static 5-D CEM, the reference and the oracle, on the same ``episodes`` held-out
+    episodes. Differences and capture ratios are taken against the best constant behind the turn
+    manager (the learners act behind it too) and, beside it, against the best constant alone."""
+    from control.learners.turn_manager import TurnManager
+
     say = progress or (lambda message: None)
-    say(f"searching the best constant on {constant_episodes} training episodes")
+    say(f"searching the best constant on {constant_episodes} training episodes, alone and behind the turn manager")
     action = best_constant(constant_episodes, seed)
-    rows = {"best constant": lambda obs: action, "reference": reference_action, **policies}
+    managed_action = best_constant(constant_episodes, seed, managed=True)
+    say("running the static 5-D CEM on training patients")
+    cem_action = static_cem(max(constant_episodes // 16, 1), seed)
+    rows = {"best constant": lambda obs: action,
+            "best constant + turn manager": _Managed(lambda obs: managed_action, TurnManager()),
+            "static CEM (5-D) + turn manager": _Managed(lambda obs: cem_action, TurnManager()),
+            "reference": reference_action, **policies}
     say(f"playing {len(rows) + 1} policies on the same {episodes} held-out episodes")
-    returns, patients = paired_returns(rows, episodes, seed + 10_000)
-    base = returns["best constant"]
+    shares: dict = {}
+    returns, patients = paired_returns(rows, episodes, seed + 10_000, rule_shares=shares)
+    base, managed = returns["best constant"], returns["best constant + turn manager"]
     rng = np.random.default_rng([seed, 0xCA97])
     table = {}
     for name, values in returns.items():
         entry = {"mean_return": float(values.mean())}
         if name != "best constant":
             entry["difference_from_best_constant"] = clustered_difference(values, base, patients)
+        if name != "best constant + turn manager":
+            entry["difference_from_managed_constant"] = clustered_difference(values, managed, patients)
             if name != "oracle":
-                entry["capture_ratio"] = capture_ratio(values, base, returns["oracle"], patients, rng)
+                entry["capture_ratio"] = capture_ratio(values, managed, returns["oracle"], patients, rng)
+        if name in shares:
+            entry["turn_manager_rule_shares"] = shares[name]
         table[name] = entry
     say("measuring how much of the oracle's input the observation carries")
     room = headroom(min(episodes, 512), seed)
-    room["oracle_gap"] = table["oracle"]["difference_from_best_constant"]["mean"]
-    return {"best_constant_action": [round(float(v), 4) for v in action], "episodes": episodes,
+    room["oracle_gap"] = table["oracle"]["difference_from_managed_constant"]["mean"]
+    return {"best_constant_action": [round(float(v), 4) for v in action],
+            "best_managed_constant_action": [round(float(v), 4) for v in managed_action],
+            "static_cem_action": [round(float(v), 4) for v in cem_action], "episodes": episodes,
             "patients": int(np.unique(patients).size), "split": "heldout", "seed": seed, "headroom": room,
             "policies": table}
 
 
+class _Managed:
+    """A vector-observation policy behind a turn manager (what ``paired_returns`` plays)."""
+
+    def __init__(self, act: Callable, manager) -> None:
+        self.act, self.manager, self.uncertainty, self.observation = act, manager, None, "vector"
+
+
+def _cells(entry: dict, key: str, digits: str = "+.3f") -> tuple[str, str]:
+    diff = entry.get(key)
+    if diff is None:
+        return "–", "–"
+    return f"{diff['mean']:{digits}}", f"[{diff['ci95'][0]:{digits}}, {diff['ci95'][1]:{digits}}]"
+
+
+def _share(entry: dict) -> str:
+    shares = entry.get("turn_manager_rule_shares")
+    return "–" if shares is None else f"{100 * shares.get('backchannel', 0.0):.1f} %"
+
+
 def markdown(result: dict) -> str:
-    lines = [f"Paired comparison on {result['episodes']} held-out episodes ({result['patients']} patients), "
-             f"every policy on the same episodes; best constant {result['best_constant_action']} "
-             "(searched on training patients). Intervals: 95 %, clustered by patient.", "",
-             "| policy | mean return | difference from the best constant | 95 % interval | capture ratio |",
-             "|---|---|---|---|---|"]
+    lines = [f"Paired comparison on {result['episodes']} held-out episodes ({result['patients']} patients), every "
+             f"policy on the same episodes. Best constant {result['best_constant_action']}, behind the turn manager "
+             f"{result['best_managed_constant_action']}, static 5-D CEM {result['static_cem_action']} (all three "
+             "searched on training patients). Δ: paired difference of mean return, 95 % interval clustered by "
+             "patient. Capture: (policy − managed constant) / (oracle − managed constant), patient-bootstrap "
+             "interval. UB: share of turns on which the turn manager's uncertain-backchannel rule changed the "
+             "action.", "",
+             "| policy | mean return | Δ vs best constant + turn manager | 95 % interval | Δ vs best constant alone "
+             "| 95 % interval | capture ratio | UB |",
+             "|---|---|---|---|---|---|---|---|"]
     for name, entry in result["policies"].items():
-        diff = entry.get("difference_from_best_constant")
         cap = entry.get("capture_ratio")
-        d = "–" if diff is None else f"{diff['mean']:+.3f}"
-        ci = "–" if diff is None else f"[{diff['ci95'][0]:+.3f}, {diff['ci95'][1]:+.3f}]"
         c = "–" if not cap or cap["ratio"] is None else f"{cap['ratio']:.2f} [{cap['ci95'][0]:.2f}, {cap['ci95'][1]:.2f}]"
-        lines.append(f"| {name} | {entry['mean_return']:.3f} | {d} | {ci} | {c} |")
+        dm, cim = _cells(entry, "difference_from_managed_constant")
+        d, ci = _cells(entry, "difference_from_best_constant")
+        lines.append(f"| {name} | {entry['mean_return']:.3f} | {dm} | {cim} | {d} | {ci} | {c} | {_share(entry)} |")
     room = result.get("headroom")
     if room:
-        lines += ["", f"Headroom: the oracle beats the best constant by {room['oracle_gap']:+.3f}; a linear read-out "
-                  f"of the observation explains R² = {room['r2_oracle_gain_from_observation']:.2f} of the oracle's "
-                  f"immediacy gain on held-out patients (fitted on training patients)."]
+        lines += ["", f"Headroom: the oracle beats the best constant behind the turn manager by {room['oracle_gap']:+.3f}. "
+                  f"A linear read-out (fitted on training patients) explains, on held-out patients, R² = "
+                  f"{room['r2_oracle_gain_from_observation']:.2f} of the oracle's immediacy gain from the 20-D "
+                  f"vector, {room['r2_with_history_no_reaction']:.2f} with the dict observation's history "
+                  f"without the patient's reaction to the robot's immediacy, and {room['r2_with_history']:.2f} "
+                  "with it (observations of reference-policy interviews)."]
     return "\n".join(lines) + "\n"
 
 
@@ -238,28 +334,33 @@ def write(result: dict, out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "paired.json", json.dumps(result, indent=1, allow_nan=False) + "\n")
     atomic_write_text(out / "paired.md", markdown(result))
-    csv = ["policy,mean_return,difference,ci_low,ci_high,se_clustered,capture_ratio"]
+    csv = ["policy,mean_return,difference_managed,ci_low_managed,ci_high_managed,se_clustered_managed,"
+           "difference,ci_low,ci_high,capture_ratio,uncertain_backchannel_share"]
     for name, entry in result["policies"].items():
-        diff = entry.get("difference_from_best_constant") or {}
+        managed = entry.get("difference_from_managed_constant") or {}
+        alone = entry.get("difference_from_best_constant") or {}
         cap = (entry.get("capture_ratio") or {}).get("ratio")
-        cells = [name, f"{entry['mean_return']:.6f}"] + [f"{v:.6f}" if v is not None else "" for v in (
-            diff.get("mean"), *(diff.get("ci95") or (None, None)), diff.get("se_clustered"), cap)]
-        csv.append(",".join(cells))
+        share = (entry.get("turn_manager_rule_shares") or {}).get("backchannel")
+        values = (managed.get("mean"), *(managed.get("ci95") or (None, None)), managed.get("se_clustered"),
+                  alone.get("mean"), *(alone.get("ci95") or (None, None)), cap, share)
+        csv.append(",".join([f'"{name}"', f"{entry['mean_return']:.6f}"]
+                            + [f"{v:.6f}" if v is not None else "" for v in values]))
     atomic_write_text(out / "paired.csv", "\n".join(csv) + "\n")
     atomic_write_text(out / "paired.tex", latex(result))
     _figure(result, out / "paired.png")
 
 
 def latex(result: dict) -> str:
-    rows = [r"\begin{tabular}{lrrrr}", r"\hline",
-            r"policy & return & $\Delta$ vs best constant & 95\% CI (patient-clustered) & capture \\", r"\hline"]
+    rows = [r"\begin{tabular}{lrrrrr}", r"\hline",
+            r"policy & return & $\Delta$ vs constant + TM & 95\% CI (patient-clustered) & capture & UB \\", r"\hline"]
     for name, entry in result["policies"].items():
-        diff, cap = entry.get("difference_from_best_constant"), entry.get("capture_ratio")
-        d = "--" if diff is None else f"{diff['mean']:+.3f}"
-        ci = "--" if diff is None else f"[{diff['ci95'][0]:+.3f}, {diff['ci95'][1]:+.3f}]"
+        cap = entry.get("capture_ratio")
+        d, ci = _cells(entry, "difference_from_managed_constant")
+        d, ci = d.replace("–", "--"), ci.replace("–", "--")
         c = "--" if not cap or cap["ratio"] is None else f"{cap['ratio']:.2f}"
-        label = name.replace("_", "\\_")
-        rows.append(f"{label} & {entry['mean_return']:.3f} & {d} & {ci} & {c} \\\\")
+        ub = _share(entry).replace("–", "--").replace("%", r"\%")
+        label = name.replace("_", "\\_").replace("%", r"\%")
+        rows.append(f"{label} & {entry['mean_return']:.3f} & {d} & {ci} & {c} & {ub} \\\\")
     rows += [r"\hline", r"\end{tabular}"]
     return "\n".join(rows) + "\n"
 
@@ -270,16 +371,17 @@ def _figure(result: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    names = [n for n, e in result["policies"].items() if "difference_from_best_constant" in e]
-    means = [result["policies"][n]["difference_from_best_constant"]["mean"] for n in names]
-    ci = [result["policies"][n]["difference_from_best_constant"]["ci95"] for n in names]
+    key = "difference_from_managed_constant"
+    names = [n for n, e in result["policies"].items() if key in e]
+    means = [result["policies"][n][key]["mean"] for n in names]
+    ci = [result["policies"][n][key]["ci95"] for n in names]
     fig, ax = plt.subplots(figsize=(6.4, 0.6 * len(names) + 1.4))
     y = np.arange(len(names))
     ax.errorbar(means, y, xerr=[[m - c[0] for m, c in zip(means, ci)], [c[1] - m for m, c in zip(means, ci)]],
                 fmt="o", capsize=4)
     ax.axvline(0.0, color="grey", lw=1)
     ax.set_yticks(y, names)
-    ax.set_xlabel("return minus the best constant's (95 % interval, clustered by patient)")
+    ax.set_xlabel("return minus the best constant's behind the turn manager (95 % interval, by patient)")
     ax.set_title(f"{result['episodes']} held-out episodes, {result['patients']} patients")
     fig.tight_layout()
     tmp = path.with_name(path.name + ".tmp.png")

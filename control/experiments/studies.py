@@ -33,8 +33,8 @@ from twin.atomic import atomic_save_figure, atomic_write_text
 PRESETS = {
     # a few minutes on 2 cores: 3 learners x 2 seeds x 150 episodes
     "quick": {"episodes": 150, "seeds": (0, 1), "eval_every": 25, "paired_episodes": 256, "constant_episodes": 32},
-    # the paper's scale: 3 learners x 3 seeds x 3000 episodes
-    "paper": {"episodes": 3000, "seeds": (0, 1, 2), "eval_every": 100, "paired_episodes": 2048,
+    # the paper's scale: 3 learners x 5 seeds x 3000 episodes
+    "paper": {"episodes": 3000, "seeds": (0, 1, 2, 3, 4), "eval_every": 100, "paired_episodes": 2048,
               "constant_episodes": 256},
 }
 ABLATIONS = {"CF": {"cf": False}, "UA": {"ua": False}, "TR": {"tr": False}, "XF": {"xf": False}, "PR": {"pr": False}}
@@ -85,7 +85,16 @@ def _finished(run_dir: Path, cfg: RunConfig) -> bool:
 
 def run_all(runs: dict[str, RunConfig], out: Path, jobs: int = 2, resume: bool = False,
             log: Callable[[str], None] | None = None) -> dict[str, dict]:
-    """Run every configuration (name -> RunConfig) into ``out/runs/name``; returns name -> summary."""
+    """Run every configuration (name -> RunConfig) into ``out/runs/name``; returns name -> summary.
+
+    A "best_constant" anchor is searched here, once per distinct environment set-up, and handed
+    to the runs as numbers (the workers do not each repeat the search)."""
+    from dataclasses import replace
+
+    from control.experiments.train import resolve_anchor
+
+    runs = {name: replace(cfg, anchor=resolve_anchor(cfg)) if cfg.anchor == "best_constant" else cfg
+            for name, cfg in runs.items()}
     out = Path(out)
     root = out / "runs"
     root.mkdir(parents=True, exist_ok=True)
@@ -348,7 +357,16 @@ def ablate(out: str | Path, preset: str = "quick", jobs: int = 2, resume: bool =
     key.title = "Ablations (one component removed at a time): " + key.title
     key.write(out, "ablation_outcomes")
     quality.write(out, "ablation_decision_quality")
-    return {"key_outcomes": key, "decision_quality": quality, "summaries": summaries}
+    # every variant's final policies on the same held-out episodes (PR is left out: its policies
+    # were trained for a robot that hears no prosody, so the prosody environment is not theirs)
+    from control.closed_loop.session import policy_from
+    from control.experiments import paired
+
+    policies = {f"{algo.upper()} {'(ours)' if n.split('_')[1] == 'ours' else '-' + n.split('_')[1][2:].upper()} "
+                f"seed {c.seed}": policy_from(str(out / "runs" / n / "final.pt")) for n, c in runs.items() if c.pr}
+    comparison = paired.compare(policies, int(p["paired_episodes"]), 0, int(p["constant_episodes"]), progress=log)
+    paired.write(comparison, out)
+    return {"key_outcomes": key, "decision_quality": quality, "summaries": summaries, "paired": comparison}
 
 
 ROBUST_DROPOUT = (0.0, 0.2, 0.4)
@@ -377,8 +395,9 @@ def evaluate_checkpoint(path: Path, observation: str, episodes: int, seed: int, 
 
 def robustness(study_dir: str | Path, out: str | Path | None = None, episodes: int = 256, seed: int = 7,
                log: Callable[[str], None] | None = None) -> dict:
-    """Evaluate a finished study's final checkpoints under modality dropout, on held-out patients
-    and at other screening cutpoints (no retraining); tables into ``out`` (default: the study)."""
+    """Evaluate a finished study's final checkpoints on held-out patients under modality dropout and
+    at other screening cutpoints (no retraining; every run meets the same episodes); tables into
+    ``out`` (default: the study)."""
     study_dir = Path(study_dir)
     out = Path(out) if out is not None else study_dir
     out.mkdir(parents=True, exist_ok=True)
@@ -394,7 +413,7 @@ def robustness(study_dir: str | Path, out: str | Path | None = None, episodes: i
         common = {"observation": env_opts["observation"], "episodes": episodes, "ua": cfg["ua"], "pr": cfg["pr"],
                   "tr": cfg["tr"]}
         for p in ROBUST_DROPOUT:
-            ev = evaluate_checkpoint(run_dir / "final.pt", seed=seed, modality_dropout=p, **common)
+            ev = evaluate_checkpoint(run_dir / "final.pt", seed=seed, split="heldout", modality_dropout=p, **common)
             r.setdefault(f"dropout {p:g}", []).append(float(ev["return"].mean()))
             if p == 0.0:
                 for cut in ROBUST_PHQ8_CUTS:
@@ -403,18 +422,18 @@ def robustness(study_dir: str | Path, out: str | Path | None = None, episodes: i
                 for cut in ROBUST_PCLC_CUTS:
                     r.setdefault(f"PCL-C ≥ {cut}", []).append(float(np.mean((ev["pclc_map"] >= cut)
                                                                            == (ev["pclc_true"] >= cut))))
-        held = evaluate_checkpoint(run_dir / "final.pt", seed=seed, split="heldout", **common)
-        r.setdefault("held-out", []).append(float(held["return"].mean()))
-        r.setdefault("_heldout_patients", []).extend(int(i) for i in held["patients"])
+                r.setdefault("_heldout_patients", []).extend(int(i) for i in ev["patients"])
         if log:
             log(f"robustness: {run_dir.name} evaluated")
-    conditions = [f"dropout {p:g}" for p in ROBUST_DROPOUT] + ["held-out"]
+    conditions = [f"dropout {p:g}" for p in ROBUST_DROPOUT]
     rows = [[g, str(len(r[conditions[0]]))] + [_fmt(*mean_ci(r[c])) for c in conditions] for g, r in results.items()]
-    returns = Table(f"Evaluation return (one interview) under sensor dropout and on held-out patients, {episodes} episodes "
-                    "per run, mean ± 95 % CI across seeds", ["Method", "Seeds"] + conditions, rows)
+    returns = Table(f"Evaluation return (one interview) on held-out patients under sensor dropout, {episodes} episodes "
+                    "per run (the same for every run), mean ± 95 % CI across seeds", ["Method", "Seeds"] + conditions,
+                    rows)
     cuts = [f"PHQ-8 ≥ {c}" for c in ROBUST_PHQ8_CUTS] + [f"PCL-C ≥ {c}" for c in ROBUST_PCLC_CUTS]
     rows = [[g, str(len(r[cuts[0]]))] + [_fmt(*mean_ci(r[c]), digits=3) for c in cuts] for g, r in results.items()]
-    screening = Table("Screening accuracy (MAP totals vs truth) at other cutpoints, mean ± 95 % CI across seeds",
+    screening = Table("Screening accuracy (MAP totals vs truth) on held-out patients at other cutpoints, mean ± 95 % "
+                      "CI across seeds",
                       ["Method", "Seeds"] + cuts, rows)
     ranking = {c: sorted(results, key=lambda g: -np.mean(results[g][c])) for c in conditions}
     returns.write(out, "robustness_returns")

@@ -67,6 +67,12 @@ class RunConfig:
     # None: the paper's ten metrics; w_hw in [0, 1): hardware economy as the 11th metric with that
     # share of the preference (control.interview.batched.BatchedInterviewEnv), in training and evaluation.
     hardware_weight: float | None = None
+    # Residual start (control.learners.common.check_anchor): "best_constant" searches the best
+    # constant action on training patients behind this run's turn manager and environment options
+    # (ANCHOR_SEARCH: 128 episodes, 48 candidates, 3 refinement rounds, about 8 s; the held-out
+    # patients are never seen) and starts the policy there; 5 actions in the box's units start it
+    # at that action; None: the paper's init.
+    anchor: str | tuple | None = "best_constant"
     learner: dict = field(default_factory=dict)  # extra learner config fields by name
 
     def __post_init__(self):
@@ -79,6 +85,17 @@ class RunConfig:
         from control.interview.batched import check_hardware_weight
 
         check_hardware_weight(self.hardware_weight)
+        if isinstance(self.anchor, str):
+            if self.anchor != "best_constant":
+                raise ValueError(f"anchor must be 'best_constant', 5 actions or None, got {self.anchor!r}")
+        elif self.anchor is not None:
+            from dialogue.turns import ACTION_HIGH, ACTION_LOW
+
+            a = np.asarray(self.anchor, float).reshape(-1)
+            if a.shape != (5,) or not np.all(np.isfinite(a)) or np.any(a < ACTION_LOW) or np.any(a > ACTION_HIGH):
+                raise ValueError(f"anchor must be 5 finite actions inside the box {ACTION_LOW.tolist()} .. "
+                                 f"{ACTION_HIGH.tolist()}, got {self.anchor!r}")
+            object.__setattr__(self, "anchor", tuple(float(v) for v in a))
 
 
 def _csv_text(rows: list[dict]) -> str:
@@ -101,26 +118,58 @@ def env_options(cfg: RunConfig) -> dict:
     return options
 
 
-def make_learner(cfg: RunConfig, observation_space, low, high):
-    """The learner of ``cfg.algo`` with the run's switches applied to its config."""
+def resolve_anchor(cfg: RunConfig) -> tuple | None:
+    """The run's anchor as 5 actions in the box's units (searching the best constant when asked)."""
+    if cfg.anchor != "best_constant":
+        return cfg.anchor
+    return tuple(best_constant_for(cfg.ua, tuple(sorted(env_options(cfg).items()))))
+
+
+_CONSTANTS: dict = {}
+ANCHOR_SEARCH = {"episodes": 128, "candidates": 48, "refine_rounds": 3}
+
+
+def best_constant_for(managed: bool, options: tuple) -> list[float]:
+    """``control.experiments.paired.best_constant`` on training patients with these environment
+    options (vector observation), behind the turn manager when ``managed`` (cached per process)."""
+    key = (bool(managed), options)
+    if key not in _CONSTANTS:
+        from control.experiments.paired import best_constant
+
+        opts = {k: v for k, v in options if k != "observation"}
+        search = ANCHOR_SEARCH
+        action = best_constant(search["episodes"], 0, search["candidates"], search["refine_rounds"], managed=managed,
+                               **opts)
+        _CONSTANTS[key] = [round(float(v), 4) for v in action]
+    return _CONSTANTS[key]
+
+
+def make_learner(cfg: RunConfig, observation_space, low, high, anchor=None):
+    """The learner of ``cfg.algo`` with the run's switches applied to its config; ``anchor`` (5
+    actions in the box's units, or None) is where its policy starts."""
     fusion = "transformer" if cfg.xf else "concat"
+    anchor01 = None if anchor is None else tuple(
+        float(v) for v in (np.asarray(anchor, float) - np.asarray(low, float)) / (np.asarray(high, float) - np.asarray(low, float)))
     if cfg.algo == "td3":
         from control.learners.td3 import TD3, TD3Config
 
+        options = {"anchor": anchor01, "normalise_reward": True, **cfg.learner}
         config = TD3Config(cf_weight=cfg.cf_weight if cfg.cf else 0.0, channel_dropout=cfg.channel_dropout,
                            fusion=fusion, d_model=16, updates_per_transition=cfg.updates_per_transition,
-                           saturation_penalty=cfg.saturation_penalty,
-                           **cfg.learner)
+                           saturation_penalty=cfg.saturation_penalty, **options)
         return TD3(observation_space, low, high, config, cfg.seed)
     if cfg.algo == "ppo":
         from control.learners.ppo import PPO, PPOConfig
 
+        # σ ≈ 0.1 of the span from the anchor (exploring the whole box from a good start undoes it)
+        options = {"anchor": anchor01, "normalise_reward": True, "state_dependent_std": True, "init_log_std": -2.3,
+                   **cfg.learner}
         config = PPOConfig(observation=env_options(cfg)["observation"], fusion=fusion,
-                           channel_dropout=cfg.channel_dropout, **cfg.learner)
+                           channel_dropout=cfg.channel_dropout, **options)
         return PPO(observation_space, low, high, config, cfg.seed)
     from control.learners.cem import CEM, CEMConfig
 
-    return CEM(observation_space, low, high, CEMConfig(**cfg.learner), cfg.seed)
+    return CEM(observation_space, low, high, CEMConfig(**{"anchor": anchor01, **cfg.learner}), cfg.seed)
 
 
 class ManagedEnv:
@@ -135,6 +184,7 @@ class ManagedEnv:
         self.observation_space, self.action_space = env.observation_space, env.action_space
         self.metadata = env.metadata
         self._obs, self._info = None, None
+        self.rules_fired: dict[str, np.ndarray] = {}  # which rules changed each env's latest action
 
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
@@ -146,6 +196,7 @@ class ManagedEnv:
         vector = self._obs["vector"] if isinstance(self._obs, dict) else self._obs
         u = self.uncertainty(self._obs) if self.uncertainty is not None else None
         adjusted = self.manager.adjust(np.asarray(actions, float), vector, u, self._info)
+        self.rules_fired = {rule: changed.copy() for rule, changed in self.manager.last.items()}  # before any reset
         obs, reward, terminated, truncated, info = self.env.step(adjusted)
         if terminated.any():  # the sub-envs starting a new episode forget the old one's events
             self.manager.reset(self.num_envs, envs=terminated)
@@ -176,13 +227,22 @@ def play_first_episodes(env, act, seed: int, manager=None, uncertainty=None):
     return total, steps, final, start
 
 
-def evaluate_round(learner, env, seed: int, manager=None) -> list[dict]:
+def evaluate_round(learner, env, seed: int, manager=None, calibrate: bool = False) -> list[dict]:
     """One batched evaluation episode of the deterministic policy: one record per item (means over
-    the sub-environments still in their interview), the screening outcome on the last."""
+    the sub-environments still in their interview), the screening outcome on the last. With
+    ``calibrate``, the learner's uncertainty scale is then set from the round's observations."""
     from control.interview.spaces import METRIC_NAMES
 
-    _, steps, final, _ = play_first_episodes(env, lambda obs: learner.act(obs, explore=False), seed, manager,
-                                             learner.uncertainty)
+    seen = []
+
+    def act(obs):
+        seen.append(obs)
+        return learner.act(obs, explore=False)
+
+    _, steps, final, _ = play_first_episodes(env, act, seed, manager, learner.uncertainty)
+    if calibrate and hasattr(learner, "calibrate_uncertainty"):  # for the next round and the saved learner
+        learner.calibrate_uncertainty({k: np.concatenate([o[k] for o in seen]) for k in seen[0]}
+                                      if isinstance(seen[0], dict) else np.concatenate(seen))
     rows = []
     for t, (reward, info, active) in enumerate(steps):
         def mean(values, active=active):
@@ -261,11 +321,12 @@ def run(cfg: RunConfig, out: str | Path, progress: Callable[[float, float], None
     options = env_options(cfg)
     env = BatchedInterviewEnv(n_train, **options)
     eval_env = BatchedInterviewEnv(cfg.eval_envs, split=cfg.eval_split, **options)
+    anchor = resolve_anchor(cfg)
     learner = make_learner(cfg, env.single_observation_space, env.single_action_space.low,
-                           env.single_action_space.high)
+                           env.single_action_space.high, anchor)
     manager = TurnManager(enabled=cfg.ua)
     train_env = ManagedEnv(env, manager, learner.uncertainty)
-    atomic_write_text(out / "config.json", json.dumps({"run": asdict(cfg), "environment": options,
+    atomic_write_text(out / "config.json", json.dumps({"run": asdict(cfg), "anchor": anchor, "environment": options,
                                                    "learner_config": asdict(learner.config)}, indent=2, default=str))
     train_rows: list[dict] = []
     eval_rows: list[dict] = []
@@ -274,7 +335,8 @@ def run(cfg: RunConfig, out: str | Path, progress: Callable[[float, float], None
     next_eval = 0
 
     def evaluate(done: int) -> None:
-        rows = evaluate_round(learner, eval_env, cfg.seed + EVAL_SEED_OFFSET, TurnManager(enabled=cfg.ua))
+        rows = evaluate_round(learner, eval_env, cfg.seed + EVAL_SEED_OFFSET, TurnManager(enabled=cfg.ua),
+                              calibrate=cfg.eval_split == "train")
         for row in rows:
             row["episodes_done"] = done
         eval_rows.extend(rows)

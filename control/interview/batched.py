@@ -34,6 +34,7 @@ from control.interview import problem as pr
 from control.interview.problem import N_STEPS, check_p, check_preference, check_split, default_cohort
 from control.interview.spaces import (
     AU_MAX,
+    WASTED_WAIT_MAX_S,
     HEAD_SPEED_MAX_RAD_S,
     METRIC_NAMES,
     MODALITIES,
@@ -89,6 +90,7 @@ N_O = 8 + 6 * WINDOW
 # sentence is read once per sentence (``crisis_sentence``), so the environment escalates exactly
 # where the text interview's detector would.
 N_CRISIS_U = pm.N_CRISIS_DRAWS
+REACTION_STREAM = 0x5EAC7  # entropy added to a sub-environment's seed for its reaction-noise stream
 # Life used by a typical item (reference policy, 256 episodes, measured with the surrogate).
 WEAR_PER_TYPICAL_ITEM = 1.1e-6
 HARDWARE_METRIC = "hardware_economy"
@@ -216,6 +218,9 @@ class InterviewCore:
         self.pools = {s: np.array([self.table["index"][p.id] for p in pool], dtype=np.int64)
                       for s, pool in (("train", cohort.train()), ("heldout", cohort.heldout()))}
         self.rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(self.n)]
+        # The patient's reaction to the robot's immediacy is perceived with noise from a stream of
+        # its own, so adding it left every other draw of a seed as it was.
+        self.reaction_rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(self.n)]
         self.t = np.zeros(self.n, dtype=np.int64)  # per sub-environment: a crisis ends an episode early
         self.drop_rapport_reward, self.prosody = bool(drop_rapport_reward), bool(prosody)
         # Optional hook: timeline of one exchange -> (n, MAX_PAUSES) bool "this backchannel landed
@@ -231,6 +236,7 @@ class InterviewCore:
 
     def seed(self, seeds) -> None:
         self.rngs = [np.random.default_rng(s) for s in seeds]
+        self.reaction_rngs = [np.random.default_rng([int(s), REACTION_STREAM]) for s in seeds]
 
     def start(self, split: str | None = None, modality_dropout: float | None = None, patient_index=None,
               rows=None, crisis_uniforms=None):
@@ -255,6 +261,9 @@ class InterviewCore:
             self.posteriors = np.zeros((n, N_STEPS, answer_bank.MAX_LEVELS))
             self.crisis, self.crisis_phrase = np.zeros((n, N_STEPS), bool), np.zeros((n, N_STEPS), np.int64)
             self.probing_stopped = np.zeros(n, bool)
+            self.R = np.zeros((n, N_STEPS))
+            self.h_last, self.h_react = np.zeros((n, 9)), np.zeros(n)
+            self.h_sum, self.h_count = np.zeros((n, 11)), np.zeros((n, 11))
         m = rows.size
         # Three generator calls per sub-environment and episode (a block of uniforms, one of normals,
         # the crisis uniforms) keep resets cheap; the layout is fixed, so every draw has its place.
@@ -268,6 +277,8 @@ class InterviewCore:
             uniforms[j] = g.random(uniforms.shape[1])
             normals[j] = g.standard_normal(normals.shape[1])
             crisis_u[j] = g.random(N_CRISIS_U)
+        if self.observation == "dict":
+            self.R[rows] = np.stack([self.reaction_rngs[i].standard_normal(N_STEPS) for i in rows])
         if crisis_uniforms is not None:
             crisis_u[:] = np.asarray(crisis_uniforms, float).reshape(N_CRISIS_U)
         pick = np.minimum((uniforms[:, 0] * pool.size).astype(np.int64), pool.size - 1)
@@ -302,7 +313,7 @@ class InterviewCore:
         self.last_pause[rows] = np.exp(np.log(np.maximum(self.P["pause_s"][rows], 1e-3)) + sd * o[:, O_G_PAUSE])
         heard = {"onset": self.P["onset_mean"][rows] * np.exp(sd * o[:, O_G_ONSET]),
                  "pause": self.last_pause[rows], "rate": self.P["rate"][rows] * np.exp(rate_sd * o[:, O_G_RATE]),
-                 "confidence": np.zeros(m), "speech": None}
+                 "confidence": np.zeros(m), "speech": None, "turn": None}
         obs, kappa = self._observe(heard, rows)
         return obs, {"patient_index": patient.copy(), "kappa": kappa, "w": w.copy()}
 
@@ -348,9 +359,16 @@ class InterviewCore:
         self.episode_return += reward
         last = {k: np.where(clar.reshape((-1,) + (1,) * (np.ndim(first[k]) - 1)), second[k], first[k])
                 for k in ("onset", "mean_pause", "rate", "speech")}
+        turn = None
+        if self.observation == "dict":  # what the robot saw of its own turn, for the history
+            reaction = pm.immediacy_reaction(a[:, 4], self.P["preferred"], self.P["wary"])
+            turn = {"action01": (a - ACTION_LOW) / (ACTION_HIGH - ACTION_LOW),
+                    "interrupted": ((first["cut"] > 0) | (clar & (second["cut"] > 0))).astype(float),
+                    "wasted": wasted / ((1.0 + c) * WASTED_WAIT_MAX_S), "precision": metrics[:, 9], "clarification": c,
+                    "reaction": np.clip(0.5 + reaction + pm.REACTION_NOISE_SD * self.R[rows, t], 0.0, 1.0)}
         self.t += 1
         obs, kappa = self._observe({"onset": last["onset"], "pause": last["mean_pause"], "rate": last["rate"],
-                                    "confidence": posterior.max(1), "speech": last["speech"]})
+                                    "confidence": posterior.max(1), "speech": last["speech"], "turn": turn})
         info = {name: metrics[:, k] for k, name in enumerate(METRIC_NAMES)}
         info.update({HARDWARE_METRIC: economy}, metrics=metrics, wasted_wait_s=wasted, overlap_s=overlap, clarification=clar,
                     interrupted=(first["cut"] > 0) | (clar & (second["cut"] > 0)),
@@ -539,8 +557,40 @@ class InterviewCore:
         windows = {"speech": speech, "face": face, "pose": pose}
         for m, name in enumerate(("speech", "face", "pose")):
             windows[name] = np.where(dropped[:, m, None, None], 0.0, np.clip(windows[name], 0.0, 1.0))
-        obs = {"vector": vector, **{k: v.astype(np.float32) for k, v in windows.items()}, "kappa": kappa}
+        history = self._history(rows, x, dropped, heard.get("turn"))
+        obs = {"vector": vector, **{k: v.astype(np.float32) for k, v in windows.items()}, "kappa": kappa,
+               "history": history}
         return obs, kappa
+
+    def _history(self, rows, x, dropped, turn) -> np.ndarray:
+        """The ``history`` part of the dict observation (``spaces.HISTORY_NAMES``) after the turn
+        ``turn`` (None: the greeting, which starts a new history)."""
+        n = rows.size
+        present = np.ones((n, 9), bool)
+        for m, index in enumerate(MODALITIES.values()):
+            for j in index:
+                if j < 9:
+                    present[:, j] = ~dropped[:, m]
+        face = ~dropped[:, list(MODALITIES).index("face")]
+        if turn is None:
+            for array in (self.h_last, self.h_react, self.h_sum, self.h_count):
+                array[rows] = 0.0
+            values = np.concatenate([x[:, :9], np.zeros((n, 2))], 1)
+            counted = np.concatenate([present, np.zeros((n, 2), bool)], 1)
+        else:
+            reaction = np.where(face, turn["reaction"], 0.0)
+            self.h_last[rows] = np.concatenate([turn["action01"], np.stack(
+                [turn["interrupted"], turn["wasted"], turn["precision"], turn["clarification"]], 1)], 1)
+            self.h_react[rows] = reaction
+            values = np.concatenate([x[:, :9], reaction[:, None], turn["action01"][:, 4:5]], 1)
+            counted = np.concatenate([present, face[:, None], np.ones((n, 1), bool)], 1)
+        self.h_sum[rows] += np.where(counted, values, 0.0)
+        self.h_count[rows] += counted
+        count = self.h_count[rows]
+        means = np.where(count > 0, self.h_sum[rows] / np.maximum(count, 1.0), 0.0)
+        history = np.concatenate([self.h_last[rows], self.h_react[rows][:, None], means[:, 9:10], means[:, :9],
+                                  means[:, 10:11]], 1)
+        return np.clip(history, 0.0, 1.0).astype(np.float32)
 
     # -- screening outcome ------------------------------------------------------------------------
 

@@ -39,6 +39,10 @@ from control.learners.checkpoint import (
     set_rng_state,
 )
 from control.learners.common import (
+    anchor_logits,
+    calibrated_uncertainty,
+    uncertainty_reference,
+    check_anchor,
     check_bounds,
     check_env,
     check_saved,
@@ -50,6 +54,9 @@ from control.learners.fusion import is_single, obs_to_tensors, vector_and_kappa
 
 CHECKPOINT_FORMAT = "ameca-sim/cem/1"
 INPUTS = VECTOR_DIM + len(MODALITIES)  # [vector ‖ κ]
+# uncertainty(): parameter draws, and the action SD (normalised units) that reads as 1
+# (assumption: 0.1 of the span, the scale of the differences between good timing settings).
+UNCERTAINTY_DRAWS, UNCERTAINTY_SCALE = 16, 0.1
 
 
 @dataclass(frozen=True)
@@ -61,6 +68,9 @@ class CEMConfig:
     extra_noise_generations: int = 100  # Z_g decays linearly to 0 over this many generations
     episodes_per_candidate: int = 1  # episodes each candidate is scored on per generation
     observation: str = "vector"  # layout of the env's observations ("vector" or "dict": κ then comes from the obs)
+    # Residual start: the bias mean starts at this normalised action's logits (None: zeros, the
+    # box centre), so generation 0 samples linear policies around it.
+    anchor: tuple | None = None
 
     def __post_init__(self):
         if self.observation not in OBSERVATIONS:
@@ -71,6 +81,7 @@ class CEMConfig:
             raise ValueError(f"elite_frac must leave at least one elite in (0, 1], got {self.elite_frac}")
         if self.initial_std <= 0.0 or self.extra_noise < 0.0:
             raise ValueError("initial_std must be > 0 and extra_noise >= 0")
+        object.__setattr__(self, "anchor", check_anchor(self.anchor))
 
     @property
     def elite_count(self) -> int:
@@ -88,9 +99,11 @@ class CEM:
         self.parameter_count = self.action_dim * (INPUTS + 1)
         self.rng = np.random.default_rng(seed)
         self.mean = np.zeros(self.parameter_count)  # μ: W (action_dim, 23) row-major, then b (action_dim,)
+        self.mean[self.action_dim * INPUTS:] = anchor_logits(config.anchor, self.action_dim)
         self.std = np.full(self.parameter_count, config.initial_std)
         self.generations = 0
         self.episodes_done = 0
+        self.uncertainty_reference: float | None = None  # calibrate_uncertainty
 
     # --- The policy ------------------------------------------------------------------------------
 
@@ -112,8 +125,24 @@ class CEM:
         return action[0] if is_single(obs) else action
 
     def uncertainty(self, obs) -> np.ndarray:
-        """Zeros: the deterministic linear policy has no notion of its own uncertainty."""
-        values = np.zeros(self._inputs(obs).shape[0], np.float32)
+        """``raw_uncertainty`` on the turn manager's scale (``calibrate_uncertainty``)."""
+        return calibrated_uncertainty(self.raw_uncertainty(obs), self.uncertainty_reference)
+
+    def calibrate_uncertainty(self, obs) -> None:
+        """Fix the scale from a batch of training observations (control.learners.common)."""
+        self.uncertainty_reference = uncertainty_reference(self.raw_uncertainty(obs))
+
+    def raw_uncertainty(self, obs) -> np.ndarray:
+        """How much the search distribution still disagrees at ``obs``: the SD of the normalised
+        action over UNCERTAINTY_DRAWS parameter vectors from N(μ, σ²), mean over the action dims,
+        divided by UNCERTAINTY_SCALE. The draws are fixed per generation (seeded by its number),
+        so the same agent gives the same answer and no training randomness is used."""
+        x = self._inputs(obs)
+        draws = self.mean + self.std * np.random.default_rng(self.generations).standard_normal(
+            (UNCERTAINTY_DRAWS, self.parameter_count))
+        span = self.action_high - self.action_low
+        actions = np.stack([self._policy(np.broadcast_to(d, (x.shape[0], self.parameter_count)), x) for d in draws])
+        values = ((actions / span).std(0).mean(-1) / UNCERTAINTY_SCALE).astype(np.float32)
         return np.asarray(values[0]) if is_single(obs) else values
 
     # --- One generation --------------------------------------------------------------------------
@@ -183,6 +212,7 @@ class CEM:
             "action_low": self.action_low.tolist(), "action_high": self.action_high.tolist(),
             "mean": torch.as_tensor(self.mean), "std": torch.as_tensor(self.std),
             "generations": self.generations, "episodes_done": self.episodes_done, "rng": rng_state(self.rng),
+            "uncertainty_reference": self.uncertainty_reference,
         }, path)
 
     @classmethod
@@ -201,4 +231,6 @@ class CEM:
             agent.mean, agent.std = mean, std
             set_rng_state(agent.rng, state["rng"])
             agent.generations, agent.episodes_done = int(state["generations"]), int(state["episodes_done"])
+            ref = state.get("uncertainty_reference")
+            agent.uncertainty_reference = None if ref is None else float(ref)
         return agent

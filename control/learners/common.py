@@ -11,6 +11,58 @@ import numpy as np
 from control.interview.spaces import DICT_SHAPES, VECTOR_DIM
 
 ALGOS = ("td3", "ppo", "cem")
+# An anchored policy starts at its anchor; the anchor's logits are kept this far inside the
+# sigmoid's range (0.02..0.98 of the span), where the gradient is still ~2 % of its peak.
+ANCHOR_LOGIT_MAX = 3.9
+
+
+# Assumption: the turn manager should listen on the learner's least certain tenth of turns. A
+# learner's raw uncertainty (critic disagreement, policy σ, search spread) has its own units, so
+# it is calibrated on training states: its 90th percentile there reads as the manager's threshold.
+UNCERTAINTY_QUANTILE = 0.9
+
+
+def calibrated_uncertainty(raw, reference: float | None) -> np.ndarray:
+    """``raw`` on the turn manager's scale: ``reference`` (the calibration quantile) maps to its
+    threshold; uncalibrated (None) passes ``raw`` through. float32, clipped to [0, 4]."""
+    from control.learners.turn_manager import TurnManagerConfig
+
+    raw = np.asarray(raw, np.float32)
+    if reference is None:
+        return raw
+    return np.clip(TurnManagerConfig.uncertainty_threshold * raw / reference, 0.0, 4.0).astype(np.float32)
+
+
+def uncertainty_reference(raw, quantile: float = UNCERTAINTY_QUANTILE) -> float | None:
+    """The ``quantile`` of raw uncertainties (None when it is 0 or not finite: nothing to scale by)."""
+    raw = np.asarray(raw, float).reshape(-1)
+    raw = raw[np.isfinite(raw)]
+    if raw.size == 0:
+        return None
+    q = float(np.quantile(raw, quantile))
+    return q if q > 0 else None
+
+
+def check_anchor(anchor, action_dim: int = 5) -> tuple[float, ...] | None:
+    """None, or ``action_dim`` finite numbers in [0, 1]: the normalised action a policy starts at."""
+    if anchor is None:
+        return None
+    try:
+        values = np.asarray(anchor, float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"anchor must be {action_dim} numbers in [0, 1], got {anchor!r}") from None
+    if values.shape != (action_dim,) or not np.all(np.isfinite(values)) or np.any((values < 0) | (values > 1)):
+        raise ValueError(f"anchor must be {action_dim} finite numbers in [0, 1] (normalised action), got {anchor!r}")
+    return tuple(float(v) for v in values)
+
+
+def anchor_logits(anchor, action_dim: int = 5) -> np.ndarray:
+    """The pre-sigmoid values of ``anchor`` (zeros, the box centre, for None), clipped to
+    ±ANCHOR_LOGIT_MAX."""
+    if anchor is None:
+        return np.zeros(action_dim)
+    a = np.clip(np.asarray(anchor, float), 1e-6, 1 - 1e-6)
+    return np.clip(np.log(a / (1 - a)), -ANCHOR_LOGIT_MAX, ANCHOR_LOGIT_MAX)
 
 
 

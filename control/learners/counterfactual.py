@@ -189,7 +189,7 @@ class Counterfactual:
         factor = 10.0 ** (delta[:, 2] * (LOG10_HEAD_RANGE[1] - LOG10_HEAD_RANGE[0]) / 2.0)
         pose = arrays["pose"]
         out["pose"] = np.where(pose_on[:, None, None], np.clip(pose * factor[:, None, None], 0.0, 1.0), pose)
-        out["speech"], out["kappa"] = arrays["speech"], kappa
+        out["speech"], out["kappa"], out["history"] = arrays["speech"], kappa, arrays["history"]
         single = singles.pop()
         for key in DICT_SHAPES:
             dtype = np.asarray(obs[key]).dtype

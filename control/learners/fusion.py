@@ -7,18 +7,19 @@ samples) and the per-modality reliability κ (audio, face, pose; 1 present, 0 dr
 
 * ``observation="vector"``: a passthrough of the 20-D vector (no LayerNorm, no weights;
   ``out_dim`` 20), so the learners run unchanged on the plain paper layout.
-* ``"dict"`` + ``fusion="transformer"`` (ours): five tokens: a learned CLS token, one for the
-  20-D vector and one per modality (speech, face, pose), each a Linear+SiLU of that input (the
+* ``"dict"`` + ``fusion="transformer"`` (ours): six tokens: a learned CLS token, one for the
+  20-D vector, one per modality (speech, face, pose) and one for the history, each a Linear+SiLU of that input (the
   modality encoders; the speech window's padding rows, flag column 0, are zeroed first), plus
   a learned modality-type embedding. FiLM conditions every non-CLS token on κ
   (``t·(1+γ(κ)) + β(κ)``), and a key-padding mask hides a dropped modality's token (κ = 0) and
   the speech token when no unit was heard. A small pre-norm, batch-first transformer encoder
   (``layers`` × [MHA + SiLU FFN of width 2·d_model], no dropout) mixes the tokens; the output is
-  the LayerNorm'd CLS output concatenated with the raw vector (a skip path, so the paper's
+  the LayerNorm'd CLS output concatenated with the raw vector and the raw history (a skip path, so the paper's
   features reach the heads untouched). The CLS and vector tokens are never masked, so a sample
-  whose every modality is dropped still attends to something and stays finite.
+  whose every modality is dropped still attends to something and stays finite (the history token
+  is never masked either).
 * ``"dict"`` + ``fusion="concat"`` (the XF ablation, late concatenation): a per-modality MLP of
-  the flattened window, multiplied by that modality's κ, concatenated with the vector and κ.
+  the flattened window, multiplied by that modality's κ, concatenated with the vector, κ and the history.
 
 Initialisation is deterministic: modules are built inside ``torch.random.fork_rng`` (so the global
 RNG is never advanced) and then every weight is re-drawn from the ``generator`` passed in (a fresh
@@ -42,7 +43,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from control.interview.spaces import DICT_SHAPES, MODALITIES, OBSERVATIONS, VECTOR_DIM, WINDOW_OF
+from control.interview.spaces import DICT_SHAPES, HISTORY_DIM, MODALITIES, OBSERVATIONS, VECTOR_DIM, WINDOW_OF
 
 FUSIONS = ("transformer", "concat")
 # The modalities in κ order, each with its window key in the dict observation.
@@ -180,12 +181,13 @@ class _TransformerFusion(nn.Module):
 
     def __init__(self, d_model: int, heads: int, layers: int):
         super().__init__()
-        self.d_model, self.width = d_model, max(VECTOR_DIM, *(math.prod(DICT_SHAPES[w]) for w in _WINDOWS))
-        n = 1 + len(_WINDOWS)  # vector + windows
+        self.d_model = d_model
+        self.width = max(VECTOR_DIM, HISTORY_DIM, *(math.prod(DICT_SHAPES[w]) for w in _WINDOWS))
+        n = 2 + len(_WINDOWS)  # vector + windows + history
         self.embed_weight = nn.Parameter(torch.zeros(n, self.width, d_model))  # init_from draws it
         self.embed_bias = nn.Parameter(torch.zeros(n, d_model))
         self.cls = nn.Parameter(torch.zeros(1, 1, d_model))
-        self.type_embedding = nn.Parameter(torch.zeros(1 + n, d_model))  # CLS, vector, speech, face, pose
+        self.type_embedding = nn.Parameter(torch.zeros(1 + n, d_model))  # CLS, vector, speech, face, pose, history
         self.film = nn.Linear(len(MODALITIES), 2 * n * d_model)  # κ → scale and shift of each token
         self.blocks = nn.ModuleList(_Block(d_model, heads) for _ in range(layers))
         self.norm = nn.LayerNorm(d_model)
@@ -195,7 +197,7 @@ class _TransformerFusion(nn.Module):
         b = vector.shape[0]
         unit = speech[..., _SPEECH_FLAG] > 0.0  # (B, rows): heard units, the rest is padding
         flat = [F.pad(vector, (0, self.width - VECTOR_DIM)), (speech * unit[..., None]).flatten(1),
-                *(obs[w].flatten(1) for w in _WINDOWS[1:])]
+                *(obs[w].flatten(1) for w in _WINDOWS[1:]), F.pad(obs["history"], (0, self.width - HISTORY_DIM))]
         # One matmul with a block-diagonal weight: token j sees only its own 24 inputs.
         weight = torch.block_diag(*self.embed_weight.unbind(0))  # (4·24, 4·d)
         x = torch.addmm(self.embed_bias.reshape(-1), torch.cat(flat, dim=1), weight).view(b, -1, self.d_model)
@@ -204,11 +206,12 @@ class _TransformerFusion(nn.Module):
         x = torch.cat([self.cls.expand(b, 1, self.d_model) + self.type_embedding[0], x], dim=1)
         masked = kappa <= 0.0
         masked = torch.cat([torch.zeros(b, 2, dtype=torch.bool),  # CLS and vector: never masked
-                            (masked[:, 0] | ~unit.any(-1))[:, None], masked[:, 1:]], dim=1)
+                            (masked[:, 0] | ~unit.any(-1))[:, None], masked[:, 1:],
+                            torch.zeros(b, 1, dtype=torch.bool)], dim=1)  # history: never masked
         bias = torch.zeros(b, 1, 1, x.shape[1]).masked_fill(masked[:, None, None, :], float("-inf"))
         for i, block in enumerate(self.blocks):
             x = block(x, bias, cls_only=i == len(self.blocks) - 1)
-        return torch.cat([self.norm(x[:, 0]), vector], dim=-1)
+        return torch.cat([self.norm(x[:, 0]), vector, obs["history"]], dim=-1)
 
 
 class _ConcatFusion(nn.Module):
@@ -222,7 +225,7 @@ class _ConcatFusion(nn.Module):
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         kappa = obs["kappa"]
         parts = [self.mlp[w](obs[w].flatten(1)) * kappa[:, m, None] for m, w in enumerate(_WINDOWS)]
-        return torch.cat([*parts, obs["vector"], kappa], dim=-1)
+        return torch.cat([*parts, obs["vector"], kappa, obs["history"]], dim=-1)
 
 
 class FusionEncoder(nn.Module):
@@ -246,10 +249,10 @@ class FusionEncoder(nn.Module):
         with torch.random.fork_rng(devices=[]):  # default inits draw from the global RNG; keep it untouched
             if fusion == "transformer":
                 self.body = _TransformerFusion(d_model, heads, layers)
-                self.out_dim = d_model + VECTOR_DIM
+                self.out_dim = d_model + VECTOR_DIM + HISTORY_DIM
             else:
                 self.body = _ConcatFusion(d_model)
-                self.out_dim = d_model * len(_WINDOWS) + VECTOR_DIM + len(MODALITIES)
+                self.out_dim = d_model * len(_WINDOWS) + VECTOR_DIM + len(MODALITIES) + HISTORY_DIM
         init_from(self.body, generator if generator is not None else torch.Generator().manual_seed(0))
         if fusion == "transformer":  # FiLM starts as the identity; κ's effect is learned from there
             with torch.no_grad():

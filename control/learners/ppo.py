@@ -51,6 +51,10 @@ from control.learners.checkpoint import (
     set_rng_state,
 )
 from control.learners.common import (
+    anchor_logits,
+    calibrated_uncertainty,
+    uncertainty_reference,
+    check_anchor,
     check_bounds,
     check_env,
     check_saved,
@@ -92,6 +96,16 @@ class PPOConfig:
     heads: int = 4  # attention heads of the transformer fusion
     layers: int = 1  # transformer layers
     channel_dropout: float = 0.0  # reliability-aware channel dropout rate applied to the rollout observations
+    # Residual start (Silver et al. 2018): the policy mean starts at this normalised action in
+    # every state (None: the box centre, the paper's init); the network learns the residual.
+    anchor: tuple | None = None
+    # A state-dependent log σ (a linear head on the actor's features, zero-initialised at
+    # init_log_std): the policy can be sure where the return is clear and explore where it is
+    # not, and its σ is then a per-state uncertainty for the turn manager. False: one free log σ.
+    state_dependent_std: bool = False
+    # Rewards centred and scaled by the first rollout's mean and SD (fixed afterwards) before the
+    # value function sees them: values span O(1) rather than ~18 (cf. TD3Config.normalise_reward).
+    normalise_reward: bool = False
 
     def __post_init__(self):
         if self.observation not in OBSERVATIONS:
@@ -102,6 +116,7 @@ class PPOConfig:
             raise ValueError(f"channel_dropout must be in [0, 1], got {self.channel_dropout}")
         if min(self.rollout_steps, self.epochs, self.minibatch_size, self.hidden) < 1:
             raise ValueError("rollout_steps, epochs, minibatch_size and hidden must be >= 1")
+        object.__setattr__(self, "anchor", check_anchor(self.anchor))
 
 
 # --- The actor-critic ----------------------------------------------------------------------------
@@ -122,13 +137,27 @@ class Actor(nn.Module):
         with torch.random.fork_rng(devices=[]):
             self.head = _mlp(self.encoder.out_dim, config.hidden, action_dim)
         init_from(self.head, generator)
-        with torch.no_grad():  # a small last layer: every mean starts near the centre of the box
+        with torch.no_grad():  # a small last layer: every mean starts at the anchor (default: the box centre)
             self.head[-1].weight.mul_(0.01)
-            self.head[-1].bias.zero_()
+            self.head[-1].bias.copy_(torch.as_tensor(anchor_logits(config.anchor, action_dim), dtype=torch.float32))
         self.log_std = nn.Parameter(torch.full((action_dim,), float(config.init_log_std)))
+        self.std_head = None
+        if config.state_dependent_std:  # from the last hidden layer; starts at log_std everywhere
+            self.std_head = nn.Linear(config.hidden, action_dim)
+            with torch.no_grad():
+                self.std_head.weight.zero_()
+                self.std_head.bias.zero_()
 
     def forward(self, obs) -> torch.Tensor:
-        return torch.sigmoid(self.head(self.encoder(obs)))
+        return self.mean_and_log_std(obs)[0]
+
+    def mean_and_log_std(self, obs) -> tuple[torch.Tensor, torch.Tensor]:
+        """The mean of a01 and log σ (the free log σ, broadcast; or per state, clamped to [-5, 0])."""
+        hidden = self.head[:-1](self.encoder(obs))
+        mean = torch.sigmoid(self.head[-1](hidden))
+        if self.std_head is None:
+            return mean, self.log_std.expand_as(mean)
+        return mean, (self.log_std + self.std_head(hidden)).clamp(-5.0, 0.0)
 
 
 class Critic(nn.Module):
@@ -171,6 +200,9 @@ class PPO:
         self.optimizer = torch.optim.Adam([*self.actor.parameters(), *self.critic.parameters()],
                                           lr=config.learning_rate)
         self.updates = 0  # rollout updates done
+        self.reward_shift, self.reward_scale = 0.0, 1.0  # normalise_reward: set from the first rollout
+        self.reward_fixed = False
+        self.uncertainty_reference: float | None = None  # calibrate_uncertainty
         self.episodes_done = 0  # training episodes finished over all learn calls
 
     # --- Acting ----------------------------------------------------------------------------------
@@ -185,22 +217,28 @@ class PPO:
         """
         obs_t = obs_to_tensors(obs)
         with torch.no_grad():
-            action01 = self.actor(obs_t)
+            action01, log_std = self.actor.mean_and_log_std(obs_t)
             if explore:
                 noise = torch.randn(action01.shape, generator=self.generator)
-                action01 = action01 + noise * self.actor.log_std.exp()
+                action01 = action01 + noise * log_std.exp()
         action = self._to_env(action01).numpy()
         return action[0] if is_single(obs) else action
 
-    def uncertainty(self, obs) -> np.ndarray:
-        """The policy's σ in normalised action units, mean over the action dims: (n,), or () for one obs.
-
-        The log-std is state-independent, so every observation gets the same value.
-        """
-        n = batch_size(obs_to_tensors(obs))
-        std = float(self.actor.log_std.detach().exp().mean())
-        values = np.full(n, std, np.float32)
+    def raw_uncertainty(self, obs) -> np.ndarray:
+        """The policy's σ at ``obs`` in normalised action units, mean over the action dims: (n,), or
+        () for one obs. With ``state_dependent_std`` it varies by state; otherwise it is one value."""
+        with torch.no_grad():
+            _, log_std = self.actor.mean_and_log_std(obs_to_tensors(obs))
+            values = log_std.exp().mean(-1).numpy().astype(np.float32)
         return np.asarray(values[0]) if is_single(obs) else values
+
+    def uncertainty(self, obs) -> np.ndarray:
+        """``raw_uncertainty`` on the turn manager's scale (``calibrate_uncertainty``)."""
+        return calibrated_uncertainty(self.raw_uncertainty(obs), self.uncertainty_reference)
+
+    def calibrate_uncertainty(self, obs) -> None:
+        """Fix the scale from a batch of training observations (control.learners.common)."""
+        self.uncertainty_reference = uncertainty_reference(self.raw_uncertainty(obs))
 
     # --- Rollout and GAE -------------------------------------------------------------------------
 
@@ -212,12 +250,12 @@ class PPO:
         for _ in range(cfg.rollout_steps):
             policy_obs = channel_dropout(obs_t, cfg.channel_dropout, self.generator)
             with torch.no_grad():
-                mean, value = self.actor(policy_obs), self.critic(policy_obs)
-                log_std = self.actor.log_std
+                (mean, log_std), value = self.actor.mean_and_log_std(policy_obs), self.critic(policy_obs)
                 action01 = mean + torch.randn(mean.shape, generator=self.generator) * log_std.exp()
                 log_prob = _log_prob(mean, log_std, action01)
             next_obs, reward, terminated, truncated, _ = env.step(self._to_env(action01).numpy())
             reward = np.asarray(reward, np.float64).reshape(n)
+            running += reward
             done = np.asarray(terminated, bool).reshape(n) | np.asarray(truncated, bool).reshape(n)
             observations.append(policy_obs)
             actions.append(action01)
@@ -225,7 +263,6 @@ class PPO:
             values.append(value)
             rewards.append(torch.as_tensor(reward, dtype=torch.float32))
             dones.append(torch.as_tensor(done, dtype=torch.float32))
-            running += reward
             for i in np.flatnonzero(done):
                 finished.append(float(running[i]))
                 running[i] = 0.0
@@ -233,7 +270,11 @@ class PPO:
             obs_t = obs_to_tensors(next_obs)  # on a termination: already the next episode's first obs
         with torch.no_grad():
             last_value = self.critic(obs_t)
-        advantages = self._gae(torch.stack(rewards), torch.stack(values), torch.stack(dones), last_value)
+        raw = torch.stack(rewards)
+        if cfg.normalise_reward and not self.reward_fixed:  # once, from the first rollout's rewards
+            self.reward_shift, self.reward_scale = float(raw.mean()), float(max(raw.std().item(), 1e-3))
+            self.reward_fixed = True
+        advantages = self._gae((raw - self.reward_shift) / self.reward_scale, torch.stack(values), torch.stack(dones), last_value)
         returns = advantages + torch.stack(values)
         stacked = (_stack_obs(observations), torch.cat(actions), torch.cat(log_probs), advantages.reshape(-1),
                    returns.reshape(-1))
@@ -269,13 +310,13 @@ class PPO:
                 if adv.numel() > 1:
                     adv = (adv - adv.mean()) / (adv.std() + 1e-8)
                 mb_obs = index_obs(obs, index)
-                log_std = self.actor.log_std
-                log_prob = _log_prob(self.actor(mb_obs), log_std, actions[index])
+                mean, log_std = self.actor.mean_and_log_std(mb_obs)
+                log_prob = _log_prob(mean, log_std, actions[index])
                 log_ratio = log_prob - old_log_probs[index]
                 ratio = log_ratio.exp()
                 policy_loss = -torch.minimum(ratio * adv, ratio.clamp(1.0 - cfg.clip, 1.0 + cfg.clip) * adv).mean()
                 value_loss = 0.5 * (self.critic(mb_obs) - returns[index]).pow(2).mean()
-                entropy = (log_std + 0.5 * math.log(2.0 * math.pi * math.e)).sum()  # of N(μ, σ²), any state
+                entropy = (log_std + 0.5 * math.log(2.0 * math.pi * math.e)).sum(-1).mean()  # of N(μ, σ²)
                 loss = policy_loss + cfg.value_coef * value_loss - cfg.entropy_coef * entropy
                 self.optimizer.zero_grad()
                 loss.backward()
@@ -331,6 +372,8 @@ class PPO:
             "observation_shapes": {k: list(v) for k, v in self.observation_shapes.items()},
             "action_low": self.action_low.tolist(), "action_high": self.action_high.tolist(),
             "updates": self.updates, "episodes_done": self.episodes_done,
+            "reward_normalisation": [self.reward_shift, self.reward_scale, self.reward_fixed],
+            "uncertainty_reference": self.uncertainty_reference,
             "generator": self.generator.get_state(), "rng": rng_state(self.rng),
             **{name: getattr(self, name).state_dict() for name in self._MODULES},
         }, path)
@@ -350,6 +393,10 @@ class PPO:
             agent.generator.set_state(state["generator"])
             set_rng_state(agent.rng, state["rng"])
             agent.updates, agent.episodes_done = int(state["updates"]), int(state["episodes_done"])
+            shift, scale, fixed = state.get("reward_normalisation", (0.0, 1.0, False))
+            agent.reward_shift, agent.reward_scale, agent.reward_fixed = float(shift), float(scale), bool(fixed)
+            ref = state.get("uncertainty_reference")
+            agent.uncertainty_reference = None if ref is None else float(ref)
         return agent
 
 

@@ -42,9 +42,18 @@ from torch import nn
 
 from control.interview.spaces import DICT_FLAT_DIM, OBSERVATIONS, VECTOR_DIM, flatten, unflatten
 from control.learners.checkpoint import atomic_torch_save, read_checkpoint, rebuilding, saved_config
+from control.learners.common import (
+    anchor_logits,
+    calibrated_uncertainty,
+    check_anchor,
+    uncertainty_reference,
+)
 from control.learners.fusion import FusionEncoder, channel_dropout, is_single, obs_to_tensors
 from control.learners.replay import ReplayBuffer
 
+# Warm-up spread around an anchor, normalised units (twice the exploration noise: the critic
+# needs the slope of Q around the start, not only its value there).
+WARMUP_SD = 0.12
 CHECKPOINT_FORMAT = "ameca-sim/td3/2"  # 2: the twin critics stacked into one module
 
 
@@ -66,7 +75,16 @@ class TD3Config:
     fusion: str = "transformer"  # dict observations: "transformer" (ours) or "concat" (the XF ablation)
     d_model: int = 32  # fusion encoder width
     updates_per_transition: float = 1.0  # gradient updates per stored transition in ``learn`` (the paper: 1)
-    saturation_penalty: float = 0.0  # weight of mean(pre-sigmoid output²) in the actor loss (0: the paper)
+    saturation_penalty: float = 0.0  # weight of mean((pre-sigmoid output - anchor's)²) in the actor loss (0: the paper)
+    # Residual start (Silver et al. 2018, "Residual Policy Learning"): the actor's output layer
+    # starts at this normalised action everywhere (None: the paper's random init), and the
+    # saturation penalty then pulls the logits toward the anchor's rather than toward 0.
+    anchor: tuple | None = None
+    # Rewards are centred and scaled by the mean and SD of the warm-up transitions before the
+    # critic sees them (fixed afterwards): Q then spans O(1) and 1 % return differences between
+    # actions are not lost against a value of ~18 (the episode length fixes the horizon, so a
+    # constant shift changes no action's ranking).
+    normalise_reward: bool = False
 
     def __post_init__(self):
         if not 0.0 <= self.channel_dropout <= 1.0:
@@ -75,6 +93,7 @@ class TD3Config:
             raise ValueError("policy_delay, batch_size and replay_size must be >= 1")
         if self.cf_weight < 0 or self.updates_per_transition <= 0:
             raise ValueError("cf_weight must be >= 0 and updates_per_transition > 0")
+        object.__setattr__(self, "anchor", check_anchor(self.anchor))
 
 
 # --- Networks ------------------------------------------------------------------------------------
@@ -182,6 +201,16 @@ class TD3:
             self.critic_target = TwinCritic(feat, self.action_dim, config.hidden)
         _init_from(self.actor, self.generator)
         self.critic.reset_from(self.generator)
+        if config.anchor is not None:
+            if len(config.anchor) != self.action_dim:
+                raise ValueError(f"anchor has {len(config.anchor)} values for a {self.action_dim}-D action")
+            with torch.no_grad():  # every state starts at the anchor; the residual is learned
+                last = self.actor.net[-2]
+                last.weight.mul_(0.01)
+                last.bias.copy_(torch.as_tensor(anchor_logits(config.anchor, self.action_dim), dtype=torch.float32))
+        self._anchor_logits = torch.as_tensor(anchor_logits(config.anchor, self.action_dim), dtype=torch.float32)
+        self.reward_shift, self.reward_scale = 0.0, 1.0  # set from the warm-up transitions (normalise_reward)
+        self.uncertainty_reference: float | None = None  # calibrate_uncertainty
         self.actor_target.load_state_dict(self.actor.state_dict())
         self.critic_target.load_state_dict(self.critic.state_dict())
         # fused Adam: one kernel per step instead of a dozen per parameter (same update rule)
@@ -227,14 +256,22 @@ class TD3:
         action = self._to_env(action01).numpy()
         return action[0] if single else action
 
-    def uncertainty(self, obs) -> np.ndarray:
-        """Disagreement of the twin critics at the policy's action, scaled so that 1 means they
-        differ by 10 % of their mean magnitude (an assumed scale for the turn manager's threshold)."""
+    def raw_uncertainty(self, obs) -> np.ndarray:
+        """|Q1 − Q2| at the policy's action: where the twin critics disagree, the value of acting
+        is least known (in the critic's, possibly normalised, reward units)."""
         with torch.no_grad():
             f = self._features(obs)
             q1, q2 = self.critic(f, self.actor(f))
-            scale = 0.1 * 0.5 * (q1.abs() + q2.abs()) + 1e-6
-            return ((q1 - q2).abs() / scale).clamp(0.0, 1.0).numpy()
+            values = (q1 - q2).abs().numpy()
+        return values[0] if is_single(obs) and values.size == 1 else values
+
+    def uncertainty(self, obs) -> np.ndarray:
+        """``raw_uncertainty`` on the turn manager's scale (``calibrate_uncertainty``)."""
+        return calibrated_uncertainty(self.raw_uncertainty(obs), self.uncertainty_reference)
+
+    def calibrate_uncertainty(self, obs) -> None:
+        """Fix the scale from a batch of training observations (control.learners.common)."""
+        self.uncertainty_reference = uncertainty_reference(self.raw_uncertainty(obs))
 
     def _to_env(self, action01: torch.Tensor) -> torch.Tensor:
         return torch.minimum(torch.maximum(self._low + self._span * action01, self._low), self._low + self._span)
@@ -254,7 +291,7 @@ class TD3:
             obs = channel_dropout(obs, cfg.channel_dropout, self.generator)
             next_obs = channel_dropout(next_obs, cfg.channel_dropout, self.generator)
         action01 = self._to_unit(torch.as_tensor(batch["action"], dtype=torch.float32))
-        reward = torch.as_tensor(batch["reward"], dtype=torch.float32)
+        reward = (torch.as_tensor(batch["reward"], dtype=torch.float32) - self.reward_shift) / self.reward_scale
         done = torch.as_tensor(batch["done"], dtype=torch.float32)
 
         # Clipped double-Q target with target-policy smoothing (paper eq. 15 and 14).
@@ -284,7 +321,9 @@ class TD3:
         actor_loss = -self.critic.q1_frozen(features, policy01).mean()
         total = actor_loss  # every term below adds to it
         if cfg.saturation_penalty > 0.0:  # keeps the sigmoid out of its flat tails, where no gradient returns
-            saturation = logits.pow(2).mean()
+            # a pull toward the start (the box centre, or the anchor): the critic's extrapolation
+            # otherwise drags the actor into the box's corners within a few hundred episodes
+            saturation = (logits - self._anchor_logits).pow(2).mean()
             total = total + cfg.saturation_penalty * saturation
             losses["saturation_loss"] = saturation.item()
         if cfg.cf_weight > 0.0 and "counterfactual_obs" in batch:
@@ -317,6 +356,8 @@ class TD3:
             "format": CHECKPOINT_FORMAT, "config": asdict(self.config), "observation": self.observation,
             "action_low": self.action_low.tolist(), "action_high": self.action_high.tolist(),
             "updates": self.updates, "generator": self.generator.get_state(),
+            "reward_shift": self.reward_shift, "reward_scale": self.reward_scale,
+            "uncertainty_reference": self.uncertainty_reference,
             **{name: getattr(self, name).state_dict() for name in self._MODULES},
         }
         atomic_torch_save(state, path)
@@ -344,7 +385,17 @@ class TD3:
                 getattr(agent, name).load_state_dict(state[name])
             agent.generator.set_state(state["generator"])
             agent.updates = int(state["updates"])
+            agent.reward_shift = float(state.get("reward_shift", 0.0))
+            agent.reward_scale = float(state.get("reward_scale", 1.0))
+            ref = state.get("uncertainty_reference")
+            agent.uncertainty_reference = None if ref is None else float(ref)
         return agent
+
+    def set_reward_normalisation(self, rewards) -> None:
+        """Fixes the critic's reward shift and scale from ``rewards`` (the warm-up transitions)."""
+        r = np.asarray(rewards, float)
+        if r.size >= 2 and np.all(np.isfinite(r)):
+            self.reward_shift, self.reward_scale = float(r.mean()), float(max(r.std(), 1e-3))
 
 
 class _Identity(nn.Module):
@@ -443,8 +494,11 @@ def learn(agent: TD3, env, episodes: int, seed: int = 0, callback: Callable[[int
     """Trains ``agent`` on a batched environment (``control.interview.batched.BatchedInterviewEnv``, or any
     Gymnasium vector env with SAME_STEP autoreset) until ``episodes`` episodes have finished.
 
-    Each step stores ``num_envs`` transitions (the action the environment actually executed,
-    ``infos["action"]`` when given) and then makes ``updates_per_transition * num_envs`` updates
+    Each step stores ``num_envs`` transitions (the action the policy chose, clipped into the box:
+    a turn manager in front of the environment is part of the environment to the critic, so
+    Q(s, a) is learned for the actions the actor proposes, where its gradient is used; storing
+    the manager's adjusted action instead lets the actor chase the critic's guesses about
+    actions that are never executed) and then makes ``updates_per_transition * num_envs`` updates
     once ``learning_starts`` transitions are stored. ``callback(episodes_done, stats)`` is called
     whenever episodes finish (stats: ``train_return`` of those episodes, mean losses since the
     last call, ``transitions``). Returns the replay buffer (for checkpoints)."""
@@ -454,21 +508,28 @@ def learn(agent: TD3, env, episodes: int, seed: int = 0, callback: Callable[[int
     replay = replay or ReplayBuffer(cfg.replay_size, agent.flat_obs_dim, agent.action_dim)
     obs, _ = env.reset(seed=seed)
     episodes_done, transitions, debt = 0, len(replay), 0.0
+    normalised = agent.updates > 0  # a resumed agent keeps its shift and scale
     returns = np.zeros(n)
     losses: list[dict] = []
     while episodes_done < episodes:
-        if transitions < cfg.learning_starts:
+        if transitions < cfg.learning_starts and cfg.anchor is None:
             action = rng.uniform(agent.action_low, agent.action_high, (n, agent.action_dim)).astype(np.float32)
+        elif transitions < cfg.learning_starts:  # warm-up around the anchor, where the critic will be queried
+            a01 = np.clip(np.asarray(cfg.anchor) + WARMUP_SD * rng.standard_normal((n, agent.action_dim)), 0.0, 1.0)
+            action = (agent.action_low + a01 * (agent.action_high - agent.action_low)).astype(np.float32)
         else:
             action = agent.act(obs, explore=True)
         next_obs, reward, terminated, truncated, info = env.step(action)
-        executed = np.asarray(info.get("action", action), np.float32)
+        executed = np.clip(action, agent.action_low, agent.action_high).astype(np.float32)
         final = info["final_obs"] if terminated.any() and "final_obs" in info else next_obs
         replay.add_batch(flatten(obs), executed, reward, flatten(final), terminated)  # truncation bootstraps
         transitions += n
         returns += reward
         obs = next_obs
         if transitions >= cfg.learning_starts:
+            if cfg.normalise_reward and not normalised:
+                agent.set_reward_normalisation(replay.reward[:len(replay)])
+                normalised = True
             debt += cfg.updates_per_transition * n
             while debt >= 1.0:
                 batch = replay.sample(cfg.batch_size, rng)

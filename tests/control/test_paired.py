@@ -64,15 +64,21 @@ def test_compare_writes_its_table_and_never_overwrites(tmp_path, capsys):
     args = ["compare", "--policy", "rule", "--episodes", "48", "--constant-episodes", "16", "--out", str(out)]
     assert main(args) == 0
     result = json.loads((out / "paired.json").read_text())
-    assert set(result["policies"]) == {"best constant", "reference", "rule", "oracle"}
+    assert set(result["policies"]) == {"best constant", "best constant + turn manager",
+                                       "static CEM (5-D) + turn manager", "reference", "rule", "oracle"}
     rule = result["policies"]["rule"]
     assert rule["difference_from_best_constant"]["episodes"] == 48 and "capture_ratio" in rule
+    assert rule["difference_from_managed_constant"]["episodes"] == 48
+    managed = result["policies"]["best constant + turn manager"]
+    assert set(managed["turn_manager_rule_shares"]) == {"min_dwell", "max_dwell", "backchannel", "overlap"}
+    assert "turn_manager_rule_shares" not in rule  # the rule policy acts alone
     for name in ("paired.md", "paired.csv", "paired.png"):
         assert (out / name).stat().st_size > 0
     assert "NaN" not in (out / "paired.json").read_text() and "| rule |" in (out / "paired.md").read_text()
     room = result["headroom"]
     assert -1.0 <= room["r2_oracle_gain_from_observation"] <= 1.0 and room["steps_scored"] > 0
-    assert room["oracle_gap"] == result["policies"]["oracle"]["difference_from_best_constant"]["mean"]
+    assert room["oracle_gap"] == result["policies"]["oracle"]["difference_from_managed_constant"]["mean"]
+    assert "static CEM (5-D) + turn manager" in (out / "paired.tex").read_text()
     assert main(args) == 2
     assert "never overwritten" in capsys.readouterr().err
 
@@ -86,7 +92,18 @@ def test_a_dict_observation_learner_is_compared_behind_its_turn_manager(tmp_path
     assert main(["compare", "--policy", checkpoint, "--episodes", "32", "--constant-episodes", "8",
                  "--out", str(out)]) == 0
     result = json.loads((out / "paired.json").read_text())
-    assert result["policies"][checkpoint]["difference_from_best_constant"]["episodes"] == 32
+    row = result["policies"][checkpoint]
+    assert row["difference_from_best_constant"]["episodes"] == 32
+    assert 0.0 <= row["turn_manager_rule_shares"]["backchannel"] <= 1.0  # measured, not assumed
+
+
+def test_the_history_carries_the_reaction_headroom():
+    from control.experiments.paired import headroom
+
+    room = headroom(128, 0)
+    # the dict observation's history explains more of the oracle's input than the vector alone,
+    # and the patient's reaction to the robot's immediacy is what adds most of it
+    assert room["r2_with_history"] > room["r2_with_history_no_reaction"] > room["r2_oracle_gain_from_observation"]
 
 
 def test_a_bad_checkpoint_is_one_clear_line(tmp_path, capsys):

@@ -1,0 +1,80 @@
+"""Residual starts (anchors), reward normalisation and calibrated uncertainty of the learners."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from control.interview.batched import BatchedInterviewEnv
+from control.interview.spaces import observation_space
+from control.learners.cem import CEM, CEMConfig
+from control.learners.common import UNCERTAINTY_QUANTILE, calibrated_uncertainty, check_anchor, uncertainty_reference
+from control.learners.ppo import PPO, PPOConfig
+from control.learners.td3 import TD3, TD3Config
+from control.learners.turn_manager import TurnManagerConfig
+from dialogue.turns import ACTION_HIGH, ACTION_LOW
+
+ANCHOR = (0.1, 0.6, 0.3, 0.7, 0.5)
+
+
+def _obs(n=32, seed=0):
+    env = BatchedInterviewEnv(n, observation="dict")
+    return env.reset(seed=seed)[0]
+
+
+@pytest.mark.parametrize("make", [
+    lambda: TD3("dict", ACTION_LOW, ACTION_HIGH, TD3Config(anchor=ANCHOR, d_model=16), 0),
+    lambda: PPO(observation_space("dict"), ACTION_LOW, ACTION_HIGH, PPOConfig(anchor=ANCHOR), 0),
+    lambda: CEM(observation_space("vector"), ACTION_LOW, ACTION_HIGH, CEMConfig(anchor=ANCHOR, initial_std=0.3), 0),
+])
+def test_an_anchored_policy_starts_at_its_anchor_everywhere(make):
+    agent = make()
+    obs = _obs()
+    action = agent.act(obs if not isinstance(agent, CEM) else obs["vector"], explore=False)
+    expected = ACTION_LOW + np.array(ANCHOR) * (ACTION_HIGH - ACTION_LOW)
+    tolerance = 0.05 if isinstance(agent, CEM) else 0.02
+    if isinstance(agent, CEM):  # the linear weights' mean starts at 0: the bias alone decides
+        np.testing.assert_allclose(action, np.tile(expected, (32, 1)), rtol=1e-5)
+    else:
+        assert np.all(np.abs(action - expected) <= tolerance * (ACTION_HIGH - ACTION_LOW))
+
+
+def test_bad_anchors_are_refused():
+    for bad in ((0.1, 0.2), (0.1, 0.2, 0.3, 0.4, 1.5), (0.1, 0.2, 0.3, 0.4, float("nan")), "centre"):
+        with pytest.raises(ValueError, match="anchor"):
+            check_anchor(bad)
+
+
+def test_calibrated_uncertainty_puts_the_quantile_on_the_threshold():
+    raw = np.random.default_rng(0).gamma(2.0, size=4000)
+    ref = uncertainty_reference(raw)
+    u = calibrated_uncertainty(raw, ref)
+    share = float(np.mean(u > TurnManagerConfig.uncertainty_threshold))
+    assert share == pytest.approx(1.0 - UNCERTAINTY_QUANTILE, abs=0.01)
+    assert uncertainty_reference(np.zeros(10)) is None  # nothing to scale by: left raw
+
+
+def test_ppo_state_dependent_sigma_varies_and_is_saved(tmp_path):
+    agent = PPO(observation_space("dict"), ACTION_LOW, ACTION_HIGH, PPOConfig(state_dependent_std=True), 0)
+    import torch
+
+    with torch.no_grad():
+        agent.actor.std_head.weight.normal_(0.0, 0.5, generator=torch.Generator().manual_seed(1))
+    obs = _obs(64)
+    raw = agent.raw_uncertainty(obs)
+    assert raw.shape == (64,) and raw.std() > 0
+    agent.calibrate_uncertainty(obs)
+    agent.save(tmp_path / "p.pt")
+    again = PPO.load(tmp_path / "p.pt")
+    assert again.uncertainty_reference == agent.uncertainty_reference
+    np.testing.assert_array_equal(again.uncertainty(obs), agent.uncertainty(obs))
+
+
+def test_td3_critic_disagreement_is_calibrated_and_saved(tmp_path):
+    agent = TD3("dict", ACTION_LOW, ACTION_HIGH, TD3Config(d_model=16), 0)
+    obs = _obs(64)
+    agent.calibrate_uncertainty(obs)
+    u = agent.uncertainty(obs)
+    assert 0.0 < float(np.mean(u > TurnManagerConfig.uncertainty_threshold)) < 0.2
+    agent.save(tmp_path / "t.pt")
+    np.testing.assert_array_equal(TD3.load(tmp_path / "t.pt").uncertainty(obs), u)
