@@ -93,9 +93,10 @@ def add_commands(sub) -> None:
     env.add_argument("--no-check", action="store_true", help="skip the reference-vs-constant comparison")
     env.set_defaults(func=_env)
     learners = bench.add_parser("learners", help="our TD3 vs Stable-Baselines3's TD3, same budget")
-    learners.add_argument("--steps", type=positive_int, default=5000, help="environment steps per learner (default 5000)")
-    learners.add_argument("--eval-episodes", type=positive_int, default=32,
-                          help="held-out evaluation episodes (default 32)")
+    learners.add_argument("--steps", type=positive_int, default=25_000,
+                          help="environment steps per learner (default 25000: 1000 interviews)")
+    learners.add_argument("--eval-episodes", type=positive_int, default=1024,
+                          help="held-out evaluation episodes, the same for every policy (default 1024)")
     learners.add_argument("--seed", type=int, default=0, help="seed (default 0)")
     learners.set_defaults(func=_learners)
     session = bench.add_parser("session", help="one closed-loop 25-item interview on the twin, no rendering")

@@ -72,34 +72,84 @@ def sb3_td3(env, config, seed: int):
                   policy_kwargs={"net_arch": [config.hidden, config.hidden], "activation_fn": torch.nn.SiLU})
 
 
-def bench_learners(steps: int = 5000, eval_episodes: int = 32, seed: int = 0) -> dict:
-    """Our TD3 against SB3's TD3 on ``AmecaInterview-v0`` (vector observation, one env), same
-    hyperparameters and sample budget, one update per step; final reward on held-out patients."""
+def update_ms(observation: str = "dict", repeats: int = 60, hidden: int = 256) -> float:
+    """Median ms of one TD3 update (batch 256, the study's fusion encoder for "dict", one thread)."""
     import torch
 
-    from control.interview.reference import episode_returns
-    from control.learners.td3 import TD3Config, train
+    from control.learners.td3 import TD3, TD3Config
 
     torch.set_num_threads(1)
-    config = TD3Config()
-    start = time.perf_counter()
-    ours = train(AmecaInterviewEnv(), steps, config, seed=seed, eval_every=steps + 1, eval_episodes=1,
-                 eval_env=AmecaInterviewEnv())["agent"]
-    ours_s = time.perf_counter() - start
-    model = sb3_td3(AmecaInterviewEnv(), config, seed)
+    config = TD3Config(hidden=hidden, d_model=16, cf_weight=0.0, saturation_penalty=0.01, normalise_reward=True)
+    agent = TD3(observation, np.zeros(5), np.ones(5), config, 0)
+    rng = np.random.default_rng(0)
+    width = agent.flat_obs_dim
+    batch = {"obs": rng.random((256, width), dtype=np.float32), "next_obs": rng.random((256, width), dtype=np.float32),
+             "action": rng.random((256, 5), dtype=np.float32), "reward": rng.random(256, dtype=np.float32),
+             "done": np.zeros(256, np.float32)}
+    if observation == "dict":  # speech flags and κ as the encoder sees them
+        from control.interview.spaces import flatten, unflatten
+
+        parts = unflatten(batch["obs"])
+        parts["kappa"] = (parts["kappa"] > 0.2).astype(np.float32)
+        batch["obs"] = batch["next_obs"] = flatten(parts)
+    times = []
+    for k in range(repeats + 10):
+        start = time.perf_counter()
+        agent.update(batch)
+        if k >= 10:
+            times.append(time.perf_counter() - start)
+    return 1000.0 * float(np.median(times))
+
+
+def bench_learners(steps: int = 25_000, eval_episodes: int = 1024, seed: int = 0) -> dict:
+    """Our TD3 against Stable-Baselines3's TD3 at the same sample budget (``steps`` environment
+    steps), measured side by side in one run, and their returns on the same held-out episodes.
+
+    SB3: its single environment (``AmecaInterviewEnv``, vector observation), one update per
+    step, its uniform warm-up of 1000 steps, the paper's hyperparameters. Ours: the study's TD3
+    on the batched environment (16 patients, vector observation, no turn manager: SB3 has none),
+    started at the best constant action (searched on training patients), rewards normalised,
+    the conservative pull toward that start, 8000 warm-up transitions around it; once at the
+    study's 0.5 updates per transition and once at SB3's 1 (like for like). Also one update's
+    cost in ms (batch 256, one thread) for the vector and dict observations."""
+    import torch
+
+    from control.experiments.paired import best_constant, clustered_difference, paired_returns
+    from control.learners.td3 import TD3, TD3Config, learn
+    from dialogue.turns import ACTION_HIGH, ACTION_LOW
+
+    torch.set_num_threads(1)
+    out = {"steps": steps, "update_ms_vector": round(update_ms("vector"), 2),
+           "update_ms_dict": round(update_ms("dict"), 2)}
+    constant = best_constant(128, 0, 48, 3)
+    anchor = tuple(float(v) for v in (constant - ACTION_LOW) / (ACTION_HIGH - ACTION_LOW))
+    episodes = max(1, steps // 25)
+    policies = {"best constant": lambda obs: constant}
+    for label, upt in (("ours_td3", 0.5), ("ours_td3_1upt", 1.0)):
+        config = TD3Config(anchor=anchor, normalise_reward=True, anchor_weight=1.0, learning_starts=8000,
+                           saturation_penalty=0.01, updates_per_transition=upt)
+        env = BatchedInterviewEnv(16)
+        agent = TD3(env.single_observation_space, env.single_action_space.low, env.single_action_space.high,
+                    config, seed)
+        start = time.perf_counter()
+        learn(agent, env, episodes, seed=seed)
+        out[f"{label}_wall_s"] = round(time.perf_counter() - start, 1)
+        policies[label] = lambda obs, agent=agent: agent.act(obs, explore=False)
+    model = sb3_td3(AmecaInterviewEnv(), TD3Config(), seed)
     start = time.perf_counter()
     model.learn(total_timesteps=steps)
-    sb3_s = time.perf_counter() - start
-
-    def score(policy) -> float:
-        return float(episode_returns(policy, AmecaInterviewEnv, eval_episodes, seed + 10_000, "heldout").mean())
-
-    return {"steps": steps, "ours_td3_wall_s": round(ours_s, 1), "sb3_td3_wall_s": round(sb3_s, 1),
-            "wall_time_ratio_ours_over_sb3": round(ours_s / sb3_s, 3),
-            "ours_td3_heldout_return": round(score(lambda o: ours.act(o, explore=False)), 3),
-            "sb3_td3_heldout_return": round(score(lambda o: model.predict(o, deterministic=True)[0]), 3),
-            "reference_policy_heldout_return": round(score(reference_action), 3),
-            "eval_episodes": eval_episodes}
+    out["sb3_td3_wall_s"] = round(time.perf_counter() - start, 1)
+    policies["sb3_td3"] = lambda obs: model.predict(obs, deterministic=True)[0]
+    policies["reference"] = reference_action
+    returns, patients = paired_returns(policies, eval_episodes, seed + 10_000, oracle=False)
+    for name, values in returns.items():
+        out[f"{name.replace(' ', '_')}_heldout_return"] = round(float(values.mean()), 3)
+    diff = clustered_difference(returns["ours_td3"], returns["sb3_td3"], patients)
+    out.update({"wall_time_ratio_ours_over_sb3": round(out["ours_td3_wall_s"] / out["sb3_td3_wall_s"], 3),
+                "wall_time_ratio_ours_1upt_over_sb3": round(out["ours_td3_1upt_wall_s"] / out["sb3_td3_wall_s"], 3),
+                "ours_minus_sb3_heldout": round(diff["mean"], 3),
+                "ours_minus_sb3_ci95": [round(v, 3) for v in diff["ci95"]], "eval_episodes": eval_episodes})
+    return out
 
 
 def bench_session(seed: int = 0, policy: str = "reference") -> dict:

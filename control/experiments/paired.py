@@ -188,6 +188,35 @@ def static_cem(episodes_per_candidate: int = 16, seed: int = 0, generations: int
     return (ACTION_LOW + mean * span).astype(np.float32)
 
 
+INERT_RANGE = 0.1  # a metric whose mean moves less than this over the whole action box cannot carry a claim
+
+
+def metric_ranges(episodes: int = 256, seed: int = 0) -> dict:
+    """How far each metric's mean (per item, over ``episodes`` held-out episodes) can move with the
+    action: its lowest and highest mean over the 32 corners and the centre of the action box
+    played as constants, and whether that range is under INERT_RANGE."""
+    from itertools import product
+
+    from control.interview.spaces import METRIC_NAMES
+
+    env = BatchedInterviewEnv(episodes)
+    corners = [ACTION_LOW + np.array(c) * (ACTION_HIGH - ACTION_LOW) for c in product((0.0, 1.0), repeat=5)]
+    means = []
+    for action in corners + [0.5 * (ACTION_LOW + ACTION_HIGH)]:
+        obs, _ = env.reset(seed=seed, options={"split": "heldout"})
+        total, count, active = np.zeros(len(METRIC_NAMES)), 0, np.ones(episodes, bool)
+        while active.any():
+            obs, _, terminated, _, info = env.step(np.tile(action.astype(np.float32), (episodes, 1)))
+            total += info["metrics"][active, :len(METRIC_NAMES)].sum(0)
+            count += int(active.sum())
+            active &= ~np.asarray(terminated, bool)
+        means.append(total / count)
+    means = np.array(means)
+    return {name: {"low": float(means[:, k].min()), "high": float(means[:, k].max()),
+                   "inert": bool(means[:, k].max() - means[:, k].min() < INERT_RANGE)}
+            for k, name in enumerate(METRIC_NAMES)}
+
+
 def clustered_difference(a: np.ndarray, b: np.ndarray, clusters: np.ndarray) -> dict:
     """Mean of a - b, its standard error clustered by ``clusters`` (CR1), and the 95 % interval
     (Student t with G - 1 degrees of freedom, G clusters)."""
@@ -272,7 +301,9 @@ def compare(policies: dict, episodes: int = 2048, seed: int = 0, constant_episod
     say("measuring how much of the oracle's input the observation carries")
     room = headroom(min(episodes, 512), seed)
     room["oracle_gap"] = table["oracle"]["difference_from_managed_constant"]["mean"]
-    return {"best_constant_action": [round(float(v), 4) for v in action],
+    say("measuring how far each metric can move with the action")
+    ranges = metric_ranges(min(episodes, 256), seed + 40_000)
+    return {"metric_ranges": ranges, "best_constant_action": [round(float(v), 4) for v in action],
             "best_managed_constant_action": [round(float(v), 4) for v in managed_action],
             "static_cem_action": [round(float(v), 4) for v in cem_action], "episodes": episodes,
             "patients": int(np.unique(patients).size), "split": "heldout", "seed": seed, "headroom": room,
@@ -323,6 +354,14 @@ def markdown(result: dict) -> str:
                   f"vector, {room['r2_with_history_no_reaction']:.2f} with the dict observation's history "
                   f"without the patient's reaction to the robot's immediacy, and {room['r2_with_history']:.2f} "
                   "with it (observations of reference-policy interviews)."]
+    ranges = result.get("metric_ranges")
+    if ranges:
+        inert = [name for name, r in ranges.items() if r["inert"]]
+        lines += ["", "How far each metric's mean per item moves over the action box (the 32 corners and the centre "
+                  "played as constants, held-out episodes): "
+                  + "; ".join(f"{name} {r['low']:.2f}–{r['high']:.2f}" for name, r in ranges.items()) + ". "
+                  + (f"Inert (range under {INERT_RANGE}): {', '.join(inert)}; no claim rests on them."
+                     if inert else "None is inert.")]
     return "\n".join(lines) + "\n"
 
 

@@ -46,7 +46,7 @@ class RunConfig:
     algo: str = "td3"
     episodes: int = 3000  # the paper's scale
     seed: int = 0
-    observation: str = "dict"  # "dict" (fusion encoder) or "vector"; CEM always reads the vector
+    observation: str = "dict"  # "dict" (fusion encoder; CEM: vector, κ and history) or "vector"
     envs: int = 16  # parallel patients while training (CEM: its population, 64)
     eval_every: int = 100  # training episodes between evaluation rounds
     eval_envs: int = 16  # patients per evaluation round
@@ -111,7 +111,7 @@ def _csv_text(rows: list[dict]) -> str:
 
 def env_options(cfg: RunConfig) -> dict:
     """Keyword arguments of ``BatchedInterviewEnv`` for this run."""
-    options = {"observation": "vector" if cfg.algo == "cem" else cfg.observation,
+    options = {"observation": cfg.observation,
                "modality_dropout": cfg.modality_dropout, "drop_rapport_reward": not cfg.tr, "prosody": cfg.pr}
     if cfg.hardware_weight is not None:
         options["hardware_weight"] = cfg.hardware_weight
@@ -153,7 +153,11 @@ def make_learner(cfg: RunConfig, observation_space, low, high, anchor=None):
     if cfg.algo == "td3":
         from control.learners.td3 import TD3, TD3Config
 
-        options = {"anchor": anchor01, "normalise_reward": True, **cfg.learner}
+        # measured on held-out patients (3 000 episodes, seed 0, paired against the anchor behind the
+        # turn manager): without the pull toward the anchor TD3 left it for the box's corners and
+        # lost 0.3-1.4; with anchor_weight 1 and 8 000 warm-up transitions around it, +0.17
+        options = {"anchor": anchor01, "normalise_reward": True, "learning_starts": 8000,
+                   "anchor_weight": 1.0 if anchor01 is not None else 0.0, **cfg.learner}
         config = TD3Config(cf_weight=cfg.cf_weight if cfg.cf else 0.0, channel_dropout=cfg.channel_dropout,
                            fusion=fusion, d_model=16, updates_per_transition=cfg.updates_per_transition,
                            saturation_penalty=cfg.saturation_penalty, **options)
@@ -161,15 +165,26 @@ def make_learner(cfg: RunConfig, observation_space, low, high, anchor=None):
     if cfg.algo == "ppo":
         from control.learners.ppo import PPO, PPOConfig
 
-        # σ ≈ 0.1 of the span from the anchor (exploring the whole box from a good start undoes it)
+        # σ ≈ 0.1 of the span from the anchor (exploring the whole box from a good start undoes it);
+        # noise held over items (ρ 0.9): measured +0.14 on held-out patients against +0.06 with
+        # independent noise (3 000 episodes, seed 0)
         options = {"anchor": anchor01, "normalise_reward": True, "state_dependent_std": True, "init_log_std": -2.3,
-                   **cfg.learner}
+                   "noise_correlation": 0.9, **cfg.learner}
         config = PPOConfig(observation=env_options(cfg)["observation"], fusion=fusion,
                            channel_dropout=cfg.channel_dropout, **options)
         return PPO(observation_space, low, high, config, cfg.seed)
     from control.learners.cem import CEM, CEMConfig
 
-    return CEM(observation_space, low, high, CEMConfig(**{"anchor": anchor01, **cfg.learner}), cfg.seed)
+    return CEM(observation_space, low, high, CEMConfig(**cem_options(cfg, anchor01)), cfg.seed)
+
+
+def cem_options(cfg: RunConfig, anchor01=None) -> dict:
+    """CEMConfig fields of a run: common episodes (2 per candidate) and, from an anchor, linear
+    weights that start small (σ 0.05: logits within ~±0.3 of the anchor's)."""
+    options = {"observation": cfg.observation, "common_episodes": True, "episodes_per_candidate": 2}
+    if anchor01 is not None or cfg.anchor is not None:
+        options.update(anchor=anchor01, initial_weight_std=0.05)
+    return {**options, **cfg.learner}
 
 
 class ManagedEnv:
@@ -316,7 +331,7 @@ def run(cfg: RunConfig, out: str | Path, progress: Callable[[float, float], None
     if cfg.algo == "cem":  # one generation = one batched episode of the whole population
         from control.learners.cem import CEMConfig
 
-        c = CEMConfig(**cfg.learner)
+        c = CEMConfig(**{k: v for k, v in cem_options(cfg).items() if k != "anchor"})
         n_train = c.population * c.episodes_per_candidate
     options = env_options(cfg)
     env = BatchedInterviewEnv(n_train, **options)

@@ -4,7 +4,8 @@ Tetris Using the Noisy Cross-Entropy Method") on the batched interview env, as D
 
 The policy is linear-sigmoid, ``a01 = sigmoid(W x + b)`` with ``x = [vector ‖ κ]`` (23 inputs;
 κ = ones for the vector layout), and the env action is ``low + a01 · (high − low)``: 5 × 23 + 5
-= 120 parameters. Black-box search over the fusion encoder's weights (tens of thousands of
+= 120 parameters; on the dict layout ``x`` also holds the interview's history (44 inputs, 225
+parameters). Black-box search over the fusion encoder's weights (tens of thousands of
 parameters) with 64 samples per generation is not meaningful: the elite's diagonal Gaussian fit
 would be pure noise in that many dimensions, so CEM searches the small linear policy only.
 
@@ -29,7 +30,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from control.interview.spaces import MODALITIES, OBSERVATIONS, VECTOR_DIM
+from control.interview.spaces import HISTORY_DIM, MODALITIES, OBSERVATIONS, VECTOR_DIM
 from control.learners.checkpoint import (
     atomic_torch_save,
     read_checkpoint,
@@ -68,6 +69,13 @@ class CEMConfig:
     extra_noise_generations: int = 100  # Z_g decays linearly to 0 over this many generations
     episodes_per_candidate: int = 1  # episodes each candidate is scored on per generation
     observation: str = "vector"  # layout of the env's observations ("vector" or "dict": κ then comes from the obs)
+    # Common random numbers: every candidate of a generation meets the same episodes (seeds drawn
+    # from this learner's generator), so the elite is chosen by the policy, not by which patients
+    # and preference weights a candidate happened to draw; False: the env's own autoreset.
+    common_episodes: bool = False
+    # σ of the linear weights at the start, when it should differ from initial_std (None: the
+    # same): small around an anchor, so generation 0 samples policies near it.
+    initial_weight_std: float | None = None
     # Residual start: the bias mean starts at this normalised action's logits (None: zeros, the
     # box centre), so generation 0 samples linear policies around it.
     anchor: tuple | None = None
@@ -79,6 +87,8 @@ class CEMConfig:
             raise ValueError("need population >= 2, episodes_per_candidate >= 1, extra_noise_generations >= 1")
         if not 0.0 < self.elite_frac <= 1.0 or self.elite_count < 1:
             raise ValueError(f"elite_frac must leave at least one elite in (0, 1], got {self.elite_frac}")
+        if self.initial_weight_std is not None and not self.initial_weight_std > 0.0:
+            raise ValueError("initial_weight_std must be > 0 (or None)")
         if self.initial_std <= 0.0 or self.extra_noise < 0.0:
             raise ValueError("initial_std must be > 0 and extra_noise >= 0")
         object.__setattr__(self, "anchor", check_anchor(self.anchor))
@@ -96,11 +106,16 @@ class CEM:
         check_space(self.observation_shapes, config.observation)
         self.action_low, self.action_high = check_bounds(action_low, action_high)
         self.action_dim = self.action_low.size
-        self.parameter_count = self.action_dim * (INPUTS + 1)
+        # the dict layout adds the interview's history to the inputs (the linear policy can then
+        # follow the patient's reactions); the vector layout keeps the paper's [vector ‖ κ]
+        self.inputs = INPUTS + (HISTORY_DIM if config.observation == "dict" else 0)
+        self.parameter_count = self.action_dim * (self.inputs + 1)
         self.rng = np.random.default_rng(seed)
         self.mean = np.zeros(self.parameter_count)  # μ: W (action_dim, 23) row-major, then b (action_dim,)
-        self.mean[self.action_dim * INPUTS:] = anchor_logits(config.anchor, self.action_dim)
+        self.mean[self.action_dim * self.inputs:] = anchor_logits(config.anchor, self.action_dim)
         self.std = np.full(self.parameter_count, config.initial_std)
+        if config.initial_weight_std is not None:
+            self.std[:self.action_dim * self.inputs] = config.initial_weight_std
         self.generations = 0
         self.episodes_done = 0
         self.uncertainty_reference: float | None = None  # calibrate_uncertainty
@@ -108,12 +123,18 @@ class CEM:
     # --- The policy ------------------------------------------------------------------------------
 
     def _inputs(self, obs) -> np.ndarray:
-        return vector_and_kappa(obs_to_tensors(obs)).numpy().astype(np.float64)  # (n, 23)
+        tensors = obs_to_tensors(obs)
+        x = vector_and_kappa(tensors)  # (n, 23)
+        if self.config.observation == "dict":
+            if not isinstance(tensors, dict):
+                raise ValueError("a dict-observation CEM needs the dict layout (with its history)")
+            x = torch.cat([x, tensors["history"]], dim=-1)
+        return x.numpy().astype(np.float64)
 
     def _policy(self, params: np.ndarray, x: np.ndarray) -> np.ndarray:
         """Env actions of parameter vectors ``params`` (m, P) on inputs ``x`` (m, 23): (m, action_dim)."""
-        w = params[:, :self.action_dim * INPUTS].reshape(-1, self.action_dim, INPUTS)
-        b = params[:, self.action_dim * INPUTS:]
+        w = params[:, :self.action_dim * self.inputs].reshape(-1, self.action_dim, self.inputs)
+        b = params[:, self.action_dim * self.inputs:]
         action01 = 1.0 / (1.0 + np.exp(-(np.einsum("mai,mi->ma", w, x) + b)))
         action = self.action_low + action01 * (self.action_high - self.action_low)
         return np.clip(action, self.action_low, self.action_high).astype(np.float32)
@@ -154,6 +175,9 @@ class CEM:
         candidates = self.mean + self.std * self.rng.standard_normal((cfg.population, self.parameter_count))
         per_env = np.repeat(candidates, k, axis=0)  # sub-env j is driven by candidate j // k
         n = env.num_envs
+        if cfg.common_episodes:  # candidate j's k episodes: the same k seeds for every candidate
+            base = int(self.rng.integers(2**31))
+            obs, _ = env.reset(seed=[base + (i % k) for i in range(n)])
         returns, finished = np.zeros(n), np.zeros(n, bool)
         aligned = True
         while not finished.all():

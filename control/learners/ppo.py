@@ -106,6 +106,12 @@ class PPOConfig:
     # Rewards centred and scaled by the first rollout's mean and SD (fixed afterwards) before the
     # value function sees them: values span O(1) rather than ~18 (cf. TD3Config.normalise_reward).
     normalise_reward: bool = False
+    # Temporally correlated exploration (autoregressive noise, Korenkevych et al. 2019): the
+    # rollout's standard-normal noise follows ε_t = ρ ε_{t-1} + √(1 − ρ²) ξ_t within an episode
+    # (fresh at each episode's start), so a deviation is held for several items and its effect on
+    # rapport, which builds over items, shows in the return; each step's marginal stays N(μ, σ²),
+    # the likelihood the clipped surrogate uses. 0: independent noise (the paper).
+    noise_correlation: float = 0.0
 
     def __post_init__(self):
         if self.observation not in OBSERVATIONS:
@@ -114,6 +120,8 @@ class PPOConfig:
             raise ValueError(f"fusion must be one of {FUSIONS}, got {self.fusion!r}")
         if not 0.0 <= self.channel_dropout <= 1.0:
             raise ValueError(f"channel_dropout must be in [0, 1], got {self.channel_dropout}")
+        if not 0.0 <= self.noise_correlation < 1.0:
+            raise ValueError(f"noise_correlation must be in [0, 1), got {self.noise_correlation}")
         if min(self.rollout_steps, self.epochs, self.minibatch_size, self.hidden) < 1:
             raise ValueError("rollout_steps, epochs, minibatch_size and hidden must be >= 1")
         object.__setattr__(self, "anchor", check_anchor(self.anchor))
@@ -202,6 +210,7 @@ class PPO:
         self.updates = 0  # rollout updates done
         self.reward_shift, self.reward_scale = 0.0, 1.0  # normalise_reward: set from the first rollout
         self.reward_fixed = False
+        self._noise: torch.Tensor | None = None  # the rollout's correlated exploration noise
         self.uncertainty_reference: float | None = None  # calibrate_uncertainty
         self.episodes_done = 0  # training episodes finished over all learn calls
 
@@ -251,12 +260,20 @@ class PPO:
             policy_obs = channel_dropout(obs_t, cfg.channel_dropout, self.generator)
             with torch.no_grad():
                 (mean, log_std), value = self.actor.mean_and_log_std(policy_obs), self.critic(policy_obs)
-                action01 = mean + torch.randn(mean.shape, generator=self.generator) * log_std.exp()
+                fresh = torch.randn(mean.shape, generator=self.generator)
+                rho = cfg.noise_correlation
+                if rho > 0.0 and self._noise is not None and self._noise.shape == fresh.shape:
+                    fresh = rho * self._noise + math.sqrt(1.0 - rho * rho) * fresh
+                self._noise = fresh
+                action01 = mean + fresh * log_std.exp()
                 log_prob = _log_prob(mean, log_std, action01)
             next_obs, reward, terminated, truncated, _ = env.step(self._to_env(action01).numpy())
             reward = np.asarray(reward, np.float64).reshape(n)
             running += reward
             done = np.asarray(terminated, bool).reshape(n) | np.asarray(truncated, bool).reshape(n)
+            if cfg.noise_correlation > 0.0 and done.any():  # a new episode starts with fresh noise
+                self._noise[torch.as_tensor(done)] = torch.randn(int(done.sum()), self.action_dim,
+                                                                 generator=self.generator)
             observations.append(policy_obs)
             actions.append(action01)
             log_probs.append(log_prob)

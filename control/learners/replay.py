@@ -12,7 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-FIELDS = ("obs", "action", "reward", "next_obs", "done")
+FIELDS = ("obs", "action", "reward", "next_obs", "done", "discount")
+# ``discount``: the factor on the bootstrap of an n-step transition (γ^n); NaN for a one-step
+# transition, whose learner applies its own γ. Files written before it existed read as NaN.
 
 
 class ReplayBuffer:
@@ -27,6 +29,7 @@ class ReplayBuffer:
         self.reward = np.zeros(capacity, np.float32)
         self.next_obs = np.zeros((capacity, obs_dim), np.float32)
         self.done = np.zeros(capacity, np.float32)
+        self.discount = np.full(capacity, np.nan, np.float32)
         self.next_index = 0  # where the next transition is written
         self.size = 0  # how many slots hold a transition
 
@@ -39,11 +42,13 @@ class ReplayBuffer:
         i = self.next_index
         self.obs[i], self.action[i], self.reward[i], self.next_obs[i], self.done[i] = (
             obs, action, float(reward), next_obs, float(bool(done)))
+        self.discount[i] = np.nan
         self.next_index = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
 
-    def add_batch(self, obs, action, reward, next_obs, done) -> None:
-        """Rows of transitions at once (a batched environment's step)."""
+    def add_batch(self, obs, action, reward, next_obs, done, discount=None) -> None:
+        """Rows of transitions at once (a batched environment's step); ``discount`` per row for
+        n-step transitions (None: one-step)."""
         obs, next_obs = np.asarray(obs, np.float32), np.asarray(next_obs, np.float32)
         action = np.asarray(action, np.float32)
         n = obs.shape[0]
@@ -57,6 +62,7 @@ class ReplayBuffer:
         self.obs[idx], self.action[idx], self.next_obs[idx] = obs, action, next_obs
         self.reward[idx] = np.asarray(reward, np.float32)
         self.done[idx] = np.asarray(done, bool).astype(np.float32)
+        self.discount[idx] = np.nan if discount is None else np.asarray(discount, np.float32)
         self.next_index = int((self.next_index + n) % self.capacity)
         self.size = min(self.size + n, self.capacity)
 
@@ -84,14 +90,19 @@ class ReplayBuffer:
     def load(cls, path: str | Path) -> ReplayBuffer:
         try:
             with np.load(path) as data:
-                arrays = {name: data[name] for name in (*FIELDS, "next_index", "size")}
+                arrays = {name: data[name] for name in (*FIELDS, "next_index", "size") if name in data.files}
         except Exception as error:  # np.load raises several types for a bad file
             raise ValueError(f"{path} is not a readable replay buffer file ({type(error).__name__}: {error})") from None
+        missing = sorted(set(FIELDS) - {"discount"} - set(arrays)) + sorted({"next_index", "size"} - set(arrays))
+        if missing:
+            raise ValueError(f"{path} is not a readable replay buffer file (lacks {missing})")
         obs = arrays["obs"]
         if obs.ndim != 2 or arrays["action"].ndim != 2:
             raise ValueError(f"{path}: obs and action must be 2-D, got {obs.shape} and {arrays['action'].shape}")
         buffer = cls(obs.shape[0], obs.shape[1], arrays["action"].shape[1])
         for name in FIELDS:
+            if name not in arrays:
+                continue  # discount, in a file from before n-step transitions: NaN (one-step)
             expected = getattr(buffer, name).shape
             if arrays[name].shape != expected:
                 raise ValueError(f"{path}: {name} has shape {arrays[name].shape}, expected {expected}")

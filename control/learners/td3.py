@@ -85,10 +85,26 @@ class TD3Config:
     # actions are not lost against a value of ~18 (the episode length fixes the horizon, so a
     # constant shift changes no action's ranking).
     normalise_reward: bool = False
+    # Conservative improvement over the anchor (as TD3+BC, Fujimoto & Gu 2021, regularises toward
+    # the data): weight of sum((π(s) − anchor)²) in the actor loss, normalised units; the actor
+    # leaves the anchor only where the critic's gain pays for it (0: off; needs an anchor).
+    anchor_weight: float = 0.0
+    # n-step targets in ``learn`` (Sutton 1988; as in D4PG and Rainbow): the reward of n steps
+    # discounted, then γ^n times the bootstrap, so a rapport gain that pays off items later
+    # reaches the critic in fewer updates. 1: the paper's one-step target.
+    n_step: int = 1
+    # Temporally correlated exploration in ``learn`` (AR(1) noise, Korenkevych et al. 2019): the
+    # behaviour noise follows ε_t = ρ ε_{t-1} + √(1 − ρ²) ξ_t within an episode (warm-up included),
+    # so a deviation is held for several items; 0: independent Gaussian noise (the paper).
+    noise_correlation: float = 0.0
 
     def __post_init__(self):
         if not 0.0 <= self.channel_dropout <= 1.0:
             raise ValueError(f"channel_dropout must be in [0, 1], got {self.channel_dropout}")
+        if not 0.0 <= self.noise_correlation < 1.0:
+            raise ValueError(f"noise_correlation must be in [0, 1), got {self.noise_correlation}")
+        if self.n_step < 1:
+            raise ValueError(f"n_step must be >= 1, got {self.n_step}")
         if self.policy_delay < 1 or self.batch_size < 1 or self.replay_size < 1:
             raise ValueError("policy_delay, batch_size and replay_size must be >= 1")
         if self.cf_weight < 0 or self.updates_per_transition <= 0:
@@ -209,6 +225,7 @@ class TD3:
                 last.weight.mul_(0.01)
                 last.bias.copy_(torch.as_tensor(anchor_logits(config.anchor, self.action_dim), dtype=torch.float32))
         self._anchor_logits = torch.as_tensor(anchor_logits(config.anchor, self.action_dim), dtype=torch.float32)
+        self._anchor01 = torch.sigmoid(self._anchor_logits)
         self.reward_shift, self.reward_scale = 0.0, 1.0  # set from the warm-up transitions (normalise_reward)
         self.uncertainty_reference: float | None = None  # calibrate_uncertainty
         self.actor_target.load_state_dict(self.actor.state_dict())
@@ -291,7 +308,13 @@ class TD3:
             obs = channel_dropout(obs, cfg.channel_dropout, self.generator)
             next_obs = channel_dropout(next_obs, cfg.channel_dropout, self.generator)
         action01 = self._to_unit(torch.as_tensor(batch["action"], dtype=torch.float32))
-        reward = (torch.as_tensor(batch["reward"], dtype=torch.float32) - self.reward_shift) / self.reward_scale
+        reward = torch.as_tensor(batch["reward"], dtype=torch.float32)
+        discount = torch.full_like(reward, cfg.gamma)
+        if "discount" in batch:  # n-step rows carry γ^k; NaN marks a one-step row
+            given = torch.as_tensor(batch["discount"], dtype=torch.float32)
+            discount = torch.where(torch.isnan(given), discount, given)
+        # a k-step sum holds k shifted rewards: Σ_j<k γ^j = (1 − γ^k) / (1 − γ)
+        reward = (reward - self.reward_shift * (1.0 - discount) / (1.0 - cfg.gamma)) / self.reward_scale
         done = torch.as_tensor(batch["done"], dtype=torch.float32)
 
         # Clipped double-Q target with target-policy smoothing (paper eq. 15 and 14).
@@ -301,7 +324,7 @@ class TD3:
                 -cfg.target_noise_clip, cfg.target_noise_clip)
             next_action01 = (self.actor_target(next_features) + noise).clamp(0.0, 1.0)
             target_q1, target_q2 = self.critic_target(next_features, next_action01)
-            y = reward + cfg.gamma * (1.0 - done) * torch.minimum(target_q1, target_q2)
+            y = reward + discount * (1.0 - done) * torch.minimum(target_q1, target_q2)
         features = self.encoder(obs)
         q1, q2 = self.critic(features, action01)
         critic_loss = F.mse_loss(q1, y) + F.mse_loss(q2, y)
@@ -326,6 +349,10 @@ class TD3:
             saturation = (logits - self._anchor_logits).pow(2).mean()
             total = total + cfg.saturation_penalty * saturation
             losses["saturation_loss"] = saturation.item()
+        if cfg.anchor_weight > 0.0 and cfg.anchor is not None:
+            leave = (policy01 - self._anchor01).pow(2).sum(-1).mean()
+            total = total + cfg.anchor_weight * leave
+            losses["anchor_loss"] = leave.item()
         if cfg.cf_weight > 0.0 and "counterfactual_obs" in batch:
             with torch.no_grad():
                 cf_features = self.encoder(self._batch_obs(batch["counterfactual_obs"]))
@@ -489,6 +516,33 @@ def train(env: gym.Env, total_steps: int, config: TD3Config = TD3Config(), seed:
     return {"agent": agent, "evaluations": evaluations, "losses": losses}
 
 
+class _NStep:
+    """Per sub-environment, the last n transitions; each full window becomes one n-step
+    transition, and an episode's end flushes the shorter ones (no bootstrap after a
+    termination; after a truncation, γ^k times the bootstrap from where it stopped)."""
+
+    def __init__(self, n_envs: int, n: int, gamma: float):
+        self.n, self.gamma = int(n), float(gamma)
+        self.queues: list[list] = [[] for _ in range(n_envs)]
+
+    def push(self, obs, action, reward, next_obs, terminated, truncated, replay) -> None:
+        rows = []
+        for i, queue in enumerate(self.queues):
+            queue.append((obs[i], action[i], float(reward[i])))
+            end = bool(terminated[i]) or bool(truncated[i])
+            while queue and (len(queue) == self.n or end):
+                k = len(queue)
+                ret = sum(self.gamma ** j * r for j, (_, _, r) in enumerate(queue))
+                first = queue.pop(0)
+                rows.append((first[0], first[1], ret, next_obs[i], bool(terminated[i]) if end else False,
+                             self.gamma ** k))
+                if not end:
+                    break
+        if rows:
+            o, a, r, nxt, d, g = (np.stack([row[j] for row in rows]) for j in range(6))
+            replay.add_batch(o, a, r, nxt, d, g)
+
+
 def learn(agent: TD3, env, episodes: int, seed: int = 0, callback: Callable[[int, dict], None] | None = None,
           counterfactual: Callable | None = None, replay: ReplayBuffer | None = None) -> ReplayBuffer:
     """Trains ``agent`` on a batched environment (``control.interview.batched.BatchedInterviewEnv``, or any
@@ -509,26 +563,43 @@ def learn(agent: TD3, env, episodes: int, seed: int = 0, callback: Callable[[int
     obs, _ = env.reset(seed=seed)
     episodes_done, transitions, debt = 0, len(replay), 0.0
     normalised = agent.updates > 0  # a resumed agent keeps its shift and scale
+    pending = _NStep(n, cfg.n_step, cfg.gamma) if cfg.n_step > 1 else None
+    warm_rewards: list[np.ndarray] = []  # one-step rewards before the first update (normalisation)
     returns = np.zeros(n)
     losses: list[dict] = []
+    rho = cfg.noise_correlation
+    noise = rng.standard_normal((n, agent.action_dim)) if rho > 0.0 else None
+    span = agent.action_high - agent.action_low
     while episodes_done < episodes:
+        if rho > 0.0:
+            noise = rho * noise + math.sqrt(1.0 - rho * rho) * rng.standard_normal((n, agent.action_dim))
         if transitions < cfg.learning_starts and cfg.anchor is None:
             action = rng.uniform(agent.action_low, agent.action_high, (n, agent.action_dim)).astype(np.float32)
         elif transitions < cfg.learning_starts:  # warm-up around the anchor, where the critic will be queried
-            a01 = np.clip(np.asarray(cfg.anchor) + WARMUP_SD * rng.standard_normal((n, agent.action_dim)), 0.0, 1.0)
-            action = (agent.action_low + a01 * (agent.action_high - agent.action_low)).astype(np.float32)
+            step = noise if rho > 0.0 else rng.standard_normal((n, agent.action_dim))
+            a01 = np.clip(np.asarray(cfg.anchor) + WARMUP_SD * step, 0.0, 1.0)
+            action = (agent.action_low + a01 * span).astype(np.float32)
+        elif rho > 0.0:
+            a01 = (agent.act(obs, explore=False) - agent.action_low) / span
+            a01 = np.clip(a01 + cfg.exploration_noise * noise, 0.0, 1.0)
+            action = (agent.action_low + a01 * span).astype(np.float32)
         else:
             action = agent.act(obs, explore=True)
         next_obs, reward, terminated, truncated, info = env.step(action)
         executed = np.clip(action, agent.action_low, agent.action_high).astype(np.float32)
         final = info["final_obs"] if terminated.any() and "final_obs" in info else next_obs
-        replay.add_batch(flatten(obs), executed, reward, flatten(final), terminated)  # truncation bootstraps
+        if cfg.n_step == 1:
+            replay.add_batch(flatten(obs), executed, reward, flatten(final), terminated)  # truncation bootstraps
+        else:
+            pending.push(flatten(obs), executed, reward, flatten(final), terminated, truncated, replay)
         transitions += n
+        if cfg.normalise_reward and not normalised:
+            warm_rewards.append(np.asarray(reward, float).copy())
         returns += reward
         obs = next_obs
         if transitions >= cfg.learning_starts:
             if cfg.normalise_reward and not normalised:
-                agent.set_reward_normalisation(replay.reward[:len(replay)])
+                agent.set_reward_normalisation(np.concatenate(warm_rewards) if warm_rewards else replay.reward[:len(replay)])
                 normalised = True
             debt += cfg.updates_per_transition * n
             while debt >= 1.0:
@@ -539,6 +610,8 @@ def learn(agent: TD3, env, episodes: int, seed: int = 0, callback: Callable[[int
                 losses.append(agent.update(batch))
                 debt -= 1.0
         done = terminated | truncated
+        if rho > 0.0 and done.any():  # a new episode starts with fresh noise
+            noise[done] = rng.standard_normal((int(done.sum()), agent.action_dim))
         if done.any():
             finished = int(done.sum())
             episodes_done += finished

@@ -78,3 +78,55 @@ def test_td3_critic_disagreement_is_calibrated_and_saved(tmp_path):
     assert 0.0 < float(np.mean(u > TurnManagerConfig.uncertainty_threshold)) < 0.2
     agent.save(tmp_path / "t.pt")
     np.testing.assert_array_equal(TD3.load(tmp_path / "t.pt").uncertainty(obs), u)
+
+
+def test_n_step_transitions_sum_the_discounted_rewards_and_stop_at_the_end():
+    from control.learners.replay import ReplayBuffer
+    from control.learners.td3 import _NStep
+
+    replay, window = ReplayBuffer(100, 2, 1), _NStep(1, 3, 0.9)
+    for t in range(5):  # a 5-step episode of reward 1, terminated at the last step
+        window.push(np.full((1, 2), t, np.float32), np.zeros((1, 1), np.float32), np.array([1.0]),
+                    np.full((1, 2), t + 1, np.float32), np.array([t == 4]), np.array([False]), replay)
+    assert len(replay) == 5
+    np.testing.assert_allclose(replay.reward[:5], [2.71, 2.71, 2.71, 1.9, 1.0], rtol=1e-6)
+    np.testing.assert_allclose(replay.discount[:5], [0.729, 0.729, 0.729, 0.81, 0.9], rtol=1e-6)
+    np.testing.assert_array_equal(replay.done[:5], [0, 0, 1, 1, 1])
+    np.testing.assert_array_equal(replay.next_obs[:5, 0], [3, 4, 5, 5, 5])
+
+
+def test_a_normalised_k_step_reward_is_the_sum_of_k_normalised_rewards():
+    import torch
+
+    agent = TD3("vector", ACTION_LOW, ACTION_HIGH, TD3Config(normalise_reward=True), 0)
+    agent.reward_shift, agent.reward_scale = 0.8, 0.2
+    gamma = agent.config.gamma
+    # the update's target for a 3-step row of rewards 1, 1, 1 with no bootstrap (done)
+    rows = {"obs": np.zeros((1, 20), np.float32), "next_obs": np.zeros((1, 20), np.float32),
+            "action": np.zeros((1, 5), np.float32), "done": np.ones(1, np.float32),
+            "reward": np.array([1 + gamma + gamma ** 2], np.float32), "discount": np.array([gamma ** 3], np.float32)}
+    captured = {}
+    original = torch.nn.functional.mse_loss
+    torch.nn.functional.mse_loss = lambda q, y: captured.setdefault("y", y) is not None and original(q, y)
+    try:
+        agent.update(rows)
+    finally:
+        torch.nn.functional.mse_loss = original
+    expected = sum(gamma ** j * (1.0 - 0.8) / 0.2 for j in range(3))
+    assert float(captured["y"][0]) == pytest.approx(expected, rel=1e-5)
+
+
+def test_correlated_exploration_is_held_within_an_episode():
+    env = BatchedInterviewEnv(64, observation="vector")
+    steps = {}
+    for rho in (0.0, 0.9):
+        agent = PPO(observation_space("vector"), ACTION_LOW, ACTION_HIGH,
+                    PPOConfig(observation="vector", noise_correlation=rho, rollout_steps=6), 0)
+        obs, _ = env.reset(seed=0)
+        batch, *_ = agent._rollout(env, __import__("control.learners.fusion", fromlist=["x"]).obs_to_tensors(obs),
+                                   np.zeros(64), [])
+        a = batch[1].numpy().reshape(6, 64, 5)
+        mean = a.mean(1, keepdims=True)
+        d = a - mean
+        steps[rho] = float(np.mean(d[1:] * d[:-1]) / np.mean(d * d))  # lag-1 autocorrelation
+    assert steps[0.0] < 0.3 < 0.6 < steps[0.9]
