@@ -156,7 +156,10 @@ def make_learner(cfg: RunConfig, observation_space, low, high, anchor=None):
         # measured on held-out patients (3 000 episodes, seed 0, paired against the anchor behind the
         # turn manager): without the pull toward the anchor TD3 left it for the box's corners and
         # lost 0.3-1.4; with anchor_weight 1 and 8 000 warm-up transitions around it, +0.17
-        options = {"anchor": anchor01, "normalise_reward": True, "learning_starts": 8000,
+        # (AR(1) exploration, rho 0.9, measured +0.11 there: not taken)
+        # warm-up: a tenth of the run's transitions, 1 000 to 8 000
+        warmup = int(min(8000, max(1000, cfg.episodes * 25 // 10)))
+        options = {"anchor": anchor01, "normalise_reward": True, "learning_starts": warmup,
                    "anchor_weight": 1.0 if anchor01 is not None else 0.0, **cfg.learner}
         config = TD3Config(cf_weight=cfg.cf_weight if cfg.cf else 0.0, channel_dropout=cfg.channel_dropout,
                            fusion=fusion, d_model=16, updates_per_transition=cfg.updates_per_transition,
