@@ -29,6 +29,21 @@ def _algos(text: str) -> tuple[str, ...]:
     return names
 
 
+def _anchor(text: str):
+    """``best_constant``, ``none`` or five comma-separated actions in the box's units."""
+    if text == "best_constant":
+        return text
+    if text == "none":
+        return None
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 5:
+        raise argparse.ArgumentTypeError(f"expected best_constant, none or 5 comma-separated numbers, got {text!r}")
+    return values
+
+
 def _train(args: argparse.Namespace) -> int:
     import torch
 
@@ -41,7 +56,8 @@ def _train(args: argparse.Namespace) -> int:
                         eval_split=args.eval_split, modality_dropout=args.modality_dropout,
                         cf=not args.no_cf, ua=not args.no_turn_manager, tr=not args.no_rapport_reward,
                         xf=not args.late_fusion, pr=not args.no_prosody,
-                        updates_per_transition=args.updates_per_transition, hardware_weight=args.hardware_weight)
+                        updates_per_transition=args.updates_per_transition, hardware_weight=args.hardware_weight,
+                        anchor=args.anchor)
     except ValueError as error:
         return fail(str(error))
     summary = run(cfg, args.out, progress=progress(f"train {args.algo}"), log=log)
@@ -156,6 +172,9 @@ def add_commands(sub) -> None:
                        help="probability in [0, 1] that each modality drops per step (default 0)")
     train.add_argument("--updates-per-transition", type=positive_float, default=0.25, help="TD3 only (default 0.25)")
     train.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1)")
+    train.add_argument("--anchor", type=_anchor, default="best_constant",
+                       help="where the policy starts: best_constant (searched on training patients behind this "
+                            "run's turn manager; default), none (the paper's init) or 5 comma-separated actions")
     train.add_argument("--no-cf", action="store_true", help="ablation CF: no counterfactual consistency loss")
     train.add_argument("--no-turn-manager", action="store_true", help="ablation UA: turn manager off")
     train.add_argument("--no-rapport-reward", action="store_true", help="ablation TR: rapport dropped from the reward")

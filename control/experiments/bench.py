@@ -109,8 +109,9 @@ def bench_learners(steps: int = 25_000, eval_episodes: int = 1024, seed: int = 0
     step, its uniform warm-up of 1000 steps, the paper's hyperparameters. Ours: the study's TD3
     on the batched environment (16 patients, vector observation, no turn manager: SB3 has none),
     started at the best constant action (searched on training patients), rewards normalised,
-    the conservative pull toward that start, 8000 warm-up transitions around it; once at the
-    study's 0.5 updates per transition and once at SB3's 1 (like for like). Also one update's
+    the conservative pull toward that start, warm-up transitions around it (a tenth of the
+    budget, 1 000 to 8 000, as ``train``); once at the study's 0.25 updates per transition and
+    once at SB3's 1 (like for like). Also one update's
     cost in ms (batch 256, one thread) for the vector and dict observations."""
     import torch
 
@@ -125,8 +126,9 @@ def bench_learners(steps: int = 25_000, eval_episodes: int = 1024, seed: int = 0
     anchor = tuple(float(v) for v in (constant - ACTION_LOW) / (ACTION_HIGH - ACTION_LOW))
     episodes = max(1, steps // 25)
     policies = {"best constant": lambda obs: constant}
-    for label, upt in (("ours_td3", 0.5), ("ours_td3_1upt", 1.0)):
-        config = TD3Config(anchor=anchor, normalise_reward=True, anchor_weight=1.0, learning_starts=8000,
+    warmup = int(min(8000, max(1000, steps // 10)))
+    for label, upt in (("ours_td3", 0.25), ("ours_td3_1upt", 1.0)):
+        config = TD3Config(anchor=anchor, normalise_reward=True, anchor_weight=1.0, learning_starts=warmup,
                            saturation_penalty=0.01, updates_per_transition=upt)
         env = BatchedInterviewEnv(16)
         agent = TD3(env.single_observation_space, env.single_action_space.low, env.single_action_space.high,

@@ -217,6 +217,60 @@ def metric_ranges(episodes: int = 256, seed: int = 0) -> dict:
             for k, name in enumerate(METRIC_NAMES)}
 
 
+def rule_effects(groups: dict, episodes: int = 2048, seed: int = 0, progress: Callable[[str], None] | None = None) -> dict:
+    """What the turn manager does for trained policies, without retraining: each group (a learner:
+    a list of ``Controller``s, one per seed) played on the same held-out episodes as trained
+    (behind its turn manager), with the manager's uncertain-backchannel rule off (no uncertainty
+    passed), and with no turn manager. Per group, the paired differences full − variant over all
+    its seeds' episodes, 95 % intervals clustered by patient, and the rule's firing share."""
+    from control.closed_loop.session import Controller
+    from control.learners.turn_manager import TurnManager
+
+    rows, members = {}, {}
+    for label, controllers in groups.items():
+        for k, c in enumerate(controllers):
+            enabled = c.manager is not None and getattr(c.manager, "enabled", False)
+            if not enabled:
+                continue
+            rows[(label, k, "full")] = c
+            rows[(label, k, "no_ub")] = Controller(c.act, None, c.observation, TurnManager(), c.name)
+            rows[(label, k, "no_tm")] = Controller(c.act, None, c.observation, None, c.name)
+            members.setdefault(label, []).append(k)
+    if not rows:
+        return {}
+    if progress:
+        progress(f"turn-manager effects: {len(rows)} plays of {episodes} held-out episodes")
+    names = {key: f"{key[0]}|{key[1]}|{key[2]}" for key in rows}
+    shares: dict = {}
+    returns, patients = paired_returns({names[k]: v for k, v in rows.items()}, episodes, seed + 10_000, oracle=False,
+                                       rule_shares=shares)
+    out = {}
+    for label, seeds in members.items():
+        full = np.concatenate([returns[names[(label, k, "full")]] for k in seeds])
+        clusters = np.tile(patients, len(seeds))
+        entry = {"seeds": len(seeds)}
+        for variant, key in (("no_ub", "minus_without_uncertain_backchannels"), ("no_tm", "minus_without_turn_manager")):
+            other = np.concatenate([returns[names[(label, k, variant)]] for k in seeds])
+            entry[key] = clustered_difference(full, other, clusters)
+        entry["uncertain_backchannel_share"] = float(np.mean(
+            [shares.get(names[(label, k, "full")], {}).get("backchannel", 0.0) for k in seeds]))
+        out[label] = entry
+    return out
+
+
+def rule_effects_markdown(effects: dict, episodes: int) -> str:
+    lines = [f"The turn manager on the trained policies (no retraining; {episodes} held-out episodes, the same for "
+             "every play; Δ = as trained − the variant, pooled over seeds, 95 % interval clustered by patient).", "",
+             "| learner | seeds | UB share | Δ vs no uncertain backchannels | 95 % interval | Δ vs no turn manager "
+             "| 95 % interval |", "|---|---|---|---|---|---|---|"]
+    for label, e in effects.items():
+        ub, tm = e["minus_without_uncertain_backchannels"], e["minus_without_turn_manager"]
+        lines.append(f"| {label} | {e['seeds']} | {100 * e['uncertain_backchannel_share']:.1f} % | {ub['mean']:+.3f} | "
+                     f"[{ub['ci95'][0]:+.3f}, {ub['ci95'][1]:+.3f}] | {tm['mean']:+.3f} | "
+                     f"[{tm['ci95'][0]:+.3f}, {tm['ci95'][1]:+.3f}] |")
+    return "\n".join(lines) + "\n"
+
+
 def clustered_difference(a: np.ndarray, b: np.ndarray, clusters: np.ndarray) -> dict:
     """Mean of a - b, its standard error clustered by ``clusters`` (CR1), and the 95 % interval
     (Student t with G - 1 degrees of freedom, G clusters)."""

@@ -213,6 +213,40 @@ def outcome_tables(groups: dict[str, list[dict]]) -> tuple[Table, Table]:
     return key, quality
 
 
+HELDOUT_EPISODES, HELDOUT_SEED = 512, 11
+
+
+def heldout_outcomes(groups: dict[str, list[Path]], episodes: int = HELDOUT_EPISODES,
+                     seed: int = HELDOUT_SEED) -> tuple[Table, Table]:
+    """The key outcomes and decision quality of each group's final policies on held-out patients:
+    every run's final policy plays the same ``episodes`` held-out episodes behind its turn manager
+    (as trained); per-item means over the episodes, then mean ± 95 % interval across seeds."""
+    from control.experiments.train import evaluate_round
+    from control.interview.batched import BatchedInterviewEnv
+    from control.learners.common import load_learner
+    from control.learners.turn_manager import TurnManager
+
+    values: dict[str, dict[str, list[float]]] = {}
+    for group, run_dirs in groups.items():
+        for run_dir in run_dirs:
+            saved = json.loads((run_dir / "config.json").read_text())
+            env_opts = {k: v for k, v in saved["environment"].items() if k != "modality_dropout"}
+            env = BatchedInterviewEnv(episodes, split="heldout", **env_opts)
+            rows = evaluate_round(load_learner(run_dir / "final.pt"), env, seed, TurnManager(enabled=saved["run"]["ua"]))
+            v = values.setdefault(group, {})
+            for m in SUMMARY_METRICS + DECISION_QUALITY:
+                v.setdefault(m, []).append(float(np.mean([r[m] for r in rows])))
+    header = ["Method", "Seeds"] + [LABELS[m] for m in SUMMARY_METRICS]
+    rows = [[g, str(len(v["reward"]))] + [_fmt(*mean_ci(v[m])) for m in SUMMARY_METRICS] for g, v in values.items()]
+    key = Table(f"Key outcomes of the final policies on held-out patients ({episodes} episodes, the same for every "
+                "run; per-item means), mean ± 95 % CI across seeds", header, rows)
+    header = ["Method", "Seeds"] + [LABELS[m] for m in DECISION_QUALITY]
+    rows = [[g, str(len(v["reward"]))] + [_fmt(*mean_ci(v[m])) for m in DECISION_QUALITY] for g, v in values.items()]
+    quality = Table(f"Decision quality of the final policies on held-out patients ({episodes} episodes), mean ± 95 % "
+                    "CI across seeds", header, rows)
+    return key, quality
+
+
 # --- figures ------------------------------------------------------------------------------------
 
 
@@ -318,8 +352,13 @@ def study(out: str | Path, preset: str = "quick", jobs: int = 2, resume: bool = 
     by_algo = {a.upper(): [summaries[n] for n, c in runs.items() if c.algo == a] for a in algos}
     dirs = {a.upper(): [out / "runs" / n for n, c in runs.items() if c.algo == a] for a in algos}
     key, quality = outcome_tables(by_algo)
+    key.title = "Learning curves (evaluation rounds on training patients): " + key.title
+    quality.title = "Learning curves (evaluation rounds on training patients): " + quality.title
     key.write(out, "key_outcomes")
     quality.write(out, "decision_quality")
+    held_key, held_quality = heldout_outcomes(dirs)
+    held_key.write(out, "heldout_outcomes")
+    held_quality.write(out, "heldout_decision_quality")
     written = figures(dirs, by_algo, out)
     # every final policy on the same held-out episodes, beside the best constant, reference and oracle
     from control.closed_loop.session import policy_from
@@ -330,10 +369,18 @@ def study(out: str | Path, preset: str = "quick", jobs: int = 2, resume: bool = 
     comparison = paired.compare(policies, int(p["paired_episodes"]), 0, int(p["constant_episodes"]),
                                 progress=log)
     paired.write(comparison, out)
+    groups: dict[str, list] = {}
+    for name, c in runs.items():
+        groups.setdefault(c.algo.upper(), []).append(policies[f"{c.algo.upper()} seed {c.seed}"])
+    effects = paired.rule_effects(groups, int(p["paired_episodes"]), 0, progress=log)
+    if effects:
+        atomic_write_text(out / "turn_manager_effects.json", json.dumps(effects, indent=1, allow_nan=False) + "\n")
+        atomic_write_text(out / "turn_manager_effects.md", paired.rule_effects_markdown(effects, int(p["paired_episodes"])))
     timing = {n: s["wall_s"] for n, s in summaries.items()}
     atomic_write_text(out / "timing.json", json.dumps(timing, indent=2))  # wall times vary; kept out of the tables
-    return {"key_outcomes": key, "decision_quality": quality, "figures": written, "summaries": summaries,
-            "paired": comparison}
+    return {"key_outcomes": key, "decision_quality": quality, "heldout_outcomes": held_key,
+            "heldout_decision_quality": held_quality, "figures": written, "summaries": summaries,
+            "paired": comparison, "turn_manager_effects": effects}
 
 
 def ablate(out: str | Path, preset: str = "quick", jobs: int = 2, resume: bool = False, seeds=None,
@@ -354,9 +401,15 @@ def ablate(out: str | Path, preset: str = "quick", jobs: int = 2, resume: bool =
         label = f"{algo.upper()} (ours)" if variant == "ours" else f"{algo.upper()} {variant}"
         groups[label] = [summaries[n] for n in runs if n.startswith(f"{algo}_{tag}_s")]
     key, quality = outcome_tables(groups)
-    key.title = "Ablations (one component removed at a time): " + key.title
+    key.title = "Ablations (one component removed at a time), learning curves on training patients: " + key.title
     key.write(out, "ablation_outcomes")
     quality.write(out, "ablation_decision_quality")
+    tags = {label: ("ours" if label.endswith("(ours)") else "no" + label.split(" -")[1]) for label in groups}
+    held_key, held_quality = heldout_outcomes(
+        {label: [out / "runs" / n for n in runs if n.startswith(f"{algo}_{tag}_s")] for label, tag in tags.items()})
+    held_key.title = "Ablations: " + held_key.title
+    held_key.write(out, "ablation_heldout_outcomes")
+    held_quality.write(out, "ablation_heldout_decision_quality")
     # every variant's final policies on the same held-out episodes (PR is left out: its policies
     # were trained for a robot that hears no prosody, so the prosody environment is not theirs)
     from control.closed_loop.session import policy_from

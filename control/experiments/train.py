@@ -155,7 +155,8 @@ def make_learner(cfg: RunConfig, observation_space, low, high, anchor=None):
 
         # measured on held-out patients (3 000 episodes, seed 0, paired against the anchor behind the
         # turn manager): without the pull toward the anchor TD3 left it for the box's corners and
-        # lost 0.3-1.4; with anchor_weight 1 and 8 000 warm-up transitions around it, +0.17
+        # lost 0.3-1.4; with anchor_weight 1 and 8 000 warm-up transitions around it, +0.17 (the
+        # rule below gives 7 500 at 3 000 episodes)
         # (AR(1) exploration, rho 0.9, measured +0.11 there: not taken)
         # warm-up: a tenth of the run's transitions, 1 000 to 8 000
         warmup = int(min(8000, max(1000, cfg.episodes * 25 // 10)))
@@ -339,6 +340,7 @@ def run(cfg: RunConfig, out: str | Path, progress: Callable[[float, float], None
     options = env_options(cfg)
     env = BatchedInterviewEnv(n_train, **options)
     eval_env = BatchedInterviewEnv(cfg.eval_envs, split=cfg.eval_split, **options)
+    calibration_env = eval_env if cfg.eval_split == "train" else BatchedInterviewEnv(cfg.eval_envs, **options)
     anchor = resolve_anchor(cfg)
     learner = make_learner(cfg, env.single_observation_space, env.single_action_space.low,
                            env.single_action_space.high, anchor)
@@ -355,6 +357,9 @@ def run(cfg: RunConfig, out: str | Path, progress: Callable[[float, float], None
     def evaluate(done: int) -> None:
         rows = evaluate_round(learner, eval_env, cfg.seed + EVAL_SEED_OFFSET, TurnManager(enabled=cfg.ua),
                               calibrate=cfg.eval_split == "train")
+        if cfg.eval_split != "train":  # the uncertainty scale comes from training patients only
+            evaluate_round(learner, calibration_env, cfg.seed + EVAL_SEED_OFFSET, TurnManager(enabled=cfg.ua),
+                           calibrate=True)
         for row in rows:
             row["episodes_done"] = done
         eval_rows.extend(rows)

@@ -40,6 +40,7 @@ from control.learners.checkpoint import (
     set_rng_state,
 )
 from control.learners.common import (
+    anchor_for,
     anchor_logits,
     calibrated_uncertainty,
     uncertainty_reference,
@@ -53,7 +54,7 @@ from control.learners.common import (
 )
 from control.learners.fusion import is_single, obs_to_tensors, vector_and_kappa
 
-CHECKPOINT_FORMAT = "ameca-sim/cem/1"
+CHECKPOINT_FORMAT = "ameca-sim/cem/2"  # 2: history inputs on the dict layout, anchor, calibrated uncertainty
 INPUTS = VECTOR_DIM + len(MODALITIES)  # [vector ‖ κ]
 # uncertainty(): parameter draws, and the action SD (normalised units) that reads as 1
 # (assumption: 0.1 of the span, the scale of the differences between good timing settings).
@@ -106,6 +107,7 @@ class CEM:
         check_space(self.observation_shapes, config.observation)
         self.action_low, self.action_high = check_bounds(action_low, action_high)
         self.action_dim = self.action_low.size
+        anchor_for(config.anchor, self.action_dim)
         # the dict layout adds the interview's history to the inputs (the linear policy can then
         # follow the patient's reactions); the vector layout keeps the paper's [vector ‖ κ]
         self.inputs = INPUTS + (HISTORY_DIM if config.observation == "dict" else 0)
@@ -163,7 +165,7 @@ class CEM:
             (UNCERTAINTY_DRAWS, self.parameter_count))
         span = self.action_high - self.action_low
         actions = np.stack([self._policy(np.broadcast_to(d, (x.shape[0], self.parameter_count)), x) for d in draws])
-        values = ((actions / span).std(0).mean(-1) / UNCERTAINTY_SCALE).astype(np.float32)
+        values = ((actions.astype(np.float64) / span).std(0).mean(-1) / UNCERTAINTY_SCALE).astype(np.float32)
         return np.asarray(values[0]) if is_single(obs) else values
 
     # --- One generation --------------------------------------------------------------------------

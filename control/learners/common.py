@@ -24,12 +24,12 @@ UNCERTAINTY_QUANTILE = 0.9
 
 def calibrated_uncertainty(raw, reference: float | None) -> np.ndarray:
     """``raw`` on the turn manager's scale: ``reference`` (the calibration quantile) maps to its
-    threshold; uncalibrated (None) passes ``raw`` through. float32, clipped to [0, 4]."""
+    threshold; uncalibrated (None) passes ``raw`` through. float32, clipped to [0, 4] either way."""
     from control.learners.turn_manager import TurnManagerConfig
 
     raw = np.asarray(raw, np.float32)
     if reference is None:
-        return raw
+        return np.clip(raw, 0.0, 4.0).astype(np.float32)
     return np.clip(TurnManagerConfig.uncertainty_threshold * raw / reference, 0.0, 4.0).astype(np.float32)
 
 
@@ -43,17 +43,25 @@ def uncertainty_reference(raw, quantile: float = UNCERTAINTY_QUANTILE) -> float 
     return q if q > 0 else None
 
 
-def check_anchor(anchor, action_dim: int = 5) -> tuple[float, ...] | None:
-    """None, or ``action_dim`` finite numbers in [0, 1]: the normalised action a policy starts at."""
+def check_anchor(anchor, action_dim: int | None = None) -> tuple[float, ...] | None:
+    """None, or finite numbers in [0, 1] (``action_dim`` of them when given; the learner checks
+    the count against its action otherwise): the normalised action a policy starts at."""
     if anchor is None:
         return None
     try:
         values = np.asarray(anchor, float).reshape(-1)
     except (TypeError, ValueError):
-        raise ValueError(f"anchor must be {action_dim} numbers in [0, 1], got {anchor!r}") from None
-    if values.shape != (action_dim,) or not np.all(np.isfinite(values)) or np.any((values < 0) | (values > 1)):
-        raise ValueError(f"anchor must be {action_dim} finite numbers in [0, 1] (normalised action), got {anchor!r}")
+        raise ValueError(f"anchor must be numbers in [0, 1] (normalised action), got {anchor!r}") from None
+    count = values.size if action_dim is None else action_dim
+    if values.size == 0 or values.shape != (count,) or not np.all(np.isfinite(values)) \
+            or np.any((values < 0) | (values > 1)):
+        raise ValueError(f"anchor must be {count} finite numbers in [0, 1] (normalised action), got {anchor!r}")
     return tuple(float(v) for v in values)
+
+
+def anchor_for(anchor, action_dim: int) -> tuple[float, ...] | None:
+    """``anchor`` checked against a learner's action size."""
+    return check_anchor(anchor, action_dim)
 
 
 def anchor_logits(anchor, action_dim: int = 5) -> np.ndarray:
@@ -131,6 +139,7 @@ def load_learner(path: str | Path, algo: str | None = None):
     except Exception as error:
         raise ValueError(f"{path} is not a readable checkpoint ({type(error).__name__})") from None
     fmt = state.get("format", "") if isinstance(state, dict) else ""
+    fmt = fmt if isinstance(fmt, str) else repr(fmt)
     formats = {a: importlib.import_module(f"control.learners.{a}").CHECKPOINT_FORMAT for a in ALGOS}
     found = next((a for a, f in formats.items() if fmt == f), None)
     older = next((a for a, f in formats.items() if fmt.startswith(f"ameca-sim/{a}/")), None) if found is None else None

@@ -43,13 +43,22 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from control.interview.spaces import DICT_SHAPES, HISTORY_DIM, MODALITIES, OBSERVATIONS, VECTOR_DIM, WINDOW_OF
+from control.interview.spaces import (
+    DICT_SHAPES,
+    HISTORY_DIM,
+    HISTORY_NAMES,
+    MODALITIES,
+    OBSERVATIONS,
+    VECTOR_DIM,
+    WINDOW_OF,
+)
 
 FUSIONS = ("transformer", "concat")
 # The modalities in κ order, each with its window key in the dict observation.
 _MODALITY_NAMES = tuple(MODALITIES)
 _WINDOWS = tuple(WINDOW_OF[name] for name in _MODALITY_NAMES)  # ("speech", "face", "pose")
 _SPEECH_FLAG = DICT_SHAPES["speech"][1] - 1  # last speech column: 1 for a heard unit, 0 for padding
+_REACTION = HISTORY_NAMES.index("immediacy_reaction")  # the history's one reading of the current turn's face
 
 Obs = torch.Tensor | dict[str, torch.Tensor]
 
@@ -134,6 +143,12 @@ def channel_dropout(obs_tensors: Obs, p: float, generator: torch.Generator) -> O
     out["kappa"] = obs_tensors["kappa"] * keep
     for m, window in enumerate(_WINDOWS):
         out[window] = obs_tensors[window] * keep[..., m, None, None]
+    # the history's reading of this turn's face (the patient's reaction) goes with the face; its
+    # running means keep what earlier turns saw, as in the environment
+    face = list(MODALITIES).index("face")
+    history = obs_tensors["history"].clone()
+    history[..., _REACTION] = history[..., _REACTION] * keep[..., face]
+    out["history"] = history
     return out
 
 

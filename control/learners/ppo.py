@@ -51,6 +51,7 @@ from control.learners.checkpoint import (
     set_rng_state,
 )
 from control.learners.common import (
+    anchor_for,
     anchor_logits,
     calibrated_uncertainty,
     uncertainty_reference,
@@ -73,7 +74,7 @@ from control.learners.fusion import (
     obs_to_tensors,
 )
 
-CHECKPOINT_FORMAT = "ameca-sim/ppo/1"
+CHECKPOINT_FORMAT = "ameca-sim/ppo/2"  # 2: the dict layout's history, σ per state, reward normalisation
 
 
 @dataclass(frozen=True)
@@ -151,7 +152,8 @@ class Actor(nn.Module):
         self.log_std = nn.Parameter(torch.full((action_dim,), float(config.init_log_std)))
         self.std_head = None
         if config.state_dependent_std:  # from the last hidden layer; starts at log_std everywhere
-            self.std_head = nn.Linear(config.hidden, action_dim)
+            with torch.random.fork_rng(devices=[]):  # zeroed below; its default init must not touch the global RNG
+                self.std_head = nn.Linear(config.hidden, action_dim)
             with torch.no_grad():
                 self.std_head.weight.zero_()
                 self.std_head.bias.zero_()
@@ -203,6 +205,7 @@ class PPO:
         self._low, self._span = torch.as_tensor(self.action_low), torch.as_tensor(self.action_high - self.action_low)
         self.generator = torch.Generator().manual_seed(seed)
         self.rng = np.random.default_rng(seed)
+        anchor_for(config.anchor, self.action_dim)
         self.actor = Actor(config, self.action_dim, self.generator)
         self.critic = Critic(config, self.generator)
         self.optimizer = torch.optim.Adam([*self.actor.parameters(), *self.critic.parameters()],

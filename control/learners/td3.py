@@ -43,6 +43,7 @@ from torch import nn
 from control.interview.spaces import DICT_FLAT_DIM, OBSERVATIONS, VECTOR_DIM, flatten, unflatten
 from control.learners.checkpoint import atomic_torch_save, read_checkpoint, rebuilding, saved_config
 from control.learners.common import (
+    anchor_for,
     anchor_logits,
     calibrated_uncertainty,
     check_anchor,
@@ -218,8 +219,7 @@ class TD3:
         _init_from(self.actor, self.generator)
         self.critic.reset_from(self.generator)
         if config.anchor is not None:
-            if len(config.anchor) != self.action_dim:
-                raise ValueError(f"anchor has {len(config.anchor)} values for a {self.action_dim}-D action")
+            anchor_for(config.anchor, self.action_dim)  # one line naming the count
             with torch.no_grad():  # every state starts at the anchor; the residual is learned
                 last = self.actor.net[-2]
                 last.weight.mul_(0.01)
@@ -577,7 +577,7 @@ def learn(agent: TD3, env, episodes: int, seed: int = 0, callback: Callable[[int
             action = rng.uniform(agent.action_low, agent.action_high, (n, agent.action_dim)).astype(np.float32)
         elif transitions < cfg.learning_starts:  # warm-up around the anchor, where the critic will be queried
             step = noise if rho > 0.0 else rng.standard_normal((n, agent.action_dim))
-            a01 = np.clip(np.asarray(cfg.anchor) + WARMUP_SD * step, 0.0, 1.0)
+            a01 = np.clip(agent._anchor01.numpy() + WARMUP_SD * step, 0.0, 1.0)  # the start the actor has
             action = (agent.action_low + a01 * span).astype(np.float32)
         elif rho > 0.0:
             a01 = (agent.act(obs, explore=False) - agent.action_low) / span

@@ -40,9 +40,14 @@ def test_an_anchored_policy_starts_at_its_anchor_everywhere(make):
 
 
 def test_bad_anchors_are_refused():
-    for bad in ((0.1, 0.2), (0.1, 0.2, 0.3, 0.4, 1.5), (0.1, 0.2, 0.3, 0.4, float("nan")), "centre"):
+    for bad in ((0.1, 0.2, 0.3, 0.4, 1.5), (0.1, 0.2, 0.3, 0.4, float("nan")), "centre", ()):
         with pytest.raises(ValueError, match="anchor"):
             check_anchor(bad)
+    with pytest.raises(ValueError, match="anchor must be 5"):
+        check_anchor((0.1, 0.2), 5)
+    with pytest.raises(ValueError, match="anchor must be 5"):  # the learner checks the count
+        TD3("vector", ACTION_LOW, ACTION_HIGH, TD3Config(anchor=(0.1, 0.2)), 0)
+    assert check_anchor((0.3,)) == (0.3,)  # a 1-D action (Pendulum) may be anchored
 
 
 def test_calibrated_uncertainty_puts_the_quantile_on_the_threshold():

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from control.interview.spaces import DICT_SHAPES, MODALITIES, VECTOR_DIM, WINDOW_OF
+from control.interview.spaces import DICT_SHAPES, HISTORY_DIM, MODALITIES, VECTOR_DIM, WINDOW_OF
 from control.learners.fusion import FusionEncoder, channel_dropout, obs_to_tensors, random_dict_batch
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -30,7 +30,8 @@ def test_obs_to_tensors_accepts_single_and_batched_forms():
         obs_to_tensors({"vector": np.zeros(VECTOR_DIM)})
 
 
-@pytest.mark.parametrize("fusion, out_dim", [("transformer", 24 + VECTOR_DIM), ("concat", 3 * 24 + VECTOR_DIM + 3)])
+@pytest.mark.parametrize("fusion, out_dim", [("transformer", 24 + VECTOR_DIM + HISTORY_DIM),
+                                             ("concat", 3 * 24 + VECTOR_DIM + 3 + HISTORY_DIM)])
 def test_encoder_shapes_and_all_dropped_input_stays_finite(fusion, out_dim):
     encoder = FusionEncoder("dict", fusion, d_model=24, generator=torch.Generator().manual_seed(0))
     assert encoder.out_dim == out_dim
@@ -90,6 +91,13 @@ def test_channel_dropout_semantics():
         assert (all_dropped["vector"][:, list(index)] == 0).all()
     kept = [i for i in range(VECTOR_DIM) if all(i not in idx for idx in MODALITIES.values())]
     assert torch.equal(all_dropped["vector"][:, kept], obs["vector"][:, kept])  # confidence, progress, w stay
+    # as the environment: the history's reading of this turn's face goes, its running means stay
+    from control.interview.spaces import HISTORY_NAMES
+
+    reaction = HISTORY_NAMES.index("immediacy_reaction")
+    assert (all_dropped["history"][:, reaction] == 0).all()
+    others = [i for i in range(len(HISTORY_NAMES)) if i != reaction]
+    assert torch.equal(all_dropped["history"][:, others], obs["history"][:, others])
 
     half = channel_dropout(obs, 0.5, torch.Generator().manual_seed(1))
     assert torch.equal(obs["kappa"], torch.ones_like(obs["kappa"]))  # the input is not modified

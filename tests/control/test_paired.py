@@ -112,3 +112,20 @@ def test_a_bad_checkpoint_is_one_clear_line(tmp_path, capsys):
     assert main(["compare", "--policy", str(bad), "--episodes", "8", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and str(bad) in err[0]
+
+
+def test_rule_effects_compare_a_policy_with_and_without_its_turn_manager():
+    from control.closed_loop.session import Controller
+    from control.experiments.paired import rule_effects, rule_effects_markdown
+    from control.learners.turn_manager import TurnManager
+
+    always_unsure = Controller(reference_action, lambda obs: np.ones(len(np.asarray(obs))), "vector",
+                               TurnManager(), "reference, always unsure")
+    effects = rule_effects({"REF": [always_unsure]}, 64, seed=1)
+    entry = effects["REF"]
+    assert entry["seeds"] == 1 and entry["uncertain_backchannel_share"] > 0.9  # uncertainty 1 everywhere
+    no_ub, no_tm = entry["minus_without_uncertain_backchannels"], entry["minus_without_turn_manager"]
+    assert no_ub["episodes"] == 64 and no_ub["mean"] != 0.0 and no_tm["mean"] != no_ub["mean"]
+    assert "| REF | 1 |" in rule_effects_markdown(effects, 64)
+    # a policy acting alone has nothing to compare
+    assert rule_effects({"REF": [Controller(reference_action, None, "vector", None, "alone")]}, 16) == {}

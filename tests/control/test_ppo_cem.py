@@ -150,7 +150,7 @@ def test_ppo_save_load_round_trip_and_bad_checkpoints(tmp_path):
     with pytest.raises(ValueError, match="not a readable PPO checkpoint"):
         PPO.load(tmp_path / "junk.pt")
     torch.save({"format": "ameca-sim/td3/1"}, tmp_path / "td3.pt")
-    with pytest.raises(ValueError, match="format ameca-sim/ppo/1"):
+    with pytest.raises(ValueError, match="format ameca-sim/ppo/2"):
         PPO.load(tmp_path / "td3.pt")
     with pytest.raises(ValueError, match="observation shapes"):
         PPO.load(path, observation_space("vector"))
@@ -197,7 +197,10 @@ def test_cem_actions_in_bounds_and_dict_input():
     action = agent.act(obs["vector"], explore=False)
     assert action.shape == (20, 5) and np.all(action >= LOW) and np.all(action <= HIGH)
     assert agent.act(obs["vector"][0], explore=False).shape == (5,)
-    np.testing.assert_array_equal(agent.uncertainty(obs["vector"]), np.zeros(20))
+    u = agent.uncertainty(obs["vector"])  # the search distribution's spread of actions at each state
+    assert u.shape == (20,) and np.all(np.isfinite(u)) and np.all(u >= 0) and u.std() > 0
+    agent.std[:] = 0.0  # a collapsed search is sure everywhere
+    np.testing.assert_allclose(agent.uncertainty(obs["vector"]), np.zeros(20), atol=1e-9)
     dict_agent = make_cem(CEMConfig(population=16, observation="dict"), observation="dict")
     assert dict_agent.act(obs, explore=False).shape == (20, 5)
 
@@ -229,7 +232,7 @@ def test_cem_save_load_round_trip_and_bad_checkpoints(tmp_path):
     (tmp_path / "junk.pt").write_bytes(b"\x00" * 10)
     with pytest.raises(ValueError, match="not a readable CEM checkpoint"):
         CEM.load(tmp_path / "junk.pt")
-    with pytest.raises(ValueError, match="format ameca-sim/cem/1"):
+    with pytest.raises(ValueError, match="format ameca-sim/cem/2"):
         CEM.load(_save_other(tmp_path))
     with pytest.raises(ValueError, match="observation shapes"):
         CEM.load(path, observation_space("dict"))
@@ -248,7 +251,7 @@ def _save_other(tmp_path):
 def test_cem_improves_the_fake_return():
     agent = make_cem(CEMConfig())
     before = evaluate(agent)
-    agent.learn(FakeBatchedEnv(64), episodes=64 * 80)  # 80 generations
+    agent.learn(FakeBatchedEnv(64), episodes=64 * 120)  # 120 generations
     after = evaluate(agent)
     assert after > before + 0.5 * abs(before), (before, after)
 
