@@ -318,11 +318,13 @@ def capture_ratio(policy: np.ndarray, constant: np.ndarray, oracle: np.ndarray, 
 
 
 def compare(policies: dict, episodes: int = 2048, seed: int = 0, constant_episodes: int = 256,
-            progress: Callable[[str], None] | None = None) -> dict:
+            progress: Callable[[str], None] | None = None, groups: dict[str, list[str]] | None = None) -> dict:
     """The paired table: every policy, the best constant alone and behind the turn manager, the
     paper's static 5-D CEM, the reference and the oracle, on the same ``episodes`` held-out
     episodes. Differences and capture ratios are taken against the best constant behind the turn
-    manager (the learners act behind it too) and, beside it, against the best constant alone."""
+    manager (the learners act behind it too) and, beside it, against the best constant alone.
+    ``groups`` ({label: [policy names]}, e.g. a learner's seeds) adds a pooled row per group: its
+    policies' episodes together, intervals still clustered by patient."""
     from control.learners.turn_manager import TurnManager
 
     say = progress or (lambda message: None)
@@ -352,6 +354,21 @@ def compare(policies: dict, episodes: int = 2048, seed: int = 0, constant_episod
         if name in shares:
             entry["turn_manager_rule_shares"] = shares[name]
         table[name] = entry
+    pooled = {}
+    for label, names in (groups or {}).items():
+        names = [n for n in names if n in returns]
+        if not names:
+            continue
+        k = len(names)
+        values, clusters = np.concatenate([returns[n] for n in names]), np.tile(patients, k)
+        pooled[label] = {"policies": names, "mean_return": float(values.mean()),
+                         "difference_from_managed_constant": clustered_difference(values, np.tile(managed, k), clusters),
+                         "difference_from_best_constant": clustered_difference(values, np.tile(base, k), clusters),
+                         "capture_ratio": capture_ratio(values, np.tile(managed, k), np.tile(returns["oracle"], k),
+                                                        clusters, rng)}
+        shares_of = [table[n].get("turn_manager_rule_shares", {}).get("backchannel") for n in names]
+        if all(v is not None for v in shares_of):
+            pooled[label]["uncertain_backchannel_share"] = float(np.mean(shares_of))
     say("measuring how much of the oracle's input the observation carries")
     room = headroom(min(episodes, 512), seed)
     room["oracle_gap"] = table["oracle"]["difference_from_managed_constant"]["mean"]
@@ -361,7 +378,7 @@ def compare(policies: dict, episodes: int = 2048, seed: int = 0, constant_episod
             "best_managed_constant_action": [round(float(v), 4) for v in managed_action],
             "static_cem_action": [round(float(v), 4) for v in cem_action], "episodes": episodes,
             "patients": int(np.unique(patients).size), "split": "heldout", "seed": seed, "headroom": room,
-            "policies": table}
+            "policies": table, "pooled": pooled}
 
 
 class _Managed:
@@ -400,6 +417,20 @@ def markdown(result: dict) -> str:
         dm, cim = _cells(entry, "difference_from_managed_constant")
         d, ci = _cells(entry, "difference_from_best_constant")
         lines.append(f"| {name} | {entry['mean_return']:.3f} | {dm} | {cim} | {d} | {ci} | {c} | {_share(entry)} |")
+    pooled = result.get("pooled")
+    if pooled:
+        lines += ["", "Pooled over each learner's seeds (every seed's episodes together, intervals clustered by "
+                  "patient):", "",
+                  "| learner | policies | mean return | Δ vs best constant + turn manager | 95 % interval | "
+                  "Δ vs best constant alone | 95 % interval | capture ratio | UB |", "|---|---|---|---|---|---|---|---|---|"]
+        for label, entry in pooled.items():
+            cap = entry["capture_ratio"]
+            c = "–" if cap["ratio"] is None else f"{cap['ratio']:.2f} [{cap['ci95'][0]:.2f}, {cap['ci95'][1]:.2f}]"
+            dm, cim = _cells(entry, "difference_from_managed_constant")
+            d, ci = _cells(entry, "difference_from_best_constant")
+            ub = entry.get("uncertain_backchannel_share")
+            lines.append(f"| {label} | {len(entry['policies'])} | {entry['mean_return']:.3f} | {dm} | {cim} | {d} | {ci} "
+                         f"| {c} | {'–' if ub is None else f'{100 * ub:.1f} %'} |")
     room = result.get("headroom")
     if room:
         lines += ["", f"Headroom: the oracle beats the best constant behind the turn manager by {room['oracle_gap']:+.3f}. "
@@ -438,6 +469,13 @@ def write(result: dict, out: Path) -> None:
                   alone.get("mean"), *(alone.get("ci95") or (None, None)), cap, share)
         csv.append(",".join([f'"{name}"', f"{entry['mean_return']:.6f}"]
                             + [f"{v:.6f}" if v is not None else "" for v in values]))
+    for label, entry in (result.get("pooled") or {}).items():
+        managed = entry["difference_from_managed_constant"]
+        alone = entry["difference_from_best_constant"]
+        values = (managed["mean"], *managed["ci95"], managed["se_clustered"], alone["mean"], *alone["ci95"],
+                  entry["capture_ratio"]["ratio"], entry.get("uncertain_backchannel_share"))
+        csv.append(",".join([f'"{label} (pooled)"', f"{entry['mean_return']:.6f}"]
+                            + [f"{v:.6f}" if v is not None else "" for v in values]))
     atomic_write_text(out / "paired.csv", "\n".join(csv) + "\n")
     atomic_write_text(out / "paired.tex", latex(result))
     _figure(result, out / "paired.png")
@@ -454,6 +492,13 @@ def latex(result: dict) -> str:
         ub = _share(entry).replace("–", "--").replace("%", r"\%")
         label = name.replace("_", "\\_").replace("%", r"\%")
         rows.append(f"{label} & {entry['mean_return']:.3f} & {d} & {ci} & {c} & {ub} \\\\")
+    for label, entry in (result.get("pooled") or {}).items():
+        cap = entry["capture_ratio"]
+        d, ci = _cells(entry, "difference_from_managed_constant")
+        c = "--" if cap["ratio"] is None else f"{cap['ratio']:.2f}"
+        ub = entry.get("uncertain_backchannel_share")
+        ub = "--" if ub is None else f"{100 * ub:.1f} \\%"
+        rows.append(f"{label} (pooled) & {entry['mean_return']:.3f} & {d} & {ci} & {c} & {ub} \\\\")
     rows += [r"\hline", r"\end{tabular}"]
     return "\n".join(rows) + "\n"
 
@@ -465,15 +510,19 @@ def _figure(result: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     key = "difference_from_managed_constant"
-    names = [n for n, e in result["policies"].items() if key in e]
-    means = [result["policies"][n][key]["mean"] for n in names]
-    ci = [result["policies"][n][key]["ci95"] for n in names]
-    fig, ax = plt.subplots(figsize=(6.4, 0.6 * len(names) + 1.4))
-    y = np.arange(len(names))
-    ax.errorbar(means, y, xerr=[[m - c[0] for m, c in zip(means, ci)], [c[1] - m for m, c in zip(means, ci)]],
-                fmt="o", capsize=4)
+    entries = [(n, e) for n, e in result["policies"].items() if key in e]
+    entries += [(f"{n} (pooled)", e) for n, e in (result.get("pooled") or {}).items()]
+    names = [n for n, _ in entries]
+    means = [e[key]["mean"] for _, e in entries]
+    ci = [e[key]["ci95"] for _, e in entries]
+    fig, ax = plt.subplots(figsize=(7.2, 0.32 * len(names) + 1.6))
+    y = np.arange(len(names))[::-1]
+    colours = ["tab:red" if n.endswith("(pooled)") else "tab:grey" if n in ("oracle", "reference") or "constant" in n
+               or "CEM (5-D)" in n else "tab:blue" for n in names]
+    for yi, m, c, colour in zip(y, means, ci, colours):
+        ax.errorbar([m], [yi], xerr=[[m - c[0]], [c[1] - m]], fmt="o", capsize=3, color=colour)
     ax.axvline(0.0, color="grey", lw=1)
-    ax.set_yticks(y, names)
+    ax.set_yticks(y, names, fontsize=7)
     ax.set_xlabel("return minus the best constant's behind the turn manager (95 % interval, by patient)")
     ax.set_title(f"{result['episodes']} held-out episodes, {result['patients']} patients")
     fig.tight_layout()

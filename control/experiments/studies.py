@@ -366,8 +366,9 @@ def study(out: str | Path, preset: str = "quick", jobs: int = 2, resume: bool = 
 
     policies = {f"{c.algo.upper()} seed {c.seed}": policy_from(str(out / "runs" / n / "final.pt"))
                 for n, c in runs.items()}
+    seeds_of = {a.upper(): [f"{c.algo.upper()} seed {c.seed}" for c in runs.values() if c.algo == a] for a in algos}
     comparison = paired.compare(policies, int(p["paired_episodes"]), 0, int(p["constant_episodes"]),
-                                progress=log)
+                                progress=log, groups=seeds_of)
     paired.write(comparison, out)
     groups: dict[str, list] = {}
     for name, c in runs.items():

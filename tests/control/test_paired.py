@@ -129,3 +129,22 @@ def test_rule_effects_compare_a_policy_with_and_without_its_turn_manager():
     assert "| REF | 1 |" in rule_effects_markdown(effects, 64)
     # a policy acting alone has nothing to compare
     assert rule_effects({"REF": [Controller(reference_action, None, "vector", None, "alone")]}, 16) == {}
+
+
+def test_a_learners_seeds_are_pooled_with_patient_clusters(tmp_path):
+    from control.experiments.paired import compare, markdown, write
+    from dialogue.turns import RULE_ACTION
+
+    rule = RULE_ACTION.to_array()
+    result = compare({"rule a": lambda obs: rule, "rule b": lambda obs: rule}, episodes=32, constant_episodes=16,
+                     groups={"RULE": ["rule a", "rule b"]})
+    pooled = result["pooled"]["RULE"]
+    single = result["policies"]["rule a"]["difference_from_managed_constant"]
+    both = pooled["difference_from_managed_constant"]
+    # the same policy twice: the same mean, twice the episodes, the same patients as clusters
+    assert both["episodes"] == 64 and both["patients"] == single["patients"]
+    assert both["mean"] == pytest.approx(single["mean"])
+    assert "| RULE | 2 |" in markdown(result)
+    write(result, tmp_path)
+    assert '"RULE (pooled)"' in (tmp_path / "paired.csv").read_text()
+    assert "RULE (pooled)" in (tmp_path / "paired.tex").read_text()
