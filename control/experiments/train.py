@@ -69,7 +69,7 @@ class RunConfig:
     hardware_weight: float | None = None
     # Residual start (control.learners.common.check_anchor): "best_constant" searches the best
     # constant action on training patients behind this run's turn manager and environment options
-    # (ANCHOR_SEARCH: 128 episodes, 48 candidates, 3 refinement rounds, about 8 s; the held-out
+    # (ANCHOR_SEARCH: 256 episodes, 96 candidates, 4 refinement rounds, about 18 s; the held-out
     # patients are never seen) and starts the policy there; 5 actions in the box's units start it
     # at that action; None: the paper's init.
     anchor: str | tuple | None = "best_constant"
@@ -126,7 +126,10 @@ def resolve_anchor(cfg: RunConfig) -> tuple | None:
 
 
 _CONSTANTS: dict = {}
-ANCHOR_SEARCH = {"episodes": 128, "candidates": 48, "refine_rounds": 3}
+# The same search as the paired comparison's best constant (256 episodes, 96 candidates, 4
+# rounds; about 18 s): a coarser one (128, 48, 3) gave a start 0.1 below that constant, which the
+# learners then spent their gains making up (paper preset, 5 seeds each).
+ANCHOR_SEARCH = {"episodes": 256, "candidates": 96, "refine_rounds": 4}
 
 
 def best_constant_for(managed: bool, options: tuple) -> list[float]:
