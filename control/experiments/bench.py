@@ -122,7 +122,9 @@ def bench_learners(steps: int = 25_000, eval_episodes: int = 1024, seed: int = 0
     torch.set_num_threads(1)
     out = {"steps": steps, "update_ms_vector": round(update_ms("vector"), 2),
            "update_ms_dict": round(update_ms("dict"), 2)}
-    constant = best_constant(128, 0, 48, 3)
+    from control.experiments.train import ANCHOR_SEARCH
+
+    constant = best_constant(ANCHOR_SEARCH["episodes"], 0, ANCHOR_SEARCH["candidates"], ANCHOR_SEARCH["refine_rounds"])
     anchor = tuple(float(v) for v in (constant - ACTION_LOW) / (ACTION_HIGH - ACTION_LOW))
     episodes = max(1, steps // 25)
     policies = {"best constant": lambda obs: constant}
