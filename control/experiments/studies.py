@@ -562,7 +562,7 @@ def tradeoff(out: str | Path, weights=TRADEOFF_WEIGHTS, algos=ALGOS, seeds=(0,),
     for name, cfg in runs.items():
         path = out / "runs" / name / "final.pt"
         learner = load_learner(path)
-        observation = "vector" if cfg.algo == "cem" else cfg.observation
+        observation = cfg.observation  # every learner reads its run's layout (CEM: vector, κ and history)
         ev = _tradeoff_episodes(lambda obs, learner=learner: learner.act(obs, explore=False), observation,
                                 eval_episodes, seed,
                                 cfg.hardware_weight, TurnManager(enabled=cfg.ua), learner.uncertainty)

@@ -46,10 +46,11 @@ def test_train_cli_writes_every_file(tmp_path, algo, capsys):
     with open(out / "eval.csv") as f:
         assert len(list(csv.DictReader(f))) == 75
     learner = load_learner(out / "final.pt", algo)
-    assert learner.act(np.full(20, 0.5, np.float32) if algo != "ppo" else
-                       {"vector": np.full(20, 0.5, np.float32), "speech": np.zeros((6, 4), np.float32),
-                        "face": np.zeros((8, 3), np.float32), "pose": np.zeros((8, 3), np.float32),
-                        "kappa": np.ones(3, np.float32)}, explore=False).shape == (5,)
+    from control.interview.spaces import DICT_SHAPES
+
+    obs = {k: np.zeros(shape, np.float32) for k, shape in DICT_SHAPES.items()}  # every learner reads the dict layout
+    obs["vector"][:], obs["kappa"][:] = 0.5, 1.0
+    assert learner.act(obs, explore=False).shape == (5,)
     assert "reward_last_n" in capsys.readouterr().out
 
 
