@@ -47,7 +47,7 @@ def paired_returns(policies: dict, episodes: int, seed: int, split: str = "heldo
     the vector observation, or a ``control.closed_loop.session.Controller`` (its observation kind,
     behind its turn manager); with ``oracle`` an "oracle" row is added. ``rule_shares`` (a dict)
     receives, per policy behind a turn manager, the share of its turns each manager rule changed."""
-    from control.experiments.train import ManagedEnv
+    from control.learners.turn_manager import ManagedEnv
 
     env = BatchedInterviewEnv(episodes, observation="dict")  # one env: the same draws for every policy
     vector_env = _VectorView(env)
@@ -147,8 +147,7 @@ def best_constant(episodes: int = 256, seed: int = 0, candidates: int = 96, refi
     """The constant action with the best mean return on TRAINING patients (random search, then
     coordinate refinement), every candidate on the same ``episodes`` episodes; ``managed``: as
     executed behind the turn manager (``control.learners.turn_manager``)."""
-    from control.experiments.train import ManagedEnv
-    from control.learners.turn_manager import TurnManager
+    from control.learners.turn_manager import ManagedEnv, TurnManager
 
     env = BatchedInterviewEnv(episodes, **env_options)
     if managed:
@@ -167,8 +166,7 @@ def static_cem(episodes_per_candidate: int = 16, seed: int = 0, generations: int
     population 64, elite 25 %, each candidate scored on ``episodes_per_candidate`` training
     episodes per generation (new episodes every generation), behind the turn manager when
     ``managed``. Starts at the box centre with σ = 0.3 of the span; returns the final mean."""
-    from control.experiments.train import ManagedEnv
-    from control.learners.turn_manager import TurnManager
+    from control.learners.turn_manager import ManagedEnv, TurnManager
 
     rng = np.random.default_rng([seed, 0xCE5])
     n = population * episodes_per_candidate
@@ -181,7 +179,7 @@ def static_cem(episodes_per_candidate: int = 16, seed: int = 0, generations: int
     for g in range(generations):
         candidates = np.clip(mean + std * rng.standard_normal((population, 5)), 0.0, 1.0)
         actions = np.repeat(ACTION_LOW + candidates * span, episodes_per_candidate, axis=0).astype(np.float32)
-        returns = batched_returns(lambda obs: actions, env, seed + 200 + g * n, "train")
+        returns = batched_returns(lambda obs, actions=actions: actions, env, seed + 200 + g * n, "train")
         scores = returns.reshape(population, episodes_per_candidate).mean(1)
         elite = candidates[np.argsort(-scores, kind="stable")[:elite_n]]
         mean, std = elite.mean(0), np.sqrt(elite.var(0) + 1e-4 * max(0.0, 1.0 - g / generations))

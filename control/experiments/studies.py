@@ -371,7 +371,7 @@ def study(out: str | Path, preset: str = "quick", jobs: int = 2, resume: bool = 
                                 progress=log, groups=seeds_of)
     paired.write(comparison, out)
     groups: dict[str, list] = {}
-    for name, c in runs.items():
+    for c in runs.values():
         groups.setdefault(c.algo.upper(), []).append(policies[f"{c.algo.upper()} seed {c.seed}"])
     effects = paired.rule_effects(groups, int(p["paired_episodes"]), 0, progress=log)
     if effects:

@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from control.learners.common import ALGOS
+from control.learners.turn_manager import ManagedEnv  # noqa: F401  (the managed environment lives with its manager)
 from twin.atomic import atomic_save_figure, atomic_write_text
 
 SUMMARY_METRICS = ("reward", "coverage", "rapport", "balance", "pace")
@@ -192,40 +193,6 @@ def cem_options(cfg: RunConfig, anchor01=None) -> dict:
     if anchor01 is not None or cfg.anchor is not None:
         options.update(anchor=anchor01, initial_weight_std=0.05)
     return {**options, **cfg.learner}
-
-
-class ManagedEnv:
-    """The batched environment seen through the turn manager: the learner's actions are adjusted
-    (minimum / maximum dwell, backchannels when the learner is uncertain, overlap regulation)
-    before the environment executes them; ``infos["action"]`` is what was executed."""
-
-    def __init__(self, env, manager, uncertainty: Callable | None):
-        self.env, self.manager, self.uncertainty = env, manager, uncertainty
-        self.num_envs = env.num_envs
-        self.single_observation_space, self.single_action_space = env.single_observation_space, env.single_action_space
-        self.observation_space, self.action_space = env.observation_space, env.action_space
-        self.metadata = env.metadata
-        self._obs, self._info = None, None
-        self.rules_fired: dict[str, np.ndarray] = {}  # which rules changed each env's latest action
-
-    def reset(self, **kwargs):
-        obs, info = self.env.reset(**kwargs)
-        self.manager.reset(self.num_envs)
-        self._obs, self._info = obs, None
-        return obs, info
-
-    def step(self, actions):
-        vector = self._obs["vector"] if isinstance(self._obs, dict) else self._obs
-        u = self.uncertainty(self._obs) if self.uncertainty is not None else None
-        adjusted = self.manager.adjust(np.asarray(actions, float), vector, u, self._info)
-        self.rules_fired = {rule: changed.copy() for rule, changed in self.manager.last.items()}  # before any reset
-        obs, reward, terminated, truncated, info = self.env.step(adjusted)
-        if terminated.any():  # the sub-envs starting a new episode forget the old one's events
-            self.manager.reset(self.num_envs, envs=terminated)
-            info = {**info, "_interrupted": ~terminated, "_overlap_s": ~terminated}
-        self._info = info
-        self._obs = obs
-        return obs, reward, terminated, truncated, info
 
 
 def play_first_episodes(env, act, seed: int, manager=None, uncertainty=None):

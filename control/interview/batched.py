@@ -34,13 +34,13 @@ from control.interview import problem as pr
 from control.interview.problem import N_STEPS, check_p, check_preference, check_split, default_cohort
 from control.interview.spaces import (
     AU_MAX,
-    WASTED_WAIT_MAX_S,
     HEAD_SPEED_MAX_RAD_S,
     METRIC_NAMES,
     MODALITIES,
     SPEECH_DURATION_MAX_S,
     SPEECH_PAUSE_MAX_S,
     SPEECH_UNITS,
+    WASTED_WAIT_MAX_S,
     WINDOW,
     observation_space,
 )

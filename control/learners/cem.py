@@ -43,7 +43,6 @@ from control.learners.common import (
     anchor_for,
     anchor_logits,
     calibrated_uncertainty,
-    uncertainty_reference,
     check_anchor,
     check_bounds,
     check_env,
@@ -51,6 +50,7 @@ from control.learners.common import (
     check_space,
     space_from_shapes,
     space_shapes,
+    uncertainty_reference,
 )
 from control.learners.fusion import is_single, obs_to_tensors, vector_and_kappa
 

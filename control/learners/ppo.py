@@ -54,7 +54,6 @@ from control.learners.common import (
     anchor_for,
     anchor_logits,
     calibrated_uncertainty,
-    uncertainty_reference,
     check_anchor,
     check_bounds,
     check_env,
@@ -62,11 +61,11 @@ from control.learners.common import (
     check_space,
     space_from_shapes,
     space_shapes,
+    uncertainty_reference,
 )
 from control.learners.fusion import (
     FUSIONS,
     FusionEncoder,
-    batch_size,
     channel_dropout,
     index_obs,
     init_from,

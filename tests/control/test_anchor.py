@@ -8,7 +8,12 @@ import pytest
 from control.interview.batched import BatchedInterviewEnv
 from control.interview.spaces import observation_space
 from control.learners.cem import CEM, CEMConfig
-from control.learners.common import UNCERTAINTY_QUANTILE, calibrated_uncertainty, check_anchor, uncertainty_reference
+from control.learners.common import (
+    UNCERTAINTY_QUANTILE,
+    calibrated_uncertainty,
+    check_anchor,
+    uncertainty_reference,
+)
 from control.learners.ppo import PPO, PPOConfig
 from control.learners.td3 import TD3, TD3Config
 from control.learners.turn_manager import TurnManagerConfig
