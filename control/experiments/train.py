@@ -123,7 +123,7 @@ def resolve_anchor(cfg: RunConfig) -> tuple | None:
     """The run's anchor as 5 actions in the box's units (searching the best constant when asked)."""
     if cfg.anchor != "best_constant":
         return cfg.anchor
-    return tuple(best_constant_for(cfg.ua, tuple(sorted(env_options(cfg).items()))))
+    return tuple(best_constant_for(cfg.ua, tuple(sorted(env_options(cfg).items())), cfg.episodes < SHORT_RUN))
 
 
 _CONSTANTS: dict = {}
@@ -131,17 +131,21 @@ _CONSTANTS: dict = {}
 # rounds; about 18 s): a coarser one (128, 48, 3) gave a start 0.1 below that constant, which the
 # learners then spent their gains making up (paper preset, 5 seeds each).
 ANCHOR_SEARCH = {"episodes": 256, "candidates": 96, "refine_rounds": 4}
+# A run of fewer than SHORT_RUN episodes (a smoke test, a quick preset) gets a coarse search
+# (about 1 s) rather than one that costs more than its training.
+SHORT_RUN, SHORT_SEARCH = 1000, {"episodes": 32, "candidates": 24, "refine_rounds": 2}
 
 
-def best_constant_for(managed: bool, options: tuple) -> list[float]:
+def best_constant_for(managed: bool, options: tuple, short: bool = False) -> list[float]:
     """``control.experiments.paired.best_constant`` on training patients with these environment
-    options (vector observation), behind the turn manager when ``managed`` (cached per process)."""
-    key = (bool(managed), options)
+    options (vector observation), behind the turn manager when ``managed`` (cached per process);
+    ``short``: the coarse search of a short run (SHORT_SEARCH)."""
+    key = (bool(managed), options, bool(short))
     if key not in _CONSTANTS:
         from control.experiments.paired import best_constant
 
         opts = {k: v for k, v in options if k != "observation"}
-        search = ANCHOR_SEARCH
+        search = SHORT_SEARCH if short else ANCHOR_SEARCH
         action = best_constant(search["episodes"], 0, search["candidates"], search["refine_rounds"], managed=managed,
                                **opts)
         _CONSTANTS[key] = [round(float(v), 4) for v in action]

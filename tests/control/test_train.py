@@ -30,7 +30,7 @@ def test_summarise_uses_the_last_120_steps_and_35_step_windows():
 @pytest.mark.parametrize("algo", ["td3", "ppo", "cem"])
 def test_train_cli_writes_every_file(tmp_path, algo, capsys):
     out = tmp_path / algo
-    episodes = 128 if algo == "cem" else 64  # CEM finishes 64 episodes (one generation) at a time
+    episodes = 256 if algo == "cem" else 64  # CEM finishes 128 episodes (64 candidates x 2) at a time
     args = ["train", "--algo", algo, "--episodes", str(episodes), "--eval-every", str(episodes // 2),
             "--eval-envs", "4", "--out", str(out)]
     if algo == "td3":
