@@ -30,8 +30,8 @@ def _algos(text: str) -> tuple[str, ...]:
 
 
 def _anchor(text: str):
-    """``best_constant``, ``none`` or five comma-separated actions in the box's units."""
-    if text == "best_constant":
+    """``best_constant``, ``reference``, ``none`` or five comma-separated actions in the box's units."""
+    if text in ("best_constant", "reference"):
         return text
     if text == "none":
         return None
@@ -40,7 +40,7 @@ def _anchor(text: str):
     except ValueError:
         values = ()
     if len(values) != 5:
-        raise argparse.ArgumentTypeError(f"expected best_constant, none or 5 comma-separated numbers, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected best_constant, reference, none or 5 comma-separated numbers, got {text!r}")
     return values
 
 
@@ -172,9 +172,11 @@ def add_commands(sub) -> None:
                        help="probability in [0, 1] that each modality drops per step (default 0)")
     train.add_argument("--updates-per-transition", type=positive_float, default=0.25, help="TD3 only (default 0.25)")
     train.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1)")
-    train.add_argument("--anchor", type=_anchor, default="best_constant",
-                       help="where the policy starts: best_constant (searched on training patients behind this "
-                            "run's turn manager; default), none (the paper's init) or 5 comma-separated actions")
+    train.add_argument("--anchor", type=_anchor, default="reference",
+                       help="where the policy starts: reference (the reference rule's action in each state, the "
+                            "reactive rule on the dict layout; the policy learns a residual on it; default), "
+                            "best_constant (searched on training patients behind this run's turn manager), none "
+                            "(the paper's init) or 5 comma-separated actions")
     train.add_argument("--no-cf", action="store_true", help="ablation CF: no counterfactual consistency loss")
     train.add_argument("--no-turn-manager", action="store_true", help="ablation UA: turn manager off")
     train.add_argument("--no-rapport-reward", action="store_true", help="ablation TR: rapport dropped from the reward")

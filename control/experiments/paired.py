@@ -16,7 +16,13 @@ from pathlib import Path
 import numpy as np
 
 from control.interview.batched import BatchedInterviewEnv
-from control.interview.reference import REFERENCE_PARAMS, batched_returns, reference_action, search_constant
+from control.interview.reference import (
+    REFERENCE_PARAMS,
+    batched_returns,
+    reactive_reference_action,
+    reference_action,
+    search_constant,
+)
 from dialogue.turns import ACTION_HIGH, ACTION_LOW
 
 BOOTSTRAP = 2000  # patient-cluster resamples for the capture ratio's interval
@@ -334,11 +340,13 @@ def compare(policies: dict, episodes: int = 2048, seed: int = 0, constant_episod
     rows = {"best constant": lambda obs: action,
             "best constant + turn manager": _Managed(lambda obs: managed_action, TurnManager()),
             "static CEM (5-D) + turn manager": _Managed(lambda obs: cem_action, TurnManager()),
-            "reference": reference_action, **policies}
+            "reference": reference_action,
+            REFERENCE_MANAGED: _Managed(reactive_reference_action, TurnManager(), "dict"), **policies}
     say(f"playing {len(rows) + 1} policies on the same {episodes} held-out episodes")
     shares: dict = {}
     returns, patients = paired_returns(rows, episodes, seed + 10_000, rule_shares=shares)
     base, managed = returns["best constant"], returns["best constant + turn manager"]
+    reference = returns[REFERENCE_MANAGED]
     rng = np.random.default_rng([seed, 0xCA97])
     table = {}
     for name, values in returns.items():
@@ -349,6 +357,8 @@ def compare(policies: dict, episodes: int = 2048, seed: int = 0, constant_episod
             entry["difference_from_managed_constant"] = clustered_difference(values, managed, patients)
             if name != "oracle":
                 entry["capture_ratio"] = capture_ratio(values, managed, returns["oracle"], patients, rng)
+        if name in policies:  # what learning adds to the hand-written rule, both behind the manager
+            entry["difference_from_managed_reference"] = clustered_difference(values, reference, patients)
         if name in shares:
             entry["turn_manager_rule_shares"] = shares[name]
         table[name] = entry
@@ -362,6 +372,8 @@ def compare(policies: dict, episodes: int = 2048, seed: int = 0, constant_episod
         pooled[label] = {"policies": names, "mean_return": float(values.mean()),
                          "difference_from_managed_constant": clustered_difference(values, np.tile(managed, k), clusters),
                          "difference_from_best_constant": clustered_difference(values, np.tile(base, k), clusters),
+                         "difference_from_managed_reference": clustered_difference(values, np.tile(reference, k),
+                                                                                   clusters),
                          "capture_ratio": capture_ratio(values, np.tile(managed, k), np.tile(returns["oracle"], k),
                                                         clusters, rng)}
         shares_of = [table[n].get("turn_manager_rule_shares", {}).get("backchannel") for n in names]
@@ -379,11 +391,17 @@ def compare(policies: dict, episodes: int = 2048, seed: int = 0, constant_episod
             "policies": table, "pooled": pooled}
 
 
-class _Managed:
-    """A vector-observation policy behind a turn manager (what ``paired_returns`` plays)."""
+# The hand-written rule a learner anchored on "reference" starts from (on the dict layout): it
+# also reads the patient's reaction to the robot's immediacy (control.interview.reference).
+REFERENCE_MANAGED = "reactive reference + turn manager"
 
-    def __init__(self, act: Callable, manager) -> None:
-        self.act, self.manager, self.uncertainty, self.observation = act, manager, None, "vector"
+
+class _Managed:
+    """A policy behind a turn manager (what ``paired_returns`` plays), on the vector observation
+    unless told "dict"."""
+
+    def __init__(self, act: Callable, manager, observation: str = "vector") -> None:
+        self.act, self.manager, self.uncertainty, self.observation = act, manager, None, observation
 
 
 def _cells(entry: dict, key: str, digits: str = "+.3f") -> tuple[str, str]:
@@ -391,6 +409,11 @@ def _cells(entry: dict, key: str, digits: str = "+.3f") -> tuple[str, str]:
     if diff is None:
         return "–", "–"
     return f"{diff['mean']:{digits}}", f"[{diff['ci95'][0]:{digits}}, {diff['ci95'][1]:{digits}}]"
+
+
+def _joined(entry: dict, key: str = "difference_from_managed_reference") -> str:
+    d, ci = _cells(entry, key)
+    return d if d == "–" else f"{d} {ci}"
 
 
 def _share(entry: dict) -> str:
@@ -405,22 +428,26 @@ def markdown(result: dict) -> str:
              "searched on training patients). Δ: paired difference of mean return, 95 % interval clustered by "
              "patient. Capture: (policy − managed constant) / (oracle − managed constant), patient-bootstrap "
              "interval. UB: share of turns on which the turn manager's uncertain-backchannel rule changed the "
-             "action.", "",
+             "action. Δ ref: a policy's paired difference from the reactive reference (the hand-written rule "
+             "that also reads the patient's reaction to the robot's immediacy) behind the same turn manager: what "
+             "learning adds to the rule a learner anchored on it starts from.", "",
              "| policy | mean return | Δ vs best constant + turn manager | 95 % interval | Δ vs best constant alone "
-             "| 95 % interval | capture ratio | UB |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| 95 % interval | capture ratio | UB | Δ ref [95 %] |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for name, entry in result["policies"].items():
         cap = entry.get("capture_ratio")
         c = "–" if not cap or cap["ratio"] is None else f"{cap['ratio']:.2f} [{cap['ci95'][0]:.2f}, {cap['ci95'][1]:.2f}]"
         dm, cim = _cells(entry, "difference_from_managed_constant")
         d, ci = _cells(entry, "difference_from_best_constant")
-        lines.append(f"| {name} | {entry['mean_return']:.3f} | {dm} | {cim} | {d} | {ci} | {c} | {_share(entry)} |")
+        lines.append(f"| {name} | {entry['mean_return']:.3f} | {dm} | {cim} | {d} | {ci} | {c} | {_share(entry)} "
+                     f"| {_joined(entry)} |")
     pooled = result.get("pooled")
     if pooled:
         lines += ["", "Pooled over each learner's seeds (every seed's episodes together, intervals clustered by "
                   "patient):", "",
                   "| learner | policies | mean return | Δ vs best constant + turn manager | 95 % interval | "
-                  "Δ vs best constant alone | 95 % interval | capture ratio | UB |", "|---|---|---|---|---|---|---|---|---|"]
+                  "Δ vs best constant alone | 95 % interval | capture ratio | UB | Δ ref [95 %] |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
         for label, entry in pooled.items():
             cap = entry["capture_ratio"]
             c = "–" if cap["ratio"] is None else f"{cap['ratio']:.2f} [{cap['ci95'][0]:.2f}, {cap['ci95'][1]:.2f}]"
@@ -428,7 +455,7 @@ def markdown(result: dict) -> str:
             d, ci = _cells(entry, "difference_from_best_constant")
             ub = entry.get("uncertain_backchannel_share")
             lines.append(f"| {label} | {len(entry['policies'])} | {entry['mean_return']:.3f} | {dm} | {cim} | {d} | {ci} "
-                         f"| {c} | {'–' if ub is None else f'{100 * ub:.1f} %'} |")
+                         f"| {c} | {'–' if ub is None else f'{100 * ub:.1f} %'} | {_joined(entry)} |")
     room = result.get("headroom")
     if room:
         lines += ["", f"Headroom: the oracle beats the best constant behind the turn manager by {room['oracle_gap']:+.3f}. "
@@ -457,21 +484,25 @@ def write(result: dict, out: Path) -> None:
     atomic_write_text(out / "paired.json", json.dumps(result, indent=1, allow_nan=False) + "\n")
     atomic_write_text(out / "paired.md", markdown(result))
     csv = ["policy,mean_return,difference_managed,ci_low_managed,ci_high_managed,se_clustered_managed,"
-           "difference,ci_low,ci_high,capture_ratio,uncertain_backchannel_share"]
+           "difference,ci_low,ci_high,capture_ratio,uncertain_backchannel_share,difference_reference,"
+           "ci_low_reference,ci_high_reference"]
     for name, entry in result["policies"].items():
         managed = entry.get("difference_from_managed_constant") or {}
         alone = entry.get("difference_from_best_constant") or {}
         cap = (entry.get("capture_ratio") or {}).get("ratio")
         share = (entry.get("turn_manager_rule_shares") or {}).get("backchannel")
+        ref = entry.get("difference_from_managed_reference") or {}
         values = (managed.get("mean"), *(managed.get("ci95") or (None, None)), managed.get("se_clustered"),
-                  alone.get("mean"), *(alone.get("ci95") or (None, None)), cap, share)
+                  alone.get("mean"), *(alone.get("ci95") or (None, None)), cap, share,
+                  ref.get("mean"), *(ref.get("ci95") or (None, None)))
         csv.append(",".join([f'"{name}"', f"{entry['mean_return']:.6f}"]
                             + [f"{v:.6f}" if v is not None else "" for v in values]))
     for label, entry in (result.get("pooled") or {}).items():
         managed = entry["difference_from_managed_constant"]
         alone = entry["difference_from_best_constant"]
+        ref = entry["difference_from_managed_reference"]
         values = (managed["mean"], *managed["ci95"], managed["se_clustered"], alone["mean"], *alone["ci95"],
-                  entry["capture_ratio"]["ratio"], entry.get("uncertain_backchannel_share"))
+                  entry["capture_ratio"]["ratio"], entry.get("uncertain_backchannel_share"), ref["mean"], *ref["ci95"])
         csv.append(",".join([f'"{label} (pooled)"', f"{entry['mean_return']:.6f}"]
                             + [f"{v:.6f}" if v is not None else "" for v in values]))
     atomic_write_text(out / "paired.csv", "\n".join(csv) + "\n")
@@ -480,8 +511,9 @@ def write(result: dict, out: Path) -> None:
 
 
 def latex(result: dict) -> str:
-    rows = [r"\begin{tabular}{lrrrrr}", r"\hline",
-            r"policy & return & $\Delta$ vs constant + TM & 95\% CI (patient-clustered) & capture & UB \\", r"\hline"]
+    rows = [r"\begin{tabular}{lrrrrrr}", r"\hline",
+            r"policy & return & $\Delta$ vs constant + TM & 95\% CI (patient-clustered) & capture & UB & "
+            r"$\Delta$ vs reference + TM \\", r"\hline"]
     for name, entry in result["policies"].items():
         cap = entry.get("capture_ratio")
         d, ci = _cells(entry, "difference_from_managed_constant")
@@ -489,14 +521,14 @@ def latex(result: dict) -> str:
         c = "--" if not cap or cap["ratio"] is None else f"{cap['ratio']:.2f}"
         ub = _share(entry).replace("–", "--").replace("%", r"\%")
         label = name.replace("_", "\\_").replace("%", r"\%")
-        rows.append(f"{label} & {entry['mean_return']:.3f} & {d} & {ci} & {c} & {ub} \\\\")
+        rows.append(f"{label} & {entry['mean_return']:.3f} & {d} & {ci} & {c} & {ub} & {_joined(entry).replace('–', '--')} \\\\")
     for label, entry in (result.get("pooled") or {}).items():
         cap = entry["capture_ratio"]
         d, ci = _cells(entry, "difference_from_managed_constant")
         c = "--" if cap["ratio"] is None else f"{cap['ratio']:.2f}"
         ub = entry.get("uncertain_backchannel_share")
         ub = "--" if ub is None else f"{100 * ub:.1f} \\%"
-        rows.append(f"{label} (pooled) & {entry['mean_return']:.3f} & {d} & {ci} & {c} & {ub} \\\\")
+        rows.append(f"{label} (pooled) & {entry['mean_return']:.3f} & {d} & {ci} & {c} & {ub} & {_joined(entry).replace('–', '--')} \\\\")
     rows += [r"\hline", r"\end{tabular}"]
     return "\n".join(rows) + "\n"
 
@@ -515,7 +547,8 @@ def _figure(result: dict, path: Path) -> None:
     ci = [e[key]["ci95"] for _, e in entries]
     fig, ax = plt.subplots(figsize=(7.2, 0.32 * len(names) + 1.6))
     y = np.arange(len(names))[::-1]
-    colours = ["tab:red" if n.endswith("(pooled)") else "tab:grey" if n in ("oracle", "reference") or "constant" in n
+    colours = ["tab:red" if n.endswith("(pooled)") else "tab:grey" if n in ("oracle", "reference", REFERENCE_MANAGED)
+               or "constant" in n
                or "CEM (5-D)" in n else "tab:blue" for n in names]
     for yi, m, c, colour in zip(y, means, ci, colours):
         ax.errorbar([m], [yi], xerr=[[m - c[0]], [c[1] - m]], fmt="o", capsize=3, color=colour)

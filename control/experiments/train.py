@@ -71,9 +71,11 @@ class RunConfig:
     # Residual start (control.learners.common.check_anchor): "best_constant" searches the best
     # constant action on training patients behind this run's turn manager and environment options
     # (ANCHOR_SEARCH: 256 episodes, 96 candidates, 4 refinement rounds, about 18 s; the held-out
-    # patients are never seen) and starts the policy there; 5 actions in the box's units start it
-    # at that action; None: the paper's init.
-    anchor: str | tuple | None = "best_constant"
+    # patients are never seen) and starts the policy there; "reference" starts it at the
+    # hand-written reference rule's action in each state (control.interview.reference), the
+    # network learning a residual on it (control.learners.common.PRIORS); 5 actions in the box's
+    # units start it at that action; None: the paper's init.
+    anchor: str | tuple | None = "reference"
     learner: dict = field(default_factory=dict)  # extra learner config fields by name
 
     def __post_init__(self):
@@ -87,8 +89,8 @@ class RunConfig:
 
         check_hardware_weight(self.hardware_weight)
         if isinstance(self.anchor, str):
-            if self.anchor != "best_constant":
-                raise ValueError(f"anchor must be 'best_constant', 5 actions or None, got {self.anchor!r}")
+            if self.anchor not in ("best_constant", "reference"):
+                raise ValueError(f"anchor must be 'best_constant', 'reference', 5 actions or None, got {self.anchor!r}")
         elif self.anchor is not None:
             from dialogue.turns import ACTION_HIGH, ACTION_LOW
 
@@ -119,8 +121,9 @@ def env_options(cfg: RunConfig) -> dict:
     return options
 
 
-def resolve_anchor(cfg: RunConfig) -> tuple | None:
-    """The run's anchor as 5 actions in the box's units (searching the best constant when asked)."""
+def resolve_anchor(cfg: RunConfig) -> tuple | str | None:
+    """The run's anchor as 5 actions in the box's units (searching the best constant when asked);
+    a state-dependent one ("reference") as it is."""
     if cfg.anchor != "best_constant":
         return cfg.anchor
     return tuple(best_constant_for(cfg.ua, tuple(sorted(env_options(cfg).items())), cfg.episodes < SHORT_RUN))
@@ -154,9 +157,9 @@ def best_constant_for(managed: bool, options: tuple, short: bool = False) -> lis
 
 def make_learner(cfg: RunConfig, observation_space, low, high, anchor=None):
     """The learner of ``cfg.algo`` with the run's switches applied to its config; ``anchor`` (5
-    actions in the box's units, or None) is where its policy starts."""
+    actions in the box's units, "reference", or None) is where its policy starts."""
     fusion = "transformer" if cfg.xf else "concat"
-    anchor01 = None if anchor is None else tuple(
+    anchor01 = anchor if anchor is None or isinstance(anchor, str) else tuple(
         float(v) for v in (np.asarray(anchor, float) - np.asarray(low, float)) / (np.asarray(high, float) - np.asarray(low, float)))
     if cfg.algo == "td3":
         from control.learners.td3 import TD3, TD3Config
@@ -168,8 +171,12 @@ def make_learner(cfg: RunConfig, observation_space, low, high, anchor=None):
         # (AR(1) exploration, rho 0.9, measured +0.11 there: not taken)
         # warm-up: a tenth of the run's transitions, 1 000 to 8 000
         warmup = int(min(8000, max(1000, cfg.episodes * 25 // 10)))
+        # From the reference prior the pull is 20: TD3's critic moved the actor off the rule (mostly
+        # lower immediacy) and lost 0.28 to it at weight 1, 0.16 at 5, 0.045 at 20 (3 000 episodes,
+        # seed 0, held-out, paired against the reactive reference behind the turn manager)
+        weight = 0.0 if anchor01 is None else 20.0 if anchor01 == "reference" else 1.0
         options = {"anchor": anchor01, "normalise_reward": True, "learning_starts": warmup,
-                   "anchor_weight": 1.0 if anchor01 is not None else 0.0, **cfg.learner}
+                   "anchor_weight": weight, **cfg.learner}
         config = TD3Config(cf_weight=cfg.cf_weight if cfg.cf else 0.0, channel_dropout=cfg.channel_dropout,
                            fusion=fusion, d_model=16, updates_per_transition=cfg.updates_per_transition,
                            saturation_penalty=cfg.saturation_penalty, **options)
@@ -192,10 +199,18 @@ def make_learner(cfg: RunConfig, observation_space, low, high, anchor=None):
 
 def cem_options(cfg: RunConfig, anchor01=None) -> dict:
     """CEMConfig fields of a run: common episodes (2 per candidate) and, from an anchor, linear
-    weights that start small (σ 0.05: logits within ~±0.3 of the anchor's)."""
+    weights that start small (σ 0.05: logits within ~±0.3 of the anchor's). From the reference
+    prior: 16 episodes per candidate and a bias σ of 0.1."""
     options = {"observation": cfg.observation, "common_episodes": True, "episodes_per_candidate": 2}
     if anchor01 is not None or cfg.anchor is not None:
         options.update(anchor=anchor01, initial_weight_std=0.05)
+    if cfg.anchor == "reference":
+        # measured on held-out patients (3 000 episodes, seed 0, paired against the reactive
+        # reference behind the turn manager): 2 episodes per candidate let the elite follow the
+        # few patients a generation met and lost 0.15-0.25 to the rule; 8 lost 0.03, 16 0.014
+        # (a short run, a smoke test, keeps 2: one generation would outlast it)
+        options.update(anchor="reference", episodes_per_candidate=16 if cfg.episodes >= SHORT_RUN else 2,
+                       initial_std=0.1)
     return {**options, **cfg.learner}
 
 

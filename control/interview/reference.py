@@ -20,6 +20,13 @@ coefficients (``REFERENCE_PARAMS``) were tuned by coordinate search on TRAIN epi
   on TRAIN episodes (gaze aversion carries most of it); gaze-avoidant / vigilant patients are
   hurt more by an over-immediate robot.
 
+The reactive reference (``reactive_reference_action``, dict observation) also reads the patient's
+reaction to the robot's immediacy from the history: over-immediacy is met by gaze withdrawal and
+under-immediacy by approach (``dialogue.patient.immediacy_reaction``), so the mean reaction so far
+against the mean immediacy offered is an estimate of the preferred immediacy,
+``mean offered - (mean reaction - 0.5) / slope``. It is blended with the vector's estimate by
+``k / (k + k0)`` after ``k`` turns (the reaction is noisy, one turn is a weak reading).
+
 Full comparison: ``python -m control.interview.reference`` (best constant searched on train, 200 held-out
 episodes, paired).
 """
@@ -31,7 +38,7 @@ from collections.abc import Callable
 import numpy as np
 
 from control.interview.problem import ONSET_MAX_S, PAUSE_MAX_S, PITCH_VAR_MAX_ST
-from control.interview.spaces import MODALITIES
+from control.interview.spaces import HISTORY_NAMES, MODALITIES
 from dialogue.turns import ACTION_HIGH, ACTION_LOW, RULE_ACTION
 
 # Population defaults used when a modality is masked (roughly the cohort's means).
@@ -81,6 +88,40 @@ def reference_action(obs, params: dict | None = None) -> np.ndarray:
     gain = 0.85 + 0.30 * offered
     action = np.clip(np.stack([latency_ds, max_wait, rate, tolerance, gain], axis=1), ACTION_LOW, ACTION_HIGH)
     action = action.astype(np.float32)
+    return action[0] if single else action
+
+
+# Coefficients of the reactive rule, tuned on TRAIN episodes only (1 024 episodes, seed 123, split
+# "train"; a grid over k0 2..5 and slope 0.25..0.35, each with the rule's own immediacy gain g1 and
+# with 1: every cell within 0.06 of the best, the rule's g1 within 0.02). The rule's own g1 is kept,
+# so without a reaction seen the reactive rule is the rule.
+REACTIVE_PARAMS = {"k0": 3.0, "slope": 0.25}
+_REACTION = HISTORY_NAMES.index("mean_immediacy_reaction")
+_OFFERED = HISTORY_NAMES.index("mean_immediacy")
+_TURNS = 25  # items of the interview: the progress feature (vector[9]) is turns / 25
+
+
+def reactive_reference_action(obs, params: dict | None = None) -> np.ndarray:
+    """``reference_action`` whose immediacy also follows the patient's reaction so far (a dict
+    observation, single or batched, with its ``history``; see the module docstring)."""
+    if not isinstance(obs, dict) or "history" not in obs:
+        raise ValueError("the reactive reference needs the dict observation (with its history)")
+    p = REACTIVE_PARAMS if params is None else {**REACTIVE_PARAMS, **params}
+    vector = np.asarray(obs["vector"], dtype=float)
+    history = np.asarray(obs["history"], dtype=float)
+    single = vector.ndim == 1
+    vector, history = np.atleast_2d(vector), np.atleast_2d(history)
+    action = np.array(reference_action(vector), dtype=float)
+    q = REFERENCE_PARAMS
+    offered = (action[:, 4] - 0.85) / 0.30  # the rule's own immediacy map, inverted to its estimate
+    from_vector = (offered - 0.5) / q["g1"] + q["g0"] + 0.5
+    reaction, mean_offered = history[:, _REACTION], history[:, _OFFERED]
+    from_reaction = mean_offered - (reaction - 0.5) / p["slope"]
+    turns = vector[:, 9] * _TURNS
+    weight = np.where(reaction > 0.0, turns / (turns + p["k0"]), 0.0)  # 0: no face seen yet
+    preferred = (1.0 - weight) * from_vector + weight * from_reaction
+    action[:, 4] = 0.85 + 0.30 * np.clip(0.5 + q["g1"] * (preferred - q["g0"] - 0.5), 0.0, 1.0)
+    action = np.clip(action, ACTION_LOW, ACTION_HIGH).astype(np.float32)
     return action[0] if single else action
 
 

@@ -48,6 +48,8 @@ from control.learners.common import (
     check_env,
     check_saved,
     check_space,
+    is_prior,
+    prior_logits,
     space_from_shapes,
     space_shapes,
     uncertainty_reference,
@@ -78,8 +80,9 @@ class CEMConfig:
     # same): small around an anchor, so generation 0 samples policies near it.
     initial_weight_std: float | None = None
     # Residual start: the bias mean starts at this normalised action's logits (None: zeros, the
-    # box centre), so generation 0 samples linear policies around it.
-    anchor: tuple | None = None
+    # box centre), so generation 0 samples linear policies around it. "reference": a
+    # state-dependent start (control.learners.common.PRIORS), the linear logits a residual on it.
+    anchor: tuple | str | None = None
 
     def __post_init__(self):
         if self.observation not in OBSERVATIONS:
@@ -124,27 +127,30 @@ class CEM:
 
     # --- The policy ------------------------------------------------------------------------------
 
-    def _inputs(self, obs) -> np.ndarray:
+    def _inputs(self, obs) -> tuple[np.ndarray, np.ndarray | float]:
+        """The linear policy's inputs (n, inputs) and the prior's logits (n, action_dim; 0 without one)."""
         tensors = obs_to_tensors(obs)
         x = vector_and_kappa(tensors)  # (n, 23)
         if self.config.observation == "dict":
             if not isinstance(tensors, dict):
                 raise ValueError("a dict-observation CEM needs the dict layout (with its history)")
             x = torch.cat([x, tensors["history"]], dim=-1)
-        return x.numpy().astype(np.float64)
+        prior = prior_logits(self.config.anchor, tensors) if is_prior(self.config.anchor) else 0.0
+        return x.numpy().astype(np.float64), prior
 
-    def _policy(self, params: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """Env actions of parameter vectors ``params`` (m, P) on inputs ``x`` (m, 23): (m, action_dim)."""
+    def _policy(self, params: np.ndarray, inputs: tuple) -> np.ndarray:
+        """Env actions of parameter vectors ``params`` (m, P) on ``inputs`` (``_inputs``: m rows): (m, action_dim)."""
+        x, prior = inputs
         w = params[:, :self.action_dim * self.inputs].reshape(-1, self.action_dim, self.inputs)
         b = params[:, self.action_dim * self.inputs:]
-        action01 = 1.0 / (1.0 + np.exp(-(np.einsum("mai,mi->ma", w, x) + b)))
+        action01 = 1.0 / (1.0 + np.exp(-(np.einsum("mai,mi->ma", w, x) + b + prior)))
         action = self.action_low + action01 * (self.action_high - self.action_low)
         return np.clip(action, self.action_low, self.action_high).astype(np.float32)
 
     def act(self, obs, explore: bool = False) -> np.ndarray:
         """The elite mean's env action: (5,) for one observation, (n, 5) for a batch (``explore`` unused)."""
         x = self._inputs(obs)
-        action = self._policy(np.broadcast_to(self.mean, (x.shape[0], self.parameter_count)), x)
+        action = self._policy(np.broadcast_to(self.mean, (x[0].shape[0], self.parameter_count)), x)
         return action[0] if is_single(obs) else action
 
     def uncertainty(self, obs) -> np.ndarray:
@@ -164,7 +170,7 @@ class CEM:
         draws = self.mean + self.std * np.random.default_rng(self.generations).standard_normal(
             (UNCERTAINTY_DRAWS, self.parameter_count))
         span = self.action_high - self.action_low
-        actions = np.stack([self._policy(np.broadcast_to(d, (x.shape[0], self.parameter_count)), x) for d in draws])
+        actions = np.stack([self._policy(np.broadcast_to(d, (x[0].shape[0], self.parameter_count)), x) for d in draws])
         values = ((actions.astype(np.float64) / span).std(0).mean(-1) / UNCERTAINTY_SCALE).astype(np.float32)
         return np.asarray(values[0]) if is_single(obs) else values
 

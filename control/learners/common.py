@@ -43,11 +43,26 @@ def uncertainty_reference(raw, quantile: float = UNCERTAINTY_QUANTILE) -> float 
     return q if q > 0 else None
 
 
-def check_anchor(anchor, action_dim: int | None = None) -> tuple[float, ...] | None:
-    """None, or finite numbers in [0, 1] (``action_dim`` of them when given; the learner checks
-    the count against its action otherwise): the normalised action a policy starts at."""
+# A state-dependent anchor: "reference" starts the policy at the hand-written reference rule's
+# action for each observation (control.interview.reference: on the dict layout the reactive rule,
+# which also reads the patient's reaction from the history; on the vector layout the 20-D rule),
+# and the network learns the residual (residual policy learning, Silver et al. 2018; Johannink et
+# al. 2019).
+PRIORS = ("reference",)
+
+
+def check_anchor(anchor, action_dim: int | None = None) -> tuple[float, ...] | str | None:
+    """None, a state-dependent prior (``PRIORS``), or finite numbers in [0, 1] (``action_dim`` of
+    them when given; the learner checks the count against its action otherwise): the normalised
+    action a policy starts at."""
     if anchor is None:
         return None
+    if isinstance(anchor, str):
+        if anchor not in PRIORS:
+            raise ValueError(f"anchor must be numbers in [0, 1] (normalised action) or one of {PRIORS}, got {anchor!r}")
+        if action_dim is not None and action_dim != 5:
+            raise ValueError(f"the {anchor!r} anchor acts on the interview's 5 actions, not {action_dim}")
+        return anchor
     try:
         values = np.asarray(anchor, float).reshape(-1)
     except (TypeError, ValueError):
@@ -65,13 +80,39 @@ def anchor_for(anchor, action_dim: int) -> tuple[float, ...] | None:
 
 
 def anchor_logits(anchor, action_dim: int = 5) -> np.ndarray:
-    """The pre-sigmoid values of ``anchor`` (zeros, the box centre, for None), clipped to
-    ±ANCHOR_LOGIT_MAX."""
-    if anchor is None:
+    """The pre-sigmoid values of ``anchor`` (zeros, the box centre, for None; zeros for a prior,
+    whose state-dependent part is ``prior_logits``), clipped to ±ANCHOR_LOGIT_MAX."""
+    if anchor is None or isinstance(anchor, str):
         return np.zeros(action_dim)
     a = np.clip(np.asarray(anchor, float), 1e-6, 1 - 1e-6)
     return np.clip(np.log(a / (1 - a)), -ANCHOR_LOGIT_MAX, ANCHOR_LOGIT_MAX)
 
+
+def is_prior(anchor) -> bool:
+    """Whether ``anchor`` is state-dependent (``PRIORS``)."""
+    return isinstance(anchor, str)
+
+
+def prior_logits(anchor, obs) -> np.ndarray:
+    """(n, 5) pre-sigmoid values of the prior's normalised action for each row of ``obs`` (a
+    vector batch, or a dict / tensors with a "vector" part), clipped to ±ANCHOR_LOGIT_MAX."""
+    from control.interview.reference import reactive_reference_action, reference_action
+    from dialogue.turns import ACTION_HIGH, ACTION_LOW
+
+    if anchor != "reference":
+        raise ValueError(f"no state-dependent prior {anchor!r} (known: {PRIORS})")
+
+    def rows(x):
+        x = x.detach().cpu().numpy() if hasattr(x, "detach") else np.asarray(x)
+        return np.asarray(x, np.float64).reshape(-1, x.shape[-1])
+
+    if isinstance(obs, dict) and "history" in obs:
+        action = reactive_reference_action({"vector": rows(obs["vector"]), "history": rows(obs["history"])})
+    else:
+        action = reference_action(rows(obs["vector"] if isinstance(obs, dict) else obs))
+    action = np.atleast_2d(action)
+    a01 = np.clip((action - ACTION_LOW) / (ACTION_HIGH - ACTION_LOW), 1e-6, 1 - 1e-6)
+    return np.clip(np.log(a01 / (1 - a01)), -ANCHOR_LOGIT_MAX, ANCHOR_LOGIT_MAX)
 
 
 def space_shapes(observation_space: gym.Space) -> dict[str, tuple[int, ...]]:

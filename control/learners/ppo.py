@@ -59,6 +59,8 @@ from control.learners.common import (
     check_env,
     check_saved,
     check_space,
+    is_prior,
+    prior_logits,
     space_from_shapes,
     space_shapes,
     uncertainty_reference,
@@ -98,7 +100,9 @@ class PPOConfig:
     channel_dropout: float = 0.0  # reliability-aware channel dropout rate applied to the rollout observations
     # Residual start (Silver et al. 2018): the policy mean starts at this normalised action in
     # every state (None: the box centre, the paper's init); the network learns the residual.
-    anchor: tuple | None = None
+    # "reference": a state-dependent start, the reference rule's action in each state
+    # (control.learners.common.PRIORS), the mean's logits then a residual on it.
+    anchor: tuple | str | None = None
     # A state-dependent log σ (a linear head on the actor's features, zero-initialised at
     # init_log_std): the policy can be sure where the return is clear and explore where it is
     # not, and its σ is then a per-state uncertainty for the turn manager. False: one free log σ.
@@ -148,6 +152,7 @@ class Actor(nn.Module):
         with torch.no_grad():  # a small last layer: every mean starts at the anchor (default: the box centre)
             self.head[-1].weight.mul_(0.01)
             self.head[-1].bias.copy_(torch.as_tensor(anchor_logits(config.anchor, action_dim), dtype=torch.float32))
+        self.prior = config.anchor if is_prior(config.anchor) else None
         self.log_std = nn.Parameter(torch.full((action_dim,), float(config.init_log_std)))
         self.std_head = None
         if config.state_dependent_std:  # from the last hidden layer; starts at log_std everywhere
@@ -163,7 +168,10 @@ class Actor(nn.Module):
     def mean_and_log_std(self, obs) -> tuple[torch.Tensor, torch.Tensor]:
         """The mean of a01 and log σ (the free log σ, broadcast; or per state, clamped to [-5, 0])."""
         hidden = self.head[:-1](self.encoder(obs))
-        mean = torch.sigmoid(self.head[-1](hidden))
+        logits = self.head[-1](hidden)
+        if self.prior is not None:  # the head is a residual on the prior's logits
+            logits = logits + torch.as_tensor(prior_logits(self.prior, obs), dtype=torch.float32)
+        mean = torch.sigmoid(logits)
         if self.std_head is None:
             return mean, self.log_std.expand_as(mean)
         return mean, (self.log_std + self.std_head(hidden)).clamp(-5.0, 0.0)

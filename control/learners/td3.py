@@ -47,6 +47,8 @@ from control.learners.common import (
     anchor_logits,
     calibrated_uncertainty,
     check_anchor,
+    is_prior,
+    prior_logits,
     uncertainty_reference,
 )
 from control.learners.fusion import FusionEncoder, channel_dropout, is_single, obs_to_tensors
@@ -80,7 +82,9 @@ class TD3Config:
     # Residual start (Silver et al. 2018, "Residual Policy Learning"): the actor's output layer
     # starts at this normalised action everywhere (None: the paper's random init), and the
     # saturation penalty then pulls the logits toward the anchor's rather than toward 0.
-    anchor: tuple | None = None
+    # "reference": a state-dependent start, the reference rule's action in each state
+    # (control.learners.common.PRIORS); the actor's output is then a residual on its logits.
+    anchor: tuple | str | None = None
     # Rewards are centred and scaled by the mean and SD of the warm-up transitions before the
     # critic sees them (fixed afterwards): Q then spans O(1) and 1 % return differences between
     # actions are not lost against a value of ~18 (the episode length fixes the horizon, so a
@@ -218,6 +222,8 @@ class TD3:
             self.critic_target = TwinCritic(feat, self.action_dim, config.hidden)
         _init_from(self.actor, self.generator)
         self.critic.reset_from(self.generator)
+        if is_prior(config.anchor) and isinstance(self.observation, int):
+            raise ValueError(f"the {config.anchor!r} anchor needs the interview's layouts ('vector' or 'dict')")
         if config.anchor is not None:
             anchor_for(config.anchor, self.action_dim)  # one line naming the count
             with torch.no_grad():  # every state starts at the anchor; the residual is learned
@@ -262,11 +268,32 @@ class TD3:
     def _features(self, obs, target: bool = False) -> torch.Tensor:
         return (self.encoder_target if target else self.encoder)(self._tensors(obs))
 
+    def _prior(self, obs_t) -> torch.Tensor | float:
+        """The anchor's state-dependent logits for encoder input ``obs_t`` (0 without a prior)."""
+        if not is_prior(self.config.anchor):
+            return 0.0
+        return torch.as_tensor(prior_logits(self.config.anchor, obs_t), dtype=torch.float32)
+
+    def policy01(self, obs_t, features: torch.Tensor | None = None, target: bool = False) -> torch.Tensor:
+        """The (target) actor's normalised action for encoder input ``obs_t`` (its features when given)."""
+        actor = self.actor_target if target else self.actor
+        if features is None:
+            features = (self.encoder_target if target else self.encoder)(obs_t)
+        return torch.sigmoid(actor.logits(features) + self._prior(obs_t))
+
+    def prior01(self, obs) -> np.ndarray:
+        """Where the policy started, in normalised units, at each observation of a batch: the
+        prior's action (state-dependent anchor), the anchor, or the box centre."""
+        n = len(obs["vector"]) if isinstance(obs, dict) else len(obs)
+        if is_prior(self.config.anchor):
+            return 1.0 / (1.0 + np.exp(-prior_logits(self.config.anchor, obs)))
+        return np.broadcast_to(self._anchor01.numpy(), (n, self.action_dim))
+
     def act(self, obs, explore: bool) -> np.ndarray:
         """The policy's action in [low, high] for one observation or a batch."""
         single = is_single(obs) if not isinstance(self.observation, int) else np.ndim(obs) == 1
         with torch.no_grad():
-            action01 = self.actor(self._features(obs))
+            action01 = self.policy01(self._tensors(obs))
             if explore:
                 noise = torch.randn(action01.shape, generator=self.generator) * self.config.exploration_noise
                 action01 = (action01 + noise).clamp(0.0, 1.0)
@@ -277,8 +304,9 @@ class TD3:
         """|Q1 − Q2| at the policy's action: where the twin critics disagree, the value of acting
         is least known (in the critic's, possibly normalised, reward units)."""
         with torch.no_grad():
-            f = self._features(obs)
-            q1, q2 = self.critic(f, self.actor(f))
+            obs_t = self._tensors(obs)
+            f = self.encoder(obs_t)
+            q1, q2 = self.critic(f, self.policy01(obs_t, f))
             values = (q1 - q2).abs().numpy()
         return values[0] if is_single(obs) and values.size == 1 else values
 
@@ -322,7 +350,7 @@ class TD3:
             next_features = self.encoder_target(next_obs)
             noise = (torch.randn(action01.shape, generator=self.generator) * cfg.target_noise).clamp(
                 -cfg.target_noise_clip, cfg.target_noise_clip)
-            next_action01 = (self.actor_target(next_features) + noise).clamp(0.0, 1.0)
+            next_action01 = (self.policy01(next_obs, next_features, target=True) + noise).clamp(0.0, 1.0)
             target_q1, target_q2 = self.critic_target(next_features, next_action01)
             y = reward + discount * (1.0 - done) * torch.minimum(target_q1, target_q2)
         features = self.encoder(obs)
@@ -339,8 +367,9 @@ class TD3:
         # Delayed deterministic policy gradient through Q1 (the encoder is the critic's: detached),
         # then Polyak-average every target.
         features = features.detach()
-        logits = self.actor.logits(features)
-        policy01 = torch.sigmoid(logits)
+        logits = self.actor.logits(features)  # with a prior: the residual on its logits
+        prior = self._prior(obs)
+        policy01 = torch.sigmoid(logits + prior)
         actor_loss = -self.critic.q1_frozen(features, policy01).mean()
         total = actor_loss  # every term below adds to it
         if cfg.saturation_penalty > 0.0:  # keeps the sigmoid out of its flat tails, where no gradient returns
@@ -350,13 +379,15 @@ class TD3:
             total = total + cfg.saturation_penalty * saturation
             losses["saturation_loss"] = saturation.item()
         if cfg.anchor_weight > 0.0 and cfg.anchor is not None:
-            leave = (policy01 - self._anchor01).pow(2).sum(-1).mean()
+            start01 = torch.sigmoid(prior) if is_prior(cfg.anchor) else self._anchor01
+            leave = (policy01 - start01).pow(2).sum(-1).mean()
             total = total + cfg.anchor_weight * leave
             losses["anchor_loss"] = leave.item()
         if cfg.cf_weight > 0.0 and "counterfactual_obs" in batch:
             with torch.no_grad():
-                cf_features = self.encoder(self._batch_obs(batch["counterfactual_obs"]))
-            cf_loss = (policy01 - self.actor(cf_features)).pow(2).sum(-1).mean()
+                cf_obs = self._batch_obs(batch["counterfactual_obs"])
+                cf_features = self.encoder(cf_obs)
+            cf_loss = (policy01 - self.policy01(cf_obs, cf_features)).pow(2).sum(-1).mean()
             total = total + cfg.cf_weight * cf_loss
             losses["cf_loss"] = cf_loss.item()
         self.actor_optimizer.zero_grad()
@@ -577,7 +608,7 @@ def learn(agent: TD3, env, episodes: int, seed: int = 0, callback: Callable[[int
             action = rng.uniform(agent.action_low, agent.action_high, (n, agent.action_dim)).astype(np.float32)
         elif transitions < cfg.learning_starts:  # warm-up around the anchor, where the critic will be queried
             step = noise if rho > 0.0 else rng.standard_normal((n, agent.action_dim))
-            a01 = np.clip(agent._anchor01.numpy() + WARMUP_SD * step, 0.0, 1.0)  # the start the actor has
+            a01 = np.clip(agent.prior01(obs) + WARMUP_SD * step, 0.0, 1.0)  # the start the actor has
             action = (agent.action_low + a01 * span).astype(np.float32)
         elif rho > 0.0:
             a01 = (agent.act(obs, explore=False) - agent.action_low) / span

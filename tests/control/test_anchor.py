@@ -44,6 +44,49 @@ def test_an_anchored_policy_starts_at_its_anchor_everywhere(make):
         assert np.all(np.abs(action - expected) <= tolerance * (ACTION_HIGH - ACTION_LOW))
 
 
+@pytest.mark.parametrize("make", [
+    lambda: TD3("dict", ACTION_LOW, ACTION_HIGH, TD3Config(anchor="reference", d_model=16), 0),
+    lambda: TD3("vector", ACTION_LOW, ACTION_HIGH, TD3Config(anchor="reference"), 0),
+    lambda: PPO(observation_space("dict"), ACTION_LOW, ACTION_HIGH, PPOConfig(anchor="reference"), 0),
+    lambda: CEM(observation_space("dict"), ACTION_LOW, ACTION_HIGH,
+                CEMConfig(anchor="reference", observation="dict", initial_std=0.3), 0),
+])
+def test_a_reference_anchored_policy_starts_at_the_reference_in_each_state(make, tmp_path):
+    from control.interview.reference import reactive_reference_action, reference_action
+
+    agent = make()
+    env = BatchedInterviewEnv(64, observation="dict")
+    obs = env.reset(seed=0)[0]
+    for _ in range(6):  # a few turns in: the history holds the patient's reactions
+        obs = env.step(reference_action(obs["vector"]))[0]
+    dict_layout = agent.__class__ is not TD3 or agent.observation == "dict"
+    view = obs if dict_layout else obs["vector"]
+    action = agent.act(view, explore=False)
+    expected = reactive_reference_action(obs) if dict_layout else reference_action(obs["vector"])
+    span = ACTION_HIGH - ACTION_LOW
+    # within the sigmoid's kept range (a reference at a bound starts 2 % of the span inside it)
+    assert np.all(np.abs(action - expected) <= 0.03 * span)
+    assert np.ptp(action, axis=0).max() > 0.05 * span.max()  # it varies with the state, as the reference does
+    agent.save(tmp_path / "a.pt")  # the prior is part of the saved config
+    again = type(agent).load(tmp_path / "a.pt")
+    assert again.config.anchor == "reference"
+    np.testing.assert_array_equal(again.act(view, explore=False), action)
+
+
+def test_the_reactive_rule_is_the_rule_until_a_reaction_is_seen():
+    from control.interview.reference import reactive_reference_action, reference_action
+
+    obs = _obs(32)  # the greeting: no reaction yet
+    np.testing.assert_array_equal(reactive_reference_action(obs), reference_action(obs["vector"]))
+
+
+def test_the_reference_anchor_needs_the_interview_layout():
+    with pytest.raises(ValueError, match="reference"):
+        TD3(3, [-2.0], [2.0], TD3Config(anchor="reference"), 0)
+    with pytest.raises(ValueError, match="anchor"):
+        check_anchor("references")
+
+
 def test_bad_anchors_are_refused():
     for bad in ((0.1, 0.2, 0.3, 0.4, 1.5), (0.1, 0.2, 0.3, 0.4, float("nan")), "centre", ()):
         with pytest.raises(ValueError, match="anchor"):

@@ -49,6 +49,24 @@ def test_the_oracle_told_the_true_preference_beats_the_reference():
     assert diff["ci95"][0] > 0.0, diff
 
 
+def test_reading_the_reaction_beats_the_vector_reference_and_stays_below_the_oracle():
+    from control.experiments.paired import _Managed
+    from control.interview.reference import reactive_reference_action
+
+    reactive = _Managed(reactive_reference_action, None, "dict")
+    returns, patients = paired_returns({"reference": reference_action, "reactive": reactive}, 512, seed=7)
+    gain = clustered_difference(returns["reactive"], returns["reference"], patients)
+    rest = clustered_difference(returns["oracle"], returns["reactive"], patients)
+    assert gain["ci95"][0] > 0.0 and rest["ci95"][0] > 0.0, (gain, rest)
+
+
+def test_the_reactive_reference_needs_the_history():
+    from control.interview.reference import reactive_reference_action
+
+    with pytest.raises(ValueError, match="history"):
+        reactive_reference_action(np.zeros(20))
+
+
 def test_capture_ratio_is_one_for_the_oracle_and_zero_for_the_constant():
     rng = np.random.default_rng(0)
     constant = rng.normal(size=40)
@@ -65,8 +83,12 @@ def test_compare_writes_its_table_and_never_overwrites(tmp_path, capsys):
     assert main(args) == 0
     result = json.loads((out / "paired.json").read_text())
     assert set(result["policies"]) == {"best constant", "best constant + turn manager",
-                                       "static CEM (5-D) + turn manager", "reference", "rule", "oracle"}
+                                       "static CEM (5-D) + turn manager", "reference", "reactive reference + turn manager",
+                                       "rule", "oracle"}
     rule = result["policies"]["rule"]
+    # what a compared policy adds to the reference behind the same manager, on the same episodes
+    assert rule["difference_from_managed_reference"]["episodes"] == 48
+    assert "difference_from_managed_reference" not in result["policies"]["reference"]
     assert rule["difference_from_best_constant"]["episodes"] == 48 and "capture_ratio" in rule
     assert rule["difference_from_managed_constant"]["episodes"] == 48
     managed = result["policies"]["best constant + turn manager"]
