@@ -554,7 +554,7 @@ def _figure(result: dict, path: Path) -> None:
         ax.errorbar([m], [yi], xerr=[[m - c[0]], [c[1] - m]], fmt="o", capsize=3, color=colour)
     ax.axvline(0.0, color="grey", lw=1)
     ax.set_yticks(y, names, fontsize=7)
-    ax.set_xlabel("return minus the best constant's behind the turn manager (95 % interval, by patient)")
+    ax.set_xlabel("return minus the best constant's behind the turn manager\n(95 % interval, clustered by patient)")
     ax.set_title(f"{result['episodes']} held-out episodes, {result['patients']} patients")
     fig.tight_layout()
     tmp = path.with_name(path.name + ".tmp.png")
