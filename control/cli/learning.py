@@ -184,7 +184,8 @@ def add_commands(sub) -> None:
     train.add_argument("--no-prosody", action="store_true", help="ablation PR: no prosodic turn-end cue")
     train.add_argument("--hardware-weight", type=hardware_weight, default=None,
                        help="w_hw in [0, 1): hardware economy (wear) as an 11th metric with this share of the "
-                            "preference (default: off, the paper's ten metrics)")
+                            "preference (default: off, the paper's ten metrics); pair it with --anchor best_constant, "
+                            "searched under this weight (the reference rule ignores wear)")
     train.set_defaults(func=_train)
 
     for name, text in (("study", "the three learners over several seeds: tables and figures"),

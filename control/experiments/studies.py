@@ -554,8 +554,10 @@ def tradeoff(out: str | Path, weights=TRADEOFF_WEIGHTS, algos=ALGOS, seeds=(0,),
     for algo in algos:
         for w in weights:
             for s in seeds:
+                # started at the best constant searched under this weight: the reference rule
+                # knows nothing of wear, and a policy held near it would trade none
                 cfg = RunConfig(algo=algo, seed=int(s), episodes=int(episodes), eval_every=int(eval_every),
-                                hardware_weight=w)
+                                hardware_weight=w, anchor="best_constant")
                 runs[run_name(cfg, f"hw{w:g}")] = cfg
     summaries = run_all(runs, out, jobs, resume, log)
     points: dict[str, dict[float, list[dict]]] = {}
