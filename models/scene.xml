@@ -185,6 +185,7 @@
                 <geom name="eye_left_pupil" size="0.0006 0.0029 0.0029" pos="0.0126 0 0" material="pupil"/>
                 <site name="eye_left_gaze"/>
                 <camera name="eye_left" quat="-0.5 -0.5 0.5 0.5" pos="0.013 0 0" fovy="70"/>
+                <camera name="eye_fovea" quat="-0.5 -0.5 0.5 0.5" pos="0.013 0 0" fovy="20"/>
               </body>
               <body name="eye_right" pos="0.098 -0.032 0.097">
                 <inertial pos="0 0 0" mass="0.024" diaginertia="1.5e-06 1.5e-06 1.5e-06"/>

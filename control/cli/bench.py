@@ -1,4 +1,4 @@
-"""Speed benchmarks: ``bench twin | dialogue | render | env | learners | session | help``. Each prints
+"""Speed benchmarks: ``bench twin | dialogue | render | perception | env | learners | session | help``. Each prints
 figures measured side by side in one run."""
 
 from __future__ import annotations
@@ -31,6 +31,20 @@ def _dialogue(args: argparse.Namespace) -> int:
     print(f"text_interviews_per_second: {result['interviews_per_second']:.2f}")
     print(f"mean_interview_duration_s: {result['mean_duration_s']:.1f}")
     return 0
+
+
+def _perception(args: argparse.Namespace) -> int:
+    from twin.perception import bench
+    from twin.render import RenderUnavailable, check_gl
+
+    try:
+        check_gl()
+    except RenderUnavailable as error:
+        return fail(f"bench perception needs off-screen rendering: {error}")
+    try:
+        return _print(bench(frames=args.frames, seed=args.seed))
+    except ValueError as error:
+        return fail(str(error))
 
 
 def _render(args: argparse.Namespace) -> int:
@@ -86,6 +100,11 @@ def add_commands(sub) -> None:
     render.add_argument("--frames", type=positive_int, default=60, help="frames (default 60)")
     render.add_argument("--size", default="960x540", help="WIDTHxHEIGHT (default 960x540)")
     render.set_defaults(func=_render)
+    perception = bench.add_parser("perception", help="per-turn cost of the robot's perception: eye-camera "
+                                                     "render and face extractor")
+    perception.add_argument("--frames", type=positive_int, default=64, help="frames timed (default 64)")
+    perception.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    perception.set_defaults(func=_perception)
     env = bench.add_parser("env", help="batched vs single environments; reference vs best constant action")
     env.add_argument("--batch", type=positive_int, default=256, help="sub-environments of the batched env (default 256)")
     env.add_argument("--steps", type=positive_int, default=200, help="steps timed (default 200)")

@@ -147,6 +147,10 @@
                     material="pupil"/>
               <site name="eye_left_gaze" pos="0 0 0"/>
               <camera name="eye_left" pos="0.013 0 0" xyaxes="0 -1 0 0 0 1" fovy="70"/>
+              <!-- The robot's perception camera: a narrow view along the left eye's gaze (the
+                   face fills about half of it at the interview distance), so where the robot
+                   looks decides what it sees. twin.perception renders it. -->
+              <camera name="eye_fovea" pos="0.013 0 0" xyaxes="0 -1 0 0 0 1" fovy="20"/>
             </body>
             <body name="eye_right" pos="0.098 -0.032 0.097">
               <inertial pos="0 0 0" mass="0.024" diaginertia="1.5e-6 1.5e-6 1.5e-6"/>

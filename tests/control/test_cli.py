@@ -196,6 +196,15 @@ def test_bench_render_prints_the_ratio(capsys):
     assert {"composite_frames_per_second", "bare_renderer_frames_per_second", "pipeline_cost_vs_bare_render"} <= set(values)
 
 
+def test_bench_perception_prints_the_per_turn_cost(capsys):
+    _skip_without_gl()
+    assert main(["bench", "perception", "--frames", "8"]) == 0
+    values = dict(line.split(": ", 1) for line in capsys.readouterr().out.strip().splitlines())
+    assert float(values["video_ms_per_turn"]) > 0 and 0 < float(values["extract_share_of_video"]) < 1
+    assert "audio" in values
+    assert main(["bench", "perception", "--frames", "4"]) == 2  # fewer than one turn's frames
+
+
 def test_every_option_has_a_help_text():
     import argparse
 

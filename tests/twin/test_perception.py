@@ -1,0 +1,93 @@
+"""The robot's perception of the patient from its eye camera: the shipped face extractor on
+renders at known blendshape weights, pose and gaze."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from twin import perception as pc
+
+
+@pytest.fixture(scope="module")
+def rig():
+    from twin.render import RenderUnavailable, check_gl
+
+    try:
+        check_gl()
+    except RenderUnavailable as exc:
+        pytest.skip(f"no OpenGL context for off-screen rendering: {exc}")
+    r = pc.Rig()
+    yield r
+    r.close()
+
+
+@pytest.fixture(scope="module")
+def extractor():
+    return pc.Extractor.load()
+
+
+def _truth(n, appearance="light_brown", light=1.0, **set_columns):
+    """``n`` neutral states (no AU, centred pose, face in view); columns set by name."""
+    truth = pc.Truth(np.zeros((n, len(pc.AUS))), np.zeros((n, len(pc.POSE))), np.ones(n, bool),
+                     [appearance] * n, np.full(n, light))
+    for name, values in set_columns.items():
+        if name in pc.POSE:
+            truth.pose[:, pc.POSE.index(name)] = values
+        else:
+            truth.aus[:, pc.AUS.index(name)] = values
+    return truth
+
+
+def _perceive(rig, extractor, truth, seed=0):
+    return extractor(rig.render(truth, np.random.default_rng(seed)))
+
+
+# Eye-in-head gaze is not read at this frame size (the iris moves about 2 px over its range;
+# evaluate reports chance-level error), so it is not claimed here.
+@pytest.mark.parametrize("name", ["head_yaw", "head_pitch", "head_roll"])
+@pytest.mark.parametrize("appearance", ["light_brown", "dark_bald"])  # fitted, never fitted
+def test_perceived_pose_moves_with_the_truth_in_sign_and_rank(rig, extractor, name, appearance):
+    lo, hi = pc.POSE_RANGE[name]
+    # levels at least three times the measured error apart (yaw ±27°, 5 levels; pitch and roll
+    # 30° and 23° wide, about 4° and 3° of error: 3 levels)
+    levels = 5 if name == "head_yaw" else 3
+    values = np.linspace(0.8 * lo, 0.8 * hi, levels)
+    out = _perceive(rig, extractor, _truth(levels, appearance, **{name: values}))
+    seen = out["pose"][:, pc.POSE.index(name)]
+    assert np.all(np.diff(seen) > 0), (name, values, seen)  # rank
+    mid = levels // 2  # the neutral pose
+    assert np.sign(seen[0] - seen[mid]) == np.sign(values[0]) and np.sign(seen[-1] - seen[mid]) == np.sign(values[-1])
+
+
+@pytest.mark.parametrize("au", ["AU26", "AU12", "AU45"])
+def test_perceived_action_units_move_with_the_blendshapes(rig, extractor, au):
+    out = _perceive(rig, extractor, _truth(3, **{au: np.array([0.0, 2.5, 5.0])}))
+    seen = out["aus"][:, pc.AUS.index(au)]
+    assert np.all(np.diff(seen) > 0), (au, seen)
+
+
+def test_no_face_when_the_robot_looks_away_and_the_reliability_says_so(rig, extractor):
+    truth = _truth(8)
+    truth.face[4:] = False  # the robot's eye turned 15-30° off the patient
+    out = _perceive(rig, extractor, truth)
+    conf, kappa = out["face_confidence"], out["reliability"]
+    assert conf[:4].min() > 0.5 > conf[4:].max(), conf
+    assert kappa[:4].min() > kappa[4:].max() and np.all((kappa >= 0) & (kappa <= conf)), kappa
+
+
+def test_bad_frames_and_weights_are_refused(tmp_path, extractor):
+    with pytest.raises(ValueError, match="frames must be"):
+        extractor(np.zeros((2, 10, 10, 3), np.uint8))
+    bad = tmp_path / "w.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="not a readable face extractor"):
+        pc.Extractor.load(bad)
+    with pytest.raises(ValueError, match="no face extractor weights"):
+        pc.Extractor.load(tmp_path / "missing.pt")
+
+
+def test_the_shipped_weights_are_small_and_say_how_they_were_fitted():
+    assert pc.WEIGHTS_PATH.stat().st_size < 1_000_000
+    meta = pc.Extractor.load().meta
+    assert meta["train_appearances"] == list(pc.TRAIN_APPEARANCES) and meta["frames"] >= 1000

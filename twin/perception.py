@@ -1,0 +1,434 @@
+"""The robot perceives the patient: frames from its eye camera, and a face extractor trained on
+the project's own renders.
+
+The camera (``eye_fovea``, in the twin's left eye, 20° field of view) looks where the robot's
+eye looks, so gaze that drifts off the patient loses the face. Frames are rendered off-screen
+at ``FRAME`` × ``FRAME`` pixels: at the interview distance (1.0 m from the robot's eye to the
+patient's face) the face is 55–70 px wide, enough for head pose, jaw and lids, and the frame
+costs tens of milliseconds on software GL (``ameca-sim bench perception``). The eyes are about
+8 px wide, and the iris moves about 2 px over the gaze range: too little for the extractor to
+read eye-in-head gaze (``evaluate`` reports it at chance).
+
+The extractor is a small convolutional network (``FaceExtractor``, 0.33 M weights stored as
+float16, 0.65 MB in ``twin/data/face_extractor.pt``, retrained by ``python -m twin.perception
+train``) fitted to
+renders whose truth is known: the patient's blendshape weights (read out as the action units
+that drive them, ``AUS``), head pose, eye-in-head gaze and posture, with the robot's gaze
+jittered around the face and turned away from it on a share of frames (no face). It gives, per
+frame: a face-found probability, AU intensities (0..5), gaze yaw / pitch, head yaw / pitch /
+roll and posture (rad). The face channel's reliability is the extractor's own diagnostics: the
+face probability, discounted by how far its reading of the mirrored frame is from the
+mirrored reading. It is trained on ``TRAIN_APPEARANCES`` under jittered lighting; the accuracy on
+``HELDOUT_APPEARANCES`` (skin tones and hair never seen in fitting) and on lighting outside the
+training range is reported separately (``evaluate``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+FRAME = 96  # pixels, square (see the module docstring)
+CAMERA = "eye_fovea"
+# Action units the extractor reads (OpenFace names; twin.face.AU_TO_BLENDSHAPES drives the mesh):
+# inner brow raiser, brow lowerer, cheek raiser + lip corner puller (a smile), lip corner
+# depressor, jaw drop, blink.
+AUS = ("AU01", "AU04", "AU12", "AU15", "AU26", "AU45")
+POSE = ("gaze_yaw", "gaze_pitch", "head_yaw", "head_pitch", "head_roll", "posture")
+# Ranges of the truth drawn for training and evaluation (rad): within the patient's joint ranges,
+# the spread a seated interviewee shows (assumption).
+POSE_RANGE = {"gaze_yaw": (-0.45, 0.45), "gaze_pitch": (-0.3, 0.3), "head_yaw": (-0.6, 0.6),
+              "head_pitch": (-0.35, 0.3), "head_roll": (-0.25, 0.25), "posture": (-0.1, 0.35)}
+TRAIN_APPEARANCES = ("fair_blond", "light_brown", "brown_grey", "deep_black")
+HELDOUT_APPEARANCES = ("olive_black", "dark_bald")
+NO_FACE_SHARE = 0.15  # frames in which the robot looks away from the patient
+TRAIN_LIGHT = (0.7, 1.3)  # scale of every light's diffuse term in fitting
+HELDOUT_LIGHT = (0.45, 0.6)  # a dimmer room, outside the fitted range
+# A mirrored frame shows the mirrored pose: yaw and roll (head and gaze) change sign.
+MIRROR = np.array([-1.0, 1.0, -1.0, 1.0, -1.0, 1.0])
+RESIDUAL_SCALE = 0.1  # rad of mirror inconsistency at which κ falls to 1/e of the confidence (assumption)
+WEIGHTS_PATH = Path(__file__).resolve().parent / "data" / "face_extractor.pt"
+WEIGHTS_FORMAT = "ameca-sim/face-extractor/1"
+
+
+@dataclass
+class Truth:
+    """What a set of frames shows: (n, 6) AU intensities 0..5, (n, 6) pose (``POSE``, rad), (n,)
+    face in view, and the appearance and light scale of each frame."""
+
+    aus: np.ndarray
+    pose: np.ndarray
+    face: np.ndarray
+    appearance: list
+    light: np.ndarray
+
+
+def draw_truth(n: int, rng: np.random.Generator, appearances=TRAIN_APPEARANCES, light=TRAIN_LIGHT) -> Truth:
+    """``n`` random patient states: each AU off with probability 0.4, otherwise uniform in 0..5."""
+    aus = np.where(rng.random((n, len(AUS))) < 0.4, 0.0, rng.uniform(0.0, 5.0, (n, len(AUS))))
+    lo = np.array([POSE_RANGE[k][0] for k in POSE])
+    hi = np.array([POSE_RANGE[k][1] for k in POSE])
+    pose = lo + (hi - lo) * rng.random((n, len(POSE)))
+    face = rng.random(n) >= NO_FACE_SHARE
+    names = [appearances[int(i)] for i in rng.integers(len(appearances), size=n)]
+    return Truth(aus, pose, face, names, rng.uniform(*light, n))
+
+
+class Rig:
+    """The interview scene with the patient's face, rendering what the robot's eye camera sees."""
+
+    def __init__(self):
+        import mujoco
+
+        from twin.face import PatientFace
+        from twin.scene import PATIENT_EYES, InterviewScene
+
+        self.mujoco = mujoco
+        self.scene = InterviewScene(shadows=False)
+        m = self.scene.model
+        # an off-screen buffer of the frame's size: software GL clears and reads the whole buffer
+        m.vis.global_.offwidth = m.vis.global_.offheight = FRAME
+        self.face = PatientFace(m)
+        self.scene.before_render.append(self.face.upload)
+        self.base_diffuse = m.light_diffuse.copy()
+        self.base_headlight = m.vis.headlight.diffuse.copy()
+        self._eye = {k: self.scene.robot_qpos_index([f"eye_left_{k}"])[0] for k in ("yaw", "pitch")}
+        self._eye_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "eye_left")
+        self.target = np.asarray(PATIENT_EYES, float) + np.array([0.0, 0.0, -0.03])
+
+    def _look(self, yaw_offset: float, pitch_offset: float) -> None:
+        """Point the robot's left eye at the patient's face, plus an offset (rad)."""
+        d = self.scene.data
+        d.qpos[self._eye["yaw"]] = 0.0
+        d.qpos[self._eye["pitch"]] = 0.0
+        self.scene.forward()
+        v = self.target - d.xpos[self._eye_site]
+        yaw = math.atan2(v[1], v[0])
+        pitch = math.atan2(-v[2], math.hypot(v[0], v[1]))  # +pitch about +y looks down
+        d.qpos[self._eye["yaw"]] = float(np.clip(yaw + yaw_offset, -0.6, 0.6))
+        d.qpos[self._eye["pitch"]] = float(np.clip(pitch + pitch_offset, -0.45, 0.45))
+
+    def render(self, truth: Truth, rng: np.random.Generator) -> np.ndarray:
+        """(n, FRAME, FRAME, 3) uint8 frames of ``truth``; the robot's gaze jitters by a few
+        degrees around the face, or looks 15-30° away where ``truth.face`` is False."""
+        from twin.face import APPEARANCES, apply_appearance, weights_from_aus
+
+        m = self.scene.model
+        out = np.empty((len(truth.face), FRAME, FRAME, 3), np.uint8)
+        for i in range(len(truth.face)):
+            apply_appearance(m, APPEARANCES[truth.appearance[i]])
+            m.light_diffuse[:] = self.base_diffuse * truth.light[i]
+            m.vis.headlight.diffuse[:] = self.base_headlight * truth.light[i]
+            self.face.set_weights(weights_from_aus(dict(zip(AUS, truth.aus[i]))))
+            pose = dict(zip(POSE, truth.pose[i]))
+            self.face.set_pose(self.scene.data, **pose)
+            if truth.face[i]:
+                jitter = rng.normal(0.0, 0.025, 2)
+            else:
+                jitter = rng.choice([-1.0, 1.0], 2) * rng.uniform(0.26, 0.5, 2)
+            self._look(*jitter)
+            self.scene.forward()
+            out[i] = self.scene.render(CAMERA, FRAME, FRAME)
+        return out
+
+    def close(self) -> None:
+        self.scene.close()
+
+
+# --- The extractor --------------------------------------------------------------------------------
+
+
+def _network():
+    import torch
+    from torch import nn
+
+    class FaceExtractor(nn.Module):
+        """Five conv layers with batch norm (3 → 16 → 32 → 64 → 64 → 64 channels, 96 → 6 px),
+        one hidden layer of 96, and 1 + 6 + 6 outputs: face logit, AUs / 5, pose (rad)."""
+
+        def __init__(self):
+            super().__init__()
+
+            def block(i, o, k, stride):
+                return [nn.Conv2d(i, o, k, stride, k // 2, bias=False), nn.BatchNorm2d(o), nn.SiLU()]
+
+            self.features = nn.Sequential(*block(3, 16, 5, 2), *block(16, 32, 3, 2), *block(32, 64, 3, 1),
+                                          *block(64, 64, 3, 2), *block(64, 64, 3, 2))
+            self.head = nn.Sequential(nn.Flatten(), nn.Linear(64 * 6 * 6, 96), nn.SiLU(),
+                                      nn.Linear(96, 1 + len(AUS) + len(POSE)))
+
+        def forward(self, frames: torch.Tensor) -> torch.Tensor:
+            return self.head(self.features(frames))
+
+    return FaceExtractor
+
+
+def _inputs(frames: np.ndarray):
+    import torch
+
+    x = torch.as_tensor(np.ascontiguousarray(frames), dtype=torch.float32).permute(0, 3, 1, 2) / 255.0
+    return x - x.mean(dim=(1, 2, 3), keepdim=True)  # the room's brightness is not a feature
+
+
+def _targets(truth: Truth):
+    import torch
+
+    return (torch.as_tensor(truth.face, dtype=torch.float32), torch.as_tensor(truth.aus / 5.0, dtype=torch.float32),
+            torch.as_tensor(truth.pose, dtype=torch.float32))
+
+
+class Extractor:
+    """The trained face extractor (``load``, or ``fit`` on renders)."""
+
+    def __init__(self, seed: int = 0):
+        import torch
+
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            self.net = _network()()
+        self.meta: dict = {}
+
+    def __call__(self, frames: np.ndarray) -> dict[str, np.ndarray]:
+        """Per frame: ``face_confidence`` (0..1: the face-found probability), ``aus`` (n, 6)
+        intensities 0..5, ``pose`` (n, 6) in rad (``POSE``), ``residual`` (rad: how far the
+        reading of the mirrored frame is from the mirrored reading, the extractor's own
+        consistency) and ``reliability`` (the face channel's κ: confidence × exp(−residual /
+        RESIDUAL_SCALE))."""
+        import torch
+
+        frames = np.asarray(frames)
+        if frames.ndim != 4 or frames.shape[1:] != (FRAME, FRAME, 3):
+            raise ValueError(f"frames must be (n, {FRAME}, {FRAME}, 3), got {frames.shape}")
+        with torch.no_grad():
+            x = _inputs(frames)
+            both = self.net.eval()(torch.cat([x, torch.flip(x, dims=(3,))])).numpy().astype(float)
+        y, mirrored = both[:len(frames)], both[len(frames):]
+        pose, pose_m = y[:, 1 + len(AUS):], mirrored[:, 1 + len(AUS):] * MIRROR
+        residual = np.abs(pose - pose_m).mean(axis=1)
+        confidence = 1.0 / (1.0 + np.exp(-y[:, 0]))
+        return {"face_confidence": confidence, "aus": np.clip(5.0 * y[:, 1:1 + len(AUS)], 0.0, 5.0), "pose": pose,
+                "residual": residual, "reliability": confidence * np.exp(-residual / RESIDUAL_SCALE)}
+
+    def fit(self, frames: np.ndarray, truth: Truth, epochs: int = 30, seed: int = 0,
+            progress=None) -> list[float]:
+        """Adam on the face logit (binary cross-entropy) and, on frames with a face, the AUs and
+        pose (squared error); returns the loss of each epoch."""
+        import torch
+        import torch.nn.functional as F
+
+        g = torch.Generator().manual_seed(seed)
+        x = np.asarray(frames)  # uint8; each batch is converted on its own (8 000 frames are 0.9 GB as floats)
+        face, aus, pose = _targets(truth)
+        optimiser = torch.optim.Adam(self.net.parameters(), lr=2e-3)
+        schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, epochs)
+        losses = []
+        self.net.train()
+        for epoch in range(epochs):
+            order = torch.randperm(len(x), generator=g)
+            total = 0.0
+            for start in range(0, len(x), 64):
+                idx = order[start:start + 64]
+                y = self.net(_inputs(x[idx.numpy()]))
+                seen = face[idx]
+                loss = F.binary_cross_entropy_with_logits(y[:, 0], seen)
+                w = seen[:, None]
+                loss = loss + 4.0 * ((y[:, 1:1 + len(AUS)] - aus[idx]).pow(2) * w).sum() / w.sum().clamp(min=1.0)
+                loss = loss + 4.0 * ((y[:, 1 + len(AUS):] - pose[idx]).pow(2) * w).sum() / w.sum().clamp(min=1.0)
+                optimiser.zero_grad()
+                loss.backward()
+                optimiser.step()
+                total += float(loss.detach()) * len(idx)
+            schedule.step()
+            losses.append(total / len(x))
+            if progress is not None:
+                progress(epoch + 1, losses[-1])
+        return losses
+
+    def save(self, path: Path = WEIGHTS_PATH) -> None:
+        """float16 weights (about 0.2 MB), written to a temporary file and renamed."""
+        import io
+
+        import torch
+
+        from twin.atomic import atomic_write_bytes
+
+        state = {k: v.half() for k, v in self.net.state_dict().items()}
+        buffer = io.BytesIO()
+        torch.save({"format": WEIGHTS_FORMAT, "state": state, "meta": self.meta}, buffer)
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(path, buffer.getvalue())
+
+    @classmethod
+    def load(cls, path: Path = WEIGHTS_PATH) -> Extractor:
+        import torch
+
+        try:
+            saved = torch.load(path, map_location="cpu", weights_only=True)
+        except FileNotFoundError:
+            raise ValueError(f"{path}: no face extractor weights (python -m twin.perception train)") from None
+        except Exception as error:
+            raise ValueError(f"{path} is not a readable face extractor ({type(error).__name__})") from None
+        if not isinstance(saved, dict) or saved.get("format") != WEIGHTS_FORMAT:
+            raise ValueError(f"{path}: format is not {WEIGHTS_FORMAT}")
+        extractor = cls()
+        try:
+            extractor.net.load_state_dict({k: v.float() for k, v in saved["state"].items()})
+        except (RuntimeError, KeyError, AttributeError) as error:
+            raise ValueError(f"{path}: the weights do not fit the extractor ({type(error).__name__})") from None
+        extractor.meta = dict(saved.get("meta") or {})
+        return extractor
+
+
+# --- Accuracy -------------------------------------------------------------------------------------
+
+
+def accuracy(extractor: Extractor, frames: np.ndarray, truth: Truth) -> dict:
+    """Head-pose and gaze error (degrees, mean absolute per angle, frames with a face), each AU's
+    correlation with the truth, face detection accuracy, and the face confidence's spread."""
+    out = extractor(frames)
+    seen = truth.face
+    err = np.degrees(np.abs(out["pose"][seen] - truth.pose[seen]))
+    result = {"frames": int(len(seen)), "frames_with_face": int(seen.sum()),
+              "face_detection_accuracy": float(np.mean((out["face_confidence"] > 0.5) == seen))}
+    for k, name in enumerate(POSE):
+        result[f"{name}_error_deg"] = float(err[:, k].mean())
+    for k, name in enumerate(AUS):
+        a, b = out["aus"][seen, k], truth.aus[seen, k]
+        result[f"{name}_r"] = float(np.corrcoef(a, b)[0, 1]) if a.std() > 0 and b.std() > 0 else 0.0
+    kappa = out["reliability"][seen]
+    result["kappa_mean"] = float(kappa.mean())
+    result["kappa_p10"] = float(np.quantile(kappa, 0.1))
+    result["kappa_without_face_mean"] = float(out["reliability"][~seen].mean()) if (~seen).any() else 0.0
+    return result
+
+
+def train(n_frames: int = 8000, epochs: int = 30, seed: int = 0, out: Path = WEIGHTS_PATH,
+          log=print) -> Extractor:
+    """Renders ``n_frames`` training frames, fits the extractor and saves it to ``out``."""
+    rng = np.random.default_rng([seed, 0xFACE])
+    rig = Rig()
+    try:
+        truth = draw_truth(n_frames, rng)
+        start = time.perf_counter()
+        frames = rig.render(truth, rng)
+        log(f"rendered {n_frames} training frames in {time.perf_counter() - start:.0f} s")
+    finally:
+        rig.close()
+    extractor = Extractor(seed)
+    start = time.perf_counter()
+    losses = extractor.fit(frames, truth, epochs, seed,
+                           progress=lambda e, loss: log(f"epoch {e}/{epochs}: loss {loss:.4f}") if e % 5 == 0 else None)
+    extractor.meta = {"frames": n_frames, "epochs": epochs, "seed": seed, "final_loss": round(losses[-1], 5),
+                      "train_appearances": list(TRAIN_APPEARANCES), "fit_s": round(time.perf_counter() - start, 1)}
+    extractor.save(out)
+    log(f"fitted in {extractor.meta['fit_s']} s; wrote {out}")
+    return extractor
+
+
+def evaluate(extractor: Extractor | None = None, n_frames: int = 600, seed: int = 1) -> dict:
+    """Accuracy on fresh renders: the training appearances under the training lighting, the
+    held-out appearances under it, and the training appearances in a dimmer room."""
+    extractor = extractor or Extractor.load()
+    sets = {"train_appearances": (TRAIN_APPEARANCES, TRAIN_LIGHT),
+            "heldout_appearances": (HELDOUT_APPEARANCES, TRAIN_LIGHT),
+            "heldout_lighting": (TRAIN_APPEARANCES, HELDOUT_LIGHT)}
+    rig = Rig()
+    try:
+        result = {}
+        for k, (name, (appearances, light)) in enumerate(sets.items()):
+            rng = np.random.default_rng([seed, 0xE7A1, k])
+            truth = draw_truth(n_frames, rng, appearances, light)
+            result[name] = accuracy(extractor, rig.render(truth, rng), truth)
+    finally:
+        rig.close()
+    return result
+
+
+TURN_FRAMES = 8  # frames perceived per turn: the dict observation's face window
+
+
+def bench(frames: int = 64, seed: int = 0) -> dict:
+    """Per-frame cost of rendering the robot's eye view and of the extractor (batched as one
+    turn's ``TURN_FRAMES``), and the per-turn cost of both, measured in one run (one torch
+    thread). Speech perception needs espeak-ng; where it is absent that is said, not timed."""
+    import shutil
+
+    import torch
+
+    if frames < TURN_FRAMES:
+        raise ValueError(f"--frames must be at least {TURN_FRAMES}")
+    torch.set_num_threads(1)
+    rng = np.random.default_rng(seed)
+    extractor = Extractor.load()
+    rig = Rig()
+    try:
+        truth = draw_truth(frames, rng)
+        rig.render(draw_truth(2, rng), rng)  # the GL context and buffers exist before timing
+        start = time.perf_counter()
+        images = rig.render(truth, rng)
+        render_s = (time.perf_counter() - start) / frames
+    finally:
+        rig.close()
+    extractor(images[:TURN_FRAMES])
+    start = time.perf_counter()
+    for k in range(0, frames - TURN_FRAMES + 1, TURN_FRAMES):
+        extractor(images[k:k + TURN_FRAMES])
+    extract_s = (time.perf_counter() - start) / (frames // TURN_FRAMES * TURN_FRAMES)
+    audio = "espeak-ng found: not yet part of the perception path" if shutil.which("espeak-ng") else \
+        "espeak-ng is not installed: speech perception not measured"
+    return {"frames": frames, "frame_size": f"{FRAME}x{FRAME}", "render_ms_per_frame": round(1000 * render_s, 2),
+            "extract_ms_per_frame": round(1000 * extract_s, 2),
+            "video_ms_per_turn": round(1000 * TURN_FRAMES * (render_s + extract_s), 1),
+            "extract_share_of_video": round(extract_s / (render_s + extract_s), 3), "audio": audio}
+
+
+def markdown(result: dict) -> str:
+    names = list(result)
+    rows = ["| figure | " + " | ".join(n.replace("_", " ") for n in names) + " |",
+            "|---|" + "---|" * len(names)]
+    keys = ["face_detection_accuracy", *[f"{p}_error_deg" for p in POSE], *[f"{a}_r" for a in AUS],
+            "kappa_mean", "kappa_p10", "kappa_without_face_mean"]
+    for key in keys:
+        label = key.replace("_error_deg", " error (°)").replace("_r", " r").replace("_", " ")
+        rows.append(f"| {label} | " + " | ".join(f"{result[n][key]:.3f}" if "error" not in key
+                                                 else f"{result[n][key]:.1f}" for n in names) + " |")
+    return "\n".join(rows) + "\n"
+
+
+def main(argv=None) -> int:
+    import argparse
+    import json
+
+    from twin.render import RenderUnavailable, check_gl
+
+    parser = argparse.ArgumentParser(prog="python -m twin.perception", description=__doc__.split("\n")[0])
+    parser.add_argument("command", choices=("train", "evaluate"))
+    parser.add_argument("--frames", type=int, default=None, help="frames to render (train 8000, evaluate 600 per set)")
+    parser.add_argument("--epochs", type=int, default=30)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", action="store_true", help="evaluate: print JSON")
+    args = parser.parse_args(argv)
+    if args.frames is not None and args.frames < 16:
+        parser.error("--frames must be at least 16")
+    try:
+        check_gl()
+    except RenderUnavailable as error:
+        print(f"perception needs off-screen rendering: {error}")
+        return 2
+    import torch
+
+    torch.set_num_threads(1)
+    if args.command == "train":
+        train(args.frames or 8000, args.epochs, args.seed)
+        return 0
+    result = evaluate(None, args.frames or 600, args.seed + 1)
+    print(json.dumps(result, indent=1) if args.json else markdown(result), end="")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
