@@ -411,9 +411,12 @@ def main(argv=None) -> int:
     parser.add_argument("--epochs", type=int, default=30)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", action="store_true", help="evaluate: print JSON")
+    parser.add_argument("--out", default=str(WEIGHTS_PATH), help="train: where the weights go (default: the shipped file)")
     args = parser.parse_args(argv)
     if args.frames is not None and args.frames < 16:
         parser.error("--frames must be at least 16")
+    if args.epochs < 1:
+        parser.error("--epochs must be at least 1")
     try:
         check_gl()
     except RenderUnavailable as error:
@@ -423,7 +426,7 @@ def main(argv=None) -> int:
 
     torch.set_num_threads(1)
     if args.command == "train":
-        train(args.frames or 8000, args.epochs, args.seed)
+        train(args.frames or 8000, args.epochs, args.seed, Path(args.out))
         return 0
     result = evaluate(None, args.frames or 600, args.seed + 1)
     print(json.dumps(result, indent=1) if args.json else markdown(result), end="")

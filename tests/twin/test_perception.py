@@ -91,3 +91,13 @@ def test_the_shipped_weights_are_small_and_say_how_they_were_fitted():
     assert pc.WEIGHTS_PATH.stat().st_size < 1_000_000
     meta = pc.Extractor.load().meta
     assert meta["train_appearances"] == list(pc.TRAIN_APPEARANCES) and meta["frames"] >= 1000
+
+
+def test_one_seed_refits_the_same_weights(rig, tmp_path):
+    args = ["train", "--frames", "32", "--epochs", "2", "--seed", "3"]
+    assert pc.main([*args, "--out", str(tmp_path / "a.pt")]) == 0
+    assert pc.main([*args, "--out", str(tmp_path / "b.pt")]) == 0
+    a, b = pc.Extractor.load(tmp_path / "a.pt"), pc.Extractor.load(tmp_path / "b.pt")
+    for (name, x), y in zip(a.net.state_dict().items(), b.net.state_dict().values()):
+        assert x.equal(y), name
+    assert a.meta == {**b.meta, "fit_s": a.meta["fit_s"]}  # everything but the wall time
