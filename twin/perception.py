@@ -249,7 +249,7 @@ class Extractor:
         return losses
 
     def save(self, path: Path = WEIGHTS_PATH) -> None:
-        """float16 weights (about 0.2 MB), written to a temporary file and renamed."""
+        """float16 weights (0.65 MB), written to a temporary file and renamed."""
         import io
 
         import torch
