@@ -87,7 +87,6 @@ class Rig:
         from twin.face import PatientFace
         from twin.scene import PATIENT_EYES, InterviewScene
 
-        self.mujoco = mujoco
         self.scene = InterviewScene(shadows=False)
         m = self.scene.model
         # an off-screen buffer of the frame's size: software GL clears and reads the whole buffer
@@ -96,21 +95,20 @@ class Rig:
         self.scene.before_render.append(self.face.upload)
         self.base_diffuse = m.light_diffuse.copy()
         self.base_headlight = m.vis.headlight.diffuse.copy()
-        self._eye = {k: self.scene.robot_qpos_index([f"eye_left_{k}"])[0] for k in ("yaw", "pitch")}
-        self._eye_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "eye_left")
-        self.target = np.asarray(PATIENT_EYES, float) + np.array([0.0, 0.0, -0.03])
+        # The eye's aim at the patient's face: the eye's centre does not move with its own
+        # joints, and the rest of the robot stays at its zero pose in the rig.
+        eye = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "eye_left")
+        v = np.asarray(PATIENT_EYES, float) + np.array([0.0, 0.0, -0.03]) - self.scene.data.xpos[eye]
+        self._aim = (math.atan2(v[1], v[0]), math.atan2(-v[2], math.hypot(v[0], v[1])))  # +pitch looks down
+        self._eye = []  # (qpos address, low, high) of the eye's yaw and pitch joints
+        for k in ("yaw", "pitch"):
+            j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"eye_left_{k}")
+            self._eye.append((int(m.jnt_qposadr[j]), *m.jnt_range[j]))
 
     def _look(self, yaw_offset: float, pitch_offset: float) -> None:
-        """Point the robot's left eye at the patient's face, plus an offset (rad)."""
-        d = self.scene.data
-        d.qpos[self._eye["yaw"]] = 0.0
-        d.qpos[self._eye["pitch"]] = 0.0
-        self.scene.forward()
-        v = self.target - d.xpos[self._eye_site]
-        yaw = math.atan2(v[1], v[0])
-        pitch = math.atan2(-v[2], math.hypot(v[0], v[1]))  # +pitch about +y looks down
-        d.qpos[self._eye["yaw"]] = float(np.clip(yaw + yaw_offset, -0.6, 0.6))
-        d.qpos[self._eye["pitch"]] = float(np.clip(pitch + pitch_offset, -0.45, 0.45))
+        """Point the robot's left eye at the patient's face, plus an offset (rad), within its range."""
+        for (adr, lo, hi), aim, offset in zip(self._eye, self._aim, (yaw_offset, pitch_offset)):
+            self.scene.data.qpos[adr] = float(np.clip(aim + offset, lo, hi))
 
     def render(self, truth: Truth, rng: np.random.Generator) -> np.ndarray:
         """(n, FRAME, FRAME, 3) uint8 frames of ``truth``; the robot's gaze jitters by a few

@@ -19,6 +19,7 @@ from control.interview.batched import BatchedInterviewEnv
 from control.interview.reference import (
     REFERENCE_PARAMS,
     batched_returns,
+    immediacy_gain,
     reactive_reference_action,
     reference_action,
     search_constant,
@@ -99,7 +100,7 @@ def oracle_policy(env: BatchedInterviewEnv) -> Callable:
         action = np.array(reference_action(obs), dtype=float)
         preferred = env.core.P["preferred"]
         offered = 0.5 + p["g1"] * (preferred - p["g0"] - 0.5)
-        action[:, 4] = 0.85 + 0.30 * offered
+        action[:, 4] = immediacy_gain(offered)
         return np.clip(action, ACTION_LOW, ACTION_HIGH).astype(np.float32)
 
     return act
@@ -321,6 +322,11 @@ def capture_ratio(policy: np.ndarray, constant: np.ndarray, oracle: np.ndarray, 
     return {"ratio": point, "ci95": [float(lo), float(hi)]}
 
 
+# The hand-written rule a learner anchored on "reference" starts from (on the dict layout): it
+# also reads the patient's reaction to the robot's immediacy (control.interview.reference).
+REFERENCE_MANAGED = "reactive reference + turn manager"
+
+
 def compare(policies: dict, episodes: int = 2048, seed: int = 0, constant_episodes: int = 256,
             progress: Callable[[str], None] | None = None, groups: dict[str, list[str]] | None = None) -> dict:
     """The paired table: every policy, the best constant alone and behind the turn manager, the
@@ -389,11 +395,6 @@ def compare(policies: dict, episodes: int = 2048, seed: int = 0, constant_episod
             "static_cem_action": [round(float(v), 4) for v in cem_action], "episodes": episodes,
             "patients": int(np.unique(patients).size), "split": "heldout", "seed": seed, "headroom": room,
             "policies": table, "pooled": pooled}
-
-
-# The hand-written rule a learner anchored on "reference" starts from (on the dict layout): it
-# also reads the patient's reaction to the robot's immediacy (control.interview.reference).
-REFERENCE_MANAGED = "reactive reference + turn manager"
 
 
 class _Managed:

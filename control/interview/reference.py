@@ -37,7 +37,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from control.interview.problem import ONSET_MAX_S, PAUSE_MAX_S, PITCH_VAR_MAX_ST
+from control.interview.problem import N_STEPS, ONSET_MAX_S, PAUSE_MAX_S, PITCH_VAR_MAX_ST
 from control.interview.spaces import HISTORY_NAMES, MODALITIES
 from dialogue.turns import ACTION_HIGH, ACTION_LOW, RULE_ACTION
 
@@ -61,6 +61,20 @@ def _decode(obs: np.ndarray) -> dict:
 # 500..539, split "train"); the DESIGN.md comparison is on held-out patients.
 IMMEDIACY_FIT = np.array([0.7092, -0.1213, -0.1088, 0.2331, -0.0349, -0.6923, 0.0375, 0.1892, -0.0601])
 IMMEDIACY_FEATURE_MEANS = np.array([0.36, 0.26, 0.48, 0.53, 0.30, 0.65, 0.45, 0.57])  # train means, for masked inputs
+# The immediacy action's span (the gain bounds): offered immediacy 0..1 <-> gain.
+GAIN_LOW, GAIN_SPAN = 0.85, 0.30
+
+
+def immediacy_gain(offered):
+    """The gain action that offers immediacy ``offered`` (0..1)."""
+    return GAIN_LOW + GAIN_SPAN * offered
+
+
+def offered_immediacy(gain):
+    """The immediacy (0..1) a gain action offers (``immediacy_gain`` inverted)."""
+    return (gain - GAIN_LOW) / GAIN_SPAN
+
+
 REFERENCE_PARAMS = {"t0": 0.475, "t1": 0.15, "m0": 5.0, "m1": 5.0, "l1": 2.25, "r1": 0.0, "g0": 0.025, "g1": 0.85}
 
 
@@ -85,7 +99,7 @@ def reference_action(obs, params: dict | None = None) -> np.ndarray:
     feats = x[:, [0, 1, 2, 3, 4, 5, 6, 8]]
     preferred = IMMEDIACY_FIT[0] + np.where(feats == 0.0, IMMEDIACY_FEATURE_MEANS, feats) @ IMMEDIACY_FIT[1:]
     offered = 0.5 + p["g1"] * (preferred - p["g0"] - 0.5)
-    gain = 0.85 + 0.30 * offered
+    gain = immediacy_gain(offered)
     action = np.clip(np.stack([latency_ds, max_wait, rate, tolerance, gain], axis=1), ACTION_LOW, ACTION_HIGH)
     action = action.astype(np.float32)
     return action[0] if single else action
@@ -98,7 +112,6 @@ def reference_action(obs, params: dict | None = None) -> np.ndarray:
 REACTIVE_PARAMS = {"k0": 3.0, "slope": 0.25}
 _REACTION = HISTORY_NAMES.index("mean_immediacy_reaction")
 _OFFERED = HISTORY_NAMES.index("mean_immediacy")
-_TURNS = 25  # items of the interview: the progress feature (vector[9]) is turns / 25
 
 
 def reactive_reference_action(obs, params: dict | None = None) -> np.ndarray:
@@ -113,14 +126,14 @@ def reactive_reference_action(obs, params: dict | None = None) -> np.ndarray:
     vector, history = np.atleast_2d(vector), np.atleast_2d(history)
     action = np.array(reference_action(vector), dtype=float)
     q = REFERENCE_PARAMS
-    offered = (action[:, 4] - 0.85) / 0.30  # the rule's own immediacy map, inverted to its estimate
+    offered = offered_immediacy(action[:, 4])  # the rule's own immediacy map, inverted to its estimate
     from_vector = (offered - 0.5) / q["g1"] + q["g0"] + 0.5
     reaction, mean_offered = history[:, _REACTION], history[:, _OFFERED]
     from_reaction = mean_offered - (reaction - 0.5) / p["slope"]
-    turns = vector[:, 9] * _TURNS
+    turns = vector[:, 9] * N_STEPS  # the progress feature is turns / N_STEPS
     weight = np.where(reaction > 0.0, turns / (turns + p["k0"]), 0.0)  # 0: no face seen yet
     preferred = (1.0 - weight) * from_vector + weight * from_reaction
-    action[:, 4] = 0.85 + 0.30 * np.clip(0.5 + q["g1"] * (preferred - q["g0"] - 0.5), 0.0, 1.0)
+    action[:, 4] = immediacy_gain(np.clip(0.5 + q["g1"] * (preferred - q["g0"] - 0.5), 0.0, 1.0))
     action = np.clip(action, ACTION_LOW, ACTION_HIGH).astype(np.float32)
     return action[0] if single else action
 

@@ -84,7 +84,12 @@ def anchor_logits(anchor, action_dim: int = 5) -> np.ndarray:
     whose state-dependent part is ``prior_logits``), clipped to ±ANCHOR_LOGIT_MAX."""
     if anchor is None or isinstance(anchor, str):
         return np.zeros(action_dim)
-    a = np.clip(np.asarray(anchor, float), 1e-6, 1 - 1e-6)
+    return _logits(anchor)
+
+
+def _logits(a01) -> np.ndarray:
+    """log(a / (1 − a)) of normalised actions, clipped to ±ANCHOR_LOGIT_MAX."""
+    a = np.clip(np.asarray(a01, float), 1e-6, 1 - 1e-6)
     return np.clip(np.log(a / (1 - a)), -ANCHOR_LOGIT_MAX, ANCHOR_LOGIT_MAX)
 
 
@@ -110,9 +115,7 @@ def prior_logits(anchor, obs) -> np.ndarray:
         action = reactive_reference_action({"vector": rows(obs["vector"]), "history": rows(obs["history"])})
     else:
         action = reference_action(rows(obs["vector"] if isinstance(obs, dict) else obs))
-    action = np.atleast_2d(action)
-    a01 = np.clip((action - ACTION_LOW) / (ACTION_HIGH - ACTION_LOW), 1e-6, 1 - 1e-6)
-    return np.clip(np.log(a01 / (1 - a01)), -ANCHOR_LOGIT_MAX, ANCHOR_LOGIT_MAX)
+    return _logits((np.atleast_2d(action) - ACTION_LOW) / (ACTION_HIGH - ACTION_LOW))
 
 
 def space_shapes(observation_space: gym.Space) -> dict[str, tuple[int, ...]]:

@@ -10,13 +10,7 @@ from twin import perception as pc
 
 
 @pytest.fixture(scope="module")
-def rig():
-    from twin.render import RenderUnavailable, check_gl
-
-    try:
-        check_gl()
-    except RenderUnavailable as exc:
-        pytest.skip(f"no OpenGL context for off-screen rendering: {exc}")
+def rig(gl):
     r = pc.Rig()
     yield r
     r.close()

@@ -12,7 +12,6 @@ import pytest
 import twin  # noqa: F401  (sets MUJOCO_GL)
 from twin import scene as sc
 from twin.paths import models_dir
-from twin.render import RenderUnavailable, check_gl
 
 ROBOT_XML = models_dir() / "ameca" / "ameca_head.xml"
 
@@ -80,14 +79,6 @@ def model(patient_xml) -> mujoco.MjModel:
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         return sc.build_scene(patient_xml)
-
-
-@pytest.fixture(scope="module")
-def gl():
-    try:
-        check_gl()
-    except RenderUnavailable as exc:
-        pytest.skip(f"no off-screen GL: {exc}")
 
 
 @pytest.fixture(scope="module")
