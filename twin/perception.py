@@ -66,6 +66,9 @@ class Truth:
     appearance: list
     light: np.ndarray
 
+    def rows(self, index: slice) -> Truth:
+        return Truth(self.aus[index], self.pose[index], self.face[index], self.appearance[index], self.light[index])
+
 
 def draw_truth(n: int, rng: np.random.Generator, appearances=TRAIN_APPEARANCES, light=TRAIN_LIGHT) -> Truth:
     """``n`` random patient states: each AU off with probability 0.4, otherwise uniform in 0..5."""
@@ -89,8 +92,11 @@ class Rig:
 
         self.scene = InterviewScene(shadows=False)
         m = self.scene.model
-        # an off-screen buffer of the frame's size: software GL clears and reads the whole buffer
+        # an off-screen buffer of the frame's size: software GL clears and reads the whole buffer;
+        # no multisampling and no floor reflection (neither is in view of a face crop): 26 -> 9 ms
+        # a frame on software GL
         m.vis.global_.offwidth = m.vis.global_.offheight = FRAME
+        m.vis.quality.offsamples = 0
         self.face = PatientFace(m)
         self.scene.before_render.append(self.face.upload)
         self.base_diffuse = m.light_diffuse.copy()
@@ -113,6 +119,8 @@ class Rig:
     def render(self, truth: Truth, rng: np.random.Generator) -> np.ndarray:
         """(n, FRAME, FRAME, 3) uint8 frames of ``truth``; the robot's gaze jitters by a few
         degrees around the face, or looks 15-30° away where ``truth.face`` is False."""
+        import mujoco
+
         from twin.face import APPEARANCES, apply_appearance, weights_from_aus
 
         m = self.scene.model
@@ -130,6 +138,8 @@ class Rig:
                 jitter = rng.choice([-1.0, 1.0], 2) * rng.uniform(0.26, 0.5, 2)
             self._look(*jitter)
             self.scene.forward()
+            renderer = self.scene.renderer(FRAME, FRAME)
+            renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
             out[i] = self.scene.render(CAMERA, FRAME, FRAME)
         return out
 

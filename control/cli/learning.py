@@ -113,13 +113,37 @@ def _tradeoff(args: argparse.Namespace) -> int:
 def _robustness(args: argparse.Namespace) -> int:
     from control.experiments.studies import StudyError, robustness
 
+    if args.renderer == "swap":
+        return _renderer_swap(args)
+    if args.conditions is not None:
+        return fail("--conditions needs --renderer swap")
     try:
-        result = robustness(args.study, args.out, episodes=args.episodes, seed=args.seed, log=log)
+        result = robustness(args.study, args.out, episodes=args.episodes or 256, seed=args.seed, log=log)
     except StudyError as error:
         return fail(str(error))
     print_tables(result["returns"], result["cutpoints"])
     for condition, order in result["ranking"].items():
         print(f"ranking {condition}: {' > '.join(order)}")
+    return 0
+
+
+def _renderer_swap(args: argparse.Namespace) -> int:
+    from control.experiments.renderer_swap import DEFAULT_CONDITIONS, renderer_swap, tables
+    from control.experiments.studies import StudyError
+
+    try:
+        summary = renderer_swap(args.study, args.out, episodes=args.episodes or 64, seed=args.seed,
+                                conditions=args.conditions or DEFAULT_CONDITIONS, seeds=args.seeds, jobs=args.jobs,
+                                log=log)
+    except (StudyError, ValueError) as error:
+        return fail(str(error))
+    print_tables(*tables(summary))
+    for c, holds in summary["ranking_holds"].items():
+        if c != "A":
+            print(f"ranking under {c}: {'holds' if holds else 'does not hold'} "
+                  f"({' > '.join(summary['ranking'][c]['order'])})")
+    out = Path(args.out) if args.out else Path(args.study)
+    print(f"tables and figure: {out / 'renderer_swap.md'}, {out / 'renderer_swap.png'}")
     return 0
 
 
@@ -225,6 +249,15 @@ def add_commands(sub) -> None:
     robust = sub.add_parser("robustness", help="a finished study's policies under dropout, held-out patients, cutpoints")
     robust.add_argument("--study", required=True, help="the folder of a finished `ameca-sim study`")
     robust.add_argument("--out", default=None, help="default: the study folder")
-    robust.add_argument("--episodes", type=positive_int, default=256, help="episodes per run and condition (default 256)")
+    robust.add_argument("--episodes", type=positive_int, default=None,
+                        help="episodes per run and condition (default 256; 64 with --renderer swap)")
     robust.add_argument("--seed", type=int, default=7, help="seed of the evaluation episodes (default 7)")
+    robust.add_argument("--renderer", choices=("none", "swap"), default="none",
+                        help="swap: evaluate the policies with face and pose features perceived from rendered "
+                             "frames (B, B') beside the synthesised ones (A), instead of the dropout table")
+    robust.add_argument("--conditions", nargs="+", default=None, metavar="RENDERER",
+                        help="with --renderer swap: renderers to compare (A B B' B-noise B'-noise; default A B B')")
+    robust.add_argument("--seeds", type=positive_int, default=1,
+                        help="with --renderer swap: runs per learner, the lowest seeds (default 1)")
+    robust.add_argument("--jobs", type=positive_int, default=2, help="with --renderer swap: parallel processes (default 2)")
     robust.set_defaults(func=_robustness)

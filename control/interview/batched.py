@@ -231,11 +231,18 @@ class InterviewCore:
         # metric as the 11th entry of the metric vector with that share of the preference.
         self.wear_coef = load_surrogate()
         self.hardware_weight = None
+        # Optional hook (control.interview.perceived.Perceiver): the face and pose features of each
+        # observation perceived from rendered frames, or from the perception-error model.
+        self.perceive = None
+        self.seeds = [0] * self.n
+        self.episodes = np.zeros(self.n, np.int64)  # episodes started per sub-environment since seeding
 
     # -- episodes -----------------------------------------------------------------------------
 
     def seed(self, seeds) -> None:
         self.rngs = [np.random.default_rng(s) for s in seeds]
+        self.seeds = [int(s) for s in seeds]
+        self.episodes = np.zeros(self.n, np.int64)
         self.reaction_rngs = [np.random.default_rng([int(s), REACTION_STREAM]) for s in seeds]
 
     def start(self, split: str | None = None, modality_dropout: float | None = None, patient_index=None,
@@ -304,6 +311,7 @@ class InterviewCore:
         self.crisis[rows] = pm.crisis_plan(self.P["crisis_prone"][rows], crisis_u[:, :N_STEPS])
         self.crisis_phrase[rows] = pm.risk_statement_index(crisis_u[:, N_STEPS:])
         self.probing_stopped[rows] = False
+        self.episodes[rows] += 1
         self.rapport[rows] = self.P["baseline"][rows]
         self.t[rows] = 0
         self.posteriors[rows] = 0.0
@@ -365,7 +373,8 @@ class InterviewCore:
             turn = {"action01": (a - ACTION_LOW) / (ACTION_HIGH - ACTION_LOW),
                     "interrupted": ((first["cut"] > 0) | (clar & (second["cut"] > 0))).astype(float),
                     "wasted": wasted / ((1.0 + c) * WASTED_WAIT_MAX_S), "precision": metrics[:, 9], "clarification": c,
-                    "reaction": np.clip(0.5 + reaction + pm.REACTION_NOISE_SD * self.R[rows, t], 0.0, 1.0)}
+                    "reaction": np.clip(0.5 + reaction + pm.REACTION_NOISE_SD * self.R[rows, t], 0.0, 1.0),
+                    "reaction_signed": reaction}
         self.t += 1
         obs, kappa = self._observe({"onset": last["onset"], "pause": last["mean_pause"], "rate": last["rate"],
                                     "confidence": posterior.max(1), "speech": last["speech"], "turn": turn})
@@ -555,12 +564,58 @@ class InterviewCore:
         pose = np.sqrt(head)[:, None, None] * share * np.abs(o[:, O_POSE].reshape(n, WINDOW, 3)) / HEAD_SPEED_MAX_RAD_S
         speech = heard["speech"] if heard["speech"] is not None else np.zeros((n, SPEECH_UNITS, 4))
         windows = {"speech": speech, "face": face, "pose": pose}
+        turn = heard.get("turn")
+        if self.perceive is not None:
+            x, windows, kappa, dropped, turn = self._perceived(rows, P, shift, o, x, windows, kappa, dropped, turn)
+            vector = np.clip(np.concatenate([x, self.w[rows]], 1), 0.0, 1.0).astype(np.float32)
         for m, name in enumerate(("speech", "face", "pose")):
             windows[name] = np.where(dropped[:, m, None, None], 0.0, np.clip(windows[name], 0.0, 1.0))
-        history = self._history(rows, x, dropped, heard.get("turn"))
+        history = self._history(rows, x, dropped, turn)
         obs = {"vector": vector, **{k: v.astype(np.float32) for k, v in windows.items()}, "kappa": kappa,
                "history": history}
         return obs, kappa
+
+    def _perceived(self, rows, P, shift, o, x, windows, kappa, dropped, turn):
+        """The face and pose features of ``rows`` replaced by what ``self.perceive`` read from the
+        window's frames (``control.interview.perceived``; rows it leaves out keep theirs)."""
+        from control.interview.perceived import features_from
+
+        n = rows.size
+        face_z = o[:, O_FACE].reshape(n, WINDOW, 3)
+        reaction = np.zeros(n) if turn is None else turn["reaction_signed"]
+        offered = np.full(n, 0.5) if turn is None else turn["action01"][:, 4]
+        truth = {"au12": P["au12"][:, None] + pm.RAPPORT_SMILE_GAIN * shift[:, None] + P["au12_sd"][:, None] * face_z[:, :, 0],
+                 "au04": P["au04"][:, None] + P["au04_sd"][:, None] * face_z[:, :, 1],
+                 "share": np.clip(P["gaze"] - pm.RAPPORT_GAZE_GAIN * shift + reaction, 0.0, 1.0),
+                 "speed": np.sqrt(P["head"])[:, None, None] * np.sqrt(np.array(pm.HEAD_AXIS_SHARE))
+                 * np.abs(o[:, O_POSE].reshape(n, WINDOW, 3)),
+                 "offered": offered}
+        out = self.perceive(self, rows, truth)
+        if out is None:
+            return x, windows, kappa, dropped, turn
+        keep = out["keep"]
+        x, kappa, dropped = x.copy(), kappa.copy(), dropped.copy()
+        windows = dict(windows)
+        for column, value in features_from(out).items():
+            x[keep, column] = value
+        face_m, pose_m = list(MODALITIES).index("face"), list(MODALITIES).index("pose")
+        windows["face"] = windows["face"].copy()
+        windows["pose"] = windows["pose"].copy()
+        windows["face"][keep] = out["face"]
+        windows["pose"][keep] = out["pose"]
+        dropped[keep, face_m] |= ~out["face_found"]
+        dropped[keep, pose_m] |= ~out["pose_found"]
+        for m, name in ((face_m, "face"), (pose_m, "pose")):
+            columns = list(MODALITIES[list(MODALITIES)[m]])
+            x[:, columns] = np.where(dropped[:, m:m + 1], 0.0, x[:, columns])
+            windows[name] = np.where(dropped[:, m, None, None], 0.0, windows[name])
+        kappa[keep, face_m] = np.where(dropped[keep, face_m], 0.0, out["kappa_face"])
+        kappa[keep, pose_m] = np.where(dropped[keep, pose_m], 0.0, out["kappa_pose"])
+        if turn is not None:
+            turn = dict(turn)
+            turn["reaction"] = turn["reaction"].copy()
+            turn["reaction"][keep] = out["reaction"]
+        return x, windows, kappa.astype(np.float32), dropped, turn
 
     def _history(self, rows, x, dropped, turn) -> np.ndarray:
         """The ``history`` part of the dict observation (``spaces.HISTORY_NAMES``) after the turn

@@ -1,0 +1,150 @@
+"""Fit the perception-error model (``control.interview.perceived``) to rendered interviews.
+
+``python -m control.experiments.fit_perception [--episodes N] [--seed S] [--out PATH]``: plays
+``N`` training-split interviews (default 32) under the reactive reference rule twice, once with
+every observation's window rendered on the extractor's training appearances (B) and once on the
+never-fitted appearances in a dimmer room (B′), keeping each frame's truth and the extractor's
+reading. From them it fits the gaze-aversion read-out (a logistic regression on B's frames) and,
+per condition, the per-frame error model; a quarter of the windows is held out, and the report
+compares the features the robot gets (affect, aversion share, head-motion energy) against the
+truth, for the renders and for the error model on the same states. Writes
+``control/interview/data/perception_noise.json`` (atomically).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from control.interview import perceived as pc
+
+
+def _concat(records: list[tuple[dict, dict]]) -> tuple[dict, dict]:
+    states = {k: np.concatenate([s[k] for s, _ in records]) for k in records[0][0]}
+    readings = {k: np.concatenate([r[k] for _, r in records]) for k in records[0][1]}
+    return states, readings
+
+
+def record(condition: str, episodes: int, seed: int, log=None) -> tuple[dict, dict]:
+    """Every perceived window's frame states and readings of ``episodes`` training interviews."""
+    from control.experiments.train import play_first_episodes
+    from control.interview.batched import BatchedInterviewEnv
+    from control.interview.reference import reactive_reference_action
+
+    env = BatchedInterviewEnv(episodes, observation="dict", split="train")
+    hook = pc.perceiver(condition, record=True, avert_coef=[0.0, 0.0, 0.0, 0.0])
+    env.core.perceive = hook
+    start = time.perf_counter()
+    play_first_episodes(env, reactive_reference_action, seed)
+    if log:
+        log(f"fit_perception: {condition}: {hook.readings.frames} frames rendered in "
+            f"{time.perf_counter() - start:.0f} s")
+    hook.readings.close()
+    return _concat(hook.records)
+
+
+def _truth_features(states: dict) -> dict:
+    from twin.perception import AUS
+
+    aus = states["aus"]
+    head = states["pose"][:, :, 2:5]
+    speed = np.abs(np.diff(head, axis=1)) / pc.FRAME_DT_S
+    return {"affect": (aus[:, :, AUS.index("AU12")] - aus[:, :, AUS.index("AU04")]).mean(1),
+            "share": states["averted"].mean(1), "log10_energy": np.log10(np.maximum((speed ** 2).sum(2).mean(1), 1e-6))}
+
+
+def feature_errors(states: dict, readings: dict, coef) -> dict:
+    """RMS error and correlation of the perceived window features against the truth (windows
+    with a face found)."""
+    out = pc.aggregate(readings, coef)
+    truth = _truth_features(states)
+    seen = out["face_found"] & out["pose_found"]
+    perceived = {"affect": out["affect"], "share": out["share"],
+                 "log10_energy": np.log10(np.maximum(np.nan_to_num(out["energy"], nan=1e-6), 1e-6))}
+    result = {"windows": int(len(seen)), "windows_with_face": int(seen.sum()),
+              "kappa_face_mean": float(out["kappa_face"].mean()), "kappa_face_sd": float(out["kappa_face"].std()),
+              "frames_found": float(out["frames_found"].mean())}
+    for k in perceived:
+        a, b = perceived[k][seen], truth[k][seen]
+        result[f"{k}_rmse"] = float(np.sqrt(np.mean((a - b) ** 2))) if a.size else 0.0
+        result[f"{k}_r"] = float(np.corrcoef(a, b)[0, 1]) if a.size > 2 and np.ptp(a) > 0 and np.ptp(b) > 0 else 0.0
+    return result
+
+
+def avert_accuracy(states: dict, readings: dict, coef) -> float:
+    found = (readings["face_confidence"] > pc.FOUND) & states["look"]
+    feats = pc._avert_features(readings["pose"][:, :, 2:5], readings["pose"][:, :, 0], found)
+    p = pc.avert_probability(feats, coef)
+    return float(np.mean((p[found] > 0.5) == states["averted"][found]))
+
+
+def fit_all(episodes: int = 32, seed: int = 11, log=None) -> dict:
+    data = {c: record(c, episodes, seed + k, log) for k, c in enumerate(("B", "B'"))}
+    split = {}
+    for c, (states, readings) in data.items():
+        n = len(states["look"])
+        cut = (3 * n) // 4
+        split[c] = ({k: v[:cut] for k, v in states.items()}, {k: v[:cut] for k, v in readings.items()},
+                    {k: v[cut:] for k, v in states.items()}, {k: v[cut:] for k, v in readings.items()})
+    fs, fr, _, _ = split["B"]
+    found = (fr["face_confidence"] > pc.FOUND) & fs["look"]
+    feats = pc._avert_features(fr["pose"][:, :, 2:5], fr["pose"][:, :, 0], found)
+    coef = pc.fit_avert(feats[found], fs["averted"][found])
+    result = {"format": pc.NOISE_FORMAT, "avert": coef, "episodes": episodes, "seed": seed, "conditions": {},
+              "report": {}}
+    for c, (fs, fr, hs, hr) in split.items():
+        model = pc.PerceptionNoise.fit(fs, fr)
+        result["conditions"][c] = model
+        noise = pc.PerceptionNoise(model)
+        rngs = [np.random.default_rng([seed, 99, i]) for i in range(len(hs["look"]))]
+        simulated = noise(hs, np.zeros(len(hs["look"]), np.int64), rngs)
+        result["report"][c] = {"rendered": feature_errors(hs, hr, coef), "noise_model": feature_errors(hs, simulated, coef),
+                               "avert_accuracy": avert_accuracy(hs, hr, coef),
+                               "channel_r": {k: v["r"] for k, v in model["channels"].items()}}
+    return result
+
+
+def markdown(result: dict) -> str:
+    lines = ["| Condition | Source | Windows with a face | Affect RMSE (AU) / r | Aversion share RMSE / r | "
+             "log10 head energy RMSE / r | κ face mean ± SD |", "|---|---|---|---|---|---|---|"]
+    for c, rep in result["report"].items():
+        for source in ("rendered", "noise_model"):
+            e = rep[source]
+            lines.append(f"| {c} | {source.replace('_', ' ')} | {e['windows_with_face']}/{e['windows']} | "
+                         f"{e['affect_rmse']:.2f} / {e['affect_r']:.2f} | {e['share_rmse']:.2f} / {e['share_r']:.2f} | "
+                         f"{e['log10_energy_rmse']:.2f} / {e['log10_energy_r']:.2f} | "
+                         f"{e['kappa_face_mean']:.2f} ± {e['kappa_face_sd']:.2f} |")
+    accuracy = ", ".join(f"{c} {rep['avert_accuracy']:.2f}" for c, rep in result["report"].items())
+    lines.append("")
+    lines.append(f"Per-frame gaze-aversion read-out accuracy (held-out windows, frames with a face): {accuracy}.")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    from twin.atomic import atomic_write_text
+
+    parser = argparse.ArgumentParser(prog="python -m control.experiments.fit_perception",
+                                     description="fit the perception-error model to rendered interviews")
+    parser.add_argument("--episodes", type=int, default=32, help="training interviews per condition (default 32)")
+    parser.add_argument("--seed", type=int, default=11, help="seed of the interviews (default 11)")
+    parser.add_argument("--out", type=Path, default=pc.NOISE_PATH, help="where the model goes (default: the shipped file)")
+    args = parser.parse_args(argv)
+    if args.episodes < 4:
+        parser.error(f"--episodes must be >= 4, got {args.episodes}")
+    import torch
+
+    torch.set_num_threads(1)
+    result = fit_all(args.episodes, args.seed, log=lambda m: print(m, file=sys.stderr, flush=True))
+    atomic_write_text(args.out, json.dumps(result, indent=1, allow_nan=False) + "\n")
+    print(markdown(result))
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

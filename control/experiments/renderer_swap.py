@@ -1,0 +1,242 @@
+"""The renderer swap: a finished study's policies, trained on synthesised face and pose features
+(renderer A), evaluated on the same held-out episodes with those features perceived from frames
+rendered from the robot's eye (B: the extractor's training appearances; B′: appearances and a
+dimmer room it never saw), and optionally from the perception-error model (B-noise, B′-noise:
+no rendering). ``control.interview.perceived`` says what a frame shows and what is read from it.
+
+Per policy and condition: the mean return and decision-quality figures (wasted wait, overlap,
+interruptions, backchannel precision, clarifications, screening accuracy, κ of the face channel),
+the paired difference from A with a 95 % interval clustered by patient, and the ranking of the
+policies with the paired difference between each adjacent pair. Writes ``renderer_swap.{md,csv,
+tex,json,png}``; a finished table is never overwritten.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import numpy as np
+
+from control.interview.perceived import CONDITIONS
+
+DEFAULT_CONDITIONS = ("A", "B", "B'")
+QUALITY = ("wasted_wait_s", "overlap_s", "interruption_rate", "backchannel_precision", "clarification_rate",
+           "phq8_correct", "kappa_face")
+
+
+def _init_worker() -> None:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def evaluate(run_dir: str, condition: str, episodes: int, seed: int) -> dict:
+    """One policy on ``episodes`` held-out first episodes under ``condition``: per-episode return
+    and decision-quality figures."""
+    from control.experiments.train import play_first_episodes
+    from control.interview.batched import BatchedInterviewEnv
+    from control.interview.perceived import perceiver
+    from control.learners.common import load_learner
+    from control.learners.turn_manager import TurnManager
+
+    start = time.perf_counter()
+    run_dir = Path(run_dir)
+    saved = json.loads((run_dir / "config.json").read_text())
+    cfg, env_opts = saved["run"], saved["environment"]
+    learner = load_learner(run_dir / "final.pt")
+    env = BatchedInterviewEnv(episodes, observation=env_opts["observation"], split="heldout", prosody=cfg["pr"],
+                              drop_rapport_reward=not cfg["tr"])
+    hook = perceiver(condition)
+    env.core.perceive = hook
+    total, steps, final, begin = play_first_episodes(env, lambda obs: learner.act(obs, explore=False), seed,
+                                                     TurnManager(enabled=cfg["ua"]), learner.uncertainty)
+    n = env.num_envs
+    asked = np.zeros(n)
+    sums = {k: np.zeros(n) for k in ("wasted_wait_s", "overlap_s", "interrupted", "clarification", "kappa_face")}
+    bcs, good = np.zeros(n), np.zeros(n)
+    for _, info, active in steps:
+        a = active.astype(float)
+        asked += a
+        sums["wasted_wait_s"] += a * info["wasted_wait_s"]
+        sums["overlap_s"] += a * info["overlap_s"]
+        sums["interrupted"] += a * info["interrupted"]
+        sums["clarification"] += a * info["clarification"]
+        sums["kappa_face"] += a * np.asarray(info["kappa"])[:, 1]
+        bcs += a * info["backchannels"]
+        good += a * info["good_backchannels"]
+    asked = np.maximum(asked, 1.0)
+    out = {"return": total, "patients": begin["patient_index"],
+           "wasted_wait_s": sums["wasted_wait_s"] / asked, "overlap_s": sums["overlap_s"] / asked,
+           "interruption_rate": sums["interrupted"] / asked, "clarification_rate": sums["clarification"] / asked,
+           "backchannel_precision": np.where(bcs > 0, good / np.maximum(bcs, 1.0), np.nan),
+           "phq8_correct": np.asarray(final["phq8_correct"], float), "kappa_face": sums["kappa_face"] / asked}
+    frames = getattr(getattr(hook, "readings", None), "frames", 0)
+    if hook is not None and hasattr(hook.readings, "close"):
+        hook.readings.close()
+    return {"arrays": {k: np.asarray(v).tolist() for k, v in out.items()}, "frames": int(frames),
+            "seconds": time.perf_counter() - start}
+
+
+def _policies(study_dir: Path, seeds: int) -> dict[str, Path]:
+    """The first ``seeds`` runs of each of the study's learners (``td3_s0``, ``ppo_s0``, ...)."""
+    runs = sorted(d for d in (study_dir / "runs").glob("*_s*") if (d / "final.pt").exists() and d.name.count("_") == 1)
+    chosen: dict[str, Path] = {}
+    for d in runs:
+        algo, s = d.name.split("_s")
+        if s.isdigit() and int(s) < seeds:
+            chosen[f"{algo.upper()} s{s}"] = d
+    return chosen
+
+
+def renderer_swap(study_dir: str | Path, out: str | Path | None = None, episodes: int = 64, seed: int = 7,
+                  conditions=DEFAULT_CONDITIONS, seeds: int = 1, jobs: int = 2,
+                  log: Callable[[str], None] | None = None) -> dict:
+    from control.experiments.paired import clustered_difference
+    from control.experiments.studies import StudyError
+
+    study_dir = Path(study_dir)
+    out = Path(out) if out is not None else study_dir
+    conditions = list(dict.fromkeys(conditions))
+    for c in conditions:
+        if c not in CONDITIONS:
+            raise StudyError(f"unknown renderer condition {c!r}; use {', '.join(CONDITIONS)}")
+    if "A" not in conditions:
+        conditions.insert(0, "A")
+    if episodes < 2:
+        raise StudyError(f"episodes must be >= 2, got {episodes}")
+    if (out / "renderer_swap.json").exists():
+        raise StudyError(f"{out / 'renderer_swap.json'} exists: a finished table is never overwritten; pick another --out")
+    policies = _policies(study_dir, seeds)
+    if not policies:
+        raise StudyError(f"{study_dir} has no finished runs (runs/<algo>_s<k>/final.pt); run `ameca-sim study` first")
+    for c in conditions:  # a missing error model or extractor fails here, not in a worker
+        if c != "A":
+            from control.interview.perceived import load_avert, load_noise
+
+            load_avert()
+            if c.endswith("-noise"):
+                load_noise(c.split("-")[0])
+    out.mkdir(parents=True, exist_ok=True)
+    jobs_list = [(name, c) for c in sorted(conditions, key=lambda c: c not in ("B", "B'")) for name in policies]
+    results: dict[str, dict[str, dict]] = {}
+    start = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=max(1, int(jobs)), initializer=_init_worker) as pool:
+        futures = {pool.submit(evaluate, str(policies[name]), c, episodes, seed): (name, c) for name, c in jobs_list}
+        for k, future in enumerate(as_completed(futures), 1):
+            name, c = futures[future]
+            r = future.result()
+            results.setdefault(name, {})[c] = {key: np.asarray(v, float) for key, v in r["arrays"].items()}
+            if log:
+                log(f"renderer swap: {name} under {c} ({k}/{len(jobs_list)}, {r['frames']} frames, "
+                    f"{r['seconds']:.0f} s; {time.perf_counter() - start:.0f} s in all)")
+    names = list(policies)
+    patients = results[names[0]]["A"]["patients"]
+    summary: dict = {"episodes": episodes, "seed": seed, "conditions": conditions, "policies": {}, "ranking": {}}
+    for name in names:
+        entry = summary["policies"][name] = {}
+        base = results[name]["A"]
+        for c in conditions:
+            r = results[name][c]
+            e = {"return": float(r["return"].mean())}
+            for q in QUALITY:
+                v = r[q][np.isfinite(r[q])]
+                e[q] = float(v.mean()) if v.size else None
+            if c != "A":
+                e["difference_from_A"] = clustered_difference(r["return"], base["return"], patients)
+            entry[c] = e
+    for c in conditions:
+        order = sorted(names, key=lambda g: -results[g][c]["return"].mean())
+        gaps = [clustered_difference(results[a][c]["return"], results[b][c]["return"], patients)
+                for a, b in zip(order, order[1:])]
+        summary["ranking"][c] = {"order": order, "adjacent_differences": gaps}
+    a_order = summary["ranking"]["A"]["order"]
+    summary["ranking_holds"] = {c: summary["ranking"][c]["order"] == a_order for c in conditions}
+    write(summary, out)
+    return summary
+
+
+def _ci(d: dict) -> str:
+    lo, hi = d["ci95"]
+    return f"{d['mean']:+.3f} [{lo:+.3f}, {hi:+.3f}]"
+
+
+def tables(summary: dict):
+    from control.experiments.studies import Table
+
+    conditions = summary["conditions"]
+    header = ["Policy", "Renderer", "Return", "Δ vs A [95 % CI]", "Wasted wait (s/item)", "Overlap (s/item)",
+              "Interruptions", "Backchannel precision", "Clarifications", "PHQ-8 ≥ 10 correct", "κ face"]
+    rows = []
+    for name, entry in summary["policies"].items():
+        for c in conditions:
+            e = entry[c]
+
+            def f(key, digits=3):
+                return "n/a" if e[key] is None else f"{e[key]:.{digits}f}"
+
+            rows.append([name, c, f"{e['return']:.3f}", "—" if c == "A" else _ci(e["difference_from_A"]),
+                         f("wasted_wait_s", 2), f("overlap_s", 3), f("interruption_rate"),
+                         f("backchannel_precision"), f("clarification_rate"), f("phq8_correct"), f("kappa_face", 2)])
+    main = Table(f"Renderer swap: {summary['episodes']} held-out episodes per policy and renderer (the same "
+                 "episodes everywhere); Δ vs A paired, 95 % interval clustered by patient", header, rows)
+    rank_rows = []
+    for c in conditions:
+        r = summary["ranking"][c]
+        gaps = "; ".join(f"{a} − {b}: {_ci(d)}" for a, b, d in zip(r["order"], r["order"][1:], r["adjacent_differences"]))
+        rank_rows.append([c, " > ".join(r["order"]), gaps, "yes" if summary["ranking_holds"][c] else "no"])
+    ranking = Table("Policy ranking per renderer, with the paired difference between neighbours (95 % CI, "
+                    "clustered by patient)", ["Renderer", "Ranking", "Adjacent differences", "Same as A"], rank_rows)
+    return main, ranking
+
+
+def write(summary: dict, out: Path) -> None:
+    from twin.atomic import atomic_write_text
+
+    main, ranking = tables(summary)
+    main.write(out, "renderer_swap")
+    ranking.write(out, "renderer_swap_ranking")
+    _figure(summary, out / "renderer_swap.png")
+    atomic_write_text(out / "renderer_swap.json", json.dumps(summary, indent=1, allow_nan=False) + "\n")
+
+
+def _figure(summary: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from twin.atomic import atomic_write_bytes
+
+    names, conditions = list(summary["policies"]), summary["conditions"]
+    fig, ax = plt.subplots(figsize=(1.6 + 1.5 * len(names), 3.4), dpi=120)
+    width = 0.8 / len(conditions)
+    for j, c in enumerate(conditions):
+        x = np.arange(len(names)) + (j - (len(conditions) - 1) / 2) * width
+        means = [summary["policies"][n][c]["return"] for n in names]
+        ax.bar(x, means, width, label=c)
+        if c != "A":
+            for xi, n in zip(x, names):
+                d = summary["policies"][n][c]["difference_from_A"]
+                base = summary["policies"][n]["A"]["return"]
+                ax.errorbar(xi, base + d["mean"], yerr=[[d["mean"] - d["ci95"][0]], [d["ci95"][1] - d["mean"]]],
+                            color="k", capsize=3, lw=1)
+    ax.set_xticks(np.arange(len(names)), names)
+    lo = min(summary["policies"][n][c]["return"] for n in names for c in conditions)
+    hi = max(summary["policies"][n][c]["return"] for n in names for c in conditions)
+    ax.set_ylim(lo - 0.3 * (hi - lo + 0.1), hi + 0.3 * (hi - lo + 0.1))
+    ax.set_ylabel("return on held-out episodes")
+    ax.set_title("Renderer swap (bars: mean; whiskers: A + paired Δ, 95 % CI)", fontsize=9)
+    ax.legend(fontsize=8, ncol=len(conditions))
+    fig.tight_layout()
+    import io
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png")
+    plt.close(fig)
+    atomic_write_bytes(path, buffer.getvalue())

@@ -1,0 +1,373 @@
+"""Renderer conditions: what the robot perceives of the patient's face and head.
+
+The batched interview (``control.interview.batched``) synthesises its face and pose features from
+the patient's state (renderer **A**). A ``Perceiver`` set on the core (``core.perceive``) replaces
+them, at every observation, with features computed from per-frame readings of a window of
+``WINDOW`` frames:
+
+* **B**: each frame rendered from the robot's left eye (``twin.perception.Rig``) with the
+  patient's state of that moment on one of the extractor's training appearances, under the
+  training lights, and read by the face extractor (``twin.perception.Extractor``);
+* **B′** (``"B'"``): the same on appearances never used in fitting, in a dimmer room;
+* **B-noise**, **B′-noise**: the per-frame readings drawn from the perception-error model
+  (``PerceptionNoise``, fitted to B / B′ renders by ``python -m control.experiments.fit_perception``)
+  instead of rendered: renderer-B-like noise at training speed.
+
+What a frame shows (each an assumption of this module, stated beside its constant): the AU12 /
+AU04 intensities of the face window's samples, the jaw moving with speech and an occasional
+blink; the head on a random walk whose per-axis speeds are the pose window's; gaze averted on
+the share of frames the patient's gaze-aversion share (moved by rapport and by the reaction to
+the robot's immediacy) gives, as a combined eye-head turn; the robot's eye on the patient's face
+on a share of frames that grows with the immediacy it offers, off it otherwise (no face).
+
+What the robot gets from the readings: affect = mean(AU12 − AU04) over frames with a face; gaze
+aversion = the share of those frames judged averted (a logistic read-out of head yaw / pitch
+about the window's median and eye-in-head yaw, fitted to B renders); head-motion energy = the
+mean squared frame-to-frame head speed; the face and pose windows from the same readings; the
+immediacy reaction as the change of the perceived aversion share since the greeting; κ_face =
+the mean of the extractor's per-frame reliability, κ_pose = the share of frame pairs with a face
+on both. A window without any face found counts as a dropped face and pose channel. The rapport
+proxy stays synthesised (no extractor reads rapport), and the audio channel is untouched here.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from control.interview import problem as pr
+from control.interview.spaces import AU_MAX, HEAD_SPEED_MAX_RAD_S, WINDOW
+
+CONDITIONS = ("A", "B", "B'", "B-noise", "B'-noise")
+RENDERED = {"B": "train", "B'": "heldout"}
+NOISE_PATH = Path(__file__).with_name("data") / "perception_noise.json"
+NOISE_FORMAT = "ameca-sim/perception-noise/1"
+STREAM = 0xFACE5  # entropy beside a sub-environment's seed for the frames' own draws
+FRAME_DT_S = 0.25  # spacing of the window's frames (4 Hz; assumption)
+LOOK_SHARE_AT_LOWEST = 0.6  # the robot's eye on the face at the lowest immediacy offered (assumption)
+# Gaze aversion as a combined eye-head turn: for a 30° gaze shift the head takes about a third
+# (Freedman & Sparks 1997; the split is an assumption), with the eyes and head a little down.
+AVERT_EYE_YAW, AVERT_EYE_PITCH = 0.35, -0.10
+AVERT_HEAD_YAW, AVERT_HEAD_PITCH = 0.18, -0.08
+SPEECH_JAW_MAX = 1.5  # AU26 while talking, uniform 0..this (assumption)
+BLINK_SHARE, BLINK_AU45 = 0.1, 4.0  # frames caught mid-blink (assumption)
+HEAD_OFFSET_SD = 0.08  # rad, a patient's resting head pose about frontal (assumption)
+FOUND = 0.5  # face-found threshold on the extractor's probability
+
+
+def _rng(seed: int, episode: int, t: int) -> np.random.Generator:
+    return np.random.default_rng([int(seed), int(episode), int(t), STREAM])
+
+
+def frame_states(truth: dict, rngs: list[np.random.Generator], patient_rngs: list[np.random.Generator]) -> dict:
+    """Per row and frame, what the frame shows (``twin.perception`` order): ``aus`` (n, W, 6),
+    ``pose`` (n, W, 6: gaze yaw / pitch, head yaw / pitch / roll, posture), ``look`` (n, W) bool
+    (the robot's eye on the face), ``averted`` (n, W) bool, and ``head`` (n, W, 3) the head
+    angles themselves."""
+    from twin.perception import AUS, POSE_RANGE
+
+    n = len(rngs)
+    aus = np.zeros((n, WINDOW, len(AUS)))
+    aus[:, :, AUS.index("AU12")] = np.clip(truth["au12"], 0.0, AU_MAX)
+    aus[:, :, AUS.index("AU04")] = np.clip(truth["au04"], 0.0, AU_MAX)
+    pose = np.zeros((n, WINDOW, 6))
+    look = np.zeros((n, WINDOW), bool)
+    averted = np.zeros((n, WINDOW), bool)
+    lo = np.array([POSE_RANGE[k][0] for k in ("head_yaw", "head_pitch", "head_roll")])
+    hi = np.array([POSE_RANGE[k][1] for k in ("head_yaw", "head_pitch", "head_roll")])
+    share_look = LOOK_SHARE_AT_LOWEST + (1.0 - LOOK_SHARE_AT_LOWEST) * np.clip(truth["offered"], 0.0, 1.0)
+    for i, g in enumerate(rngs):
+        aus[i, :, AUS.index("AU26")] = g.uniform(0.0, SPEECH_JAW_MAX, WINDOW)
+        aus[i, :, AUS.index("AU45")] = np.where(g.random(WINDOW) < BLINK_SHARE, BLINK_AU45, 0.0)
+        rest = np.clip(patient_rngs[i].normal(0.0, HEAD_OFFSET_SD, 3), 0.5 * lo, 0.5 * hi)
+        posture = patient_rngs[i].uniform(0.0, 0.2)
+        steps = truth["speed"][i] * FRAME_DT_S * g.choice([-1.0, 1.0], (WINDOW, 3))
+        head = rest + np.cumsum(steps, axis=0) - steps[0]
+        away = g.random(WINDOW) < truth["share"][i]
+        side = g.choice([-1.0, 1.0])
+        averted[i] = away
+        head_seen = head + np.where(away[:, None], [side * AVERT_HEAD_YAW, AVERT_HEAD_PITCH, 0.0], 0.0)
+        pose[i, :, 2:5] = np.clip(head_seen, lo, hi)
+        pose[i, :, 0] = np.where(away, side * AVERT_EYE_YAW, g.normal(0.0, 0.03, WINDOW))
+        pose[i, :, 1] = np.where(away, AVERT_EYE_PITCH, g.normal(0.0, 0.03, WINDOW))
+        pose[i, :, 5] = posture
+        look[i] = g.random(WINDOW) < share_look[i]
+    return {"aus": aus, "pose": pose, "look": look, "averted": averted}
+
+
+# --- what the robot makes of a window's readings ---------------------------------------------------
+
+def _avert_features(head: np.ndarray, gaze_yaw: np.ndarray, found: np.ndarray) -> np.ndarray:
+    """(n, W, 3): |head yaw − the window's median|, head pitch below its median, |eye yaw|,
+    medians over the frames with a face."""
+    masked = np.where(found[:, :, None], head, np.nan)
+    with np.errstate(all="ignore"):
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            med = np.nanmedian(masked, axis=1, keepdims=True)
+    med = np.where(np.isnan(med), 0.0, med)
+    return np.stack([np.abs(head[:, :, 0] - med[:, :, 0]), med[:, :, 1] - head[:, :, 1], np.abs(gaze_yaw)], axis=2)
+
+
+def avert_probability(features: np.ndarray, coef) -> np.ndarray:
+    c = np.asarray(coef, float)
+    return 1.0 / (1.0 + np.exp(-(c[0] + features @ c[1:])))
+
+
+def fit_avert(features: np.ndarray, averted: np.ndarray, iterations: int = 50) -> list[float]:
+    """Logistic regression by Newton's method (4 coefficients: bias and the three features)."""
+    x = np.concatenate([np.ones((len(features), 1)), features], 1)
+    y = averted.astype(float)
+    w = np.zeros(x.shape[1])
+    for _ in range(iterations):
+        p = 1.0 / (1.0 + np.exp(-x @ w))
+        h = x.T @ (x * (p * (1 - p))[:, None]) + 1e-3 * np.eye(x.shape[1])
+        step = np.linalg.solve(h, x.T @ (y - p) - 1e-3 * w)
+        w += step
+        if np.abs(step).max() < 1e-8:
+            break
+    return w.tolist()
+
+
+def aggregate(readings: dict, coef) -> dict:
+    """The face and pose features of each row's window from its per-frame readings
+    (``face_confidence``, ``reliability``, ``aus``, ``pose``; (n, W[, k]))."""
+    from twin.perception import AUS
+
+    conf, reliab = readings["face_confidence"], readings["reliability"]
+    found = conf > FOUND
+    n_found = found.sum(1)
+    any_face = n_found > 0
+    au12, au04 = readings["aus"][:, :, AUS.index("AU12")], readings["aus"][:, :, AUS.index("AU04")]
+    head = readings["pose"][:, :, 2:5]
+    p_avert = avert_probability(_avert_features(head, readings["pose"][:, :, 0], found), coef)
+
+    def found_mean(v):
+        return np.where(any_face, (v * found).sum(1) / np.maximum(n_found, 1), 0.0)
+
+    affect, share = found_mean(au12 - au04), found_mean(p_avert)
+    pairs = found[:, 1:] & found[:, :-1]
+    speed = np.abs(np.diff(head, axis=1)) / FRAME_DT_S  # (n, W-1, 3)
+    n_pairs = pairs.sum(1)
+    energy = np.where(n_pairs > 0, ((speed ** 2).sum(2) * pairs).sum(1) / np.maximum(n_pairs, 1), np.nan)
+    mean_speed = np.where(n_pairs[:, None] > 0, (speed * pairs[:, :, None]).sum(1) / np.maximum(n_pairs, 1)[:, None], 0.0)
+    speed_k = np.concatenate([speed[:, :1], speed], 1)  # the first frame takes its successor's speed
+    pair_k = np.concatenate([pairs[:, :1], pairs], 1)
+    pose_window = np.where(pair_k[:, :, None], speed_k, mean_speed[:, None, :]) / HEAD_SPEED_MAX_RAD_S
+    fill = np.stack([found_mean(au12), found_mean(au04), share], 1)[:, None, :]
+    face_window = np.where(found[:, :, None], np.stack([au12, au04, p_avert], 2), fill)
+    face_window = face_window / np.array([AU_MAX, AU_MAX, 1.0])
+    return {"affect": affect, "share": share, "energy": energy, "face": face_window, "pose": pose_window,
+            "kappa_face": reliab.mean(1), "kappa_pose": pairs.mean(1), "face_found": any_face,
+            "pose_found": n_pairs > 0, "frames_found": found.mean(1)}
+
+
+# --- the per-frame readings: rendered, or drawn from the error model --------------------------------
+
+class RenderedReadings:
+    """Frames rendered from the robot's eye and read by the face extractor."""
+
+    def __init__(self, appearances: str = "train"):
+        from twin.perception import HELDOUT_APPEARANCES, HELDOUT_LIGHT, TRAIN_APPEARANCES, TRAIN_LIGHT, Extractor, Rig
+
+        self.appearances = TRAIN_APPEARANCES if appearances == "train" else HELDOUT_APPEARANCES
+        self.light = TRAIN_LIGHT if appearances == "train" else HELDOUT_LIGHT
+        self.rig = Rig()
+        self.extractor = Extractor.load()
+        self.frames = 0
+
+    def __call__(self, states: dict, patients: np.ndarray, rngs: list[np.random.Generator]) -> dict:
+        from twin.perception import Truth
+
+        n = len(patients)
+        names = [self.appearances[int(p) % len(self.appearances)] for p in patients for _ in range(WINDOW)]
+        light = np.repeat([g.uniform(*self.light) for g in rngs], WINDOW)
+        truth = Truth(states["aus"].reshape(n * WINDOW, -1), states["pose"].reshape(n * WINDOW, -1),
+                      states["look"].reshape(-1), names, light)
+        frames = np.concatenate([self.rig.render(truth.rows(slice(i * WINDOW, (i + 1) * WINDOW)), g)
+                                 for i, g in enumerate(rngs)]) if n else np.zeros((0,) + (96, 96, 3), np.uint8)
+        self.frames += len(frames)
+        out = self.extractor(frames)
+        return {k: np.asarray(out[k]).reshape((n, WINDOW) + np.shape(out[k])[1:])
+                for k in ("face_confidence", "reliability", "aus", "pose")}
+
+    def close(self) -> None:
+        self.rig.close()
+
+
+class PerceptionNoise:
+    """The perception-error model: per-frame readings drawn given the truth, fitted to rendered
+    windows (``fit``). Per channel: reading = a + b · truth + a window-constant error + a
+    per-frame error (normal, their SDs fitted); the face probability and the reliability are
+    drawn from their empirical quantiles, given whether the robot's eye is on the face."""
+
+    CHANNELS = ("AU12", "AU04", "gaze_yaw", "head_yaw", "head_pitch", "head_roll")
+
+    def __init__(self, model: dict):
+        self.model = model
+
+    @staticmethod
+    def fit(states: dict, readings: dict) -> dict:
+        from twin.perception import AUS
+
+        look = states["look"]
+        truth = {"AU12": states["aus"][:, :, AUS.index("AU12")], "AU04": states["aus"][:, :, AUS.index("AU04")],
+                 "gaze_yaw": states["pose"][:, :, 0], "head_yaw": states["pose"][:, :, 2],
+                 "head_pitch": states["pose"][:, :, 3], "head_roll": states["pose"][:, :, 4]}
+        read = {"AU12": readings["aus"][:, :, AUS.index("AU12")], "AU04": readings["aus"][:, :, AUS.index("AU04")],
+                "gaze_yaw": readings["pose"][:, :, 0], "head_yaw": readings["pose"][:, :, 2],
+                "head_pitch": readings["pose"][:, :, 3], "head_roll": readings["pose"][:, :, 4]}
+        found = (readings["face_confidence"] > FOUND) & look
+        windows = found.sum(1) >= 2
+        channels = {}
+        for name in PerceptionNoise.CHANNELS:
+            x, y = truth[name][found], read[name][found]
+            b, a = np.polyfit(x, y, 1) if np.ptp(x) > 0 else (0.0, float(np.mean(y)))
+            resid = np.where(found, read[name] - (a + b * truth[name]), np.nan)
+            w = resid[windows]
+            with np.errstate(all="ignore"):
+                import warnings
+
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    mean_w = np.nanmean(w, axis=1)
+                    within = float(np.sqrt(np.nanmean((w - mean_w[:, None]) ** 2)))
+            between = float(np.sqrt(max(np.var(mean_w) - within ** 2 / max(np.mean(np.sum(~np.isnan(w), 1)), 1), 0.0)))
+            channels[name] = {"a": float(a), "b": float(b), "sd_window": between, "sd_frame": within,
+                              "r": float(np.corrcoef(x, y)[0, 1]) if np.ptp(x) > 0 and np.ptp(y) > 0 else 0.0}
+        q = np.linspace(0.0, 1.0, 21)
+        quantiles = {}
+        for key in ("face_confidence", "reliability"):
+            for seen, label in ((True, "look"), (False, "away")):
+                v = readings[key][look == seen]
+                quantiles[f"{key}_{label}"] = np.quantile(v, q).tolist() if v.size else [0.0] * len(q)
+        return {"format": NOISE_FORMAT, "channels": channels, "quantiles": quantiles,
+                "frames": int(look.size), "frames_with_face": int(found.sum())}
+
+    def __call__(self, states: dict, patients: np.ndarray, rngs: list[np.random.Generator]) -> dict:
+        from twin.perception import AUS
+
+        n = len(patients)
+        q = np.linspace(0.0, 1.0, 21)
+        conf = np.zeros((n, WINDOW))
+        reliab = np.zeros((n, WINDOW))
+        aus = np.zeros((n, WINDOW, len(AUS)))
+        pose = states["pose"].copy()
+        truth = {"AU12": states["aus"][:, :, AUS.index("AU12")], "AU04": states["aus"][:, :, AUS.index("AU04")],
+                 "gaze_yaw": pose[:, :, 0], "head_yaw": pose[:, :, 2], "head_pitch": pose[:, :, 3],
+                 "head_roll": pose[:, :, 4]}
+        where = {"AU12": ("aus", AUS.index("AU12")), "AU04": ("aus", AUS.index("AU04")), "gaze_yaw": ("pose", 0),
+                 "head_yaw": ("pose", 2), "head_pitch": ("pose", 3), "head_roll": ("pose", 4)}
+        read = {"aus": aus, "pose": pose}
+        for i, g in enumerate(rngs):
+            u = g.random((2, WINDOW))
+            look = states["look"][i]
+            for key, out in (("face_confidence", conf), ("reliability", reliab)):
+                out[i] = np.where(look, np.interp(u[0], q, self.model["quantiles"][f"{key}_look"]),
+                                  np.interp(u[0], q, self.model["quantiles"][f"{key}_away"]))
+            for name in self.CHANNELS:
+                c = self.model["channels"][name]
+                value = c["a"] + c["b"] * truth[name][i] + c["sd_window"] * g.standard_normal() \
+                    + c["sd_frame"] * g.standard_normal(WINDOW)
+                array, column = where[name]
+                read[array][i, :, column] = value
+        aus = np.clip(aus, 0.0, AU_MAX)
+        return {"face_confidence": conf, "reliability": reliab, "aus": aus, "pose": pose}
+
+
+def load_noise(condition: str, path: Path = NOISE_PATH) -> PerceptionNoise:
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no perception-error model (python -m control.experiments.fit_perception)") from None
+    except (OSError, ValueError) as error:
+        raise ValueError(f"{path} is not a readable perception-error model ({type(error).__name__})") from None
+    if not isinstance(data, dict) or data.get("format") != NOISE_FORMAT:
+        raise ValueError(f"{path}: format is not {NOISE_FORMAT}")
+    try:
+        model = data["conditions"][condition]
+        _ = [model["channels"][c]["sd_frame"] for c in PerceptionNoise.CHANNELS], model["quantiles"]
+    except (KeyError, TypeError):
+        raise ValueError(f"{path}: field conditions.{condition} is missing or incomplete") from None
+    return PerceptionNoise(model)
+
+
+def load_avert(path: Path = NOISE_PATH) -> list[float]:
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no perception-error model (python -m control.experiments.fit_perception)") from None
+    except (OSError, ValueError) as error:
+        raise ValueError(f"{path} is not a readable perception-error model ({type(error).__name__})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: not a perception-error model")
+    coef = data.get("avert")
+    if not (isinstance(coef, list) and len(coef) == 4 and all(np.isfinite(coef))):
+        raise ValueError(f"{path}: field avert must be 4 finite numbers")
+    return [float(c) for c in coef]
+
+
+class Perceiver:
+    """The hook ``InterviewCore.perceive``: the face and pose features of each observation, from
+    ``readings`` (``RenderedReadings`` or ``PerceptionNoise``). Only each sub-environment's first
+    episode is perceived (later ones keep the synthesised features: evaluation plays first
+    episodes), unless ``first_only`` is False. ``record`` keeps every window's states and
+    readings (for fitting the error model)."""
+
+    def __init__(self, readings, avert_coef, first_only: bool = True, record: bool = False):
+        self.readings = readings
+        self.coef = list(avert_coef)
+        self.first_only = bool(first_only)
+        self.records: list[tuple[dict, dict]] | None = [] if record else None
+        self.baseline: dict[int, float] = {}  # row -> the aversion share perceived at its greeting
+
+    def __call__(self, core, rows: np.ndarray, truth: dict) -> dict | None:
+        if self.first_only:
+            keep = core.episodes[rows] == 1
+        else:
+            keep = np.ones(len(rows), bool)
+        if not keep.any():
+            return None
+        sel = rows[keep]
+        t = core.t[sel]
+        rngs = [_rng(core.seeds[i], core.episodes[i], ti) for i, ti in zip(sel, t)]
+        patient_rngs = [np.random.default_rng([int(core.patient[i]), STREAM]) for i in sel]
+        part = {k: v[keep] for k, v in truth.items()}
+        states = frame_states(part, rngs, patient_rngs)
+        readings = self.readings(states, core.patient[sel], rngs)
+        if self.records is not None:
+            self.records.append((states, readings))
+        out = aggregate(readings, self.coef)
+        reaction = np.full(len(sel), 0.5)
+        for j, (i, ti) in enumerate(zip(sel, t)):
+            if ti == 0:
+                self.baseline[int(i)] = float(out["share"][j])
+            reaction[j] = 0.5 + out["share"][j] - self.baseline.get(int(i), out["share"][j])
+        out["reaction"] = np.clip(reaction, 0.0, 1.0)
+        out["keep"] = keep
+        return out
+
+
+def features_from(out: dict) -> dict:
+    """The vector features the perceived window gives (``spaces.FEATURE_NAMES`` 3, 4, 5)."""
+    head = np.where(np.isnan(out["energy"]), 1e-6, np.maximum(out["energy"], 1e-6))
+    return {3: pr._unit(out["affect"], *pr.AFFECT_RANGE), 4: pr._unit(out["share"], 0.0, 1.0),
+            5: pr._unit(np.log10(head), *pr.LOG10_HEAD_RANGE)}
+
+
+def perceiver(condition: str, first_only: bool = True, record: bool = False, noise_path: Path = NOISE_PATH,
+              avert_coef=None):
+    """The ``Perceiver`` of a renderer condition (``CONDITIONS``; None for "A"); the aversion
+    read-out from ``noise_path`` unless ``avert_coef`` is given (fitting it)."""
+    if condition not in CONDITIONS:
+        raise ValueError(f"unknown renderer condition {condition!r}; use {', '.join(CONDITIONS)}")
+    if condition == "A":
+        return None
+    coef = load_avert(noise_path) if avert_coef is None else avert_coef
+    if condition in RENDERED:
+        return Perceiver(RenderedReadings(RENDERED[condition]), coef, first_only, record)
+    return Perceiver(load_noise(condition.split("-")[0], noise_path), coef, first_only, record)
