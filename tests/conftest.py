@@ -9,3 +9,17 @@ from hypothesis import settings  # noqa: E402
 settings.register_profile("ci", derandomize=True)
 if os.environ.get("CI"):
     settings.load_profile("ci")
+
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def gl():
+    """Skips the test, with the reason, where no off-screen GL context can be made."""
+    from twin.render import RenderUnavailable, check_gl
+
+    try:
+        check_gl()
+    except RenderUnavailable as exc:
+        pytest.skip(f"no off-screen GL: {exc}")

@@ -169,6 +169,14 @@ class PatientFace:
                 "file's vertex order does not correspond to the mesh")
         self._faces = faces_c
         self._facenormal = np.array(m.mesh_facenormal[self._fadr:self._fadr + self._nf], dtype=np.int64)
+        # vertex <- incident faces as one sparse sum (np.add.at is ~10x slower per frame)
+        from scipy.sparse import csr_matrix
+
+        nf = len(faces_c)
+        self._incidence = csr_matrix((np.ones(3 * nf), (faces_c.T.ravel(), np.tile(np.arange(nf), 3))),
+                                     shape=(self._nv, nf))
+        self._normal_slot = self._facenormal.ravel()
+        self._normal_vertex = faces_c.ravel()
         self.v0 = compiled  # the compiled rest vertices, exactly as compiled
         # deltas into the compiled frame and order
         self._deltas = ((deltas[:, self.index, :] * scale) @ rot).reshape(len(names), -1)
@@ -215,13 +223,10 @@ class PatientFace:
         # smooth, area-weighted vertex normals, scattered into the compiler's normal layout
         tri = verts[self._faces]
         fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-        vn = np.zeros_like(verts)
-        for k in range(3):
-            np.add.at(vn, self._faces[:, k], fn)
+        vn = self._incidence @ fn
         vn /= np.maximum(np.linalg.norm(vn, axis=1, keepdims=True), 1e-12)
-        normals = np.array(m.mesh_normal[self._nadr:self._nadr + self._nn], dtype=float)
-        normals[self._facenormal.ravel()] = vn[self._faces.ravel()]
-        m.mesh_normal[self._nadr:self._nadr + self._nn] = normals
+        normals = m.mesh_normal[self._nadr:self._nadr + self._nn]  # a view: written in place
+        normals[self._normal_slot] = vn[self._normal_vertex]
 
     def current_vertices(self) -> np.ndarray:
         return np.array(self.model.mesh_vert[self._vadr:self._vadr + self._nv], dtype=float)

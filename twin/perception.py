@@ -70,12 +70,29 @@ class Truth:
         return Truth(self.aus[index], self.pose[index], self.face[index], self.appearance[index], self.light[index])
 
 
+INTERVIEW_SHARE = 0.5  # draws shaped like an interview (below), the rest uniform over the ranges
+INTERVIEW_AU_MAX = 2.0  # an interviewee's AU intensities are mostly below 2 (assumption)
+INTERVIEW_HEAD_SD = 0.12  # rad, head pose about frontal (assumption)
+INTERVIEW_AVERT = (0.35, -0.1)  # eye yaw (either side) and pitch of an averted gaze (rad)
+
+
 def draw_truth(n: int, rng: np.random.Generator, appearances=TRAIN_APPEARANCES, light=TRAIN_LIGHT) -> Truth:
-    """``n`` random patient states: each AU off with probability 0.4, otherwise uniform in 0..5."""
-    aus = np.where(rng.random((n, len(AUS))) < 0.4, 0.0, rng.uniform(0.0, 5.0, (n, len(AUS))))
+    """``n`` random patient states. A share ``INTERVIEW_SHARE`` is shaped like an interview (AUs
+    0..2, the head near frontal, gaze on the robot or averted to one side); the rest is uniform
+    over ``POSE_RANGE`` with AUs 0..5. Each AU is off with probability 0.4."""
+    interview = rng.random(n) < INTERVIEW_SHARE
+    top = np.where(interview, INTERVIEW_AU_MAX, 5.0)[:, None]
+    aus = np.where(rng.random((n, len(AUS))) < 0.4, 0.0, rng.random((n, len(AUS))) * top)
     lo = np.array([POSE_RANGE[k][0] for k in POSE])
     hi = np.array([POSE_RANGE[k][1] for k in POSE])
     pose = lo + (hi - lo) * rng.random((n, len(POSE)))
+    near = np.clip(rng.normal(0.0, INTERVIEW_HEAD_SD, (n, 3)), lo[2:5], hi[2:5])
+    averted = rng.random(n) < 0.4
+    side = rng.choice([-1.0, 1.0], n)
+    gaze = np.where(averted[:, None], np.stack([side * INTERVIEW_AVERT[0], np.full(n, INTERVIEW_AVERT[1])], 1),
+                    rng.normal(0.0, 0.04, (n, 2)))
+    pose[interview, 0:2] = gaze[interview]
+    pose[interview, 2:5] = near[interview]
     face = rng.random(n) >= NO_FACE_SHARE
     names = [appearances[int(i)] for i in rng.integers(len(appearances), size=n)]
     return Truth(aus, pose, face, names, rng.uniform(*light, n))
@@ -244,7 +261,7 @@ class Extractor:
                 seen = face[idx]
                 loss = F.binary_cross_entropy_with_logits(y[:, 0], seen)
                 w = seen[:, None]
-                loss = loss + 4.0 * ((y[:, 1:1 + len(AUS)] - aus[idx]).pow(2) * w).sum() / w.sum().clamp(min=1.0)
+                loss = loss + 8.0 * ((y[:, 1:1 + len(AUS)] - aus[idx]).pow(2) * w).sum() / w.sum().clamp(min=1.0)
                 loss = loss + 4.0 * ((y[:, 1 + len(AUS):] - pose[idx]).pow(2) * w).sum() / w.sum().clamp(min=1.0)
                 optimiser.zero_grad()
                 loss.backward()
@@ -311,6 +328,9 @@ def accuracy(extractor: Extractor, frames: np.ndarray, truth: Truth) -> dict:
     result["kappa_mean"] = float(kappa.mean())
     result["kappa_p10"] = float(np.quantile(kappa, 0.1))
     result["kappa_without_face_mean"] = float(out["reliability"][~seen].mean()) if (~seen).any() else 0.0
+    names = np.asarray(truth.appearance)
+    result["kappa_by_appearance"] = {str(a): float(out["reliability"][seen & (names == a)].mean())
+                                     for a in sorted(set(truth.appearance)) if (seen & (names == a)).any()}
     return result
 
 
@@ -362,7 +382,8 @@ TURN_FRAMES = 8  # frames perceived per turn: the dict observation's face window
 def bench(frames: int = 64, seed: int = 0) -> dict:
     """Per-frame cost of rendering the robot's eye view and of the extractor (batched as one
     turn's ``TURN_FRAMES``), and the per-turn cost of both, measured in one run (one torch
-    thread). Speech perception needs espeak-ng; where it is absent that is said, not timed."""
+    thread); then one answer's speech synthesised with espeak-ng and analysed (``twin.hearing``)
+    per turn. Where espeak-ng is absent that is said, not timed."""
     import shutil
 
     import torch
@@ -386,12 +407,21 @@ def bench(frames: int = 64, seed: int = 0) -> dict:
     for k in range(0, frames - TURN_FRAMES + 1, TURN_FRAMES):
         extractor(images[k:k + TURN_FRAMES])
     extract_s = (time.perf_counter() - start) / (frames // TURN_FRAMES * TURN_FRAMES)
-    audio = "espeak-ng found: not yet part of the perception path" if shutil.which("espeak-ng") else \
-        "espeak-ng is not installed: speech perception not measured"
-    return {"frames": frames, "frame_size": f"{FRAME}x{FRAME}", "render_ms_per_frame": round(1000 * render_s, 2),
-            "extract_ms_per_frame": round(1000 * extract_s, 2),
-            "video_ms_per_turn": round(1000 * TURN_FRAMES * (render_s + extract_s), 1),
-            "extract_share_of_video": round(extract_s / (render_s + extract_s), 3), "audio": audio}
+    result = {"frames": frames, "frame_size": f"{FRAME}x{FRAME}", "render_ms_per_frame": round(1000 * render_s, 2),
+              "extract_ms_per_frame": round(1000 * extract_s, 2),
+              "video_ms_per_turn": round(1000 * TURN_FRAMES * (render_s + extract_s), 1),
+              "extract_share_of_video": round(extract_s / (render_s + extract_s), 3)}
+    if shutil.which("espeak-ng") is None:
+        result["audio"] = "espeak-ng is not installed: speech perception not measured"
+        return result
+    from twin.hearing import bench_audio
+
+    audio = bench_audio(turns=TURN_FRAMES, seed=seed)
+    result.update({k: round(float(v), 1 if k.endswith("ms_per_turn") else 2) for k, v in audio.items()
+                   if k != "turns"})
+    result["audio_ms_per_turn"] = round(audio["synth_ms_per_turn"] + audio["analyse_ms_per_turn"], 1)
+    result["perception_ms_per_turn"] = round(result["video_ms_per_turn"] + result["audio_ms_per_turn"], 1)
+    return result
 
 
 def markdown(result: dict) -> str:
@@ -404,6 +434,10 @@ def markdown(result: dict) -> str:
         label = key.replace("_error_deg", " error (°)").replace("_r", " r").replace("_", " ")
         rows.append(f"| {label} | " + " | ".join(f"{result[n][key]:.3f}" if "error" not in key
                                                  else f"{result[n][key]:.1f}" for n in names) + " |")
+    rows.append("")
+    for n in names:
+        by = result[n].get("kappa_by_appearance", {})
+        rows.append(f"κ by appearance, {n.replace('_', ' ')}: " + ", ".join(f"{a} {v:.2f}" for a, v in by.items()))
     return "\n".join(rows) + "\n"
 
 

@@ -220,7 +220,8 @@ def espeak_exe() -> str | None:
     return shutil.which("espeak-ng")
 
 
-def _read_wav(data: bytes) -> tuple[np.ndarray, int]:
+def read_wav(data: bytes) -> tuple[np.ndarray, int]:
+    """Mono float samples (int16 scale) and the rate of a 16-bit WAV file's contents."""
     with wave.open(io.BytesIO(data)) as w:
         rate, channels, width = w.getframerate(), w.getnchannels(), w.getsampwidth()
         raw = w.readframes(w.getnframes())
@@ -232,7 +233,8 @@ def _read_wav(data: bytes) -> tuple[np.ndarray, int]:
     return samples, rate
 
 
-def _resample(samples: np.ndarray, rate: int, target: int) -> np.ndarray:
+def resample(samples: np.ndarray, rate: int, target: int) -> np.ndarray:
+    """Linear-interpolation resampling (speech for a video track or for analysis)."""
     if rate == target or samples.size == 0:
         return samples
     n = int(round(samples.size * target / rate))
@@ -281,9 +283,9 @@ def synthesize_speech(segments: Sequence[tuple[float, str, str, dict]], duration
             if result.returncode != 0 or not seg_wav.exists():
                 raise RuntimeError(f"espeak-ng failed on {text[:40]!r}: "
                                    f"{result.stderr.decode(errors='replace')[-300:]}")
-            samples, rate = _read_wav(seg_wav.read_bytes())
+            samples, rate = read_wav(seg_wav.read_bytes())
             seg_wav.unlink()
-            samples = _resample(samples, rate, sample_rate)
+            samples = resample(samples, rate, sample_rate)
             at = max(0, int(round(start_s * sample_rate)))
             n = min(samples.size, total - at)
             if n > 0:

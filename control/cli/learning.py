@@ -57,7 +57,7 @@ def _train(args: argparse.Namespace) -> int:
                         cf=not args.no_cf, ua=not args.no_turn_manager, tr=not args.no_rapport_reward,
                         xf=not args.late_fusion, pr=not args.no_prosody,
                         updates_per_transition=args.updates_per_transition, hardware_weight=args.hardware_weight,
-                        anchor=args.anchor)
+                        anchor=args.anchor, renderer=args.renderer)
     except ValueError as error:
         return fail(str(error))
     summary = run(cfg, args.out, progress=progress(f"train {args.algo}"), log=log)
@@ -194,6 +194,9 @@ def add_commands(sub) -> None:
                        help="patients the evaluation rounds draw from (default train)")
     train.add_argument("--modality-dropout", type=unit_interval, default=0.0,
                        help="probability in [0, 1] that each modality drops per step (default 0)")
+    train.add_argument("--renderer", default="A",
+                       help="face and pose features: A (synthesised, default), B-noise or B'-noise (the perception-"
+                            "error model of the rendered head: train under perception noise without rendering)")
     train.add_argument("--updates-per-transition", type=positive_float, default=0.25, help="TD3 only (default 0.25)")
     train.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1)")
     train.add_argument("--anchor", type=_anchor, default="reference",

@@ -78,7 +78,7 @@ def feature_errors(states: dict, readings: dict, coef) -> dict:
 
 def avert_accuracy(states: dict, readings: dict, coef) -> float:
     found = (readings["face_confidence"] > pc.FOUND) & states["look"]
-    feats = pc._avert_features(readings["pose"][:, :, 2:5], readings["pose"][:, :, 0], found)
+    feats = pc.avert_features(readings["pose"][:, :, 2:5], readings["pose"][:, :, 0], found)
     p = pc.avert_probability(feats, coef)
     return float(np.mean((p[found] > 0.5) == states["averted"][found]))
 
@@ -93,7 +93,7 @@ def fit_all(episodes: int = 32, seed: int = 11, log=None) -> dict:
                     {k: v[cut:] for k, v in states.items()}, {k: v[cut:] for k, v in readings.items()})
     fs, fr, _, _ = split["B"]
     found = (fr["face_confidence"] > pc.FOUND) & fs["look"]
-    feats = pc._avert_features(fr["pose"][:, :, 2:5], fr["pose"][:, :, 0], found)
+    feats = pc.avert_features(fr["pose"][:, :, 2:5], fr["pose"][:, :, 0], found)
     coef = pc.fit_avert(feats[found], fs["averted"][found])
     result = {"format": pc.NOISE_FORMAT, "avert": coef, "episodes": episodes, "seed": seed, "conditions": {},
               "report": {}}

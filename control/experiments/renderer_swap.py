@@ -149,6 +149,9 @@ def renderer_swap(study_dir: str | Path, out: str | Path | None = None, episodes
                 e[q] = float(v.mean()) if v.size else None
             if c != "A":
                 e["difference_from_A"] = clustered_difference(r["return"], base["return"], patients)
+                per_patient = np.array([r["kappa_face"][patients == g].mean() for g in np.unique(patients)])
+                e["kappa_face_across_patients"] = {"sd": float(per_patient.std()), "min": float(per_patient.min()),
+                                                   "max": float(per_patient.max())}
             entry[c] = e
     for c in conditions:
         order = sorted(names, key=lambda g: -results[g][c]["return"].mean())
@@ -171,7 +174,8 @@ def tables(summary: dict):
 
     conditions = summary["conditions"]
     header = ["Policy", "Renderer", "Return", "Δ vs A [95 % CI]", "Wasted wait (s/item)", "Overlap (s/item)",
-              "Interruptions", "Backchannel precision", "Clarifications", "PHQ-8 ≥ 10 correct", "κ face"]
+              "Interruptions", "Backchannel precision", "Clarifications", "PHQ-8 ≥ 10 correct",
+              "κ face (patients' range)"]
     rows = []
     for name, entry in summary["policies"].items():
         for c in conditions:
@@ -182,7 +186,9 @@ def tables(summary: dict):
 
             rows.append([name, c, f"{e['return']:.3f}", "—" if c == "A" else _ci(e["difference_from_A"]),
                          f("wasted_wait_s", 2), f("overlap_s", 3), f("interruption_rate"),
-                         f("backchannel_precision"), f("clarification_rate"), f("phq8_correct"), f("kappa_face", 2)])
+                         f("backchannel_precision"), f("clarification_rate"), f("phq8_correct"),
+                         f("kappa_face", 2) + ("" if c == "A" else " ({min:.2f}–{max:.2f})".format(
+                             **e["kappa_face_across_patients"]))])
     main = Table(f"Renderer swap: {summary['episodes']} held-out episodes per policy and renderer (the same "
                  "episodes everywhere); Δ vs A paired, 95 % interval clustered by patient", header, rows)
     rank_rows = []

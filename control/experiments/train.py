@@ -76,6 +76,9 @@ class RunConfig:
     # network learning a residual on it (control.learners.common.PRIORS); 5 actions in the box's
     # units start it at that action; None: the paper's init.
     anchor: str | tuple | None = "reference"
+    # Face and pose features: "A" synthesised; "B-noise" / "B'-noise" drawn through the perception-
+    # error model fitted to renders (control.interview.perceived), in training and evaluation.
+    renderer: str = "A"
     learner: dict = field(default_factory=dict)  # extra learner config fields by name
 
     def __post_init__(self):
@@ -85,9 +88,10 @@ class RunConfig:
             raise ValueError("episodes, envs, eval_every and eval_envs must be >= 1")
         if self.eval_split not in ("train", "heldout"):
             raise ValueError(f"eval_split must be 'train' or 'heldout', got {self.eval_split!r}")
-        from control.interview.batched import check_hardware_weight
+        from control.interview.batched import check_hardware_weight, check_perception
 
         check_hardware_weight(self.hardware_weight)
+        check_perception(self.renderer)
         if isinstance(self.anchor, str):
             if self.anchor not in ("best_constant", "reference"):
                 raise ValueError(f"anchor must be 'best_constant', 'reference', 5 actions or None, got {self.anchor!r}")
@@ -118,6 +122,8 @@ def env_options(cfg: RunConfig) -> dict:
                "modality_dropout": cfg.modality_dropout, "drop_rapport_reward": not cfg.tr, "prosody": cfg.pr}
     if cfg.hardware_weight is not None:
         options["hardware_weight"] = cfg.hardware_weight
+    if cfg.renderer != "A":
+        options["perception"] = cfg.renderer
     return options
 
 

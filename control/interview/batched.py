@@ -114,6 +114,19 @@ def check_hardware_weight(value):
         raise ValueError(f"hardware_weight must be in [0, 1) (the share of the preference given to wear), "
                          f"got {value!r}")
     return value
+TRAINABLE_PERCEPTION = ("A", "B-noise", "B'-noise")
+
+
+def check_perception(value: str) -> str:
+    """A renderer condition an environment can train under: "A" (synthesised features) or the
+    perception-error model of B / B′ (rendering every frame is for evaluation only)."""
+    if value not in TRAINABLE_PERCEPTION:
+        raise ValueError(f"perception must be one of {', '.join(TRAINABLE_PERCEPTION)}, got {value!r} (the rendered "
+                         "conditions B and B' are evaluated by `ameca-sim robustness --renderer swap`; train "
+                         "under their error model, B-noise or B'-noise)")
+    return value
+
+
 # Window assumptions (dict observation only): per-sample spread of the gaze-aversion share, and
 # the head-speed split over yaw, pitch, roll (dialogue.patient.HEAD_AXIS_SHARE).
 GAZE_SAMPLE_SD = 0.25
@@ -664,7 +677,10 @@ class BatchedInterviewEnv(VectorEnv):
     hardware-economy metric (``hardware_economy``: the wear surrogate's life used by the item,
     ``infos["wear_cost"]``, 0.5 for a typical item) as the 11th metric, and the reward becomes
     ``(1 - w_hw) <w, m_10> + w_hw m_hw``; w_hw is fixed per environment and not observed (a
-    policy is trained for one trade-off; ``ameca-sim tradeoff`` sweeps it). ``reset(seed=s)``
+    policy is trained for one trade-off; ``ameca-sim tradeoff`` sweeps it). ``perception``
+    ("A", "B-noise" or "B'-noise"; ``control.interview.perceived``) draws the face and pose
+    features through the perception-error model of the rendered head instead of synthesising
+    them (dict observation). ``reset(seed=s)``
     seeds sub-env i with ``s + i``; ``reset`` options: ``split``, ``modality_dropout``.
 
     ``infos`` holds arrays over sub-environments: every metric by name (and
@@ -681,11 +697,15 @@ class BatchedInterviewEnv(VectorEnv):
     def __init__(self, num_envs: int = 256, observation: str = "vector", split: str = "train",
                  preference="dirichlet", modality_dropout: float = 0.0, cohort: Cohort | None = None,
                  n_patients: int = 276, cohort_seed: int = 0, drop_rapport_reward: bool = False,
-                 prosody: bool = True, hardware_weight: float | None = None):
+                 prosody: bool = True, hardware_weight: float | None = None, perception: str = "A"):
         cohort = cohort if cohort is not None else default_cohort(int(n_patients), int(cohort_seed))
         self.core = InterviewCore(num_envs, cohort, observation, split, preference, modality_dropout,
                                   drop_rapport_reward, prosody)
         self.core.hardware_weight = check_hardware_weight(hardware_weight)
+        if check_perception(perception) != "A":
+            from control.interview.perceived import perceiver
+
+            self.core.perceive = perceiver(perception, first_only=False)
         self.num_envs = self.core.n
         self.single_observation_space = observation_space(observation)
         self.single_action_space = spaces.Box(ACTION_LOW.astype(np.float32), ACTION_HIGH.astype(np.float32),

@@ -99,7 +99,7 @@ def frame_states(truth: dict, rngs: list[np.random.Generator], patient_rngs: lis
 
 # --- what the robot makes of a window's readings ---------------------------------------------------
 
-def _avert_features(head: np.ndarray, gaze_yaw: np.ndarray, found: np.ndarray) -> np.ndarray:
+def avert_features(head: np.ndarray, gaze_yaw: np.ndarray, found: np.ndarray) -> np.ndarray:
     """(n, W, 3): |head yaw − the window's median|, head pitch below its median, |eye yaw|,
     medians over the frames with a face."""
     masked = np.where(found[:, :, None], head, np.nan)
@@ -144,7 +144,7 @@ def aggregate(readings: dict, coef) -> dict:
     any_face = n_found > 0
     au12, au04 = readings["aus"][:, :, AUS.index("AU12")], readings["aus"][:, :, AUS.index("AU04")]
     head = readings["pose"][:, :, 2:5]
-    p_avert = avert_probability(_avert_features(head, readings["pose"][:, :, 0], found), coef)
+    p_avert = avert_probability(avert_features(head, readings["pose"][:, :, 0], found), coef)
 
     def found_mean(v):
         return np.where(any_face, (v * found).sum(1) / np.maximum(n_found, 1), 0.0)
@@ -355,8 +355,8 @@ class Perceiver:
 def features_from(out: dict) -> dict:
     """The vector features the perceived window gives (``spaces.FEATURE_NAMES`` 3, 4, 5)."""
     head = np.where(np.isnan(out["energy"]), 1e-6, np.maximum(out["energy"], 1e-6))
-    return {3: pr._unit(out["affect"], *pr.AFFECT_RANGE), 4: pr._unit(out["share"], 0.0, 1.0),
-            5: pr._unit(np.log10(head), *pr.LOG10_HEAD_RANGE)}
+    return {3: pr.to_unit(out["affect"], *pr.AFFECT_RANGE), 4: pr.to_unit(out["share"], 0.0, 1.0),
+            5: pr.to_unit(np.log10(head), *pr.LOG10_HEAD_RANGE)}
 
 
 def perceiver(condition: str, first_only: bool = True, record: bool = False, noise_path: Path = NOISE_PATH,

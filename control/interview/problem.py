@@ -135,7 +135,8 @@ def screening(map_index, asked, phq8_true, pclc_true) -> dict:
 GREETING_TIMING_SD, GREETING_RATE_SD = 0.2, 0.08
 
 
-def _unit(x, lo, hi):
+def to_unit(x, lo, hi):
+    """The features' normalisation: (x - lo) / (hi - lo) clipped to [0, 1]."""
     return np.clip((np.asarray(x, float) - lo) / (hi - lo), 0.0, 1.0)
 
 
@@ -154,9 +155,9 @@ def turn_features(onset_s, last_pause_s, rate_sps, confidence, progress, smile_m
     head = np.maximum(head_energy, 1e-6) * np.exp(LOG_NOISE_SD * z[:, 2])
     pitch = pitch_variability_st * np.exp(LOG_NOISE_SD * z[:, 3])
     proxy = rapport + RAPPORT_PROXY_SD * z[:, 4]
-    columns = (_unit(onset_s, 0.0, ONSET_MAX_S), _unit(last_pause_s, 0.0, PAUSE_MAX_S),
-               _unit(rate_sps, *RATE_RANGE_SPS), _unit(affect, *AFFECT_RANGE), _unit(gaze, 0.0, 1.0),
-               _unit(np.log10(head), *LOG10_HEAD_RANGE), _unit(pitch, 0.0, PITCH_VAR_MAX_ST),
-               np.clip(np.asarray(confidence, float), 0.0, 1.0), _unit(proxy, 0.0, 1.0), np.asarray(progress, float))
+    columns = (to_unit(onset_s, 0.0, ONSET_MAX_S), to_unit(last_pause_s, 0.0, PAUSE_MAX_S),
+               to_unit(rate_sps, *RATE_RANGE_SPS), to_unit(affect, *AFFECT_RANGE), to_unit(gaze, 0.0, 1.0),
+               to_unit(np.log10(head), *LOG10_HEAD_RANGE), to_unit(pitch, 0.0, PITCH_VAR_MAX_ST),
+               np.clip(np.asarray(confidence, float), 0.0, 1.0), to_unit(proxy, 0.0, 1.0), np.asarray(progress, float))
     x = np.stack(np.broadcast_arrays(*columns), axis=1)
     return x, gaze, head

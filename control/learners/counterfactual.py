@@ -37,6 +37,7 @@ import math
 import numpy as np
 
 from control.interview.problem import AFFECT_RANGE, LOG10_HEAD_RANGE, PITCH_VAR_MAX_ST, default_cohort
+from control.interview.problem import to_unit as _to_unit
 from control.interview.spaces import AU_MAX, DICT_SHAPES, MODALITIES, NONVERBAL_FEATURES, VECTOR_DIM
 from dialogue.cohort import Cohort, feature_bounds
 
@@ -46,11 +47,6 @@ _MODALITY_INDEX = {name: i for i, name in enumerate(MODALITIES)}  # κ order
 # Which modality carries each nonverbal feature (from MODALITIES: affect, gaze -> face; head
 # motion -> pose; pitch variability -> audio).
 _OWNER = tuple(next(m for m, idx in MODALITIES.items() if f in idx) for f in NONVERBAL_FEATURES)
-
-
-def _to_unit(values: np.ndarray, lo: float, hi: float) -> np.ndarray:
-    """The environment's feature normalisation on arrays: (x - lo) / (hi - lo) clipped to [0, 1]."""
-    return np.clip((np.asarray(values, dtype=float) - lo) / (hi - lo), 0.0, 1.0)
 
 
 # Raw -> normalised maps of the four features, exactly as control.interview.env._observe applies them.

@@ -1,0 +1,129 @@
+"""Renderer conditions: the batched interview's face and pose features perceived from frames
+(rendered, or drawn from the perception-error model), the read-out of a window, and the
+renderer-swap command's checks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from control.interview import perceived as pc
+from control.interview.batched import BatchedInterviewEnv
+from control.interview.reference import reactive_reference_action
+from control.interview.spaces import MODALITIES, WINDOW
+
+FACE, POSE = list(MODALITIES).index("face"), list(MODALITIES).index("pose")
+
+
+def _readings(n=3, conf=0.9, au12=2.0, au04=0.5, head=None):
+    from twin.perception import AUS
+
+    aus = np.zeros((n, WINDOW, len(AUS)))
+    aus[:, :, AUS.index("AU12")], aus[:, :, AUS.index("AU04")] = au12, au04
+    pose = np.zeros((n, WINDOW, 6))
+    if head is not None:
+        pose[:, :, 2:5] = head
+    return {"face_confidence": np.full((n, WINDOW), conf), "reliability": np.full((n, WINDOW), 0.6 * conf),
+            "aus": aus, "pose": pose}
+
+
+def test_a_window_read_out_gives_affect_motion_and_reliability():
+    coef = [-4.0, 30.0, 10.0, 8.0]
+    still = pc.aggregate(_readings(), coef)
+    assert np.allclose(still["affect"], 1.5) and np.all(still["face_found"])
+    assert np.allclose(still["kappa_face"], 0.54) and np.allclose(still["kappa_pose"], 1.0)
+    assert np.all(still["energy"] == 0.0)
+    # a head turning 0.05 rad a frame moves at 0.2 rad/s: energy 0.04 rad^2/s^2
+    ramp = np.zeros((3, WINDOW, 3))
+    ramp[:, :, 0] = 0.05 * np.arange(WINDOW)
+    moving = pc.aggregate(_readings(head=ramp), coef)
+    assert np.allclose(moving["energy"], (0.05 / pc.FRAME_DT_S) ** 2)
+    assert np.allclose(moving["pose"][:, :, 0], 0.05 / pc.FRAME_DT_S)
+    # no face in any frame: the channel counts as absent, and its κ is 0
+    none = pc.aggregate(_readings(conf=0.1), coef)
+    assert not none["face_found"].any() and not none["pose_found"].any() and np.all(none["kappa_pose"] == 0)
+
+
+def test_frame_states_follow_the_truth():
+    n = 64
+    truth = {"au12": np.full((n, WINDOW), 1.0), "au04": np.full((n, WINDOW), 0.3), "share": np.r_[np.zeros(32), np.ones(32)],
+             "speed": np.full((n, WINDOW, 3), 0.2), "offered": np.r_[np.zeros(32), np.ones(32)]}
+    rngs = [np.random.default_rng(i) for i in range(n)]
+    s = pc.frame_states(truth, rngs, [np.random.default_rng(100 + i) for i in range(n)])
+    assert not s["averted"][:32].any() and s["averted"][32:].all()
+    assert s["look"][32:].all() and 0.4 < s["look"][:32].mean() < 0.8  # the eye leaves the face at low immediacy
+    steps = np.abs(np.diff(s["pose"][:32, :, 2], axis=1))  # head yaw moves at the window's speed
+    assert np.allclose(steps[steps > 0], 0.2 * pc.FRAME_DT_S)
+
+
+def _play(condition, n=6, seed=5, steps=4, perceive=None):
+    env = BatchedInterviewEnv(n, observation="dict", split="heldout")
+    if condition != "A":
+        env.core.perceive = perceive or pc.perceiver(condition)
+    obs, _ = env.reset(seed=seed)
+    seen = [obs]
+    for _ in range(steps):
+        obs, *_ = env.step(reactive_reference_action(obs))
+        seen.append(obs)
+    return env, seen
+
+
+def test_noise_condition_replaces_face_and_pose_only_and_is_deterministic():
+    _, a = _play("A")
+    env, b = _play("B-noise")
+    _, b2 = _play("B-noise")
+    for oa, ob, ob2 in zip(a, b, b2):
+        for k in ob:
+            assert np.array_equal(ob[k], ob2[k]), k  # one seed, one run
+        assert np.array_equal(oa["speech"], ob["speech"])
+        for j in (0, 1, 2, 6, 7, 9):  # audio and text features and progress untouched
+            assert np.array_equal(oa["vector"][:, j], ob["vector"][:, j])
+        assert not np.array_equal(oa["face"], ob["face"]) and not np.array_equal(oa["pose"], ob["pose"])
+        assert np.all(ob["kappa"][:, 0] == 1.0)  # audio is not perceived here
+        k = ob["kappa"][:, FACE]
+        assert np.all((k >= 0) & (k < 1)) and k.std() > 0  # the extractor's κ, not a present / dropped bit
+    assert np.all(b[-1]["history"][:, 9] != a[-1]["history"][:, 9])  # the reaction is read from the frames
+
+
+def test_dropout_still_blanks_a_perceived_channel():
+    env = BatchedInterviewEnv(8, observation="dict", split="heldout", modality_dropout=1.0)
+    env.core.perceive = pc.perceiver("B-noise")
+    obs, _ = env.reset(seed=1)
+    assert np.all(obs["face"] == 0) and np.all(obs["pose"] == 0) and np.all(obs["kappa"] == 0)
+
+
+def test_unknown_condition_and_missing_model_are_refused(tmp_path):
+    with pytest.raises(ValueError, match="unknown renderer condition 'C'"):
+        pc.perceiver("C")
+    with pytest.raises(ValueError, match="no perception-error model"):
+        pc.perceiver("B-noise", noise_path=tmp_path / "missing.json")
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"format": "something else"}')
+    with pytest.raises(ValueError, match="format"):
+        pc.load_noise("B", bad)
+    bad.write_text("{not json")
+    with pytest.raises(ValueError, match="not a readable"):
+        pc.load_avert(bad)
+
+
+def test_rendered_condition_reads_rendered_frames(gl):
+    env, seen = _play("B", n=2, steps=2)
+    assert env.core.perceive.readings.frames == 3 * 2 * WINDOW  # greeting + 2 turns, 2 patients, a window each
+    _, a = _play("A", n=2, steps=2)
+    assert not np.array_equal(seen[-1]["face"], a[-1]["face"])
+    assert np.all(seen[-1]["kappa"][:, FACE] < 1.0)
+    env.core.perceive.readings.close()
+
+
+def test_fitted_error_model_is_shipped_and_sane():
+    import json
+
+    data = json.loads(pc.NOISE_PATH.read_text())
+    assert data["format"] == pc.NOISE_FORMAT and len(data["avert"]) == 4
+    for c in ("B", "B'"):
+        model = data["conditions"][c]
+        for name in pc.PerceptionNoise.CHANNELS:
+            ch = model["channels"][name]
+            assert ch["sd_frame"] > 0 and np.isfinite(ch["a"]) and np.isfinite(ch["b"])
+        # the extractor finds faces where the eye is on one, and seldom where it is not
+        assert model["quantiles"]["face_confidence_look"][10] > 0.5 > model["quantiles"]["face_confidence_away"][10]
