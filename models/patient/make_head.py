@@ -18,8 +18,9 @@ Head frame: origin at the midpoint between the eye centres, -x forward (the pati
 Construction: every vertex lies on a ray from an inner axis (horizontal rays from a vertical
 axis behind the eyes, tilting up into a spherical cap over the crown). The head surface is the
 zero set of a smooth signed-distance function (smooth unions of ellipsoids and capsules for
-skull, face, jaw, chin, neck, nose, brow ridge, cheeks, lips, ears; eye sockets carved; eyelid
-spheres around the eyeballs), found along each ray by bisection. Rows are dense across the eyes
+skull, face, jaw, chin, neck, nose, brow ridge, cheeks, lips, ear roots; eye sockets carved;
+eyelid spheres around the eyeballs), found along each ray by bisection. The ears are separate
+closed shells appended to the same mesh (``ear_mesh``); the hair follows a hairline around them. Rows are dense across the eyes
 and mouth; rows near the eyes are warped so grid rows follow the lid margins, which lets the
 eyelid shapes slide the upper lid down over the eyeball (blink) rather than pop. The eye
 openings and the lip seam are recessed behind the eyeball / mouth-cavity geoms, so the eyes show
@@ -54,7 +55,7 @@ Z_LOW = Z_MOUTH - 8 * 0.0014  # below this the rays tilt down under the jaw
 H_LOW = 0.095
 GAMMA_LOW = np.radians(68)
 NECK_AXIS_X = 0.052
-NECK_R = 0.050
+NECK_R = 0.0435         # neck radius under the head (it widens by 6 mm towards the shoulders)
 HEAD_PIVOT = (0.045, 0.0, -0.085)  # head/neck joint, relative to the eye midpoint
 CAVITY = dict(pos=(-0.011, 0.0, -0.074), size=(0.021, 0.027, 0.019))
 TEETH = dict(pos=(-0.0285, 0.0, -0.0722), size=(0.0045, 0.0175, 0.0035))
@@ -105,7 +106,7 @@ def head_sdf(p):
     d = _smin(d, _ellipsoid(p, (0.034, 0, -0.076), (0.064, 0.053, 0.038)), 0.02)  # mandible
     d = _smin(d, _ellipsoid(p, (-0.019, 0, -0.098), (0.016, 0.020, 0.017)), 0.012)  # chin
     d = _smin(d, _capsule(p, (NECK_AXIS_X, 0, -0.07), (NECK_AXIS_X + 0.01, 0, -0.30), NECK_R,
-                          NECK_R + 0.004), 0.014)                                   # neck
+                          NECK_R + 0.006), 0.016)                                   # neck
     for s in (-1, 1):
         d = _smin(d, _ellipsoid(p, (-0.006, s * 0.040, -0.019), (0.018, 0.021, 0.015)), 0.016)
         d = _smin(d, _ellipsoid(p, (-0.013, s * 0.029, 0.0165), (0.013, 0.024, 0.0095)), 0.012)
@@ -120,11 +121,9 @@ def head_sdf(p):
     lips = _ellipsoid(p, (-0.0325, 0, -0.0630), (0.0100, 0.0245, 0.0068))
     lips = _smin(lips, _ellipsoid(p, (-0.0305, 0, -0.0755), (0.0100, 0.0225, 0.0072)), 0.003)
     d = _smin(d, lips, 0.005)
-    # ears with a concha
+    # ear roots (the ears themselves are separate shells: see ear_mesh)
     for s in (-1, 1):
-        ear = _ellipsoid(p, (0.076, s * 0.0745, -0.012), (0.015, 0.012, 0.030))
-        d = _smin(d, ear, 0.006)
-        d = _smax(d, -_ellipsoid(p, (0.073, s * 0.0875, -0.014), (0.0085, 0.0055, 0.0150)), 0.003)
+        d = _smin(d, _ellipsoid(p, (0.066, s * 0.066, -0.016), (0.009, 0.008, 0.017)), 0.006)
     return d
 
 
@@ -386,6 +385,80 @@ def mouth_seam(grid, P):
 
 
 # ----------------------------------------------------------------------------------------------
+# Ears: closed shells (part of the head mesh, no blendshape moves them), rooted in the head's side
+
+EAR_TILT = 0.26         # the ear's long axis leans back from vertical (rad)
+EAR_FLARE = 0.42        # the ear stands out from the side of the head by this angle (rad)
+EAR_HALF = (0.0165, 0.0300, 0.0030)  # half width (front-back), half height, half thickness
+EAR_ROOT_Z = -0.011     # height of the ear's front edge (tragus) relative to the eye midpoint
+EAR_ROOT_ALPHA = 1.86   # azimuth of the front edge (0 = forward)
+
+
+def ear_mesh(side, n_theta=24):
+    """One ear (side -1 = the patient's left, y < 0): a lens-shaped shell, its outer face relieved
+    with a helix rim, an antihelix ridge, a concha bowl and a fleshy lobe; the front edge sits in
+    the skin of the head and the back edge stands out from it (EAR_FLARE)."""
+    o, d = rays(np.array([EAR_ROOT_ALPHA]), np.array([EAR_ROOT_Z]))
+    root = (o + march(o, d)[:, None] * d)[0]
+    root[1] = abs(root[1]) - 0.0015
+    ev = np.array([np.sin(EAR_TILT), 0.0, np.cos(EAR_TILT)])
+    eu0 = np.array([np.cos(EAR_TILT), 0.0, -np.sin(EAR_TILT)])
+    eu = np.cos(EAR_FLARE) * eu0 + np.sin(EAR_FLARE) * np.array([0.0, 1.0, 0.0])
+    en = np.cross(ev, eu)
+    en = en if en[1] > 0 else -en
+    au, av, an = EAR_HALF
+    centre = root + au * eu + 0.6 * an * en
+    th = np.linspace(-np.pi, np.pi, n_theta, endpoint=False) + np.pi / n_theta
+    # rings: outer face (rho from the centre to the rim), rim, inner face back towards its pole
+    rho_out = np.array([0.18, 0.36, 0.52, 0.66, 0.78, 0.88, 0.95])
+    rho_in = np.array([0.88, 0.55])
+    rho = np.concatenate([rho_out, [1.0], rho_in])
+    z_side = np.concatenate([np.sqrt(1 - rho_out ** 4), [0.0], -np.sqrt(1 - rho_in ** 4)])
+    R, T = np.meshgrid(rho, th, indexing="ij")
+    Z = np.repeat(z_side[:, None], n_theta, 1)
+    cu, sv = np.cos(T), np.sin(T)
+    narrow = 1 - 0.28 * np.maximum(-sv, 0) ** 2          # the lobe is narrower than the top
+    U, Vv = R * cu * narrow, R * sv
+    outer = np.repeat((z_side > 0)[:, None], n_theta, 1)
+
+    def band(t, lo, hi, soft):
+        return _smoothstep((t - lo) / soft) * _smoothstep((hi - t) / soft)
+
+    def relief(R, T, U, Vv):
+        helix = 0.0030 * np.exp(-((R - 0.90) / 0.09) ** 2) * band(T, -1.2, 2.7, 0.45)
+        anti = 0.0016 * np.exp(-((R - 0.60) / 0.11) ** 2) * band(T, -0.7, 1.9, 0.45)
+        concha = -0.0055 * np.clip(1 - ((U + 0.22) / 0.50) ** 2 - ((Vv + 0.12) / 0.42) ** 2, 0, 1) ** 1.5
+        lobe = 0.0018 * np.clip(1 - ((U + 0.05) / 0.55) ** 2 - ((Vv + 0.80) / 0.30) ** 2, 0, 1)
+        return helix + anti + concha + lobe
+
+    rel = np.where(outer, relief(R, T, U, Vv), 0.0)
+    P = (centre + (au * U)[..., None] * eu + (av * Vv)[..., None] * ev + (an * Z + rel)[..., None] * en)
+    P = P.reshape(-1, 3)
+    z0 = np.zeros(1)
+    poles = np.stack([centre + (an + relief(z0, z0, z0, z0)[0]) * en, centre - an * en])
+    V = np.concatenate([P, poles])
+    nr, nt = len(rho), n_theta
+    F = []
+    for r in range(nr - 1):
+        for c in range(nt):
+            c1 = (c + 1) % nt
+            a, b, cc, dd = r * nt + c, r * nt + c1, (r + 1) * nt + c, (r + 1) * nt + c1
+            F += [(a, b, dd), (a, dd, cc)]
+    p0, p1 = nr * nt, nr * nt + 1
+    F += [(p0, (c + 1) % nt, c) for c in range(nt)]
+    F += [(p1, (nr - 1) * nt + c, (nr - 1) * nt + (c + 1) % nt) for c in range(nt)]
+    F = np.array(F)
+    # outward orientation: positive signed volume
+    vol = np.einsum("ij,ij->i", V[F[:, 0]], np.cross(V[F[:, 1]], V[F[:, 2]])).sum()
+    if vol < 0:
+        F = F[:, ::-1].copy()
+    if side < 0:
+        V = V * np.array([1.0, -1.0, 1.0])
+        F = F[:, ::-1].copy()
+    return V, F
+
+
+# ----------------------------------------------------------------------------------------------
 # Build the face
 
 def build_face(grid, state_left="open", state_right="open", base=None):
@@ -511,8 +584,8 @@ def face_texture(grid, V0, scale=4):
         col[:] = col * (1 - mask) + np.asarray(rgb) * mask
 
     ay = np.abs(y)
-    # cheeks, faint warmth
-    paint(0.35 * _bump2(ay, z, 0.040, -0.030, 0.022, 0.02) * front, (0.98, 0.86, 0.84))
+    # cheeks, faint warmth on the cheekbones (kept clear of the nose and mouth)
+    paint(0.16 * _bump2(ay, z, 0.047, -0.014, 0.017, 0.013) * front, (0.98, 0.90, 0.88))
     # lips
     t = np.clip(ay / 0.0255, 0, 1)
     bow = 0.0011 * np.exp(-((ay - 0.0055) / 0.0035) ** 2) - 0.0007 * np.exp(-(ay / 0.0025) ** 2)
@@ -521,7 +594,7 @@ def face_texture(grid, V0, scale=4):
     soft = 0.0007
     m = _smoothstep((z_up - z) / soft + 0.5) * _smoothstep((z - z_lo) / soft + 0.5) * front
     m *= 1 - _smoothstep((ay - 0.0245) / 0.002)
-    paint(0.9 * m, (0.80, 0.50, 0.50))
+    paint(0.75 * m, (0.84, 0.62, 0.60))
     # brows: an arch, thick inside, thin outside, soft edges
     sb = np.clip((ay - 0.008) / 0.046, 0, 1)
     zb = 0.0158 + 0.0050 * np.sin(np.pi * np.clip(sb * 1.1, 0, 1)) ** 0.8 - 0.002 * sb
@@ -545,7 +618,7 @@ def face_texture(grid, V0, scale=4):
           (0.80, 0.70, 0.68))
     # nostrils
     for s in (-1, 1):
-        paint(0.85 * _bump2(y, z, s * 0.0085, -0.0475, 0.0045, 0.0028) * (x < -0.02), (0.35, 0.22, 0.22))
+        paint(0.7 * _bump2(y, z, s * 0.0080, -0.0478, 0.0036, 0.0022) * (x < -0.02), (0.36, 0.29, 0.28))
     img = (np.clip(col, 0, 1) * 255 + 0.5).astype(np.uint8)
     return img[::-1]  # first image row = top of the texture (v = 1)
 
@@ -566,22 +639,38 @@ def write_png(path, img):
 # ----------------------------------------------------------------------------------------------
 # Hair
 
-def hair_mesh(n_cols=72, n_rows=22):
+HAIRLINE = (  # (|azimuth| rad, height of the hairline m): forehead, temple, sideburn, over the ear, nape
+    (0.0, 0.060), (0.45, 0.057), (0.85, 0.046), (1.15, 0.028), (1.38, 0.006), (1.52, -0.006),
+    (1.64, 0.012), (1.78, 0.031), (2.02, 0.036), (2.25, 0.024), (2.45, -0.010), (2.75, -0.042),
+    (np.pi, -0.052))
+
+
+def hair_mesh(n_cols=96, n_rows=16):
+    """Short hair: the scalp offset along the rays above a hairline that runs over the temples,
+    down into short sideburns, up and around the ears and down to the nape; thickest over the
+    crown and front (1.5 cm), thin at the sides (5 mm), feathered to nothing at the hairline."""
     alpha = np.linspace(-np.pi, np.pi, n_cols, endpoint=False)
-    back = (1 - np.cos(alpha)) / 2                          # 0 front, 1 back
-    side = np.sin(np.abs(alpha)) ** 2
-    h_line = 0.058 - 0.030 * _smoothstep(np.abs(alpha) / 1.1) - 0.075 * back ** 2.2
-    h_line -= 0.004 * side
+    ka, kh = np.array(HAIRLINE).T
+    h_line = np.interp(np.abs(alpha), ka, kh)
+    k = np.exp(-0.5 * (np.arange(-3, 4) / 1.2) ** 2)
+    h_line = np.convolve(np.concatenate([h_line[-3:], h_line, h_line[:3]]), k / k.sum(), "valid")
+    h_line += 0.0018 * np.sin(5 * alpha + 0.7) + 0.0012 * np.sin(11 * alpha + 2.1)  # an uneven edge
     h_top = Z_CAP + H_CAP
     s = np.linspace(0, 1, n_rows + 1)[:-1]
     S, A = np.meshgrid(s, alpha, indexing="ij")
     Hh = h_line[None, :] + (h_top - h_line[None, :]) * (S ** 0.8)
     o, d = rays(A.ravel(), Hh.ravel())
     t = march(o, d)
-    thick = 0.0009 + 0.0105 * _smoothstep(S.ravel() / 0.3) * (0.75 + 0.25 * back[None, :].repeat(n_rows, 0).ravel())
-    P = o + (t + thick)[:, None] * d
+    P0 = o + t[:, None] * d
+    zt = P0[:, 2]
+    side = np.abs(np.sin(A.ravel())) * (1 - _smoothstep((zt - 0.030) / 0.05))
+    front = _smoothstep((np.cos(A.ravel()) - 0.2) / 0.6)
+    thick = 0.0135 - 0.0080 * side + 0.0025 * front * _smoothstep((zt - 0.04) / 0.03)
+    thick *= _smoothstep(S.ravel() / 0.22) ** 0.8
+    thick = 0.0006 + thick * (1 + 0.05 * np.sin(7 * A.ravel() + 9 * S.ravel()))  # tufts
+    P = P0 + thick[:, None] * d
     o1, d1 = rays(np.array([0.0]), np.array([h_top]))
-    top = o1 + (march(o1, d1) + 0.0115)[:, None] * d1
+    top = o1 + (march(o1, d1) + 0.0135)[:, None] * d1
     V = np.concatenate([P, top])
     F = []
     for r in range(n_rows - 1):
@@ -710,25 +799,41 @@ def patient_xml():
               material="patient_shirt"/>
         <geom name="patient_chest" type="ellipsoid" size="0.11 0.17 0.20" pos="0.0 0 0.38"
               material="patient_shirt"/>
-        <geom name="patient_shoulders" type="capsule" size="0.058" fromto="0.012 -0.17 0.525 0.012 0.17 0.525"
+        <geom name="patient_shoulders" type="capsule" size="0.055" fromto="0.012 -0.165 0.515 0.012 0.165 0.515"
               material="patient_shirt"/>
-        <geom name="patient_upper_arm_left" type="capsule" size="0.045" fromto="0.02 -0.205 0.50 0.01 -0.215 0.22"
+        <geom name="patient_trapezius_left" type="capsule" size="0.045" fromto="0.032 -0.03 0.543 0.018 -0.14 0.52"
               material="patient_shirt"/>
-        <geom name="patient_upper_arm_right" type="capsule" size="0.045" fromto="0.02 0.205 0.50 0.01 0.215 0.22"
+        <geom name="patient_trapezius_right" type="capsule" size="0.045" fromto="0.032 0.03 0.543 0.018 0.14 0.52"
               material="patient_shirt"/>
-        <geom name="patient_forearm_left" type="capsule" size="0.036" fromto="0.01 -0.2 0.22 -0.24 -0.15 0.13"
+        <geom name="patient_upper_arm_left" type="ellipsoid" size="0.05 0.046" fromto="0.024 -0.205 0.55 0.006 -0.212 0.185"
               material="patient_shirt"/>
-        <geom name="patient_forearm_right" type="capsule" size="0.036" fromto="0.01 0.2 0.22 -0.24 0.15 0.13"
+        <geom name="patient_upper_arm_right" type="ellipsoid" size="0.05 0.046" fromto="0.024 0.205 0.55 0.006 0.212 0.185"
               material="patient_shirt"/>
-        <geom name="patient_hand_left" type="ellipsoid" size="0.05 0.035 0.02" pos="-0.28 -0.13 0.12"
+        <geom name="patient_forearm_left" type="capsule" size="0.029" fromto="0.01 -0.2 0.21 -0.235 -0.145 0.085"
+              material="patient_shirt"/>
+        <geom name="patient_forearm_right" type="capsule" size="0.029" fromto="0.01 0.2 0.21 -0.235 0.145 0.085"
+              material="patient_shirt"/>
+        <geom name="patient_forearm_muscle_left" type="ellipsoid" size="0.041 0.038" fromto="0.04 -0.207 0.23 -0.17 -0.16 0.12"
+              material="patient_shirt"/>
+        <geom name="patient_forearm_muscle_right" type="ellipsoid" size="0.041 0.038" fromto="0.04 0.207 0.23 -0.17 0.16 0.12"
+              material="patient_shirt"/>
+        <geom name="patient_hand_left" type="ellipsoid" size="0.046 0.036 0.015" pos="-0.272 -0.132 0.074" euler="0 -0.15 0"
               material="patient_skin_plain"/>
-        <geom name="patient_hand_right" type="ellipsoid" size="0.05 0.035 0.02" pos="-0.28 0.13 0.12"
+        <geom name="patient_hand_right" type="ellipsoid" size="0.046 0.036 0.015" pos="-0.272 0.132 0.074" euler="0 -0.15 0"
               material="patient_skin_plain"/>
-        <geom name="patient_collar" type="cylinder" size="0.062 0.018" pos="{_f(neck_in_torso + [0, 0, -0.035])}"
+        <geom name="patient_fingers_left" type="ellipsoid" size="0.034 0.035 0.011" pos="-0.322 -0.128 0.056" euler="0 -0.6 0"
+              material="patient_skin_plain"/>
+        <geom name="patient_fingers_right" type="ellipsoid" size="0.034 0.035 0.011" pos="-0.322 0.128 0.056" euler="0 -0.6 0"
+              material="patient_skin_plain"/>
+        <geom name="patient_thumb_left" type="capsule" size="0.0105" fromto="-0.25 -0.1 0.08 -0.298 -0.09 0.07"
+              material="patient_skin_plain"/>
+        <geom name="patient_thumb_right" type="capsule" size="0.0105" fromto="-0.25 0.1 0.08 -0.298 0.09 0.07"
+              material="patient_skin_plain"/>
+        <geom name="patient_collar" type="cylinder" size="0.05 0.01" pos="{_f(neck_in_torso + [0.003, 0, 0.0])}"
               material="patient_shirt"/>
         <body name="patient_neck" pos="{_f(neck_in_torso)}" gravcomp="1">
           <inertial pos="0 0 0.04" mass="1.0" diaginertia="0.002 0.002 0.001"/>
-          <geom name="patient_neck" type="capsule" size="0.041" fromto="0.002 0 -0.03 0.0 0 {head_in_torso[2] - neck_in_torso[2]:.4f}"
+          <geom name="patient_neck" type="capsule" size="0.039" fromto="0.002 0 -0.03 0.0 0 {head_in_torso[2] - neck_in_torso[2]:.4f}"
                 material="patient_skin_plain"/>
           <body name="patient_head" pos="{_f(head_in_torso - neck_in_torso)}" gravcomp="1">
             <inertial pos="{_f(face_in_head + [0.05, 0, 0.02])}" mass="4.5" diaginertia="0.025 0.027 0.020"/>
@@ -775,12 +880,21 @@ def main():
     n = np.cross(V0[F[:, 1]] - V0[F[:, 0]], V0[F[:, 2]] - V0[F[:, 0]])
     if np.einsum("ij,ij->i", n, V0[F].mean(1) - centre).sum() < 0:
         F, FT = F[:, ::-1].copy(), FT[:, ::-1].copy()
-    deltas = np.stack([np.concatenate([D[k], np.zeros((1, 3))]) for k in NAMES]).astype(np.float32)
+    T = grid.texcoords()
+    n_grid = len(V0)
+    for side in (-1, 1):  # the ears: plain skin (a white texel of the face texture), static
+        Ve, Fe = ear_mesh(side)
+        F = np.concatenate([F, Fe + len(V0)])
+        FT = np.concatenate([FT, np.full_like(Fe, len(T))])
+        V0 = np.concatenate([V0, Ve])
+    T = np.concatenate([T, [[0.5 / (grid.nc + 1), 0.5 / grid.nr]]])
+    n_static = len(V0) - n_grid + 1  # the pole and the ears
+    deltas = np.stack([np.concatenate([D[k], np.zeros((n_static, 3))]) for k in NAMES]).astype(np.float32)
     V0r = np.round(V0, 5)  # exactly what head.obj holds (10 micrometre grid)
     assert len(np.unique(V0r, axis=0)) == len(V0r), "rounding merged vertices"
-    write_obj(HERE / "head.obj", V0r, F, grid.texcoords(), FT,
+    write_obj(HERE / "head.obj", V0r, F, T, FT,
               header="patient head skin, generated by make_head.py (head frame, metres)")
-    tex = face_texture(grid, V0)
+    tex = face_texture(grid, V0[:n_grid])
     write_png(HERE / "face.png", tex)
     Vh, Fh = hair_mesh()
     write_obj(HERE / "hair.obj", np.round(Vh, 5), Fh, header="patient hair cap, generated by make_head.py")

@@ -59,25 +59,41 @@
               material="patient_shirt"/>
         <geom name="patient_chest" type="ellipsoid" size="0.11 0.17 0.20" pos="0.0 0 0.38"
               material="patient_shirt"/>
-        <geom name="patient_shoulders" type="capsule" size="0.058" fromto="0.012 -0.17 0.525 0.012 0.17 0.525"
+        <geom name="patient_shoulders" type="capsule" size="0.055" fromto="0.012 -0.165 0.515 0.012 0.165 0.515"
               material="patient_shirt"/>
-        <geom name="patient_upper_arm_left" type="capsule" size="0.045" fromto="0.02 -0.205 0.50 0.01 -0.215 0.22"
+        <geom name="patient_trapezius_left" type="capsule" size="0.045" fromto="0.032 -0.03 0.543 0.018 -0.14 0.52"
               material="patient_shirt"/>
-        <geom name="patient_upper_arm_right" type="capsule" size="0.045" fromto="0.02 0.205 0.50 0.01 0.215 0.22"
+        <geom name="patient_trapezius_right" type="capsule" size="0.045" fromto="0.032 0.03 0.543 0.018 0.14 0.52"
               material="patient_shirt"/>
-        <geom name="patient_forearm_left" type="capsule" size="0.036" fromto="0.01 -0.2 0.22 -0.24 -0.15 0.13"
+        <geom name="patient_upper_arm_left" type="ellipsoid" size="0.05 0.046" fromto="0.024 -0.205 0.55 0.006 -0.212 0.185"
               material="patient_shirt"/>
-        <geom name="patient_forearm_right" type="capsule" size="0.036" fromto="0.01 0.2 0.22 -0.24 0.15 0.13"
+        <geom name="patient_upper_arm_right" type="ellipsoid" size="0.05 0.046" fromto="0.024 0.205 0.55 0.006 0.212 0.185"
               material="patient_shirt"/>
-        <geom name="patient_hand_left" type="ellipsoid" size="0.05 0.035 0.02" pos="-0.28 -0.13 0.12"
+        <geom name="patient_forearm_left" type="capsule" size="0.029" fromto="0.01 -0.2 0.21 -0.235 -0.145 0.085"
+              material="patient_shirt"/>
+        <geom name="patient_forearm_right" type="capsule" size="0.029" fromto="0.01 0.2 0.21 -0.235 0.145 0.085"
+              material="patient_shirt"/>
+        <geom name="patient_forearm_muscle_left" type="ellipsoid" size="0.041 0.038" fromto="0.04 -0.207 0.23 -0.17 -0.16 0.12"
+              material="patient_shirt"/>
+        <geom name="patient_forearm_muscle_right" type="ellipsoid" size="0.041 0.038" fromto="0.04 0.207 0.23 -0.17 0.16 0.12"
+              material="patient_shirt"/>
+        <geom name="patient_hand_left" type="ellipsoid" size="0.046 0.036 0.015" pos="-0.272 -0.132 0.074" euler="0 -0.15 0"
               material="patient_skin_plain"/>
-        <geom name="patient_hand_right" type="ellipsoid" size="0.05 0.035 0.02" pos="-0.28 0.13 0.12"
+        <geom name="patient_hand_right" type="ellipsoid" size="0.046 0.036 0.015" pos="-0.272 0.132 0.074" euler="0 -0.15 0"
               material="patient_skin_plain"/>
-        <geom name="patient_collar" type="cylinder" size="0.062 0.018" pos="0.005 0 0.545"
+        <geom name="patient_fingers_left" type="ellipsoid" size="0.034 0.035 0.011" pos="-0.322 -0.128 0.056" euler="0 -0.6 0"
+              material="patient_skin_plain"/>
+        <geom name="patient_fingers_right" type="ellipsoid" size="0.034 0.035 0.011" pos="-0.322 0.128 0.056" euler="0 -0.6 0"
+              material="patient_skin_plain"/>
+        <geom name="patient_thumb_left" type="capsule" size="0.0105" fromto="-0.25 -0.1 0.08 -0.298 -0.09 0.07"
+              material="patient_skin_plain"/>
+        <geom name="patient_thumb_right" type="capsule" size="0.0105" fromto="-0.25 0.1 0.08 -0.298 0.09 0.07"
+              material="patient_skin_plain"/>
+        <geom name="patient_collar" type="cylinder" size="0.05 0.01" pos="0.008 0 0.58"
               material="patient_shirt"/>
         <body name="patient_neck" pos="0.005 0 0.58" gravcomp="1">
           <inertial pos="0 0 0.04" mass="1.0" diaginertia="0.002 0.002 0.001"/>
-          <geom name="patient_neck" type="capsule" size="0.041" fromto="0.002 0 -0.03 0.0 0 0.0850"
+          <geom name="patient_neck" type="capsule" size="0.039" fromto="0.002 0 -0.03 0.0 0 0.0850"
                 material="patient_skin_plain"/>
           <body name="patient_head" pos="-0.01 0 0.085" gravcomp="1">
             <inertial pos="0.005 0 0.105" mass="4.5" diaginertia="0.025 0.027 0.020"/>
