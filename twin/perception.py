@@ -50,7 +50,10 @@ TRAIN_LIGHT = (0.7, 1.3)  # scale of every light's diffuse term in fitting
 HELDOUT_LIGHT = (0.45, 0.6)  # a dimmer room, outside the fitted range
 # A mirrored frame shows the mirrored pose: yaw and roll (head and gaze) change sign.
 MIRROR = np.array([-1.0, 1.0, -1.0, 1.0, -1.0, 1.0])
-RESIDUAL_SCALE = 0.1  # rad of mirror inconsistency at which κ falls to 1/e of the confidence (assumption)
+# κ = face probability × exp(−max(0, residual − r50) / s): 1 for a frame as self-consistent as the
+# median fresh render, half at the 90th percentile (r50 and s measured on fresh renders after
+# fitting, stored with the weights; these defaults are for weights without them).
+RESIDUAL_MEDIAN, RESIDUAL_SCALE = 0.1, 0.1
 WEIGHTS_PATH = Path(__file__).resolve().parent / "data" / "face_extractor.pt"
 WEIGHTS_FORMAT = "ameca-sim/face-extractor/1"
 
@@ -221,8 +224,8 @@ class Extractor:
         """Per frame: ``face_confidence`` (0..1: the face-found probability), ``aus`` (n, 6)
         intensities 0..5, ``pose`` (n, 6) in rad (``POSE``), ``residual`` (rad: how far the
         reading of the mirrored frame is from the mirrored reading, the extractor's own
-        consistency) and ``reliability`` (the face channel's κ: confidence × exp(−residual /
-        RESIDUAL_SCALE))."""
+        consistency) and ``reliability`` (the face channel's κ: confidence × exp(−max(0,
+        residual − r50) / s), with r50 and s from the fit's calibration renders)."""
         import torch
 
         frames = np.asarray(frames)
@@ -236,7 +239,21 @@ class Extractor:
         residual = np.abs(pose - pose_m).mean(axis=1)
         confidence = 1.0 / (1.0 + np.exp(-y[:, 0]))
         return {"face_confidence": confidence, "aus": np.clip(5.0 * y[:, 1:1 + len(AUS)], 0.0, 5.0), "pose": pose,
-                "residual": residual, "reliability": confidence * np.exp(-residual / RESIDUAL_SCALE)}
+                "residual": residual, "reliability": confidence * self.residual_factor(residual)}
+
+    def residual_factor(self, residual: np.ndarray) -> np.ndarray:
+        r50 = float(self.meta.get("residual_median", RESIDUAL_MEDIAN))
+        scale = float(self.meta.get("residual_scale", RESIDUAL_SCALE))
+        return np.exp(-np.maximum(np.asarray(residual, float) - r50, 0.0) / scale)
+
+    def calibrate(self, frames: np.ndarray, truth: Truth) -> None:
+        """Set κ's residual median and scale from fresh renders with a face."""
+        self.meta.pop("residual_median", None)
+        self.meta.pop("residual_scale", None)
+        residual = self(frames)["residual"][truth.face]
+        r50, r90 = np.quantile(residual, [0.5, 0.9])
+        self.meta["residual_median"] = round(float(r50), 5)
+        self.meta["residual_scale"] = round(float(max(r90 - r50, 1e-3) / math.log(2.0)), 5)
 
     def fit(self, frames: np.ndarray, truth: Truth, epochs: int = 30, seed: int = 0,
             progress=None) -> list[float]:
@@ -334,6 +351,9 @@ def accuracy(extractor: Extractor, frames: np.ndarray, truth: Truth) -> dict:
     return result
 
 
+CALIBRATION_FRAMES = 400
+
+
 def train(n_frames: int = 8000, epochs: int = 30, seed: int = 0, out: Path = WEIGHTS_PATH,
           log=print) -> Extractor:
     """Renders ``n_frames`` training frames, fits the extractor and saves it to ``out``."""
@@ -352,6 +372,12 @@ def train(n_frames: int = 8000, epochs: int = 30, seed: int = 0, out: Path = WEI
                            progress=lambda e, loss: log(f"epoch {e}/{epochs}: loss {loss:.4f}") if e % 5 == 0 else None)
     extractor.meta = {"frames": n_frames, "epochs": epochs, "seed": seed, "final_loss": round(losses[-1], 5),
                       "train_appearances": list(TRAIN_APPEARANCES), "fit_s": round(time.perf_counter() - start, 1)}
+    rig = Rig()
+    try:  # κ's calibration on fresh renders of the training appearances
+        truth = draw_truth(CALIBRATION_FRAMES, rng)
+        extractor.calibrate(rig.render(truth, rng), truth)
+    finally:
+        rig.close()
     extractor.save(out)
     log(f"fitted in {extractor.meta['fit_s']} s; wrote {out}")
     return extractor

@@ -127,3 +127,32 @@ def test_fitted_error_model_is_shipped_and_sane():
             assert ch["sd_frame"] > 0 and np.isfinite(ch["a"]) and np.isfinite(ch["b"])
         # the extractor finds faces where the eye is on one, and seldom where it is not
         assert model["quantiles"]["face_confidence_look"][10] > 0.5 > model["quantiles"]["face_confidence_away"][10]
+
+
+def test_renderer_swap_command_writes_tables_and_never_overwrites(tmp_path, capsys):
+    from control.cli import main
+
+    study = tmp_path / "study"
+    for algo in ("ppo", "cem"):
+        assert main(["train", "--algo", algo, "--episodes", "64", "--out", str(study / "runs" / f"{algo}_s0")]) == 0
+    args = ["robustness", "--study", str(study), "--renderer", "swap", "--episodes", "6", "--conditions", "A",
+            "B-noise", "--jobs", "1"]
+    assert main(args) == 0
+    printed = capsys.readouterr().out
+    assert "ranking under B-noise" in printed
+    import json
+
+    summary = json.loads((study / "renderer_swap.json").read_text())
+    assert set(summary["policies"]) == {"PPO s0", "CEM s0"} and summary["conditions"] == ["A", "B-noise"]
+    d = summary["policies"]["PPO s0"]["B-noise"]["difference_from_A"]
+    assert d["episodes"] == 6 and d["ci95"][0] <= d["mean"] <= d["ci95"][1]
+    for name in ("renderer_swap.md", "renderer_swap.csv", "renderer_swap.tex", "renderer_swap_ranking.md",
+                 "renderer_swap.png"):
+        assert (study / name).stat().st_size > 0, name
+    assert "NaN" not in (study / "renderer_swap.json").read_text()
+    assert main(args) == 2  # a finished table is never overwritten
+    assert "never overwritten" in capsys.readouterr().err
+    assert main(["robustness", "--study", str(study), "--renderer", "swap", "--conditions", "C",
+                 "--out", str(tmp_path / "other")]) == 2
+    assert "unknown renderer condition 'C'" in capsys.readouterr().err
+    assert main(["robustness", "--study", str(study), "--conditions", "B"]) == 2  # needs --renderer swap
