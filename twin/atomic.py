@@ -48,3 +48,25 @@ def atomic_save_figure(fig, path: str | os.PathLike[str], dpi: int = 110) -> Pat
     finally:
         plt.close(fig)
     return atomic_write_bytes(path, buffer.getvalue())
+
+
+def finite_json(value):
+    """``value`` with every non-finite float (NaN, ±inf) replaced by None, for strict JSON."""
+    import math
+
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: finite_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_json(v) for v in value]
+    if hasattr(value, "tolist") and hasattr(value, "dtype"):  # numpy scalars and arrays
+        return finite_json(value.tolist())
+    return value
+
+
+def atomic_write_json(path: str | os.PathLike[str], value, indent: int | None = 1) -> Path:
+    """Strict JSON (no NaN or Infinity: they are written as null), atomically."""
+    import json
+
+    return atomic_write_text(path, json.dumps(finite_json(value), indent=indent, allow_nan=False) + "\n")

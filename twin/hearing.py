@@ -36,8 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.atomic import atomic_write_text
-from twin.video import read_wav, resample, espeak_exe
+from twin.atomic import atomic_write_json
+from twin.video import espeak_exe, read_wav, resample
 
 HEARING_RATE = 16000  # Hz: what the analysis is tuned at; other rates work (frames are in seconds)
 
@@ -508,7 +508,7 @@ def auc(positive: Sequence[float], negative: Sequence[float]) -> float:
     return float(((p[:, None] > n[None, :]).sum() + 0.5 * (p[:, None] == n[None, :]).sum()) / (p.size * n.size))
 
 
-def _match(true: Sequence[tuple[float, float]], found: Sequence[tuple[float, float]]) -> dict[int, int]:
+def match_pauses(true: Sequence[tuple[float, float]], found: Sequence[tuple[float, float]]) -> dict[int, int]:
     """Each true pause to the detected pause overlapping it most, each detected one used once."""
     pairs = sorted(((min(t[1], d[1]) - max(t[0], d[0]), i, j) for i, t in enumerate(true)
                     for j, d in enumerate(found) if min(t[1], d[1]) > max(t[0], d[0])), reverse=True)
@@ -520,12 +520,12 @@ def _match(true: Sequence[tuple[float, float]], found: Sequence[tuple[float, flo
     return out
 
 
-def _score(records: list[tuple[AnswerTruth, Hearing]]) -> dict:
+def score(records: list[tuple[AnswerTruth, Hearing]]) -> dict:
     starts, ends, turn_end, misses, false_alarms, n_true, n_found = [], [], [], 0, 0, 0, 0
     cue_final_mid, cue_comma, cue_end, kappas, voiced = [], [], [], [], []
     for truth, heard in records:
         true, found = truth.pauses, heard.pauses
-        match = _match(true, found)
+        match = match_pauses(true, found)
         n_true, n_found = n_true + len(true), n_found + len(found)
         misses += len(true) - len(match)
         false_alarms += len(found) - len(match)
@@ -614,8 +614,8 @@ def evaluate(answers: int = 40, seed: int = 0, *, snr_db: float = NOISE_SNR_DB, 
             noisy.append((truth, analyse(add_noise(x, snr_db, noise_rng), HEARING_RATE)))
             if (k + 1) % 10 == 0 or k + 1 == answers:
                 say(f"{split}: {k + 1}/{answers} answers ({time.perf_counter() - started:.1f} s)")
-        result[split] = _score(clean)
-        result[f"{split}_{noise_tag}"] = _score(noisy)
+        result[split] = score(clean)
+        result[f"{split}_{noise_tag}"] = score(noisy)
     tone_rng = np.random.default_rng([seed, 0xF0])
     result["f0_synthetic"] = {"clean": _f0_synthetic(12, tone_rng, None),
                               noise_tag: _f0_synthetic(12, tone_rng, snr_db)}
@@ -668,7 +668,6 @@ def bench_audio(turns: int = 8, seed: int = 0) -> dict:
 
 def main(argv=None) -> int:
     import argparse
-    import json
 
     parser = argparse.ArgumentParser(prog="python -m twin.hearing", description=__doc__.split("\n")[0])
     parser.add_argument("command", choices=("evaluate",))
@@ -686,7 +685,7 @@ def main(argv=None) -> int:
                                                                            flush=True))
     result["config"]["wall_s"] = round(time.perf_counter() - start, 2)
     if args.json:
-        atomic_write_text(args.json, json.dumps(result, indent=1) + "\n")
+        atomic_write_json(args.json, result)
     print(markdown(result), end="")
     return 0
 

@@ -1,4 +1,4 @@
-"""Rendered interviews and the demo: ``demo``, ``render``."""
+"""Rendered interviews, the demo and a patient's answers voiced and heard: ``demo``, ``render``, ``hear``."""
 
 from __future__ import annotations
 
@@ -47,6 +47,26 @@ def _render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _hear(args: argparse.Namespace) -> int:
+    from control.closed_loop.hearing import hear_patient, markdown
+    from twin.atomic import atomic_write_json
+    from twin.video import espeak_exe
+
+    if espeak_exe() is None:
+        return fail("espeak-ng is not installed (Debian: apt-get install espeak-ng): the answers cannot be voiced")
+    if args.json is not None and Path(args.json).exists():
+        return fail(f"{args.json} exists: a finished result is never overwritten")
+    try:
+        result = hear_patient(args.patient, args.answers, args.seed, args.snr_db, args.wav_dir)
+    except ValueError as error:
+        return fail(str(error))
+    print(markdown(result), end="")
+    if args.json is not None:
+        atomic_write_json(args.json, result)
+        print(f"wrote {args.json}")
+    return 0
+
+
 def add_commands(sub) -> None:
     demo = sub.add_parser("demo", help="short end-to-end demo on built-in defaults")
     demo.add_argument("--out", default="renders/demo", help="output folder (default renders/demo)")
@@ -55,6 +75,16 @@ def add_commands(sub) -> None:
     demo.add_argument("--seed", type=int, default=0, help="seed of every draw (default 0)")
     demo.add_argument("--patient", default="S012", help="patient of the rendered interview (default S012)")
     demo.set_defaults(func=_demo)
+
+    hear = sub.add_parser("hear", help="a patient's answers voiced with espeak-ng and heard back: pauses, "
+                                       "end-of-turn cues, κ")
+    hear.add_argument("--patient", default="S012", help="patient id (default S012)")
+    hear.add_argument("--answers", type=positive_int, default=4, help="answers, from the first item (default 4)")
+    hear.add_argument("--seed", type=int, default=0, help="seed of the patient's answers and the noise (default 0)")
+    hear.add_argument("--snr-db", type=float, default=None, help="add white noise at this SNR (default: clean)")
+    hear.add_argument("--wav-dir", default=None, help="also write each answer's audio there")
+    hear.add_argument("--json", default=None, help="also write the result as JSON there")
+    hear.set_defaults(func=_hear)
 
     render = sub.add_parser("render", help="render an interview to a video (closed loop with --policy)")
     render.add_argument("--patient", required=True, help="patient id, e.g. S012")

@@ -118,9 +118,7 @@ class _Driver:
                 "timeline": timeline, "timing": self.timing_at(t)}
 
     def speech_segments(self) -> list[tuple[float, str, str, dict]]:
-        voices = {"robot": {"rate_wpm": 150, "pitch": 40},
-                  "patient": {"rate_wpm": int(60 * self.patient.profile.speech_rate_sps / 1.4),
-                              "pitch": int(np.clip(20 + (self.patient.profile.pitch_hz - 100) / 2, 10, 90))}}
+        voices = {"robot": {"rate_wpm": 150, "pitch": 40}, "patient": patient_voice(self.patient.profile)}
         merged: list[tuple[float, str, str, dict]] = []
         for seg in self.segments:
             if seg.kind in voices:
@@ -130,6 +128,14 @@ class _Driver:
                                                                            / (seg.end_s - seg.start_s))))
                 merged.append((seg.start_s, seg.kind, seg.text, voice))
         return merged
+
+
+def patient_voice(profile) -> dict:
+    """espeak-ng settings for a patient's voice from its profile: words per minute from the
+    speech rate (about 1.4 syllables a word, an assumption) and the pitch setting from the
+    patient's mean F0."""
+    return {"rate_wpm": int(60 * profile.speech_rate_sps / 1.4),
+            "pitch": int(np.clip(20 + (profile.pitch_hz - 100) / 2, 10, 90))}
 
 
 class ScriptedDriver(_Driver):

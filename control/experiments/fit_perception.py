@@ -14,7 +14,6 @@ truth, for the renders and for the error model on the same states. Writes
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -126,7 +125,7 @@ def markdown(result: dict) -> str:
 
 
 def main(argv=None) -> int:
-    from twin.atomic import atomic_write_text
+    from twin.atomic import atomic_write_json
 
     parser = argparse.ArgumentParser(prog="python -m control.experiments.fit_perception",
                                      description="fit the perception-error model to rendered interviews")
@@ -140,7 +139,7 @@ def main(argv=None) -> int:
 
     torch.set_num_threads(1)
     result = fit_all(args.episodes, args.seed, log=lambda m: print(m, file=sys.stderr, flush=True))
-    atomic_write_text(args.out, json.dumps(result, indent=1, allow_nan=False) + "\n")
+    atomic_write_json(args.out, result)
     print(markdown(result))
     print(f"wrote {args.out}")
     return 0

@@ -181,7 +181,7 @@ def tables(summary: dict):
         for c in conditions:
             e = entry[c]
 
-            def f(key, digits=3):
+            def f(key, digits=3, e=e):
                 return "n/a" if e[key] is None else f"{e[key]:.{digits}f}"
 
             rows.append([name, c, f"{e['return']:.3f}", "—" if c == "A" else _ci(e["difference_from_A"]),
@@ -202,13 +202,13 @@ def tables(summary: dict):
 
 
 def write(summary: dict, out: Path) -> None:
-    from twin.atomic import atomic_write_text
+    from twin.atomic import atomic_write_json
 
     main, ranking = tables(summary)
     main.write(out, "renderer_swap")
     ranking.write(out, "renderer_swap_ranking")
     _figure(summary, out / "renderer_swap.png")
-    atomic_write_text(out / "renderer_swap.json", json.dumps(summary, indent=1, allow_nan=False) + "\n")
+    atomic_write_json(out / "renderer_swap.json", summary)
 
 
 def _figure(summary: dict, path: Path) -> None:
@@ -217,7 +217,7 @@ def _figure(summary: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from twin.atomic import atomic_write_bytes
+    from twin.atomic import atomic_save_figure
 
     names, conditions = list(summary["policies"]), summary["conditions"]
     fig, ax = plt.subplots(figsize=(1.6 + 1.5 * len(names), 3.4), dpi=120)
@@ -240,9 +240,4 @@ def _figure(summary: dict, path: Path) -> None:
     ax.set_title("Renderer swap (bars: mean; whiskers: A + paired Δ, 95 % CI)", fontsize=9)
     ax.legend(fontsize=8, ncol=len(conditions))
     fig.tight_layout()
-    import io
-
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png")
-    plt.close(fig)
-    atomic_write_bytes(path, buffer.getvalue())
+    atomic_save_figure(fig, path, dpi=120)
