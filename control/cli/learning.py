@@ -115,8 +115,9 @@ def _robustness(args: argparse.Namespace) -> int:
 
     if args.renderer == "swap":
         return _renderer_swap(args)
-    if args.conditions is not None:
-        return fail("--conditions needs --renderer swap")
+    for flag, value in (("--conditions", args.conditions), ("--seeds", args.seeds), ("--jobs", args.jobs)):
+        if value is not None:
+            return fail(f"{flag} needs --renderer swap")
     try:
         result = robustness(args.study, args.out, episodes=args.episodes or 256, seed=args.seed, log=log)
     except StudyError as error:
@@ -133,15 +134,17 @@ def _renderer_swap(args: argparse.Namespace) -> int:
 
     try:
         summary = renderer_swap(args.study, args.out, episodes=args.episodes or 64, seed=args.seed,
-                                conditions=args.conditions or DEFAULT_CONDITIONS, seeds=args.seeds, jobs=args.jobs,
+                                conditions=args.conditions or DEFAULT_CONDITIONS, seeds=args.seeds or 1,
+                                jobs=args.jobs or 2,
                                 log=log)
     except (StudyError, ValueError) as error:
         return fail(str(error))
     print_tables(*tables(summary))
     for c, holds in summary["ranking_holds"].items():
         if c != "A":
-            print(f"ranking under {c}: {'holds' if holds else 'does not hold'} "
-                  f"({' > '.join(summary['ranking'][c]['order'])})")
+            order = "same order" if summary["same_order"][c] else "order of means changed"
+            print(f"ranking under {c}: {'holds' if holds else 'does not hold'} ({order}: "
+                  f"{' > '.join(summary['ranking'][c]['order'])})")
     out = Path(args.out) if args.out else Path(args.study)
     print(f"tables and figure: {out / 'renderer_swap.md'}, {out / 'renderer_swap.png'}")
     return 0
@@ -260,7 +263,8 @@ def add_commands(sub) -> None:
                              "frames (B, B') beside the synthesised ones (A), instead of the dropout table")
     robust.add_argument("--conditions", nargs="+", default=None, metavar="RENDERER",
                         help="with --renderer swap: renderers to compare (A B B' B-noise B'-noise; default A B B')")
-    robust.add_argument("--seeds", type=positive_int, default=1,
-                        help="with --renderer swap: runs per learner, the lowest seeds (default 1)")
-    robust.add_argument("--jobs", type=positive_int, default=2, help="with --renderer swap: parallel processes (default 2)")
+    robust.add_argument("--seeds", type=positive_int, default=None,
+                        help="with --renderer swap: runs per learner, seeds 0..N-1 (default 1)")
+    robust.add_argument("--jobs", type=positive_int, default=None,
+                        help="with --renderer swap: parallel processes (default 2)")
     robust.set_defaults(func=_robustness)

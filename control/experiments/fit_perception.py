@@ -5,9 +5,11 @@
 every observation's window rendered on the extractor's training appearances (B) and once on the
 never-fitted appearances in a dimmer room (B′), keeping each frame's truth and the extractor's
 reading. From them it fits the gaze-aversion read-out (a logistic regression on B's frames) and,
-per condition, the per-frame error model; a quarter of the windows is held out, and the report
-compares the features the robot gets (affect, aversion share, head-motion energy) against the
-truth, for the renders and for the error model on the same states. Writes
+per condition, the per-frame error model, on the first three quarters of the interviews; on the
+last quarter (other interviews) the report compares the features the robot gets (affect,
+aversion share, head-motion energy) against the truth, for the renders and for the error model
+on the same states. (The recording plays the rule on a provisional, constant aversion read-out;
+it only shapes which states are visited.) Writes
 ``control/interview/data/perception_noise.json`` (atomically).
 """
 
@@ -53,8 +55,10 @@ def _truth_features(states: dict) -> dict:
     aus = states["aus"]
     head = states["pose"][:, :, 2:5]
     speed = np.abs(np.diff(head, axis=1)) / pc.FRAME_DT_S
+    same = states["averted"][:, 1:] == states["averted"][:, :-1]  # head motion within one gaze state
+    energy = ((speed ** 2).sum(2) * same).sum(1) / np.maximum(same.sum(1), 1)
     return {"affect": (aus[:, :, AUS.index("AU12")] - aus[:, :, AUS.index("AU04")]).mean(1),
-            "share": states["averted"].mean(1), "log10_energy": np.log10(np.maximum((speed ** 2).sum(2).mean(1), 1e-6))}
+            "share": states["averted"].mean(1), "log10_energy": np.log10(np.maximum(energy, 1e-6))}
 
 
 def feature_errors(states: dict, readings: dict, coef) -> dict:
@@ -83,27 +87,33 @@ def avert_accuracy(states: dict, readings: dict, coef) -> float:
 
 
 def fit_all(episodes: int = 32, seed: int = 11, log=None) -> dict:
+    """Record B and B′, fit on the windows of the first three quarters of the interviews and
+    report on the rest (other patients' interviews, as a rule)."""
+    from twin.perception import HELDOUT_APPEARANCES, TRAIN_APPEARANCES
+
     data = {c: record(c, episodes, seed + k, log) for k, c in enumerate(("B", "B'"))}
+    cut = (3 * episodes) // 4
     split = {}
     for c, (states, readings) in data.items():
-        n = len(states["look"])
-        cut = (3 * n) // 4
-        split[c] = ({k: v[:cut] for k, v in states.items()}, {k: v[:cut] for k, v in readings.items()},
-                    {k: v[cut:] for k, v in states.items()}, {k: v[cut:] for k, v in readings.items()})
+        fit_rows = states["row"] < cut
+        split[c] = ({k: v[fit_rows] for k, v in states.items()}, {k: v[fit_rows] for k, v in readings.items()},
+                    {k: v[~fit_rows] for k, v in states.items()}, {k: v[~fit_rows] for k, v in readings.items()})
     fs, fr, _, _ = split["B"]
     found = (fr["face_confidence"] > pc.FOUND) & fs["look"]
     feats = pc.avert_features(fr["pose"][:, :, 2:5], fr["pose"][:, :, 0], found)
     coef = pc.fit_avert(feats[found], fs["averted"][found])
-    result = {"format": pc.NOISE_FORMAT, "avert": coef, "episodes": episodes, "seed": seed, "conditions": {},
-              "report": {}}
+    result = {"format": pc.NOISE_FORMAT, "avert": coef, "episodes": episodes, "fit_episodes": cut, "seed": seed,
+              "conditions": {}, "report": {}}
     for c, (fs, fr, hs, hr) in split.items():
-        model = pc.PerceptionNoise.fit(fs, fr)
+        n_look = len(TRAIN_APPEARANCES if c == "B" else HELDOUT_APPEARANCES)
+        model = pc.PerceptionNoise.fit(fs, fr, n_look)
         result["conditions"][c] = model
         noise = pc.PerceptionNoise(model)
         rngs = [np.random.default_rng([seed, 99, i]) for i in range(len(hs["look"]))]
-        simulated = noise(hs, np.zeros(len(hs["look"]), np.int64), rngs)
+        simulated = noise(hs, hs["patient"], rngs)
         result["report"][c] = {"rendered": feature_errors(hs, hr, coef), "noise_model": feature_errors(hs, simulated, coef),
                                "avert_accuracy": avert_accuracy(hs, hr, coef),
+                               "heldout_episodes": episodes - cut,
                                "channel_r": {k: v["r"] for k, v in model["channels"].items()}}
     return result
 

@@ -54,8 +54,12 @@ def evaluate(run_dir: str, condition: str, episodes: int, seed: int) -> dict:
                               drop_rapport_reward=not cfg["tr"])
     hook = perceiver(condition)
     env.core.perceive = hook
-    total, steps, final, begin = play_first_episodes(env, lambda obs: learner.act(obs, explore=False), seed,
-                                                     TurnManager(enabled=cfg["ua"]), learner.uncertainty)
+    try:
+        total, steps, final, begin = play_first_episodes(env, lambda obs: learner.act(obs, explore=False), seed,
+                                                         TurnManager(enabled=cfg["ua"]), learner.uncertainty)
+    finally:
+        if hook is not None and hasattr(hook.readings, "close"):
+            hook.readings.close()
     n = env.num_envs
     asked = np.zeros(n)
     sums = {k: np.zeros(n) for k in ("wasted_wait_s", "overlap_s", "interrupted", "clarification", "kappa_face")}
@@ -77,14 +81,13 @@ def evaluate(run_dir: str, condition: str, episodes: int, seed: int) -> dict:
            "backchannel_precision": np.where(bcs > 0, good / np.maximum(bcs, 1.0), np.nan),
            "phq8_correct": np.asarray(final["phq8_correct"], float), "kappa_face": sums["kappa_face"] / asked}
     frames = getattr(getattr(hook, "readings", None), "frames", 0)
-    if hook is not None and hasattr(hook.readings, "close"):
-        hook.readings.close()
     return {"arrays": {k: np.asarray(v).tolist() for k, v in out.items()}, "frames": int(frames),
             "seconds": time.perf_counter() - start}
 
 
 def _policies(study_dir: Path, seeds: int) -> dict[str, Path]:
-    """The first ``seeds`` runs of each of the study's learners (``td3_s0``, ``ppo_s0``, ...)."""
+    """Seeds 0..``seeds``-1 of each of the study's learners (runs ``td3_s0``, ``ppo_s0``, ...;
+    ablation runs such as ``td3_nocf_s0`` are not part of the swap)."""
     runs = sorted(d for d in (study_dir / "runs").glob("*_s*") if (d / "final.pt").exists() and d.name.count("_") == 1)
     chosen: dict[str, Path] = {}
     for d in runs:
@@ -114,29 +117,62 @@ def renderer_swap(study_dir: str | Path, out: str | Path | None = None, episodes
         raise StudyError(f"{out / 'renderer_swap.json'} exists: a finished table is never overwritten; pick another --out")
     policies = _policies(study_dir, seeds)
     if not policies:
-        raise StudyError(f"{study_dir} has no finished runs (runs/<algo>_s<k>/final.pt); run `ameca-sim study` first")
-    for c in conditions:  # a missing error model or extractor fails here, not in a worker
+        raise StudyError(f"{study_dir} has no finished runs of seeds 0..{seeds - 1} (runs/<algo>_s<k>/final.pt); "
+                         "run `ameca-sim study` first")
+    for run_dir in policies.values():  # a run the swap cannot read fails here, not in a worker
+        try:
+            saved = json.loads((run_dir / "config.json").read_text())
+            _ = [saved["run"][k] for k in ("ua", "pr", "tr")], saved["environment"]["observation"]
+        except (OSError, ValueError, KeyError, TypeError):
+            raise StudyError(f"{run_dir / 'config.json'}: missing or incomplete (run, environment)") from None
+    for c in conditions:  # so do a missing error model, extractor or GL context
         if c != "A":
             from control.interview.perceived import load_avert, load_noise
 
             load_avert()
             if c.endswith("-noise"):
                 load_noise(c.split("-")[0])
+            else:
+                from twin.perception import Extractor
+                from twin.render import RenderUnavailable, check_gl
+
+                Extractor.load()
+                try:
+                    check_gl()
+                except RenderUnavailable as error:
+                    raise StudyError(f"renderer {c} needs off-screen rendering: {error}") from None
     out.mkdir(parents=True, exist_ok=True)
     jobs_list = [(name, c) for c in sorted(conditions, key=lambda c: c not in ("B", "B'")) for name in policies]
     results: dict[str, dict[str, dict]] = {}
     start = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=max(1, int(jobs)), initializer=_init_worker) as pool:
+    pool = ProcessPoolExecutor(max_workers=max(1, int(jobs)), initializer=_init_worker)
+    try:
         futures = {pool.submit(evaluate, str(policies[name]), c, episodes, seed): (name, c) for name, c in jobs_list}
+        rendered = sum(c in ("B", "B'") for _, c in jobs_list)
+        done_rendered = 0
         for k, future in enumerate(as_completed(futures), 1):
             name, c = futures[future]
-            r = future.result()
+            try:
+                r = future.result()
+            except Exception as error:  # one line, and the other jobs are not waited for
+                raise StudyError(f"renderer swap: {name} under {c} failed: {type(error).__name__}: "
+                                 f"{str(error).splitlines()[0] if str(error) else ''}") from None
             results.setdefault(name, {})[c] = {key: np.asarray(v, float) for key, v in r["arrays"].items()}
+            done_rendered += c in ("B", "B'")
             if log:
+                elapsed = time.perf_counter() - start
+                left = (f", about {elapsed / done_rendered * (rendered - done_rendered) / 60:.0f} min left"
+                        if done_rendered and rendered > done_rendered else "")
                 log(f"renderer swap: {name} under {c} ({k}/{len(jobs_list)}, {r['frames']} frames, "
-                    f"{r['seconds']:.0f} s; {time.perf_counter() - start:.0f} s in all)")
+                    f"{r['seconds']:.0f} s; {elapsed:.0f} s in all{left})")
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
     names = list(policies)
     patients = results[names[0]]["A"]["patients"]
+    for name in names:  # every policy met the same episodes
+        for c in conditions:
+            if not np.array_equal(results[name][c]["patients"], patients):
+                raise StudyError(f"renderer swap: {name} under {c} met other patients than {names[0]} under A")
     summary: dict = {"episodes": episodes, "seed": seed, "conditions": conditions, "policies": {}, "ranking": {}}
     for name in names:
         entry = summary["policies"][name] = {}
@@ -158,8 +194,20 @@ def renderer_swap(study_dir: str | Path, out: str | Path | None = None, episodes
         gaps = [clustered_difference(results[a][c]["return"], results[b][c]["return"], patients)
                 for a, b in zip(order, order[1:])]
         summary["ranking"][c] = {"order": order, "adjacent_differences": gaps}
+    # The ranking holds under c where no pair ranked under A is reversed under c with a paired
+    # interval that excludes 0; "same_order" is the stricter equality of the means' orders.
     a_order = summary["ranking"]["A"]["order"]
-    summary["ranking_holds"] = {c: summary["ranking"][c]["order"] == a_order for c in conditions}
+    summary["ranking_holds"], summary["same_order"], summary["reversals"] = {}, {}, {}
+    for c in conditions:
+        reversed_pairs = []
+        for i, hi in enumerate(a_order):
+            for lo in a_order[i + 1:]:
+                d = clustered_difference(results[hi][c]["return"], results[lo][c]["return"], patients)
+                if d["ci95"][1] < 0:
+                    reversed_pairs.append({"above_under_A": hi, "below_under_A": lo, "difference": d})
+        summary["reversals"][c] = reversed_pairs
+        summary["ranking_holds"][c] = not reversed_pairs
+        summary["same_order"][c] = summary["ranking"][c]["order"] == a_order
     write(summary, out)
     return summary
 
@@ -195,9 +243,14 @@ def tables(summary: dict):
     for c in conditions:
         r = summary["ranking"][c]
         gaps = "; ".join(f"{a} − {b}: {_ci(d)}" for a, b, d in zip(r["order"], r["order"][1:], r["adjacent_differences"]))
-        rank_rows.append([c, " > ".join(r["order"]), gaps, "yes" if summary["ranking_holds"][c] else "no"])
+        flips = "; ".join(f"{x['below_under_A']} above {x['above_under_A']}" for x in summary["reversals"][c]) or "none"
+        rank_rows.append([c, " > ".join(r["order"]), gaps, "yes" if summary["same_order"][c] else "no", flips,
+                          "yes" if summary["ranking_holds"][c] else "no"])
     ranking = Table("Policy ranking per renderer, with the paired difference between neighbours (95 % CI, "
-                    "clustered by patient)", ["Renderer", "Ranking", "Adjacent differences", "Same as A"], rank_rows)
+                    "clustered by patient); the ranking holds where no pair ranked under A is reversed with an "
+                    "interval excluding 0",
+                    ["Renderer", "Ranking", "Adjacent differences", "Same order as A", "Reversed (CI excludes 0)",
+                     "Ranking holds"], rank_rows)
     return main, ranking
 
 

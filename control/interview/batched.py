@@ -381,6 +381,9 @@ class InterviewCore:
         last = {k: np.where(clar.reshape((-1,) + (1,) * (np.ndim(first[k]) - 1)), second[k], first[k])
                 for k in ("onset", "mean_pause", "rate", "speech")}
         turn = None
+        if self.observation == "vector" and self.perceive is not None:  # what perception needs of the turn
+            turn = {"action01": (a - ACTION_LOW) / (ACTION_HIGH - ACTION_LOW),
+                    "reaction_signed": pm.immediacy_reaction(a[:, 4], self.P["preferred"], self.P["wary"])}
         if self.observation == "dict":  # what the robot saw of its own turn, for the history
             reaction = pm.immediacy_reaction(a[:, 4], self.P["preferred"], self.P["wary"])
             turn = {"action01": (a - ACTION_LOW) / (ACTION_HIGH - ACTION_LOW),
@@ -565,6 +568,9 @@ class InterviewCore:
         for m, index in enumerate(MODALITIES.values()):
             x[:, list(index)] = np.where(dropped[:, m:m + 1], 0.0, x[:, list(index)])
         kappa = (~dropped).astype(np.float32)
+        turn, seen = heard.get("turn"), None
+        if self.perceive is not None:
+            x, kappa, dropped, turn, seen = self._perceived(rows, P, shift, o, x, kappa, dropped, turn)
         vector = np.clip(np.concatenate([x, self.w[rows]], 1), 0.0, 1.0).astype(np.float32)
         if self.observation == "vector":
             return vector, kappa
@@ -577,10 +583,9 @@ class InterviewCore:
         pose = np.sqrt(head)[:, None, None] * share * np.abs(o[:, O_POSE].reshape(n, WINDOW, 3)) / HEAD_SPEED_MAX_RAD_S
         speech = heard["speech"] if heard["speech"] is not None else np.zeros((n, SPEECH_UNITS, 4))
         windows = {"speech": speech, "face": face, "pose": pose}
-        turn = heard.get("turn")
-        if self.perceive is not None:
-            x, windows, kappa, dropped, turn = self._perceived(rows, P, shift, o, x, windows, kappa, dropped, turn)
-            vector = np.clip(np.concatenate([x, self.w[rows]], 1), 0.0, 1.0).astype(np.float32)
+        if seen is not None:
+            windows["face"][seen["keep"]] = seen["face"]
+            windows["pose"][seen["keep"]] = seen["pose"]
         for m, name in enumerate(("speech", "face", "pose")):
             windows[name] = np.where(dropped[:, m, None, None], 0.0, np.clip(windows[name], 0.0, 1.0))
         history = self._history(rows, x, dropped, turn)
@@ -588,9 +593,10 @@ class InterviewCore:
                "history": history}
         return obs, kappa
 
-    def _perceived(self, rows, P, shift, o, x, windows, kappa, dropped, turn):
+    def _perceived(self, rows, P, shift, o, x, kappa, dropped, turn):
         """The face and pose features of ``rows`` replaced by what ``self.perceive`` read from the
-        window's frames (``control.interview.perceived``; rows it leaves out keep theirs)."""
+        window's frames (``control.interview.perceived``; rows it leaves out keep theirs). Returns
+        (x, κ, dropped, turn, what was read: None, or its windows and ``keep`` for the dict layout)."""
         from control.interview.perceived import features_from
 
         n = rows.size
@@ -605,30 +611,24 @@ class InterviewCore:
                  "offered": offered}
         out = self.perceive(self, rows, truth)
         if out is None:
-            return x, windows, kappa, dropped, turn
+            return x, kappa, dropped, turn, None
         keep = out["keep"]
         x, kappa, dropped = x.copy(), kappa.copy(), dropped.copy()
-        windows = dict(windows)
         for column, value in features_from(out).items():
             x[keep, column] = value
         face_m, pose_m = list(MODALITIES).index("face"), list(MODALITIES).index("pose")
-        windows["face"] = windows["face"].copy()
-        windows["pose"] = windows["pose"].copy()
-        windows["face"][keep] = out["face"]
-        windows["pose"][keep] = out["pose"]
         dropped[keep, face_m] |= ~out["face_found"]
         dropped[keep, pose_m] |= ~out["pose_found"]
-        for m, name in ((face_m, "face"), (pose_m, "pose")):
+        for m in (face_m, pose_m):
             columns = list(MODALITIES[list(MODALITIES)[m]])
             x[:, columns] = np.where(dropped[:, m:m + 1], 0.0, x[:, columns])
-            windows[name] = np.where(dropped[:, m, None, None], 0.0, windows[name])
         kappa[keep, face_m] = np.where(dropped[keep, face_m], 0.0, out["kappa_face"])
         kappa[keep, pose_m] = np.where(dropped[keep, pose_m], 0.0, out["kappa_pose"])
-        if turn is not None:
+        if turn is not None and "reaction" in turn:
             turn = dict(turn)
             turn["reaction"] = turn["reaction"].copy()
             turn["reaction"][keep] = out["reaction"]
-        return x, windows, kappa.astype(np.float32), dropped, turn
+        return x, kappa.astype(np.float32), dropped, turn, out
 
     def _history(self, rows, x, dropped, turn) -> np.ndarray:
         """The ``history`` part of the dict observation (``spaces.HISTORY_NAMES``) after the turn

@@ -23,10 +23,13 @@ on a share of frames that grows with the immediacy it offers, off it otherwise (
 What the robot gets from the readings: affect = mean(AU12 − AU04) over frames with a face; gaze
 aversion = the share of those frames judged averted (a logistic read-out of head yaw / pitch
 about the window's median and eye-in-head yaw, fitted to B renders); head-motion energy = the
-mean squared frame-to-frame head speed; the face and pose windows from the same readings; the
-immediacy reaction as the change of the perceived aversion share since the greeting; κ_face =
-the mean of the extractor's per-frame reliability, κ_pose = the share of frame pairs with a face
-on both. A window without any face found counts as a dropped face and pose channel. The rapport
+mean squared frame-to-frame head speed between frames judged in the same gaze state (an
+aversion's head turn counts as gaze, not head motion); the face and pose windows from the same readings; the
+immediacy reaction as the change of the perceived aversion share since the first window with a
+face (the greeting's, as a rule); κ_face = the mean of the extractor's per-frame reliability,
+κ_pose = the share of frame pairs usable for head motion. AU intensities are drawn as the
+synthesised window's samples clipped at 0 (an intensity cannot be negative), so a perfect
+reader's affect sits slightly below A's where the samples reach below 0. A window without any face found counts as a dropped face and pose channel. The rapport
 proxy stays synthesised (no extractor reads rapport), and the audio channel is untouched here.
 """
 
@@ -150,7 +153,9 @@ def aggregate(readings: dict, coef) -> dict:
         return np.where(any_face, (v * found).sum(1) / np.maximum(n_found, 1), 0.0)
 
     affect, share = found_mean(au12 - au04), found_mean(p_avert)
-    pairs = found[:, 1:] & found[:, :-1]
+    # head motion between frames of one gaze state: an aversion's head turn is counted as gaze
+    averted = p_avert > 0.5
+    pairs = found[:, 1:] & found[:, :-1] & (averted[:, 1:] == averted[:, :-1])
     speed = np.abs(np.diff(head, axis=1)) / FRAME_DT_S  # (n, W-1, 3)
     n_pairs = pairs.sum(1)
     energy = np.where(n_pairs > 0, ((speed ** 2).sum(2) * pairs).sum(1) / np.maximum(n_pairs, 1), np.nan)
@@ -172,7 +177,14 @@ class RenderedReadings:
     """Frames rendered from the robot's eye and read by the face extractor."""
 
     def __init__(self, appearances: str = "train"):
-        from twin.perception import HELDOUT_APPEARANCES, HELDOUT_LIGHT, TRAIN_APPEARANCES, TRAIN_LIGHT, Extractor, Rig
+        from twin.perception import (
+            HELDOUT_APPEARANCES,
+            HELDOUT_LIGHT,
+            TRAIN_APPEARANCES,
+            TRAIN_LIGHT,
+            Extractor,
+            Rig,
+        )
 
         self.appearances = TRAIN_APPEARANCES if appearances == "train" else HELDOUT_APPEARANCES
         self.light = TRAIN_LIGHT if appearances == "train" else HELDOUT_LIGHT
@@ -201,9 +213,11 @@ class RenderedReadings:
 
 class PerceptionNoise:
     """The perception-error model: per-frame readings drawn given the truth, fitted to rendered
-    windows (``fit``). Per channel: reading = a + b · truth + a window-constant error + a
-    per-frame error (normal, their SDs fitted); the face probability and the reliability are
-    drawn from their empirical quantiles, given whether the robot's eye is on the face."""
+    windows (``fit``). Per channel: reading = a + b · truth + the patient's appearance's constant
+    error + a window-constant error + a per-frame error (normal, their SDs fitted); the face
+    probability and the reliability are drawn from their empirical quantiles, given whether the
+    robot's eye is on the face, with one uniform for both (the errors themselves do not depend
+    on them: the model's κ carries no information about a frame's error)."""
 
     CHANNELS = ("AU12", "AU04", "gaze_yaw", "head_yaw", "head_pitch", "head_roll")
 
@@ -211,10 +225,15 @@ class PerceptionNoise:
         self.model = model
 
     @staticmethod
-    def fit(states: dict, readings: dict) -> dict:
+    def fit(states: dict, readings: dict, appearances: int) -> dict:
+        """Per channel, on frames with a face: reading = a + b · truth by least squares, then the
+        residual split into a constant per appearance (``appearances`` of them, patient p shown
+        as appearance p mod ``appearances``), a per-window part and a per-frame part (method of
+        moments, unbiased for the windows' sizes)."""
         from twin.perception import AUS
 
         look = states["look"]
+        look_of = np.asarray(states["patient"]) % appearances
         truth = {"AU12": states["aus"][:, :, AUS.index("AU12")], "AU04": states["aus"][:, :, AUS.index("AU04")],
                  "gaze_yaw": states["pose"][:, :, 0], "head_yaw": states["pose"][:, :, 2],
                  "head_pitch": states["pose"][:, :, 3], "head_roll": states["pose"][:, :, 4]}
@@ -222,22 +241,24 @@ class PerceptionNoise:
                 "gaze_yaw": readings["pose"][:, :, 0], "head_yaw": readings["pose"][:, :, 2],
                 "head_pitch": readings["pose"][:, :, 3], "head_roll": readings["pose"][:, :, 4]}
         found = (readings["face_confidence"] > FOUND) & look
-        windows = found.sum(1) >= 2
+        m = found.sum(1)
+        windows = m >= 2
+        if windows.sum() < 2:
+            raise ValueError("too few windows with two or more faces to fit the perception-error model")
         channels = {}
         for name in PerceptionNoise.CHANNELS:
             x, y = truth[name][found], read[name][found]
             b, a = np.polyfit(x, y, 1) if np.ptp(x) > 0 else (0.0, float(np.mean(y)))
-            resid = np.where(found, read[name] - (a + b * truth[name]), np.nan)
-            w = resid[windows]
-            with np.errstate(all="ignore"):
-                import warnings
-
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore", RuntimeWarning)
-                    mean_w = np.nanmean(w, axis=1)
-                    within = float(np.sqrt(np.nanmean((w - mean_w[:, None]) ** 2)))
-            between = float(np.sqrt(max(np.var(mean_w) - within ** 2 / max(np.mean(np.sum(~np.isnan(w), 1)), 1), 0.0)))
-            channels[name] = {"a": float(a), "b": float(b), "sd_window": between, "sd_frame": within,
+            resid = read[name] - (a + b * truth[name])
+            bias = [float(resid[found & (look_of[:, None] == k)].mean()) if (found & (look_of[:, None] == k)).any()
+                    else 0.0 for k in range(appearances)]
+            resid = resid - np.asarray(bias)[look_of][:, None]
+            r, f, mw = resid[windows], found[windows], m[windows]
+            mean_w = (r * f).sum(1) / mw
+            within2 = float((((r - mean_w[:, None]) ** 2) * f).sum() / (mw - 1).sum())
+            between2 = max(float(np.var(mean_w)) - within2 * float(np.mean(1.0 / mw)), 0.0)
+            channels[name] = {"a": float(a), "b": float(b), "sd_window": float(np.sqrt(between2)),
+                              "sd_frame": float(np.sqrt(within2)), "bias_by_appearance": bias,
                               "r": float(np.corrcoef(x, y)[0, 1]) if np.ptp(x) > 0 and np.ptp(y) > 0 else 0.0}
         q = np.linspace(0.0, 1.0, 21)
         quantiles = {}
@@ -245,7 +266,7 @@ class PerceptionNoise:
             for seen, label in ((True, "look"), (False, "away")):
                 v = readings[key][look == seen]
                 quantiles[f"{key}_{label}"] = np.quantile(v, q).tolist() if v.size else [0.0] * len(q)
-        return {"format": NOISE_FORMAT, "channels": channels, "quantiles": quantiles,
+        return {"format": NOISE_FORMAT, "channels": channels, "quantiles": quantiles, "appearances": appearances,
                 "frames": int(look.size), "frames_with_face": int(found.sum())}
 
     def __call__(self, states: dict, patients: np.ndarray, rngs: list[np.random.Generator]) -> dict:
@@ -263,15 +284,17 @@ class PerceptionNoise:
         where = {"AU12": ("aus", AUS.index("AU12")), "AU04": ("aus", AUS.index("AU04")), "gaze_yaw": ("pose", 0),
                  "head_yaw": ("pose", 2), "head_pitch": ("pose", 3), "head_roll": ("pose", 4)}
         read = {"aus": aus, "pose": pose}
+        n_look = int(self.model.get("appearances", 1))
         for i, g in enumerate(rngs):
-            u = g.random((2, WINDOW))
+            u = g.random(WINDOW)  # one uniform for both: a confident frame is a reliable one (comonotone)
             look = states["look"][i]
             for key, out in (("face_confidence", conf), ("reliability", reliab)):
-                out[i] = np.where(look, np.interp(u[0], q, self.model["quantiles"][f"{key}_look"]),
-                                  np.interp(u[0], q, self.model["quantiles"][f"{key}_away"]))
+                out[i] = np.where(look, np.interp(u, q, self.model["quantiles"][f"{key}_look"]),
+                                  np.interp(u, q, self.model["quantiles"][f"{key}_away"]))
             for name in self.CHANNELS:
                 c = self.model["channels"][name]
-                value = c["a"] + c["b"] * truth[name][i] + c["sd_window"] * g.standard_normal() \
+                bias = c.get("bias_by_appearance", [0.0])[int(patients[i]) % n_look]
+                value = c["a"] + c["b"] * truth[name][i] + bias + c["sd_window"] * g.standard_normal() \
                     + c["sd_frame"] * g.standard_normal(WINDOW)
                 array, column = where[name]
                 read[array][i, :, column] = value
@@ -340,13 +363,16 @@ class Perceiver:
         states = frame_states(part, rngs, patient_rngs)
         readings = self.readings(states, core.patient[sel], rngs)
         if self.records is not None:
-            self.records.append((states, readings))
+            self.records.append(({**states, "patient": core.patient[sel].copy(), "row": sel.copy()}, readings))
         out = aggregate(readings, self.coef)
         reaction = np.full(len(sel), 0.5)
         for j, (i, ti) in enumerate(zip(sel, t)):
             if ti == 0:
+                self.baseline.pop(int(i), None)
+            if out["face_found"][j] and int(i) not in self.baseline:
                 self.baseline[int(i)] = float(out["share"][j])
-            reaction[j] = 0.5 + out["share"][j] - self.baseline.get(int(i), out["share"][j])
+            if out["face_found"][j]:
+                reaction[j] = 0.5 + out["share"][j] - self.baseline[int(i)]
         out["reaction"] = np.clip(reaction, 0.0, 1.0)
         out["keep"] = keep
         return out

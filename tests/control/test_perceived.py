@@ -156,3 +156,36 @@ def test_renderer_swap_command_writes_tables_and_never_overwrites(tmp_path, caps
                  "--out", str(tmp_path / "other")]) == 2
     assert "unknown renderer condition 'C'" in capsys.readouterr().err
     assert main(["robustness", "--study", str(study), "--conditions", "B"]) == 2  # needs --renderer swap
+
+
+class _PerfectReader:
+    """Readings equal to what each frame shows: the perceived features then differ from the
+    synthesised ones only by the window's own sampling."""
+
+    def __call__(self, states, patients, rngs):
+        look = states["look"].astype(float)
+        return {"face_confidence": look, "reliability": look, "aus": states["aus"], "pose": states["pose"]}
+
+
+def _means(observation, perceive, n=64):
+    env = BatchedInterviewEnv(n, observation=observation, split="heldout")
+    env.core.perceive = perceive
+    obs, _ = env.reset(seed=3)
+    vectors = []
+    for _ in range(6):
+        act = reactive_reference_action(obs) if observation == "dict" else np.tile([10.0, 3.0, 0.3, 0.5, 1.0], (n, 1))
+        obs, *_ = env.step(act)
+        vectors.append(obs["vector"] if observation == "dict" else obs)
+    return np.concatenate(vectors).mean(0)
+
+
+def test_a_perfect_reader_perceives_what_is_synthesised():
+    coef = [-6.0, 40.0, 20.0, 15.0]  # separates the frame model's averted frames without reading errors
+    a = _means("dict", None)
+    b = _means("dict", pc.Perceiver(_PerfectReader(), coef))
+    assert abs(b[3] - a[3]) < 0.06  # affect
+    assert abs(b[4] - a[4]) < 0.08  # gaze aversion share
+    assert abs(b[5] - a[5]) < 0.06  # head motion: the aversion's head turn is not counted as motion
+    # the vector layout is perceived too
+    v = _means("vector", pc.Perceiver(_PerfectReader(), coef))
+    assert not np.allclose(v[3:6], _means("vector", None)[3:6])
