@@ -115,7 +115,8 @@ def _robustness(args: argparse.Namespace) -> int:
 
     if args.renderer == "swap":
         return _renderer_swap(args)
-    for flag, value in (("--conditions", args.conditions), ("--seeds", args.seeds), ("--jobs", args.jobs)):
+    for flag, value in (("--conditions", args.conditions), ("--seeds", args.seeds), ("--jobs", args.jobs),
+                        ("--policy", args.policy)):
         if value is not None:
             return fail(f"{flag} needs --renderer swap")
     try:
@@ -132,8 +133,14 @@ def _renderer_swap(args: argparse.Namespace) -> int:
     from control.experiments.renderer_swap import DEFAULT_CONDITIONS, renderer_swap, tables
     from control.experiments.studies import StudyError
 
+    extra = {}
+    for spec in args.policy or []:
+        name, sep, path = spec.partition("=")
+        if not sep or not name.strip() or not path.strip():
+            return fail(f"--policy wants NAME=RUN_DIR, got {spec!r}")
+        extra[name.strip()] = path.strip()
     try:
-        summary = renderer_swap(args.study, args.out, episodes=args.episodes or 64, seed=args.seed,
+        summary = renderer_swap(args.study, args.out, episodes=args.episodes or 64, seed=args.seed, extra=extra,
                                 conditions=args.conditions or DEFAULT_CONDITIONS, seeds=args.seeds or 1,
                                 jobs=args.jobs or 2,
                                 log=log)
@@ -265,6 +272,8 @@ def add_commands(sub) -> None:
                         help="with --renderer swap: renderers to compare (A B B' B-noise B'-noise; default A B B')")
     robust.add_argument("--seeds", type=positive_int, default=None,
                         help="with --renderer swap: runs per learner, seeds 0..N-1 (default 1)")
+    robust.add_argument("--policy", action="append", default=None, metavar="NAME=RUN_DIR",
+                        help="with --renderer swap: also a run folder of `ameca-sim train` (repeatable)")
     robust.add_argument("--jobs", type=positive_int, default=None,
                         help="with --renderer swap: parallel processes (default 2)")
     robust.set_defaults(func=_robustness)

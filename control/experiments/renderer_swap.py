@@ -98,8 +98,10 @@ def _policies(study_dir: Path, seeds: int) -> dict[str, Path]:
 
 
 def renderer_swap(study_dir: str | Path, out: str | Path | None = None, episodes: int = 64, seed: int = 7,
-                  conditions=DEFAULT_CONDITIONS, seeds: int = 1, jobs: int = 2,
+                  conditions=DEFAULT_CONDITIONS, seeds: int = 1, jobs: int = 2, extra: dict | None = None,
                   log: Callable[[str], None] | None = None) -> dict:
+    """The study's first ``seeds`` runs of each learner, and ``extra`` runs by name (a run folder
+    of `ameca-sim train`, e.g. one trained under B-noise), under each renderer condition."""
     from control.experiments.paired import clustered_difference
     from control.experiments.studies import StudyError
 
@@ -116,6 +118,12 @@ def renderer_swap(study_dir: str | Path, out: str | Path | None = None, episodes
     if (out / "renderer_swap.json").exists():
         raise StudyError(f"{out / 'renderer_swap.json'} exists: a finished table is never overwritten; pick another --out")
     policies = _policies(study_dir, seeds)
+    for name, run_dir in (extra or {}).items():
+        if name in policies:
+            raise StudyError(f"--policy name {name!r} is already a study run's name")
+        if not (Path(run_dir) / "final.pt").exists():
+            raise StudyError(f"{run_dir}: no final.pt (a finished `ameca-sim train` folder)")
+        policies[name] = Path(run_dir)
     if not policies:
         raise StudyError(f"{study_dir} has no finished runs of seeds 0..{seeds - 1} (runs/<algo>_s<k>/final.pt); "
                          "run `ameca-sim study` first")
@@ -149,7 +157,7 @@ def renderer_swap(study_dir: str | Path, out: str | Path | None = None, episodes
     try:
         futures = {pool.submit(evaluate, str(policies[name]), c, episodes, seed): (name, c) for name, c in jobs_list}
         rendered = sum(c in ("B", "B'") for _, c in jobs_list)
-        done_rendered = 0
+        done_rendered, rendered_s = 0, 0.0
         for k, future in enumerate(as_completed(futures), 1):
             name, c = futures[future]
             try:
@@ -158,11 +166,13 @@ def renderer_swap(study_dir: str | Path, out: str | Path | None = None, episodes
                 raise StudyError(f"renderer swap: {name} under {c} failed: {type(error).__name__}: "
                                  f"{str(error).splitlines()[0] if str(error) else ''}") from None
             results.setdefault(name, {})[c] = {key: np.asarray(v, float) for key, v in r["arrays"].items()}
-            done_rendered += c in ("B", "B'")
+            if c in ("B", "B'"):
+                done_rendered, rendered_s = done_rendered + 1, rendered_s + r["seconds"]
             if log:
                 elapsed = time.perf_counter() - start
-                left = (f", about {elapsed / done_rendered * (rendered - done_rendered) / 60:.0f} min left"
-                        if done_rendered and rendered > done_rendered else "")
+                # rendered jobs dominate: their mean time, the ones left, the workers sharing them
+                left_s = rendered_s / max(done_rendered, 1) * (rendered - done_rendered) / max(1, int(jobs))
+                left = f", about {left_s / 60:.0f} min left" if done_rendered and rendered > done_rendered else ""
                 log(f"renderer swap: {name} under {c} ({k}/{len(jobs_list)}, {r['frames']} frames, "
                     f"{r['seconds']:.0f} s; {elapsed:.0f} s in all{left})")
     finally:
@@ -273,7 +283,7 @@ def _figure(summary: dict, path: Path) -> None:
     from twin.atomic import atomic_save_figure
 
     names, conditions = list(summary["policies"]), summary["conditions"]
-    fig, ax = plt.subplots(figsize=(1.6 + 1.5 * len(names), 3.4), dpi=120)
+    fig, ax = plt.subplots(figsize=(1.6 + 1.5 * len(names), 3.8), dpi=120)
     width = 0.8 / len(conditions)
     for j, c in enumerate(conditions):
         x = np.arange(len(names)) + (j - (len(conditions) - 1) / 2) * width
@@ -291,6 +301,6 @@ def _figure(summary: dict, path: Path) -> None:
     ax.set_ylim(lo - 0.3 * (hi - lo + 0.1), hi + 0.3 * (hi - lo + 0.1))
     ax.set_ylabel("return on held-out episodes")
     ax.set_title("Renderer swap (bars: mean; whiskers: A + paired Δ, 95 % CI)", fontsize=9)
-    ax.legend(fontsize=8, ncol=len(conditions))
+    ax.legend(fontsize=8, ncol=len(conditions), loc="upper center", bbox_to_anchor=(0.5, -0.1), frameon=False)
     fig.tight_layout()
     atomic_save_figure(fig, path, dpi=120)
