@@ -4,10 +4,12 @@ the project's own renders.
 The camera (``eye_fovea``, in the twin's left eye, 20° field of view) looks where the robot's
 eye looks, so gaze that drifts off the patient loses the face. Frames are rendered off-screen
 at ``FRAME`` × ``FRAME`` pixels: at the interview distance (1.0 m from the robot's eye to the
-patient's face) the face is 55–70 px wide, enough for head pose, jaw and lids, and the frame
-costs tens of milliseconds on software GL (``ameca-sim bench perception``). The eyes are about
-8 px wide, and the iris moves about 2 px over the gaze range: too little for the extractor to
-read eye-in-head gaze (``evaluate`` reports it at chance).
+patient's face, 3.7 mm a pixel) the face is about 40 px wide and the head about 70 px from chin
+to crown, enough for head pose, jaw and lids, and a frame costs 20–30 ms on software GL
+(``ameca-sim bench perception``), paid for each of the 8 frames of every window of every turn
+of the renderer swap. The eyes are about 7 px wide, and the iris moves
+about 2 px over the gaze range: too little for the extractor to read eye-in-head gaze
+(``evaluate`` reports it at chance).
 
 The extractor is a small convolutional network (``FaceExtractor``, 0.33 M weights stored as
 float16, 0.65 MB in ``twin/data/face_extractor.pt``, retrained by ``python -m twin.perception
@@ -18,7 +20,8 @@ jittered around the face and turned away from it on a share of frames (no face).
 frame: a face-found probability, AU intensities (0..5), gaze yaw / pitch, head yaw / pitch /
 roll and posture (rad). The face channel's reliability is the extractor's own diagnostics: the
 face probability, discounted by how far its reading of the mirrored frame is from the
-mirrored reading. It is trained on ``TRAIN_APPEARANCES`` under jittered lighting; the accuracy on
+mirrored reading, calibrated to 1 at the median residual of fresh renders. It is trained on
+``TRAIN_APPEARANCES`` under jittered lighting; the accuracy on
 ``HELDOUT_APPEARANCES`` (skin tones and hair never seen in fitting) and on lighting outside the
 training range is reported separately (``evaluate``).
 """
