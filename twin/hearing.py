@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import math
 import re
-import subprocess
 import sys
 import tempfile
 import time
@@ -37,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.atomic import atomic_write_json
-from twin.video import espeak_exe, read_wav, resample
+from twin.video import espeak, espeak_exe
 
 HEARING_RATE = 16000  # Hz: what the analysis is tuned at; other rates work (frames are in seconds)
 
@@ -90,16 +89,7 @@ def _check_voice(voice: dict | None) -> dict:
 
 
 def _voice_unit(exe: str, text: str, voice: dict, wav: Path, sample_rate: int) -> np.ndarray:
-    cmd = [exe, "-w", str(wav), "-v", voice["voice"], "-s", str(voice["rate_wpm"]), "-p", str(voice["pitch"])]
-    if "amplitude" in voice:
-        cmd += ["-a", str(voice["amplitude"])]
-    result = subprocess.run([*cmd, "--", text], capture_output=True)
-    if result.returncode != 0 or not wav.exists():
-        raise RuntimeError(f"espeak-ng failed on {text[:40]!r} with voice {voice['voice']!r} "
-                           f"(exit {result.returncode}): {result.stderr.decode(errors='replace')[-300:].strip()}")
-    samples, rate = read_wav(wav.read_bytes())
-    wav.unlink()
-    return resample(samples, rate, sample_rate) / np.float32(32768.0)
+    return espeak(exe, text, voice, wav, sample_rate) / np.float32(32768.0)
 
 
 def _trim(samples: np.ndarray) -> np.ndarray:

@@ -253,6 +253,23 @@ def wav_bytes(samples: np.ndarray, rate: int = SAMPLE_RATE) -> bytes:
     return buf.getvalue()
 
 
+def espeak(exe: str, text: str, voice: dict, wav: Path, sample_rate: int) -> np.ndarray:
+    """``text`` voiced by espeak-ng (``voice`` keys: ``voice``, ``rate_wpm`` default 150, ``pitch``
+    default 50, ``amplitude``) through the temporary file ``wav``: float samples on the int16
+    scale at ``sample_rate``."""
+    cmd = [exe, "-w", str(wav), "-v", str(voice["voice"]), "-s", str(int(voice.get("rate_wpm", 150))),
+           "-p", str(int(voice.get("pitch", 50)))]
+    if "amplitude" in voice:
+        cmd += ["-a", str(int(voice["amplitude"]))]
+    result = subprocess.run([*cmd, "--", text], capture_output=True)
+    if result.returncode != 0 or not wav.exists():
+        raise RuntimeError(f"espeak-ng failed on {text[:40]!r} with voice {voice['voice']!r} "
+                           f"(exit {result.returncode}): {result.stderr.decode(errors='replace')[-300:].strip()}")
+    samples, rate = read_wav(wav.read_bytes())
+    wav.unlink()
+    return resample(samples, rate, sample_rate)
+
+
 def synthesize_speech(segments: Sequence[tuple[float, str, str, dict]], duration_s: float,
                       path: str | os.PathLike[str], *, sample_rate: int = SAMPLE_RATE) -> bool:
     """Render ``(start_s, speaker, text, voice)`` segments with espeak-ng into one mono 16-bit
@@ -274,18 +291,8 @@ def synthesize_speech(segments: Sequence[tuple[float, str, str, dict]], duration
             if not text or start_s >= duration_s:
                 continue
             voice = dict(voice or {})
-            name = voice.get("voice", DEFAULT_VOICES.get(speaker, DEFAULT_VOICES["patient"]))
-            cmd = [exe, "-w", str(seg_wav), "-v", str(name), "-s", str(int(voice.get("rate_wpm", 150))),
-                   "-p", str(int(voice.get("pitch", 50)))]
-            if "amplitude" in voice:
-                cmd += ["-a", str(int(voice["amplitude"]))]
-            result = subprocess.run([*cmd, "--", text], capture_output=True)
-            if result.returncode != 0 or not seg_wav.exists():
-                raise RuntimeError(f"espeak-ng failed on {text[:40]!r}: "
-                                   f"{result.stderr.decode(errors='replace')[-300:]}")
-            samples, rate = read_wav(seg_wav.read_bytes())
-            seg_wav.unlink()
-            samples = resample(samples, rate, sample_rate)
+            voice.setdefault("voice", DEFAULT_VOICES.get(speaker, DEFAULT_VOICES["patient"]))
+            samples = espeak(exe, text, voice, seg_wav, sample_rate)
             at = max(0, int(round(start_s * sample_rate)))
             n = min(samples.size, total - at)
             if n > 0:

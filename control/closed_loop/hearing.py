@@ -53,8 +53,8 @@ def hear_patient(patient_id: str = "S012", answers: int = 4, seed: int = 0, snr_
             samples = hearing.add_noise(samples, snr_db, rng)
         heard = hearing.analyse(samples)
         if wav_dir is not None:
-            from twin.video import wav_bytes
             from twin.atomic import atomic_write_bytes
+            from twin.video import wav_bytes
 
             atomic_write_bytes(wav_dir / f"answer_{k + 1:02d}.wav", wav_bytes(samples * 32767.0, hearing.HEARING_RATE))
         match = hearing.match_pauses(truth.pauses, heard.pauses)

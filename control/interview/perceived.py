@@ -302,7 +302,7 @@ class PerceptionNoise:
         return {"face_confidence": conf, "reliability": reliab, "aus": aus, "pose": pose}
 
 
-def load_noise(condition: str, path: Path = NOISE_PATH) -> PerceptionNoise:
+def _read_model(path: Path) -> dict:
     try:
         data = json.loads(Path(path).read_text())
     except FileNotFoundError:
@@ -311,6 +311,11 @@ def load_noise(condition: str, path: Path = NOISE_PATH) -> PerceptionNoise:
         raise ValueError(f"{path} is not a readable perception-error model ({type(error).__name__})") from None
     if not isinstance(data, dict) or data.get("format") != NOISE_FORMAT:
         raise ValueError(f"{path}: format is not {NOISE_FORMAT}")
+    return data
+
+
+def load_noise(condition: str, path: Path = NOISE_PATH) -> PerceptionNoise:
+    data = _read_model(path)
     try:
         model = data["conditions"][condition]
         _ = [model["channels"][c]["sd_frame"] for c in PerceptionNoise.CHANNELS], model["quantiles"]
@@ -320,15 +325,7 @@ def load_noise(condition: str, path: Path = NOISE_PATH) -> PerceptionNoise:
 
 
 def load_avert(path: Path = NOISE_PATH) -> list[float]:
-    try:
-        data = json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise ValueError(f"{path}: no perception-error model (python -m control.experiments.fit_perception)") from None
-    except (OSError, ValueError) as error:
-        raise ValueError(f"{path} is not a readable perception-error model ({type(error).__name__})") from None
-    if not isinstance(data, dict):
-        raise ValueError(f"{path}: not a perception-error model")
-    coef = data.get("avert")
+    coef = _read_model(path).get("avert")
     if not (isinstance(coef, list) and len(coef) == 4 and all(np.isfinite(coef))):
         raise ValueError(f"{path}: field avert must be 4 finite numbers")
     return [float(c) for c in coef]

@@ -70,6 +70,17 @@ from twin.face import BLENDSHAPES as NAMES  # noqa: E402
 # ----------------------------------------------------------------------------------------------
 # Signed-distance primitives (vectorised over (..., 3) arrays)
 
+
+def ring_faces(n_rows: int, n_cols: int) -> list[tuple[int, int, int]]:
+    """Two triangles per cell of a grid of ``n_rows`` rings of ``n_cols`` vertices, closed around."""
+    F = []
+    for r in range(n_rows - 1):
+        for c in range(n_cols):
+            c1 = (c + 1) % n_cols
+            a, b, cc, dd = r * n_cols + c, r * n_cols + c1, (r + 1) * n_cols + c, (r + 1) * n_cols + c1
+            F += [(a, b, dd), (a, dd, cc)]
+    return F
+
 def _ellipsoid(p, c, r):
     q = (p - np.asarray(c)) / np.asarray(r)
     k0 = np.linalg.norm(q, axis=-1)
@@ -438,12 +449,7 @@ def ear_mesh(side, n_theta=24):
     poles = np.stack([centre + (an + relief(z0, z0, z0, z0)[0]) * en, centre - an * en])
     V = np.concatenate([P, poles])
     nr, nt = len(rho), n_theta
-    F = []
-    for r in range(nr - 1):
-        for c in range(nt):
-            c1 = (c + 1) % nt
-            a, b, cc, dd = r * nt + c, r * nt + c1, (r + 1) * nt + c, (r + 1) * nt + c1
-            F += [(a, b, dd), (a, dd, cc)]
+    F = ring_faces(nr, nt)
     p0, p1 = nr * nt, nr * nt + 1
     F += [(p0, (c + 1) % nt, c) for c in range(nt)]
     F += [(p1, (nr - 1) * nt + c, (nr - 1) * nt + (c + 1) % nt) for c in range(nt)]
@@ -672,12 +678,7 @@ def hair_mesh(n_cols=96, n_rows=16):
     o1, d1 = rays(np.array([0.0]), np.array([h_top]))
     top = o1 + (march(o1, d1) + 0.0135)[:, None] * d1
     V = np.concatenate([P, top])
-    F = []
-    for r in range(n_rows - 1):
-        for c in range(n_cols):
-            c1 = (c + 1) % n_cols
-            a, b, cc, dd = r * n_cols + c, r * n_cols + c1, (r + 1) * n_cols + c, (r + 1) * n_cols + c1
-            F += [(a, b, dd), (a, dd, cc)]
+    F = ring_faces(n_rows, n_cols)
     pole = len(V) - 1
     r = n_rows - 1
     F += [(r * n_cols + c, r * n_cols + (c + 1) % n_cols, pole) for c in range(n_cols)]
