@@ -196,6 +196,7 @@
                 <geom name="eye_right_pupil" size="0.0006 0.0029 0.0029" pos="0.0126 0 0" material="pupil"/>
                 <site name="eye_right_gaze"/>
                 <camera name="eye_right" quat="-0.5 -0.5 0.5 0.5" pos="0.013 0 0" fovy="70"/>
+                <camera name="eye_gaze" quat="-0.5 -0.5 0.5 0.5" pos="0.013 0 0" fovy="6"/>
               </body>
               <body name="lid_upper_left_link" pos="0.098 0.032 0.097">
                 <inertial pos="0.01 0 0.008" mass="0.004" diaginertia="2e-07 2e-07 2e-07"/>
@@ -322,17 +323,25 @@
           <joint name="patient_torso_pitch" range="-0.15 0.45" axis="0 -1 0"/>
           <geom name="patient_abdomen" size="0.115 0.155 0.18" pos="0.005 0 0.17" type="ellipsoid" material="patient_shirt"/>
           <geom name="patient_chest" size="0.11 0.17 0.2" pos="0 0 0.38" type="ellipsoid" material="patient_shirt"/>
-          <geom name="patient_shoulders" size="0.058 0.17" pos="0.012 0 0.525" quat="0.707107 0.707107 0 0" type="capsule" material="patient_shirt"/>
-          <geom name="patient_upper_arm_left" size="0.045 0.140178" pos="0.015 -0.21 0.36" quat="0.999682 -0.0178401 0.0178401 0" type="capsule" material="patient_shirt"/>
-          <geom name="patient_upper_arm_right" size="0.045 0.140178" pos="0.015 0.21 0.36" quat="0.999682 0.0178401 0.0178401 0" type="capsule" material="patient_shirt"/>
-          <geom name="patient_forearm_left" size="0.036 0.135185" pos="-0.115 -0.175 0.175" quat="0.816357 0.113266 0.566332 0" type="capsule" material="patient_shirt"/>
-          <geom name="patient_forearm_right" size="0.036 0.135185" pos="-0.115 0.175 0.175" quat="0.816357 -0.113266 0.566332 0" type="capsule" material="patient_shirt"/>
-          <geom name="patient_hand_left" size="0.05 0.035 0.02" pos="-0.28 -0.13 0.12" type="ellipsoid" material="patient_skin_plain"/>
-          <geom name="patient_hand_right" size="0.05 0.035 0.02" pos="-0.28 0.13 0.12" type="ellipsoid" material="patient_skin_plain"/>
-          <geom name="patient_collar" size="0.062 0.018" pos="0.005 0 0.545" type="cylinder" material="patient_shirt"/>
+          <geom name="patient_shoulders" size="0.055 0.165" pos="0.012 0 0.515" quat="0.707107 0.707107 0 0" type="capsule" material="patient_shirt"/>
+          <geom name="patient_trapezius_left" size="0.045 0.0566238" pos="0.025 -0.085 0.5315" quat="0.775595 -0.62618 0.0796956 0" type="capsule" material="patient_shirt"/>
+          <geom name="patient_trapezius_right" size="0.045 0.0566238" pos="0.025 0.085 0.5315" quat="0.775595 0.62618 0.0796956 0" type="capsule" material="patient_shirt"/>
+          <geom name="patient_upper_arm_left" size="0.05 0.05 0.182755" pos="0.015 -0.2085 0.3675" quat="0.999651 -0.00957899 0.0246317 0" type="ellipsoid" material="patient_shirt"/>
+          <geom name="patient_upper_arm_right" size="0.05 0.05 0.182755" pos="0.015 0.2085 0.3675" quat="0.999651 0.00957899 0.0246317 0" type="ellipsoid" material="patient_shirt"/>
+          <geom name="patient_forearm_left" size="0.029 0.140245" pos="-0.1125 -0.1725 0.1475" quat="0.85019 0.115318 0.51369 0" type="capsule" material="patient_shirt"/>
+          <geom name="patient_forearm_right" size="0.029 0.140245" pos="-0.1125 0.1725 0.1475" quat="0.85019 -0.115318 0.51369 0" type="capsule" material="patient_shirt"/>
+          <geom name="patient_forearm_muscle_left" size="0.041 0.041 0.12084" pos="-0.065 -0.1835 0.175" quat="0.85298 0.113996 0.509344 0" type="ellipsoid" material="patient_shirt"/>
+          <geom name="patient_forearm_muscle_right" size="0.041 0.041 0.12084" pos="-0.065 0.1835 0.175" quat="0.85298 -0.113996 0.509344 0" type="ellipsoid" material="patient_shirt"/>
+          <geom name="patient_hand_left" size="0.046 0.036 0.015" pos="-0.272 -0.132 0.074" quat="0.997189 0 -0.0749297 0" type="ellipsoid" material="patient_skin_plain"/>
+          <geom name="patient_hand_right" size="0.046 0.036 0.015" pos="-0.272 0.132 0.074" quat="0.997189 0 -0.0749297 0" type="ellipsoid" material="patient_skin_plain"/>
+          <geom name="patient_fingers_left" size="0.034 0.035 0.011" pos="-0.322 -0.128 0.056" quat="0.955336 0 -0.29552 0" type="ellipsoid" material="patient_skin_plain"/>
+          <geom name="patient_fingers_right" size="0.034 0.035 0.011" pos="-0.322 0.128 0.056" quat="0.955336 0 -0.29552 0" type="ellipsoid" material="patient_skin_plain"/>
+          <geom name="patient_thumb_left" size="0.0105 0.02502" pos="-0.274 -0.095 0.075" quat="0.774545 0.129005 0.619223 0" type="capsule" material="patient_skin_plain"/>
+          <geom name="patient_thumb_right" size="0.0105 0.02502" pos="-0.274 0.095 0.075" quat="0.774545 -0.129005 0.619223 0" type="capsule" material="patient_skin_plain"/>
+          <geom name="patient_collar" size="0.05 0.01" pos="0.008 0 0.58" type="cylinder" material="patient_shirt"/>
           <body name="patient_neck" pos="0.005 0 0.58" gravcomp="1">
             <inertial pos="0 0 0.04" mass="1" diaginertia="0.002 0.002 0.001"/>
-            <geom name="patient_neck" size="0.041 0.0575087" pos="0.001 0 0.0275" quat="0.00869467 0 0.999962 0" type="capsule" material="patient_skin_plain"/>
+            <geom name="patient_neck" size="0.039 0.0575087" pos="0.001 0 0.0275" quat="0.00869467 0 0.999962 0" type="capsule" material="patient_skin_plain"/>
             <body name="patient_head" pos="-0.01 0 0.085" gravcomp="1">
               <inertial pos="0.005 0 0.105" mass="4.5" diaginertia="0.025 0.027 0.02"/>
               <joint name="patient_neck_yaw" range="-1.2 1.2"/>

@@ -9,7 +9,9 @@ to crown, enough for head pose, jaw and lids, and a frame costs 20–30 ms on so
 (``ameca-sim bench perception``), paid for each of the 8 frames of every window of every turn
 of the renderer swap. The eyes are about 7 px wide, and the iris moves
 about 2 px over the gaze range: too little for the extractor to read eye-in-head gaze
-(``evaluate`` reports it at chance).
+(``evaluate`` reports it at chance). Gaze is read from a second view instead: the right eye's
+6° fovea (``GAZE_CAMERA``, 1.1 mm a pixel), which fixates the patient's eyes, read by the gaze
+reader (``GazeReader``, retrained by ``python -m twin.perception train-gaze``).
 
 The extractor is a small convolutional network (``FaceExtractor``, 0.33 M weights stored as
 float16, 0.65 MB in ``twin/data/face_extractor.pt``, retrained by ``python -m twin.perception
@@ -37,6 +39,10 @@ import numpy as np
 
 FRAME = 96  # pixels, square (see the module docstring)
 CAMERA = "eye_fovea"
+GAZE_CAMERA = "eye_gaze"  # the right eye's 6° fovea on the patient's eyes
+FIXATION_SD = 0.004  # rad, how closely the fovea holds the patient's eyes (assumption)
+GAZE_WEIGHTS_PATH = Path(__file__).resolve().parent / "data" / "gaze_reader.pt"
+GAZE_FORMAT = "ameca-sim/gaze-reader/1"
 # Action units the extractor reads (OpenFace names; twin.face.AU_TO_BLENDSHAPES drives the mesh):
 # inner brow raiser, brow lowerer, cheek raiser + lip corner puller (a smile), lip corner
 # depressor, jaw drop, blink.
@@ -133,21 +139,41 @@ class Rig:
         for k in ("yaw", "pitch"):
             j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"eye_left_{k}")
             self._eye.append((int(m.jnt_qposadr[j]), *m.jnt_range[j]))
+        self._right = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "eye_right")
+        self._right_joints = []
+        for k in ("yaw", "pitch"):
+            j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"eye_right_{k}")
+            self._right_joints.append((int(m.jnt_qposadr[j]), *m.jnt_range[j]))
+        self._eye_mid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "patient_eye_mid")
 
     def _look(self, yaw_offset: float, pitch_offset: float) -> None:
         """Point the robot's left eye at the patient's face, plus an offset (rad), within its range."""
         for (adr, lo, hi), aim, offset in zip(self._eye, self._aim, (yaw_offset, pitch_offset)):
             self.scene.data.qpos[adr] = float(np.clip(aim + offset, lo, hi))
 
-    def render(self, truth: Truth, rng: np.random.Generator) -> np.ndarray:
+    def _fixate(self, yaw_offset: float, pitch_offset: float) -> None:
+        """Point the robot's right eye (the gaze fovea) at the patient's eye midpoint, plus an
+        offset (rad): the fovea fixates the eyes the face camera found (kinematics are current)."""
+        data = self.scene.data
+        v = data.site_xpos[self._eye_mid] - data.xpos[self._right]
+        aim = (math.atan2(v[1], v[0]), math.atan2(-v[2], math.hypot(v[0], v[1])))  # +pitch looks down
+        for (adr, lo, hi), a, offset in zip(self._right_joints, aim, (yaw_offset, pitch_offset)):
+            data.qpos[adr] = float(np.clip(a + offset, lo, hi))
+
+    def render(self, truth: Truth, rng: np.random.Generator, fovea: bool = False,
+               fovea_rng: np.random.Generator | None = None):
         """(n, FRAME, FRAME, 3) uint8 frames of ``truth``; the robot's gaze jitters by a few
-        degrees around the face, or looks 15-30° away where ``truth.face`` is False."""
+        degrees around the face, or looks 15-30° away where ``truth.face`` is False. With
+        ``fovea``, also the gaze fovea's frames (``GAZE_CAMERA``, the same size), fixating the
+        patient's eyes within ``FIXATION_SD`` (drawn from ``fovea_rng`` when given, so the face
+        frames are those of the same call without the fovea): returns (frames, fovea frames)."""
         import mujoco
 
         from twin.face import APPEARANCES, apply_appearance, weights_from_aus
 
         m = self.scene.model
         out = np.empty((len(truth.face), FRAME, FRAME, 3), np.uint8)
+        eyes = np.empty_like(out) if fovea else None
         for i in range(len(truth.face)):
             apply_appearance(m, APPEARANCES[truth.appearance[i]])
             m.light_diffuse[:] = self.base_diffuse * truth.light[i]
@@ -164,7 +190,12 @@ class Rig:
             renderer = self.scene.renderer(FRAME, FRAME)
             renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
             out[i] = self.scene.render(CAMERA, FRAME, FRAME)
-        return out
+            if fovea:
+                self._fixate(*(fovea_rng or rng).normal(0.0, FIXATION_SD, 2))
+                mujoco.mj_kinematics(m, self.scene.data)  # the eye moved; the mesh did not
+                mujoco.mj_camlight(m, self.scene.data)
+                eyes[i] = self.scene.render(GAZE_CAMERA, FRAME, FRAME)
+        return (out, eyes) if fovea else out
 
     def close(self) -> None:
         self.scene.close()
@@ -173,7 +204,7 @@ class Rig:
 # --- The extractor --------------------------------------------------------------------------------
 
 
-def _network():
+def _network(outputs: int = 1 + 6 + 6):
     import torch
     from torch import nn
 
@@ -189,8 +220,7 @@ def _network():
 
             self.features = nn.Sequential(*block(3, 16, 5, 2), *block(16, 32, 3, 2), *block(32, 64, 3, 1),
                                           *block(64, 64, 3, 2), *block(64, 64, 3, 2))
-            self.head = nn.Sequential(nn.Flatten(), nn.Linear(64 * 6 * 6, 96), nn.SiLU(),
-                                      nn.Linear(96, 1 + len(AUS) + len(POSE)))
+            self.head = nn.Sequential(nn.Flatten(), nn.Linear(64 * 6 * 6, 96), nn.SiLU(), nn.Linear(96, outputs))
 
         def forward(self, frames: torch.Tensor) -> torch.Tensor:
             return self.head(self.features(frames))
@@ -295,45 +325,113 @@ class Extractor:
 
     def save(self, path: Path = WEIGHTS_PATH) -> None:
         """float16 weights (0.65 MB), written to a temporary file and renamed."""
-        import io
-
-        import torch
-
-        from twin.atomic import atomic_write_bytes
-
-        state = {k: v.half() for k, v in self.net.state_dict().items()}
-        buffer = io.BytesIO()
-        torch.save({"format": WEIGHTS_FORMAT, "state": state, "meta": self.meta}, buffer)
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_bytes(path, buffer.getvalue())
+        _save_weights(self.net, WEIGHTS_FORMAT, self.meta, path)
 
     @classmethod
     def load(cls, path: Path = WEIGHTS_PATH) -> Extractor:
+        extractor = cls()
+        extractor.meta = _load_weights(extractor.net, WEIGHTS_FORMAT, path, "face extractor", "train")
+        return extractor
+
+
+class GazeReader:
+    """Eye-in-head gaze (yaw, pitch; rad) from the gaze fovea's frames (``Rig.render(...,
+    fovea=True)``): the extractor's network with two outputs, fitted to fovea renders whose gaze
+    is known (``train_gaze``; 0.65 MB in ``twin/data/gaze_reader.pt``)."""
+
+    def __init__(self, seed: int = 0):
         import torch
 
-        try:
-            saved = torch.load(path, map_location="cpu", weights_only=True)
-        except FileNotFoundError:
-            raise ValueError(f"{path}: no face extractor weights (python -m twin.perception train)") from None
-        except Exception as error:
-            raise ValueError(f"{path} is not a readable face extractor ({type(error).__name__})") from None
-        if not isinstance(saved, dict) or saved.get("format") != WEIGHTS_FORMAT:
-            raise ValueError(f"{path}: format is not {WEIGHTS_FORMAT}")
-        extractor = cls()
-        try:
-            extractor.net.load_state_dict({k: v.float() for k, v in saved["state"].items()})
-        except (RuntimeError, KeyError, AttributeError) as error:
-            raise ValueError(f"{path}: the weights do not fit the extractor ({type(error).__name__})") from None
-        extractor.meta = dict(saved.get("meta") or {})
-        return extractor
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            self.net = _network(2)()
+        self.meta: dict = {}
+
+    def __call__(self, eyes: np.ndarray) -> np.ndarray:
+        import torch
+
+        eyes = np.asarray(eyes)
+        if eyes.ndim != 4 or eyes.shape[1:] != (FRAME, FRAME, 3):
+            raise ValueError(f"fovea frames must be (n, {FRAME}, {FRAME}, 3), got {eyes.shape}")
+        with torch.no_grad():
+            return self.net.eval()(_inputs(eyes)).numpy().astype(float)
+
+    def fit(self, eyes: np.ndarray, gaze: np.ndarray, epochs: int = 20, seed: int = 0, progress=None) -> list[float]:
+        import torch
+
+        g = torch.Generator().manual_seed(seed)
+        target = torch.as_tensor(gaze, dtype=torch.float32)
+        optimiser = torch.optim.Adam(self.net.parameters(), lr=2e-3)
+        schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, epochs)
+        losses = []
+        self.net.train()
+        for epoch in range(epochs):
+            order = torch.randperm(len(eyes), generator=g)
+            total = 0.0
+            for start in range(0, len(eyes), 64):
+                idx = order[start:start + 64]
+                loss = (self.net(_inputs(eyes[idx.numpy()])) - target[idx]).pow(2).sum(1).mean()
+                optimiser.zero_grad()
+                loss.backward()
+                optimiser.step()
+                total += float(loss.detach()) * len(idx)
+            schedule.step()
+            losses.append(total / len(eyes))
+            if progress is not None:
+                progress(epoch + 1, losses[-1])
+        return losses
+
+    def save(self, path: Path = GAZE_WEIGHTS_PATH) -> None:
+        _save_weights(self.net, GAZE_FORMAT, self.meta, path)
+
+    @classmethod
+    def load(cls, path: Path = GAZE_WEIGHTS_PATH) -> GazeReader:
+        reader = cls()
+        reader.meta = _load_weights(reader.net, GAZE_FORMAT, path, "gaze reader", "train-gaze")
+        return reader
+
+
+def _save_weights(net, fmt: str, meta: dict, path: Path) -> None:
+    import io
+
+    import torch
+
+    from twin.atomic import atomic_write_bytes
+
+    state = {k: v.half() for k, v in net.state_dict().items()}
+    buffer = io.BytesIO()
+    torch.save({"format": fmt, "state": state, "meta": meta}, buffer)
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(path, buffer.getvalue())
+
+
+def _load_weights(net, fmt: str, path: Path, what: str, command: str) -> dict:
+    """Loads ``path`` into ``net``; returns its meta. One-line errors for a missing, corrupt or
+    foreign file."""
+    import torch
+
+    try:
+        saved = torch.load(path, map_location="cpu", weights_only=True)
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no {what} weights (python -m twin.perception {command})") from None
+    except Exception as error:
+        raise ValueError(f"{path} is not a readable {what} ({type(error).__name__})") from None
+    if not isinstance(saved, dict) or saved.get("format") != fmt:
+        raise ValueError(f"{path}: format is not {fmt}")
+    try:
+        net.load_state_dict({k: v.float() for k, v in saved["state"].items()})
+    except (RuntimeError, KeyError, AttributeError) as error:
+        raise ValueError(f"{path}: the weights do not fit the {what} ({type(error).__name__})") from None
+    return dict(saved.get("meta") or {})
 
 
 # --- Accuracy -------------------------------------------------------------------------------------
 
 
-def accuracy(extractor: Extractor, frames: np.ndarray, truth: Truth) -> dict:
+def accuracy(extractor: Extractor, frames: np.ndarray, truth: Truth, gaze: np.ndarray | None = None) -> dict:
     """Head-pose and gaze error (degrees, mean absolute per angle, frames with a face), each AU's
-    correlation with the truth, face detection accuracy, and the face confidence's spread."""
+    correlation with the truth, face detection accuracy, and the face confidence's spread; with
+    ``gaze`` (the gaze reader's yaw and pitch from the fovea), its error and correlation too."""
     out = extractor(frames)
     seen = truth.face
     err = np.degrees(np.abs(out["pose"][seen] - truth.pose[seen]))
@@ -348,6 +446,10 @@ def accuracy(extractor: Extractor, frames: np.ndarray, truth: Truth) -> dict:
     result["kappa_mean"] = float(kappa.mean())
     result["kappa_p10"] = float(np.quantile(kappa, 0.1))
     result["kappa_without_face_mean"] = float(out["reliability"][~seen].mean()) if (~seen).any() else 0.0
+    if gaze is not None:
+        for k, name in enumerate(("gaze_yaw", "gaze_pitch")):
+            result[f"fovea_{name}_error_deg"] = float(np.degrees(np.abs(gaze[:, k] - truth.pose[:, k])).mean())
+            result[f"fovea_{name}_r"] = float(np.corrcoef(gaze[:, k], truth.pose[:, k])[0, 1])
     names = np.asarray(truth.appearance)
     result["kappa_by_appearance"] = {str(a): float(out["reliability"][seen & (names == a)].mean())
                                      for a in sorted(set(truth.appearance)) if (seen & (names == a)).any()}
@@ -386,6 +488,30 @@ def train(n_frames: int = 8000, epochs: int = 30, seed: int = 0, out: Path = WEI
     return extractor
 
 
+def train_gaze(n_frames: int = 6000, epochs: int = 20, seed: int = 0, out: Path = GAZE_WEIGHTS_PATH,
+               log=print) -> GazeReader:
+    """Renders ``n_frames`` fovea frames of the training appearances, fits the gaze reader to
+    their eye-in-head gaze and saves it to ``out``."""
+    rng = np.random.default_rng([seed, 0x6A2E])
+    rig = Rig()
+    try:
+        truth = draw_truth(n_frames, rng)
+        start = time.perf_counter()
+        _, eyes = rig.render(truth, rng, fovea=True)
+        log(f"rendered {n_frames} fovea frames in {time.perf_counter() - start:.0f} s")
+    finally:
+        rig.close()
+    reader = GazeReader(seed)
+    start = time.perf_counter()
+    losses = reader.fit(eyes, truth.pose[:, :2], epochs, seed,
+                        progress=lambda e, loss: log(f"epoch {e}/{epochs}: loss {loss:.5f}") if e % 5 == 0 else None)
+    reader.meta = {"frames": n_frames, "epochs": epochs, "seed": seed, "final_loss": round(losses[-1], 6),
+                   "train_appearances": list(TRAIN_APPEARANCES), "fit_s": round(time.perf_counter() - start, 1)}
+    reader.save(out)
+    log(f"fitted in {reader.meta['fit_s']} s; wrote {out}")
+    return reader
+
+
 def evaluate(extractor: Extractor | None = None, n_frames: int = 600, seed: int = 1) -> dict:
     """Accuracy on fresh renders: the training appearances under the training lighting, the
     held-out appearances under it, and the training appearances in a dimmer room."""
@@ -393,13 +519,18 @@ def evaluate(extractor: Extractor | None = None, n_frames: int = 600, seed: int 
     sets = {"train_appearances": (TRAIN_APPEARANCES, TRAIN_LIGHT),
             "heldout_appearances": (HELDOUT_APPEARANCES, TRAIN_LIGHT),
             "heldout_lighting": (TRAIN_APPEARANCES, HELDOUT_LIGHT)}
+    reader = GazeReader.load() if Path(GAZE_WEIGHTS_PATH).exists() else None
     rig = Rig()
     try:
         result = {}
         for k, (name, (appearances, light)) in enumerate(sets.items()):
             rng = np.random.default_rng([seed, 0xE7A1, k])
             truth = draw_truth(n_frames, rng, appearances, light)
-            result[name] = accuracy(extractor, rig.render(truth, rng), truth)
+            if reader is None:
+                result[name] = accuracy(extractor, rig.render(truth, rng), truth)
+            else:
+                frames, eyes = rig.render(truth, rng, fovea=True, fovea_rng=np.random.default_rng([seed, 0xF0, k]))
+                result[name] = accuracy(extractor, frames, truth, reader(eyes))
     finally:
         rig.close()
     return result
@@ -410,8 +541,8 @@ TURN_FRAMES = 8  # frames perceived per turn: the dict observation's face window
 
 def bench(frames: int = 64, seed: int = 0) -> dict:
     """Per-frame cost of rendering the robot's eye view and of the extractor (batched as one
-    turn's ``TURN_FRAMES``), and the per-turn cost of both, measured in one run (one torch
-    thread); then one answer's speech synthesised with espeak-ng and analysed (``twin.hearing``)
+    turn's ``TURN_FRAMES``), of the gaze fovea's render and reader, and the per-turn cost of each,
+    measured in one run (one torch thread); then one answer's speech synthesised with espeak-ng and analysed (``twin.hearing``)
     per turn. Where espeak-ng is absent that is said, not timed."""
     import shutil
 
@@ -429,17 +560,30 @@ def bench(frames: int = 64, seed: int = 0) -> dict:
         start = time.perf_counter()
         images = rig.render(truth, rng)
         render_s = (time.perf_counter() - start) / frames
+        start = time.perf_counter()
+        _, eyes = rig.render(truth, rng, fovea=True)
+        fovea_s = (time.perf_counter() - start) / frames - render_s  # the fovea's own render
     finally:
         rig.close()
-    extractor(images[:TURN_FRAMES])
-    start = time.perf_counter()
-    for k in range(0, frames - TURN_FRAMES + 1, TURN_FRAMES):
-        extractor(images[k:k + TURN_FRAMES])
-    extract_s = (time.perf_counter() - start) / (frames // TURN_FRAMES * TURN_FRAMES)
+    n_timed = frames // TURN_FRAMES * TURN_FRAMES
+
+    def per_frame(read, batch) -> float:
+        read(batch[:TURN_FRAMES])
+        start = time.perf_counter()
+        for k in range(0, frames - TURN_FRAMES + 1, TURN_FRAMES):
+            read(batch[k:k + TURN_FRAMES])
+        return (time.perf_counter() - start) / n_timed
+
+    extract_s = per_frame(extractor, images)
     result = {"frames": frames, "frame_size": f"{FRAME}x{FRAME}", "render_ms_per_frame": round(1000 * render_s, 2),
               "extract_ms_per_frame": round(1000 * extract_s, 2),
               "video_ms_per_turn": round(1000 * TURN_FRAMES * (render_s + extract_s), 1),
               "extract_share_of_video": round(extract_s / (render_s + extract_s), 3)}
+    if Path(GAZE_WEIGHTS_PATH).exists():
+        gaze_s = per_frame(GazeReader.load(), eyes)
+        result.update({"fovea_render_ms_per_frame": round(1000 * max(fovea_s, 0.0), 2),
+                       "gaze_read_ms_per_frame": round(1000 * gaze_s, 2),
+                       "fovea_ms_per_turn": round(1000 * TURN_FRAMES * (max(fovea_s, 0.0) + gaze_s), 1)})
     if shutil.which("espeak-ng") is None:
         result["audio"] = "espeak-ng is not installed: speech perception not measured"
         return result
@@ -449,7 +593,8 @@ def bench(frames: int = 64, seed: int = 0) -> dict:
     result.update({k: round(float(v), 1 if k.endswith("ms_per_turn") else 2) for k, v in audio.items()
                    if k != "turns"})
     result["audio_ms_per_turn"] = round(audio["synth_ms_per_turn"] + audio["analyse_ms_per_turn"], 1)
-    result["perception_ms_per_turn"] = round(result["video_ms_per_turn"] + result["audio_ms_per_turn"], 1)
+    result["perception_ms_per_turn"] = round(result["video_ms_per_turn"] + result.get("fovea_ms_per_turn", 0.0)
+                                             + result["audio_ms_per_turn"], 1)
     return result
 
 
@@ -459,6 +604,8 @@ def markdown(result: dict) -> str:
             "|---|" + "---|" * len(names)]
     keys = ["face_detection_accuracy", *[f"{p}_error_deg" for p in POSE], *[f"{a}_r" for a in AUS],
             "kappa_mean", "kappa_p10", "kappa_without_face_mean"]
+    keys += [k for k in ("fovea_gaze_yaw_error_deg", "fovea_gaze_pitch_error_deg", "fovea_gaze_yaw_r",
+                         "fovea_gaze_pitch_r") if k in result[names[0]]]
     for key in keys:
         label = key.replace("_error_deg", " error (°)").replace("_r", " r").replace("_", " ")
         rows.append(f"| {label} | " + " | ".join(f"{result[n][key]:.3f}" if "error" not in key
@@ -477,16 +624,17 @@ def main(argv=None) -> int:
     from twin.render import RenderUnavailable, check_gl
 
     parser = argparse.ArgumentParser(prog="python -m twin.perception", description=__doc__.split("\n")[0])
-    parser.add_argument("command", choices=("train", "evaluate"))
+    parser.add_argument("command", choices=("train", "train-gaze", "evaluate"))
     parser.add_argument("--frames", type=int, default=None, help="frames to render (train 8000, evaluate 600 per set)")
-    parser.add_argument("--epochs", type=int, default=30)
+    parser.add_argument("--epochs", type=int, default=None, help="train 30, train-gaze 20")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", action="store_true", help="evaluate: print JSON")
-    parser.add_argument("--out", default=str(WEIGHTS_PATH), help="train: where the weights go (default: the shipped file)")
+    parser.add_argument("--out", default=str(WEIGHTS_PATH),
+                        help="train / train-gaze: where the weights go (default: the shipped file)")
     args = parser.parse_args(argv)
     if args.frames is not None and args.frames < 16:
         parser.error("--frames must be at least 16")
-    if args.epochs < 1:
+    if args.epochs is not None and args.epochs < 1:
         parser.error("--epochs must be at least 1")
     try:
         check_gl()
@@ -497,7 +645,11 @@ def main(argv=None) -> int:
 
     torch.set_num_threads(1)
     if args.command == "train":
-        train(args.frames or 8000, args.epochs, args.seed, Path(args.out))
+        train(args.frames or 8000, args.epochs or 30, args.seed, Path(args.out))
+        return 0
+    if args.command == "train-gaze":
+        out = Path(args.out) if args.out != str(WEIGHTS_PATH) else GAZE_WEIGHTS_PATH
+        train_gaze(args.frames or 6000, args.epochs or 20, args.seed, out)
         return 0
     result = evaluate(None, args.frames or 600, args.seed + 1)
     print(json.dumps(result, indent=1) if args.json else markdown(result), end="")

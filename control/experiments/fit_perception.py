@@ -38,7 +38,7 @@ def record(condition: str, episodes: int, seed: int, log=None) -> tuple[dict, di
     from control.interview.reference import reactive_reference_action
 
     env = BatchedInterviewEnv(episodes, observation="dict", split="train")
-    hook = pc.perceiver(condition, record=True, avert_coef=[0.0, 0.0, 0.0, 0.0])
+    hook = pc.perceiver(condition, record=True, avert_coef=[0.0] * (1 + pc.N_AVERT_FEATURES))
     env.core.perceive = hook
     start = time.perf_counter()
     play_first_episodes(env, reactive_reference_action, seed)
@@ -81,7 +81,7 @@ def feature_errors(states: dict, readings: dict, coef) -> dict:
 
 def avert_accuracy(states: dict, readings: dict, coef) -> float:
     found = (readings["face_confidence"] > pc.FOUND) & states["look"]
-    feats = pc.avert_features(readings["pose"][:, :, 2:5], readings["pose"][:, :, 0], found)
+    feats = pc.avert_features(readings["pose"][:, :, 2:5], readings["pose"][:, :, 0:2], found)
     p = pc.avert_probability(feats, coef)
     return float(np.mean((p[found] > 0.5) == states["averted"][found]))
 
@@ -100,7 +100,7 @@ def fit_all(episodes: int = 32, seed: int = 11, log=None) -> dict:
                     {k: v[~fit_rows] for k, v in states.items()}, {k: v[~fit_rows] for k, v in readings.items()})
     fs, fr, _, _ = split["B"]
     found = (fr["face_confidence"] > pc.FOUND) & fs["look"]
-    feats = pc.avert_features(fr["pose"][:, :, 2:5], fr["pose"][:, :, 0], found)
+    feats = pc.avert_features(fr["pose"][:, :, 2:5], fr["pose"][:, :, 0:2], found)
     coef = pc.fit_avert(feats[found], fs["averted"][found])
     result = {"format": pc.NOISE_FORMAT, "avert": coef, "episodes": episodes, "fit_episodes": cut, "seed": seed,
               "conditions": {}, "report": {}}

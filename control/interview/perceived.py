@@ -22,7 +22,8 @@ on a share of frames that grows with the immediacy it offers, off it otherwise (
 
 What the robot gets from the readings: affect = mean(AU12 − AU04) over frames with a face; gaze
 aversion = the share of those frames judged averted (a logistic read-out of head yaw / pitch
-about the window's median and eye-in-head yaw, fitted to B renders); head-motion energy = the
+about the window's median and eye-in-head yaw and pitch read from the right eye's gaze
+fovea, fitted to B renders); head-motion energy = the
 mean squared frame-to-frame head speed between frames judged in the same gaze state (an
 aversion's head turn counts as gaze, not head motion); the face and pose windows from the same readings; the
 immediacy reaction as the change of the perceived aversion share since the first window with a
@@ -58,6 +59,7 @@ SPEECH_JAW_MAX = 1.5  # AU26 while talking, uniform 0..this (assumption)
 BLINK_SHARE, BLINK_AU45 = 0.1, 4.0  # frames caught mid-blink (assumption)
 HEAD_OFFSET_SD = 0.08  # rad, a patient's resting head pose about frontal (assumption)
 FOUND = 0.5  # face-found threshold on the extractor's probability
+N_AVERT_FEATURES = 4  # avert_features
 
 
 def _rng(seed: int, episode: int, t: int) -> np.random.Generator:
@@ -102,9 +104,9 @@ def frame_states(truth: dict, rngs: list[np.random.Generator], patient_rngs: lis
 
 # --- what the robot makes of a window's readings ---------------------------------------------------
 
-def avert_features(head: np.ndarray, gaze_yaw: np.ndarray, found: np.ndarray) -> np.ndarray:
-    """(n, W, 3): |head yaw − the window's median|, head pitch below its median, |eye yaw|,
-    medians over the frames with a face."""
+def avert_features(head: np.ndarray, gaze: np.ndarray, found: np.ndarray) -> np.ndarray:
+    """(n, W, 4): |head yaw − the window's median|, head pitch below its median (medians over
+    the frames with a face), |eye-in-head yaw| and eye-in-head pitch (``gaze``: (n, W, 2))."""
     masked = np.where(found[:, :, None], head, np.nan)
     with np.errstate(all="ignore"):
         import warnings
@@ -113,7 +115,8 @@ def avert_features(head: np.ndarray, gaze_yaw: np.ndarray, found: np.ndarray) ->
             warnings.simplefilter("ignore", RuntimeWarning)
             med = np.nanmedian(masked, axis=1, keepdims=True)
     med = np.where(np.isnan(med), 0.0, med)
-    return np.stack([np.abs(head[:, :, 0] - med[:, :, 0]), med[:, :, 1] - head[:, :, 1], np.abs(gaze_yaw)], axis=2)
+    return np.stack([np.abs(head[:, :, 0] - med[:, :, 0]), med[:, :, 1] - head[:, :, 1], np.abs(gaze[:, :, 0]),
+                     gaze[:, :, 1]], axis=2)
 
 
 def avert_probability(features: np.ndarray, coef) -> np.ndarray:
@@ -122,7 +125,7 @@ def avert_probability(features: np.ndarray, coef) -> np.ndarray:
 
 
 def fit_avert(features: np.ndarray, averted: np.ndarray, iterations: int = 50) -> list[float]:
-    """Logistic regression by Newton's method (4 coefficients: bias and the three features)."""
+    """Logistic regression by Newton's method (a bias and one coefficient per feature)."""
     x = np.concatenate([np.ones((len(features), 1)), features], 1)
     y = averted.astype(float)
     w = np.zeros(x.shape[1])
@@ -147,7 +150,7 @@ def aggregate(readings: dict, coef) -> dict:
     any_face = n_found > 0
     au12, au04 = readings["aus"][:, :, AUS.index("AU12")], readings["aus"][:, :, AUS.index("AU04")]
     head = readings["pose"][:, :, 2:5]
-    p_avert = avert_probability(avert_features(head, readings["pose"][:, :, 0], found), coef)
+    p_avert = avert_probability(avert_features(head, readings["pose"][:, :, 0:2], found), coef)
 
     def found_mean(v):
         return np.where(any_face, (v * found).sum(1) / np.maximum(n_found, 1), 0.0)
@@ -174,7 +177,8 @@ def aggregate(readings: dict, coef) -> dict:
 # --- the per-frame readings: rendered, or drawn from the error model --------------------------------
 
 class RenderedReadings:
-    """Frames rendered from the robot's eye and read by the face extractor."""
+    """Frames rendered from the robot's eyes (the face view and the gaze fovea), read by the face
+    extractor and the gaze reader."""
 
     def __init__(self, appearances: str = "train"):
         from twin.perception import (
@@ -183,6 +187,7 @@ class RenderedReadings:
             TRAIN_APPEARANCES,
             TRAIN_LIGHT,
             Extractor,
+            GazeReader,
             Rig,
         )
 
@@ -190,6 +195,7 @@ class RenderedReadings:
         self.light = TRAIN_LIGHT if appearances == "train" else HELDOUT_LIGHT
         self.rig = Rig()
         self.extractor = Extractor.load()
+        self.gaze = GazeReader.load()
         self.frames = 0
 
     def __call__(self, states: dict, patients: np.ndarray, rngs: list[np.random.Generator]) -> dict:
@@ -200,10 +206,16 @@ class RenderedReadings:
         light = np.repeat([g.uniform(*self.light) for g in rngs], WINDOW)
         truth = Truth(states["aus"].reshape(n * WINDOW, -1), states["pose"].reshape(n * WINDOW, -1),
                       states["look"].reshape(-1), names, light)
-        frames = np.concatenate([self.rig.render(truth.rows(slice(i * WINDOW, (i + 1) * WINDOW)), g)
-                                 for i, g in enumerate(rngs)]) if n else np.zeros((0,) + (96, 96, 3), np.uint8)
+        if n == 0:
+            return {"face_confidence": np.zeros((0, WINDOW)), "reliability": np.zeros((0, WINDOW)),
+                    "aus": np.zeros((0, WINDOW, 6)), "pose": np.zeros((0, WINDOW, 6))}
+        rendered = [self.rig.render(truth.rows(slice(i * WINDOW, (i + 1) * WINDOW)), g, fovea=True)
+                    for i, g in enumerate(rngs)]
+        frames = np.concatenate([f for f, _ in rendered])
+        eyes = np.concatenate([e for _, e in rendered])
         self.frames += len(frames)
         out = self.extractor(frames)
+        out["pose"][:, 0:2] = self.gaze(eyes)  # eye-in-head gaze from the fovea
         return {k: np.asarray(out[k]).reshape((n, WINDOW) + np.shape(out[k])[1:])
                 for k in ("face_confidence", "reliability", "aus", "pose")}
 
@@ -219,7 +231,7 @@ class PerceptionNoise:
     robot's eye is on the face, with one uniform for both (the errors themselves do not depend
     on them: the model's κ carries no information about a frame's error)."""
 
-    CHANNELS = ("AU12", "AU04", "gaze_yaw", "head_yaw", "head_pitch", "head_roll")
+    CHANNELS = ("AU12", "AU04", "gaze_yaw", "gaze_pitch", "head_yaw", "head_pitch", "head_roll")
 
     def __init__(self, model: dict):
         self.model = model
@@ -235,10 +247,12 @@ class PerceptionNoise:
         look = states["look"]
         look_of = np.asarray(states["patient"]) % appearances
         truth = {"AU12": states["aus"][:, :, AUS.index("AU12")], "AU04": states["aus"][:, :, AUS.index("AU04")],
-                 "gaze_yaw": states["pose"][:, :, 0], "head_yaw": states["pose"][:, :, 2],
+                 "gaze_yaw": states["pose"][:, :, 0], "gaze_pitch": states["pose"][:, :, 1],
+                 "head_yaw": states["pose"][:, :, 2],
                  "head_pitch": states["pose"][:, :, 3], "head_roll": states["pose"][:, :, 4]}
         read = {"AU12": readings["aus"][:, :, AUS.index("AU12")], "AU04": readings["aus"][:, :, AUS.index("AU04")],
-                "gaze_yaw": readings["pose"][:, :, 0], "head_yaw": readings["pose"][:, :, 2],
+                "gaze_yaw": readings["pose"][:, :, 0], "gaze_pitch": readings["pose"][:, :, 1],
+                "head_yaw": readings["pose"][:, :, 2],
                 "head_pitch": readings["pose"][:, :, 3], "head_roll": readings["pose"][:, :, 4]}
         found = (readings["face_confidence"] > FOUND) & look
         m = found.sum(1)
@@ -279,10 +293,10 @@ class PerceptionNoise:
         aus = np.zeros((n, WINDOW, len(AUS)))
         pose = states["pose"].copy()
         truth = {"AU12": states["aus"][:, :, AUS.index("AU12")], "AU04": states["aus"][:, :, AUS.index("AU04")],
-                 "gaze_yaw": pose[:, :, 0], "head_yaw": pose[:, :, 2], "head_pitch": pose[:, :, 3],
-                 "head_roll": pose[:, :, 4]}
+                 "gaze_yaw": pose[:, :, 0], "gaze_pitch": pose[:, :, 1], "head_yaw": pose[:, :, 2],
+                 "head_pitch": pose[:, :, 3], "head_roll": pose[:, :, 4]}
         where = {"AU12": ("aus", AUS.index("AU12")), "AU04": ("aus", AUS.index("AU04")), "gaze_yaw": ("pose", 0),
-                 "head_yaw": ("pose", 2), "head_pitch": ("pose", 3), "head_roll": ("pose", 4)}
+                 "gaze_pitch": ("pose", 1), "head_yaw": ("pose", 2), "head_pitch": ("pose", 3), "head_roll": ("pose", 4)}
         read = {"aus": aus, "pose": pose}
         n_look = int(self.model.get("appearances", 1))
         for i, g in enumerate(rngs):
@@ -326,8 +340,8 @@ def load_noise(condition: str, path: Path = NOISE_PATH) -> PerceptionNoise:
 
 def load_avert(path: Path = NOISE_PATH) -> list[float]:
     coef = _read_model(path).get("avert")
-    if not (isinstance(coef, list) and len(coef) == 4 and all(np.isfinite(coef))):
-        raise ValueError(f"{path}: field avert must be 4 finite numbers")
+    if not (isinstance(coef, list) and len(coef) == 1 + N_AVERT_FEATURES and all(np.isfinite(coef))):
+        raise ValueError(f"{path}: field avert must be {1 + N_AVERT_FEATURES} finite numbers")
     return [float(c) for c in coef]
 
 

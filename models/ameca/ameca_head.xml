@@ -163,6 +163,10 @@
                     material="pupil"/>
               <site name="eye_right_gaze" pos="0 0 0"/>
               <camera name="eye_right" pos="0.013 0 0" xyaxes="0 -1 0 0 0 1" fovy="70"/>
+              <!-- The gaze fovea: a 6° view along the right eye, which fixates the patient's eyes
+                   (1.1 mm a pixel at 96 px and 1 m: the iris moves about 4 px over its range).
+                   twin.perception reads eye-in-head gaze from it. -->
+              <camera name="eye_gaze" pos="0.013 0 0" xyaxes="0 -1 0 0 0 1" fovy="6"/>
             </body>
 
             <!-- Eyelids pivot on the eyeball centre; a positive angle closes the lid. At 0 the

@@ -2,6 +2,7 @@
 
 import json
 import resource
+import shutil
 import subprocess
 import sys
 
@@ -201,7 +202,11 @@ def test_bench_perception_prints_the_per_turn_cost(capsys):
     assert main(["bench", "perception", "--frames", "8"]) == 0
     values = dict(line.split(": ", 1) for line in capsys.readouterr().out.strip().splitlines())
     assert float(values["video_ms_per_turn"]) > 0 and 0 < float(values["extract_share_of_video"]) < 1
-    assert "audio" in values
+    if shutil.which("espeak-ng"):  # speech is timed too, and the whole turn's cost printed
+        assert float(values["audio_ms_per_turn"]) > 0
+        assert float(values["perception_ms_per_turn"]) >= float(values["video_ms_per_turn"])
+    else:
+        assert "espeak-ng is not installed" in values["audio"]
     assert main(["bench", "perception", "--frames", "4"]) == 2  # fewer than one turn's frames
 
 

@@ -28,7 +28,7 @@ def _readings(n=3, conf=0.9, au12=2.0, au04=0.5, head=None):
 
 
 def test_a_window_read_out_gives_affect_motion_and_reliability():
-    coef = [-4.0, 30.0, 10.0, 8.0]
+    coef = [-4.0, 30.0, 10.0, 8.0, -5.0]
     still = pc.aggregate(_readings(), coef)
     assert np.allclose(still["affect"], 1.5) and np.all(still["face_found"])
     assert np.allclose(still["kappa_face"], 0.54) and np.allclose(still["kappa_pose"], 1.0)
@@ -119,7 +119,7 @@ def test_fitted_error_model_is_shipped_and_sane():
     import json
 
     data = json.loads(pc.NOISE_PATH.read_text())
-    assert data["format"] == pc.NOISE_FORMAT and len(data["avert"]) == 4
+    assert data["format"] == pc.NOISE_FORMAT and len(data["avert"]) == 1 + pc.N_AVERT_FEATURES
     for c in ("B", "B'"):
         model = data["conditions"][c]
         for name in pc.PerceptionNoise.CHANNELS:
@@ -180,7 +180,7 @@ def _means(observation, perceive, n=64):
 
 
 def test_a_perfect_reader_perceives_what_is_synthesised():
-    coef = [-6.0, 40.0, 20.0, 15.0]  # separates the frame model's averted frames without reading errors
+    coef = [-6.0, 40.0, 20.0, 15.0, -10.0]  # separates the frame model's averted frames without reading errors
     a = _means("dict", None)
     b = _means("dict", pc.Perceiver(_PerfectReader(), coef))
     assert abs(b[3] - a[3]) < 0.06  # affect

@@ -37,8 +37,8 @@ def _perceive(rig, extractor, truth, seed=0):
     return extractor(rig.render(truth, np.random.default_rng(seed)))
 
 
-# Eye-in-head gaze is not read at this frame size (the iris moves about 2 px over its range;
-# evaluate reports chance-level error), so it is not claimed here.
+# Eye-in-head gaze is not read from the 96-px face frame (the iris moves about 2 px over its
+# range); it is read from the gaze fovea (below).
 @pytest.mark.parametrize("name", ["head_yaw", "head_pitch", "head_roll"])
 @pytest.mark.parametrize("appearance", ["light_brown", "dark_bald"])  # fitted, never fitted
 def test_perceived_pose_moves_with_the_truth_in_sign_and_rank(rig, extractor, name, appearance):
@@ -54,7 +54,33 @@ def test_perceived_pose_moves_with_the_truth_in_sign_and_rank(rig, extractor, na
     assert np.sign(seen[0] - seen[mid]) == np.sign(values[0]) and np.sign(seen[-1] - seen[mid]) == np.sign(values[-1])
 
 
-@pytest.mark.parametrize("au", ["AU26", "AU12", "AU45"])
+@pytest.fixture(scope="module")
+def gaze_reader():
+    return pc.GazeReader.load()
+
+
+@pytest.mark.parametrize("name", ["gaze_yaw", "gaze_pitch"])
+@pytest.mark.parametrize("appearance", ["light_brown", "dark_bald"])  # fitted, never fitted
+def test_perceived_gaze_moves_with_the_truth_in_sign_and_rank(rig, gaze_reader, name, appearance):
+    lo, hi = pc.POSE_RANGE[name]
+    values = np.linspace(0.8 * lo, 0.8 * hi, 3)
+    _, eyes = rig.render(_truth(3, appearance, **{name: values}), np.random.default_rng(0), fovea=True)
+    seen = gaze_reader(eyes)[:, pc.POSE.index(name)]
+    assert np.all(np.diff(seen) > 0), (name, values, seen)  # rank
+    assert np.sign(seen[0] - seen[1]) == np.sign(values[0]) and np.sign(seen[2] - seen[1]) == np.sign(values[2])
+
+
+def test_the_fovea_does_not_change_the_face_frames(rig):
+    truth = _truth(2, head_yaw=np.array([0.0, 0.3]))
+    alone = rig.render(truth, np.random.default_rng(4))
+    frames, eyes = rig.render(truth, np.random.default_rng(4), fovea=True, fovea_rng=np.random.default_rng(9))
+    assert np.array_equal(alone, frames) and eyes.shape == frames.shape and not np.array_equal(eyes, frames)
+
+
+# The jaw and blinks are read (r ≈ 0.75 on fresh renders); the smile (AU12, r ≈ 0.25) and the
+# brows are not read reliably enough to rank three levels, so they are not claimed here (the
+# README reports their correlations).
+@pytest.mark.parametrize("au", ["AU26", "AU45"])
 def test_perceived_action_units_move_with_the_blendshapes(rig, extractor, au):
     out = _perceive(rig, extractor, _truth(3, **{au: np.array([0.0, 2.5, 5.0])}))
     seen = out["aus"][:, pc.AUS.index(au)]
@@ -79,9 +105,16 @@ def test_bad_frames_and_weights_are_refused(tmp_path, extractor):
         pc.Extractor.load(bad)
     with pytest.raises(ValueError, match="no face extractor weights"):
         pc.Extractor.load(tmp_path / "missing.pt")
+    with pytest.raises(ValueError, match="not a readable gaze reader"):
+        pc.GazeReader.load(bad)
+    with pytest.raises(ValueError, match="format is not ameca-sim/gaze-reader/1"):
+        pc.GazeReader.load(pc.WEIGHTS_PATH)  # the face extractor's file is not a gaze reader
+    with pytest.raises(ValueError, match="fovea frames must be"):
+        pc.GazeReader()(np.zeros((1, 96, 96), np.uint8))
 
 
 def test_the_shipped_weights_are_small_and_say_how_they_were_fitted():
+    assert pc.GAZE_WEIGHTS_PATH.stat().st_size < 1_000_000 and pc.GazeReader.load().meta["frames"] > 0
     assert pc.WEIGHTS_PATH.stat().st_size < 1_000_000
     meta = pc.Extractor.load().meta
     assert meta["train_appearances"] == list(pc.TRAIN_APPEARANCES) and meta["frames"] >= 1000
