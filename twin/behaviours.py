@@ -98,6 +98,11 @@ _COMMANDS: dict[str, type] = {
 COMMAND_NAMES = {cls: name for name, cls in _COMMANDS.items()}
 
 
+# The longest run a script or command time may ask for: a day of simulated time (an assumption:
+# longer is a typo, and 1e308 would run forever).
+MAX_RUN_S = 86_400.0
+
+
 def _number(label: str, key: str, value: Any, *, lo: float | None = None, hi: float | None = None,
             positive: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -118,7 +123,7 @@ def validate(command: Command, label: str | None = None,
     label = label or COMMAND_NAMES.get(type(command), type(command).__name__)
     if type(command) not in COMMAND_NAMES:
         raise CommandError(f"{label}: not a behaviour command")
-    _number(label, "t", command.t, lo=0.0)
+    _number(label, "t", command.t, lo=0.0, hi=MAX_RUN_S)
     if isinstance(command, GazeAt):
         if len(command.point) != 3:
             raise CommandError(f"{label}: point must be [x, y, z]")
@@ -215,7 +220,7 @@ def parse_script(raw: Any, source: str, actuators: frozenset[str] | None = None)
         for i, item in enumerate(commands_raw)
     )
     last = max((c.t for c in commands), default=0.0)
-    duration = _number(source, "duration_s", raw.get("duration_s", last + 2.0), positive=True)
+    duration = _number(source, "duration_s", raw.get("duration_s", last + 2.0), lo=0.0, hi=MAX_RUN_S, positive=True)
     name = raw.get("name", Path(source).stem)
     if not isinstance(name, str):
         raise CommandError(f"{source}: name must be a string")

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.atomic import atomic_write_bytes, atomic_write_text
-from twin.behaviours import load_script
+from twin.behaviours import MAX_RUN_S, load_script
 from twin.runtime import Twin
 from twin.wear import WearBudget, write_report
 
@@ -61,8 +61,8 @@ def run_script_to_dir(
     twin = Twin.create(seed=seed)
     parsed = load_script(script, frozenset(twin.names))
     duration = parsed.duration_s if seconds is None else float(seconds)
-    if not (math.isfinite(duration) and duration > 0):
-        raise ValueError(f"--seconds must be a positive number, got {seconds!r}")
+    if not (math.isfinite(duration) and 0 < duration <= MAX_RUN_S):
+        raise ValueError(f"--seconds must be a positive number of at most {MAX_RUN_S:g} (a day), got {seconds!r}")
     log_hz = auto_log_hz(duration) if log_hz is None else log_hz
     twin.set_log_hz(log_hz)
     out = Path(out_dir)

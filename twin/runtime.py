@@ -300,8 +300,8 @@ class Twin:
         self.run(script.duration_s if seconds is None else seconds)
 
     def run(self, seconds: float) -> None:
-        if not (math.isfinite(seconds) and seconds >= 0):
-            raise ValueError(f"seconds must be finite and >= 0, got {seconds!r}")
+        if not (math.isfinite(seconds) and 0 <= seconds <= bh.MAX_RUN_S):
+            raise ValueError(f"seconds must be finite and in [0, {bh.MAX_RUN_S:g}] (a day), got {seconds!r}")
         for _ in range(round(seconds / self.dt_tick)):
             self.step()
         self.flush()

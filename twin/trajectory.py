@@ -25,6 +25,9 @@ _AT_REST_ACC = 1e-2
 _TARGET_VELOCITY_SHARE = 0.95
 
 
+NUDGE_RAD = 1e-9  # far below any tracking tolerance; see _nudged_update
+
+
 class TrajectoryError(RuntimeError):
     """ruckig rejected an input or failed to plan."""
 
@@ -216,11 +219,26 @@ class JointGroup:
             # target state, by a step that even as a finite difference stays within a fifth of
             # the jerk limit, and the plan is retried once.
             if not self._snap_tiny_motions():
-                raise TrajectoryError(f"{self.name}: ruckig failed for target {self.target}: {exc}") from None
+                return self._nudged_update(exc)
         try:
             return self._otg.update(self._inp, self._out)
         except RuckigError as exc:
-            raise TrajectoryError(f"{self.name}: ruckig failed for target {self.target}: {exc}") from None
+            return self._nudged_update(exc)
+
+    def _nudged_update(self, first: Exception) -> Result:
+        """Retry with each target position moved ``NUDGE_RAD`` towards its joint's current
+        position: ruckig's planner fails on moves within an ulp or two of a profile boundary
+        (a distance of 2 a_max^3 / j_max^2, for one); a nanoradian shorter move is off it, and
+        still inside the soft range because it is between the joint and a valid target."""
+        nudged = [t - NUDGE_RAD * math.copysign(1.0, t - c) if t != c else t
+                  for t, c in zip(self._inp.target_position, self._inp.current_position)]
+        original = list(self._inp.target_position)
+        self._inp.target_position = nudged
+        try:
+            return self._otg.update(self._inp, self._out)
+        except RuckigError:
+            self._inp.target_position = original
+            raise TrajectoryError(f"{self.name}: ruckig failed for target {self.target}: {first}") from None
 
     def _snap_tiny_motions(self) -> bool:
         dt, snapped = self.dt_s, False

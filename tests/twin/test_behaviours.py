@@ -117,3 +117,17 @@ def test_random_command_streams_never_drive_a_joint_past_its_limits(model):
         assert np.all(jerk <= lim["max_jerk"] * (1 + 1e-6))
 
     check()
+
+
+def test_runs_longer_than_a_day_are_refused_before_anything_is_written(tmp_path):
+    from twin.run import run_script_to_dir
+
+    with pytest.raises(bh.CommandError, match="duration_s must be in"):
+        bh.parse_script({"duration_s": 1e308, "commands": []}, "long.json")
+    with pytest.raises(bh.CommandError, match="t must be in"):
+        bh.parse_script({"commands": [{"t": 1e308, "cmd": "blink"}]}, "late.json")
+    script = tmp_path / "ok.json"
+    script.write_text(json.dumps({"duration_s": 1.0, "commands": []}))
+    with pytest.raises(ValueError, match="at most 86400"):
+        run_script_to_dir(str(script), tmp_path / "run", seconds=1e308)
+    assert not (tmp_path / "run").exists()  # no config.json left behind

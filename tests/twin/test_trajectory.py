@@ -77,3 +77,16 @@ def test_second_recorded_failure_is_recovered_by_a_jerk_safe_snap():
     group.update()
     jerk = np.abs(np.diff(np.vstack([before[2], group.state[2]]), axis=0)) / 0.01
     assert np.all(jerk <= 3e4)
+
+
+def test_the_recorded_jaw_command_runs(tmp_path):
+    # ruckig's planner failed on this valid command (a move within 1-2 ulp of a profile
+    # boundary); the plan is retried a nanoradian shorter.
+    import json
+
+    from control.cli import main
+
+    script = tmp_path / "jaw.json"
+    script.write_text(json.dumps({"duration_s": 0.5, "commands": [
+        {"t": 0, "cmd": "set", "actuator": "jaw_pitch", "target_rad": 0.054000000000000006}]}))
+    assert main(["twin", "run", "--script", str(script), "--out", str(tmp_path / "run")]) == 0
