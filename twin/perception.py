@@ -204,7 +204,7 @@ class Rig:
 # --- The extractor --------------------------------------------------------------------------------
 
 
-def _network(outputs: int = 1 + 6 + 6):
+def _network(outputs: int):
     import torch
     from torch import nn
 
@@ -246,11 +246,7 @@ class Extractor:
     """The trained face extractor (``load``, or ``fit`` on renders)."""
 
     def __init__(self, seed: int = 0):
-        import torch
-
-        with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(seed)
-            self.net = _network()()
+        self.net = _seeded_network(1 + len(AUS) + len(POSE), seed)
         self.meta: dict = {}
 
     def __call__(self, frames: np.ndarray) -> dict[str, np.ndarray]:
@@ -281,8 +277,6 @@ class Extractor:
 
     def calibrate(self, frames: np.ndarray, truth: Truth) -> None:
         """Set κ's residual median and scale from fresh renders with a face."""
-        self.meta.pop("residual_median", None)
-        self.meta.pop("residual_scale", None)
         residual = self(frames)["residual"][truth.face]
         r50, r90 = np.quantile(residual, [0.5, 0.9])
         self.meta["residual_median"] = round(float(r50), 5)
@@ -292,36 +286,20 @@ class Extractor:
             progress=None) -> list[float]:
         """Adam on the face logit (binary cross-entropy) and, on frames with a face, the AUs and
         pose (squared error); returns the loss of each epoch."""
-        import torch
         import torch.nn.functional as F
 
-        g = torch.Generator().manual_seed(seed)
         x = np.asarray(frames)  # uint8; each batch is converted on its own (8 000 frames are 0.9 GB as floats)
         face, aus, pose = _targets(truth)
-        optimiser = torch.optim.Adam(self.net.parameters(), lr=2e-3)
-        schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, epochs)
-        losses = []
-        self.net.train()
-        for epoch in range(epochs):
-            order = torch.randperm(len(x), generator=g)
-            total = 0.0
-            for start in range(0, len(x), 64):
-                idx = order[start:start + 64]
-                y = self.net(_inputs(x[idx.numpy()]))
-                seen = face[idx]
-                loss = F.binary_cross_entropy_with_logits(y[:, 0], seen)
-                w = seen[:, None]
-                loss = loss + 8.0 * ((y[:, 1:1 + len(AUS)] - aus[idx]).pow(2) * w).sum() / w.sum().clamp(min=1.0)
-                loss = loss + 4.0 * ((y[:, 1 + len(AUS):] - pose[idx]).pow(2) * w).sum() / w.sum().clamp(min=1.0)
-                optimiser.zero_grad()
-                loss.backward()
-                optimiser.step()
-                total += float(loss.detach()) * len(idx)
-            schedule.step()
-            losses.append(total / len(x))
-            if progress is not None:
-                progress(epoch + 1, losses[-1])
-        return losses
+
+        def batch_loss(idx):
+            y = self.net(_inputs(x[idx.numpy()]))
+            seen = face[idx]
+            loss = F.binary_cross_entropy_with_logits(y[:, 0], seen)
+            w = seen[:, None]
+            loss = loss + 8.0 * ((y[:, 1:1 + len(AUS)] - aus[idx]).pow(2) * w).sum() / w.sum().clamp(min=1.0)
+            return loss + 4.0 * ((y[:, 1 + len(AUS):] - pose[idx]).pow(2) * w).sum() / w.sum().clamp(min=1.0)
+
+        return _fit_loop(self.net, len(x), batch_loss, epochs, seed, progress)
 
     def save(self, path: Path = WEIGHTS_PATH) -> None:
         """float16 weights (0.65 MB), written to a temporary file and renamed."""
@@ -340,11 +318,7 @@ class GazeReader:
     is known (``train_gaze``; 0.65 MB in ``twin/data/gaze_reader.pt``)."""
 
     def __init__(self, seed: int = 0):
-        import torch
-
-        with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(seed)
-            self.net = _network(2)()
+        self.net = _seeded_network(2, seed)
         self.meta: dict = {}
 
     def __call__(self, eyes: np.ndarray) -> np.ndarray:
@@ -357,29 +331,15 @@ class GazeReader:
             return self.net.eval()(_inputs(eyes)).numpy().astype(float)
 
     def fit(self, eyes: np.ndarray, gaze: np.ndarray, epochs: int = 20, seed: int = 0, progress=None) -> list[float]:
+        """Adam on the squared gaze error; returns the loss of each epoch."""
         import torch
 
-        g = torch.Generator().manual_seed(seed)
         target = torch.as_tensor(gaze, dtype=torch.float32)
-        optimiser = torch.optim.Adam(self.net.parameters(), lr=2e-3)
-        schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, epochs)
-        losses = []
-        self.net.train()
-        for epoch in range(epochs):
-            order = torch.randperm(len(eyes), generator=g)
-            total = 0.0
-            for start in range(0, len(eyes), 64):
-                idx = order[start:start + 64]
-                loss = (self.net(_inputs(eyes[idx.numpy()])) - target[idx]).pow(2).sum(1).mean()
-                optimiser.zero_grad()
-                loss.backward()
-                optimiser.step()
-                total += float(loss.detach()) * len(idx)
-            schedule.step()
-            losses.append(total / len(eyes))
-            if progress is not None:
-                progress(epoch + 1, losses[-1])
-        return losses
+
+        def batch_loss(idx):
+            return (self.net(_inputs(eyes[idx.numpy()])) - target[idx]).pow(2).sum(1).mean()
+
+        return _fit_loop(self.net, len(eyes), batch_loss, epochs, seed, progress)
 
     def save(self, path: Path = GAZE_WEIGHTS_PATH) -> None:
         _save_weights(self.net, GAZE_FORMAT, self.meta, path)
@@ -389,6 +349,43 @@ class GazeReader:
         reader = cls()
         reader.meta = _load_weights(reader.net, GAZE_FORMAT, path, "gaze reader", "train-gaze")
         return reader
+
+
+def _seeded_network(outputs: int, seed: int):
+    """A fresh network of ``outputs`` outputs, its weights drawn from ``seed`` (the global torch
+    generator is left as it was)."""
+    import torch
+
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        return _network(outputs)()
+
+
+def _fit_loop(net, n: int, batch_loss, epochs: int, seed: int, progress) -> list[float]:
+    """Adam (lr 2e-3, cosine schedule) over ``epochs`` shuffles of ``n`` examples in batches of
+    64; ``batch_loss(indices)`` gives a batch's mean loss. Returns the loss of each epoch."""
+    import torch
+
+    g = torch.Generator().manual_seed(seed)
+    optimiser = torch.optim.Adam(net.parameters(), lr=2e-3)
+    schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, epochs)
+    losses = []
+    net.train()
+    for epoch in range(epochs):
+        order = torch.randperm(n, generator=g)
+        total = 0.0
+        for start in range(0, n, 64):
+            idx = order[start:start + 64]
+            loss = batch_loss(idx)
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            total += float(loss.detach()) * len(idx)
+        schedule.step()
+        losses.append(total / n)
+        if progress is not None:
+            progress(epoch + 1, losses[-1])
+    return losses
 
 
 def _save_weights(net, fmt: str, meta: dict, path: Path) -> None:

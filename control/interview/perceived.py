@@ -223,6 +223,13 @@ class RenderedReadings:
         self.rig.close()
 
 
+def _channel_at(name: str) -> tuple[str, int]:
+    """Where a channel sits in frame states and readings: ("aus", AU column) or ("pose", column)."""
+    from twin.perception import AUS, POSE
+
+    return ("aus", AUS.index(name)) if name in AUS else ("pose", POSE.index(name))
+
+
 class PerceptionNoise:
     """The perception-error model: per-frame readings drawn given the truth, fitted to rendered
     windows (``fit``). Per channel: reading = a + b · truth + the patient's appearance's constant
@@ -237,23 +244,20 @@ class PerceptionNoise:
         self.model = model
 
     @staticmethod
+    def channels(arrays: dict) -> dict[str, np.ndarray]:
+        """Each of ``CHANNELS`` as an (n, W) view of frame states or readings."""
+        return {name: arrays[kind][:, :, column] for name in PerceptionNoise.CHANNELS
+                for kind, column in [_channel_at(name)]}
+
+    @staticmethod
     def fit(states: dict, readings: dict, appearances: int) -> dict:
         """Per channel, on frames with a face: reading = a + b · truth by least squares, then the
         residual split into a constant per appearance (``appearances`` of them, patient p shown
         as appearance p mod ``appearances``), a per-window part and a per-frame part (method of
         moments, unbiased for the windows' sizes)."""
-        from twin.perception import AUS
-
         look = states["look"]
         look_of = np.asarray(states["patient"]) % appearances
-        truth = {"AU12": states["aus"][:, :, AUS.index("AU12")], "AU04": states["aus"][:, :, AUS.index("AU04")],
-                 "gaze_yaw": states["pose"][:, :, 0], "gaze_pitch": states["pose"][:, :, 1],
-                 "head_yaw": states["pose"][:, :, 2],
-                 "head_pitch": states["pose"][:, :, 3], "head_roll": states["pose"][:, :, 4]}
-        read = {"AU12": readings["aus"][:, :, AUS.index("AU12")], "AU04": readings["aus"][:, :, AUS.index("AU04")],
-                "gaze_yaw": readings["pose"][:, :, 0], "gaze_pitch": readings["pose"][:, :, 1],
-                "head_yaw": readings["pose"][:, :, 2],
-                "head_pitch": readings["pose"][:, :, 3], "head_roll": readings["pose"][:, :, 4]}
+        truth, read = PerceptionNoise.channels(states), PerceptionNoise.channels(readings)
         found = (readings["face_confidence"] > FOUND) & look
         m = found.sum(1)
         windows = m >= 2
@@ -292,11 +296,7 @@ class PerceptionNoise:
         reliab = np.zeros((n, WINDOW))
         aus = np.zeros((n, WINDOW, len(AUS)))
         pose = states["pose"].copy()
-        truth = {"AU12": states["aus"][:, :, AUS.index("AU12")], "AU04": states["aus"][:, :, AUS.index("AU04")],
-                 "gaze_yaw": pose[:, :, 0], "gaze_pitch": pose[:, :, 1], "head_yaw": pose[:, :, 2],
-                 "head_pitch": pose[:, :, 3], "head_roll": pose[:, :, 4]}
-        where = {"AU12": ("aus", AUS.index("AU12")), "AU04": ("aus", AUS.index("AU04")), "gaze_yaw": ("pose", 0),
-                 "gaze_pitch": ("pose", 1), "head_yaw": ("pose", 2), "head_pitch": ("pose", 3), "head_roll": ("pose", 4)}
+        truth = self.channels(states)
         read = {"aus": aus, "pose": pose}
         n_look = int(self.model.get("appearances", 1))
         for i, g in enumerate(rngs):
@@ -310,7 +310,7 @@ class PerceptionNoise:
                 bias = c.get("bias_by_appearance", [0.0])[int(patients[i]) % n_look]
                 value = c["a"] + c["b"] * truth[name][i] + bias + c["sd_window"] * g.standard_normal() \
                     + c["sd_frame"] * g.standard_normal(WINDOW)
-                array, column = where[name]
+                array, column = _channel_at(name)
                 read[array][i, :, column] = value
         aus = np.clip(aus, 0.0, AU_MAX)
         return {"face_confidence": conf, "reliability": reliab, "aus": aus, "pose": pose}
