@@ -26,6 +26,59 @@ _TARGET_VELOCITY_SHARE = 0.95
 
 
 NUDGE_RAD = 1e-9  # far below any tracking tolerance; see _nudged_update
+# Stops may end this far past a soft-range end: floating-point rounding of ruckig's polynomials.
+_STOP_SLACK_RAD = 1e-10
+
+
+def stopping_distance(v: float, a: float, a_max: float, j_max: float) -> float:
+    """How far a joint moving at ``v`` with acceleration ``a`` travels (in the direction of
+    ``v``) before it can be at rest, braking as hard as the acceleration and jerk limits allow:
+    the jerk takes the acceleration to -a_max (or to the triangular peak), holds it, and
+    releases it to 0 as the velocity reaches 0. Exact for piecewise-constant jerk."""
+    if v < 0:
+        v, a = -v, -a
+    if v == 0.0 and a <= 0.0:
+        return 0.0
+    segments = _brake_segments(v, a, a_max, j_max)
+    x = 0.0
+    for duration, jerk in segments:
+        x += v * duration + 0.5 * a * duration**2 + jerk * duration**3 / 6.0
+        v += a * duration + 0.5 * jerk * duration**2
+        a += jerk * duration
+    return max(0.0, x)
+
+
+def _brake_segments(v: float, a: float, a_max: float, j_max: float) -> list[tuple[float, float]]:
+    """Constant-jerk segments that bring (v > 0, a) to rest fastest; the last one ends where the
+    velocity first reaches 0."""
+    # Releasing the current deceleration alone would already stop the joint: it stops on the way.
+    if a < 0 and v - a * a / (2.0 * j_max) <= 0:  # releasing at +j sheds a^2 / (2j)
+        # Solve v + a t + j t^2 / 2 = 0 for the first root, releasing at +j.
+        disc = a * a - 2.0 * j_max * v
+        t = (-a - math.sqrt(max(0.0, disc))) / j_max
+        return [(max(0.0, t), j_max)]
+    peak = math.sqrt(0.5 * a * a + v * j_max)  # triangular profile's peak deceleration
+    if peak <= a_max:
+        return [((a + peak) / j_max, -j_max), (peak / j_max, j_max)]
+    t1 = (a + a_max) / j_max
+    v1 = v + a * t1 - 0.5 * j_max * t1 * t1
+    t2 = max(0.0, (v1 - a_max * a_max / (2.0 * j_max)) / a_max)
+    return [(t1, -j_max), (t2, 0.0), (a_max / j_max, j_max)]
+
+
+def _advance(v: float, a: float, segments: list[tuple[float, float]], dt: float) -> tuple[float, float, float]:
+    """Distance, velocity and acceleration after ``dt`` along constant-jerk ``segments`` (at
+    rest once they end)."""
+    x = 0.0
+    for duration, jerk in segments:
+        step = min(duration, dt)
+        x += v * step + 0.5 * a * step**2 + jerk * step**3 / 6.0
+        v += a * step + 0.5 * jerk * step**2
+        a += jerk * step
+        dt -= step
+        if dt <= 0:
+            return x, v, a
+    return x, 0.0, 0.0
 
 
 class TrajectoryError(RuntimeError):
@@ -79,6 +132,12 @@ class JointGroup:
         self._amax = self.max_acceleration.tolist()
         self._half_a_over_j = (self.max_acceleration / (2.0 * self.max_jerk)).tolist()
         self._vcap = (_TARGET_VELOCITY_SHARE * self.max_velocity).tolist()
+        self._jmax = self.max_jerk.tolist()
+        # No stop from within the limits takes longer than this; closer to a range end, samples
+        # are checked for a stop inside the range.
+        self._reach = [stopping_distance(v, a, a, j) for v, a, j in zip(self.max_velocity.tolist(), self._amax, self._jmax)]
+        self._unsafe = [False] * n
+        self.braked = 0  # ticks on which a plan was overridden by braking (a count for tests)
         self.state = np.zeros((3, n))
         self.position, self.velocity, self.acceleration = self.state  # views, updated in place
         start = np.clip(np.asarray(initial_position, dtype=float), self.soft_lo, self.soft_hi)
@@ -159,7 +218,7 @@ class JointGroup:
         distance d(v) = v^2 / (2a) + v a / (2j), solved for v."""
         room = max(0.0, self._hi[k] - position if velocity >= 0 else position - self._lo[k])
         a, c = self._amax[k], self._half_a_over_j[k]
-        return a * (math.sqrt(c * c + 2.0 * room / a) - c)
+        return a * (math.sqrt(c * c + 2.0 * room / a) - c)  # inverts stopping_distance(v, 0)
 
     def _brake_time(self) -> float:
         """Group time by which dead reckoning must hand over to a braking plan."""
@@ -192,23 +251,67 @@ class JointGroup:
         if not self.working:
             return
         result = self._ruckig_update()
-        if self._out.new_calculation and self._moving_target and self._leaves_range():
-            # Matching a fast target's velocity can need a run-up that leaves the joint range;
-            # plan to the target at rest instead (the tracker re-targets next tick anyway).
-            self.target_velocity = np.zeros(self.size)
-            self._inp.target_velocity = [0.0] * self.size
-            self._moving_target = False
-            result = self._ruckig_update()
+        if self._out.new_calculation and result in (Result.Working, Result.Finished) and self._leaves_range():
+            result = self._replan_inside()
         if result != Result.Working and result != Result.Finished:
             self.working = False
             raise TrajectoryError(f"{self.name}: ruckig returned {result!r} for target {self.target}")
         out = self._out
-        self.state[:] = (out.new_position, out.new_velocity, out.new_acceleration)
+        new = [out.new_position, out.new_velocity, out.new_acceleration]
+        if self._unstoppable(new):
+            new = self._braked(new)
+            result = Result.Working
+            self._inp.target_position, self._inp.target_velocity = list(self.target), [0.0] * self.size
+            self.state[:] = new
+            self._inp.current_position, self._inp.current_velocity, self._inp.current_acceleration = new
+            return
+        self.state[:] = new
         out.pass_to_input(self._inp)
         if result == Result.Finished:
             # ruckig has carried each joint on at its target velocity past its own plan's end;
             # keep that state and dead-reckon from it.
             self._snap(self.position.copy(), self.target_velocity)
+
+    def _unstoppable(self, new: list[list[float]]) -> bool:
+        """Whether any joint of a planned sample could no longer stop inside the soft range.
+        ruckig's plans can cut a brake short when re-targeted at the acceleration limit (seen
+        in fuzzing: a reference then left the range by 0.3 deg), so every sample is checked;
+        joints farther from their limits than any stop can take are skipped cheaply."""
+        flagged = False
+        for k, (q, v, a) in enumerate(zip(*new)):
+            up = v > 0 or (v == 0 and a > 0)
+            room = self._hi[k] - q if up else q - self._lo[k]
+            if room >= self._reach[k]:
+                continue
+            if stopping_distance(v, a, self._amax[k], self._jmax[k]) > room + _STOP_SLACK_RAD:
+                flagged = True
+                self._unsafe[k] = True
+        return flagged
+
+    def _braked(self, new: list[list[float]]) -> list[list[float]]:
+        """Replace each flagged joint's sample by one tick of the hardest braking its limits
+        allow from its previous state (stoppable, by induction), aimed at rest where it stops."""
+        prev = (self._inp.current_position, self._inp.current_velocity, self._inp.current_acceleration)
+        new = [list(row) for row in new]
+        for k, flagged in enumerate(self._unsafe):
+            if not flagged:
+                continue
+            self._unsafe[k] = False
+            q, v, a = prev[0][k], prev[1][k], prev[2][k]
+            sign = 1.0 if v > 0 or (v == 0 and a > 0) else -1.0
+            stop = min(max(q + sign * stopping_distance(v, a, self._amax[k], self._jmax[k]), self._lo[k]), self._hi[k])
+            if sign * v <= 0 and sign * a <= 0:
+                new[0][k], new[1][k], new[2][k] = stop, 0.0, 0.0
+            else:
+                x, vv, aa = _advance(sign * v, sign * a, self._brake_plan(sign * v, sign * a, k), self.dt_s)
+                new[0][k], new[1][k], new[2][k] = q + sign * x, sign * vv, sign * aa
+            self.target[k] = stop
+            self.target_velocity[k] = 0.0
+        self.braked += 1
+        return new
+
+    def _brake_plan(self, v: float, a: float, k: int) -> list[tuple[float, float]]:
+        return _brake_segments(v, a, self._amax[k], self._jmax[k]) if v > 0 or a > 0 else []
 
     def _ruckig_update(self) -> Result:
         try:
@@ -253,10 +356,32 @@ class JointGroup:
             self._inp.current_position, self._inp.current_velocity, self._inp.current_acceleration = current
         return snapped
 
+    def _replan_inside(self) -> Result:
+        """A new plan would take the reference out of the soft range. Matching a fast target's
+        velocity can need a run-up that leaves it: plan to the target at rest instead (the gaze
+        tracker re-targets next tick anyway). If even that leaves it, the joint cannot reach the
+        target without overshooting: each leaving joint brakes to rest where it can, at the
+        stopping distance its limits allow, kept inside the range."""
+        self.target_velocity = np.zeros(self.size)
+        self._inp.target_velocity = [0.0] * self.size
+        self._moving_target = False
+        result = self._ruckig_update()
+        if result not in (Result.Working, Result.Finished) or not self._leaves_range():
+            return result
+        targets = list(self._inp.target_position)
+        current = (self._inp.current_position, self._inp.current_velocity, self._inp.current_acceleration)
+        for k, (e, lo, hi) in enumerate(zip(self._out.trajectory.position_extrema, self._lo, self._hi)):
+            if e.min < lo or e.max > hi:
+                q, v, a = current[0][k], current[1][k], current[2][k]
+                stop = q + math.copysign(stopping_distance(v, a, self._amax[k], float(self.max_jerk[k])), v or a)
+                targets[k] = min(max(stop, lo), hi)
+        self.target = np.array(targets)
+        self._inp.target_position = targets
+        return self._ruckig_update()
+
     def _leaves_range(self) -> bool:
         extrema = self._out.trajectory.position_extrema
-        return any(e.min < lo or e.max > hi
-                   for e, lo, hi in zip(extrema, self.hard_lo.tolist(), self.hard_hi.tolist()))
+        return any(e.min < lo or e.max > hi for e, lo, hi in zip(extrema, self._lo, self._hi))
 
     def _snap(self, position: np.ndarray, velocity: np.ndarray) -> None:
         """Hold the reference on a reached target state; a target moving at ``velocity`` is

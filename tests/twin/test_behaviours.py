@@ -108,8 +108,8 @@ def test_random_command_streams_never_drive_a_joint_past_its_limits(model):
         tol = math.radians(0.05)  # MuJoCo's soft joint-limit constraint may yield this little
         assert np.all(np.isfinite(log["q"]))
         assert np.all(log["q"] >= lo - tol) and np.all(log["q"] <= hi + tol)
-        # References are planned inside the soft range; braking may run into the margin, never past it.
-        assert np.all(log["ref"] >= lo) and np.all(log["ref"] <= hi)
+        # References never leave the soft range (up to the planner's rounding).
+        assert np.all(log["ref"] >= twin.soft_lo - 1e-9) and np.all(log["ref"] <= twin.soft_hi + 1e-9)
         lim = twin.limits
         assert np.all(np.abs(log["ref_v"]) <= lim["max_velocity"] * (1 + 1e-6))
         assert np.all(np.abs(log["ref_a"]) <= lim["max_acceleration"] * (1 + 1e-6))
