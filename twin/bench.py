@@ -12,39 +12,57 @@ from twin.behaviours import load_script
 from twin.runtime import Twin
 
 
-def bench_twin(seconds: float = 20.0, script: str = "listening", repeats: int = 3) -> dict[str, float]:
-    """Real-time factor of the full twin loop (behaviours, ruckig, servo feed-forward, wear
-    ledger, logging) on ``script``, and of ``mujoco.rollout`` over the same model and number
-    of physics steps. Each is timed ``repeats`` times, interleaved, and the best kept."""
-    twin_times, raw_times = [], []
-    n_steps = 0
-    for _ in range(repeats):
-        twin = Twin.create(seed=0)
-        parsed = load_script(script, frozenset(twin.names))
-        for command in parsed.commands:
-            twin.schedule(command)
-        t0 = time.perf_counter()
-        twin.run(seconds)
-        twin_times.append(time.perf_counter() - t0)
-        n_steps = twin.tick * twin.substeps
+def bench_twin(seconds: float = 20.0, script: str = "listening", repeats: int = 3,
+               presets: tuple[str, ...] = ("accurate", "fast")) -> dict[str, dict[str, float | str]]:
+    """Per physics preset (twin.physics): the real-time factor of the full twin loop (behaviours,
+    ruckig, servo feed-forward, wear ledger, logging) on ``script``, that of ``mujoco.rollout``
+    over the same model, step and number of physics steps, their ratio, and the worst joint
+    deviation from a 1 ms run of the same integrator (and from converged physics, RK4 at
+    0.25 ms). Loops are timed ``repeats`` times, interleaved, and the best kept."""
+    from twin.physics import PRESETS, integrator_name, run_case
 
-        model = twin.model
-        data = mujoco.MjData(model)
-        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-        state = np.zeros((1, mujoco.mj_stateSize(model, spec)))
-        mujoco.mj_getState(model, data, state[0], spec)
-        control = np.zeros((1, n_steps, model.nu))
-        t0 = time.perf_counter()
-        rollout.rollout(model, data, state, control)
-        raw_times.append(time.perf_counter() - t0)
-    sim_s = n_steps * twin.model.opt.timestep
-    full, raw = min(twin_times), min(raw_times)
-    return {
-        "twin_real_time_factor": sim_s / full,
-        "raw_rollout_real_time_factor": sim_s / raw,
-        "full_loop_cost_vs_raw_physics": full / raw,
-        "physics_steps": float(n_steps),
-    }
+    parsed = load_script(script)
+    converged, _ = run_case(parsed.commands, seconds, (0.00025, "RK4"))
+    out: dict[str, dict[str, float | str]] = {}
+    for preset in presets:
+        twin_times, raw_times = [], []
+        n_steps = 0
+        for _ in range(repeats):
+            twin = Twin.create(seed=0, physics=preset)
+            for command in load_script(script, frozenset(twin.names)).commands:
+                twin.schedule(command)
+            t0 = time.perf_counter()
+            twin.run(seconds)
+            twin_times.append(time.perf_counter() - t0)
+            n_steps = twin.tick * twin.substeps
+
+            model = twin.model
+            data = mujoco.MjData(model)
+            spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+            state = np.zeros((1, mujoco.mj_stateSize(model, spec)))
+            mujoco.mj_getState(model, data, state[0], spec)
+            control = np.zeros((1, n_steps, model.nu))
+            t0 = time.perf_counter()
+            rollout.rollout(model, data, state, control)
+            raw_times.append(time.perf_counter() - t0)
+        q = twin.log()["q"]
+        integrator = integrator_name(twin.model)
+        one_ms, _ = run_case(parsed.commands, seconds, (0.001, integrator))
+        sim_s = n_steps * twin.model.opt.timestep
+        full, raw = min(twin_times), min(raw_times)
+        dev_1ms = np.abs(q - one_ms["q"]).max(axis=0)
+        dev_conv = np.abs(q - converged["q"]).max(axis=0)
+        out[preset] = {
+            "physics": f"{integrator} at {1e3 * PRESETS[preset][0]:.3g} ms",
+            "twin_real_time_factor": sim_s / full,
+            "raw_rollout_real_time_factor": sim_s / raw,
+            "full_loop_cost_vs_raw_physics": full / raw,
+            "deviation_vs_1ms_reference_rad": float(dev_1ms.max()),
+            "deviation_vs_converged_rad": float(dev_conv.max()),
+            "worst_joint": twin.names[int(dev_conv.argmax())],
+            "physics_steps": float(n_steps),
+        }
+    return out
 
 
 def bench_render(frames: int = 60, size: tuple[int, int] = (960, 540)) -> dict[str, float]:

@@ -10,6 +10,7 @@ backlash (sim-to-real randomisation) act on that setpoint on its way to the serv
 
 from __future__ import annotations
 
+import copy
 import heapq
 import itertools
 import math
@@ -229,10 +230,19 @@ class Twin:
         *,
         seed: int = 0,
         model: mujoco.MjModel | None = None,
+        physics: str | tuple[float, str] | None = None,
         **kwargs,
     ) -> Twin:
+        """``physics``: a preset of :mod:`twin.physics` (``"accurate"``, the model file's own
+        step and integrator; ``"fast"``) or a (step_s, integrator) pair; None keeps the model's."""
         if model is None:
             model = mujoco.MjModel.from_xml_path(str(model_path or default_model_path()))
+        elif physics is not None:
+            model = copy.copy(model)  # a given model is not changed under its other users
+        if physics is not None:
+            from twin.physics import configure
+
+            configure(model, physics)
         specs = load_specs(model, specs_path)
         return cls(model, specs, rng=np.random.default_rng(seed), **kwargs)
 

@@ -18,9 +18,14 @@ def _twin(args: argparse.Namespace) -> int:
     from twin.bench import bench_twin
 
     result = bench_twin(seconds=args.seconds, script=args.script, repeats=args.repeats)
-    print(f"twin_real_time_factor: {result['twin_real_time_factor']:.1f}")
-    print(f"raw_rollout_real_time_factor: {result['raw_rollout_real_time_factor']:.1f}")
-    print(f"full_loop_cost_vs_raw_physics: {result['full_loop_cost_vs_raw_physics']:.3f}")
+    for preset, r in result.items():
+        default = " (the default)" if preset == "accurate" else ""
+        print(f"{preset}{default}: {r['physics']}")
+        print(f"  twin_real_time_factor: {r['twin_real_time_factor']:.1f}")
+        print(f"  raw_rollout_real_time_factor: {r['raw_rollout_real_time_factor']:.1f}")
+        print(f"  full_loop_cost_vs_raw_physics: {r['full_loop_cost_vs_raw_physics']:.3f}")
+        print(f"  joint_deviation_vs_1ms_reference_rad: {r['deviation_vs_1ms_reference_rad']:.1e}")
+        print(f"  joint_deviation_vs_converged_rad: {r['deviation_vs_converged_rad']:.1e} ({r['worst_joint']})")
     return 0
 
 
@@ -87,7 +92,8 @@ def _help(args: argparse.Namespace) -> int:
 def add_commands(sub) -> None:
     bench = sub.add_parser("bench", help="speed benchmarks").add_subparsers(
         dest="bench_command", required=True, parser_class=Parser)
-    twin = bench.add_parser("twin", help="full twin loop vs raw mujoco.rollout")
+    twin = bench.add_parser("twin", help="full twin loop vs raw mujoco.rollout, per physics preset, "
+                                                "with the joint deviation from 1 ms and converged physics")
     twin.add_argument("--seconds", type=positive_float, default=20.0, help="simulated seconds per run (default 20)")
     twin.add_argument("--script", default="listening", help="behaviour script (default listening)")
     twin.add_argument("--repeats", type=positive_int, default=3, help="runs, best taken (default 3)")

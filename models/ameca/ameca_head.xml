@@ -12,7 +12,12 @@
   -->
   <compiler angle="radian" autolimits="true"/>
 
-  <option timestep="0.002" integrator="implicitfast"/>
+  <!-- RK4 at 1/700 s (7 steps per 10 ms control tick): the largest step at which the shipped
+       scripts and a random stream stay within 1e-3 rad of converged physics and every wear
+       figure within 2 % (README.md, "The physics step"). The face servos' 2-3 ms time
+       constants make first-order integrators (implicitfast) err by several times on their
+       torques at any step above a few microseconds. -->
+  <option timestep="0.0014285714285714286" integrator="RK4"/>
 
   <asset>
     <!-- Ameca look: light, slightly bluish grey rubber face skin over a darker grey shell and
@@ -36,7 +41,9 @@
 
   <default>
     <default class="ameca">
-      <joint type="hinge" limited="true"/>
+      <!-- End stops: stiffer than MuJoCo's default (0.02 s time constant), as a mechanical stop is;
+           MuJoCo raises the time constant to two steps where the step needs it. -->
+      <joint type="hinge" limited="true" solreflimit="0.004 1"/>
       <geom type="ellipsoid" contype="0" conaffinity="0" group="2" density="0" material="skin"/>
       <site group="4" size="0.002"/>
       <!-- One class per actuator family: reflected rotor inertia as armature, gear-train

@@ -63,9 +63,14 @@ def test_malformed_script_file_names_the_command(tmp_path):
 def test_bench_twin_prints_name_value_lines(capsys):
     assert main(["bench", "twin", "--seconds", "1", "--repeats", "1"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    values = dict(line.split(": ") for line in lines)
-    assert {"twin_real_time_factor", "raw_rollout_real_time_factor", "full_loop_cost_vs_raw_physics"} <= set(values)
-    assert all(float(v) > 0 for v in values.values())
+    assert [line.split(":")[0] for line in lines if not line.startswith(" ")] == ["accurate (the default)", "fast"]
+    values = [dict(line.strip().split(": ") for line in lines[k + 1:k + 6]) for k in (0, 6)]
+    for block in values:
+        assert {"twin_real_time_factor", "raw_rollout_real_time_factor", "full_loop_cost_vs_raw_physics",
+                "joint_deviation_vs_1ms_reference_rad"} <= set(block)
+        assert all(float(v.split()[0]) > 0 for v in block.values())
+    # The default physics is the accurate one: within 1e-3 rad of the 1 ms reference.
+    assert float(values[0]["joint_deviation_vs_1ms_reference_rad"]) < 1e-3
 
 
 def test_long_runs_decimate_the_log():
