@@ -136,6 +136,8 @@ class JointGroup:
         # No stop from within the limits takes longer than this; closer to a range end, samples
         # are checked for a stop inside the range.
         self._reach = [stopping_distance(v, a, a, j) for v, a, j in zip(self.max_velocity.tolist(), self._amax, self._jmax)]
+        self._inner_lo = [lo + r for lo, r in zip(self._lo, self._reach)]
+        self._inner_hi = [hi - r for hi, r in zip(self._hi, self._reach)]
         self._unsafe = [False] * n
         self.braked = 0  # ticks on which a plan was overridden by braking (a count for tests)
         self.state = np.zeros((3, n))
@@ -277,6 +279,8 @@ class JointGroup:
         ruckig's plans can cut a brake short when re-targeted at the acceleration limit (seen
         in fuzzing: a reference then left the range by 0.3 deg), so every sample is checked;
         joints farther from their limits than any stop can take are skipped cheaply."""
+        if all(lo < q < hi for q, lo, hi in zip(new[0], self._inner_lo, self._inner_hi)):
+            return False  # the common case: every joint farther from its range ends than any stop
         flagged = False
         for k, (q, v, a) in enumerate(zip(*new)):
             up = v > 0 or (v == 0 and a > 0)

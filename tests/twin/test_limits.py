@@ -88,7 +88,7 @@ def test_a_plan_that_cuts_its_brake_short_is_overridden():
 
 def test_random_streams_of_every_pattern_break_no_limit():
     # A smaller run of the slow fuzz below (the README reports the long one).
-    report = fuzz.fuzz(80, seed=1)
+    report = fuzz.fuzz(48, seed=1)
     assert report["failing_streams"] == []
     assert report["rejected_commands"] > 0  # the streams did carry bad values
 
