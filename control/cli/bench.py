@@ -124,7 +124,8 @@ def add_commands(sub) -> None:
                           help="held-out evaluation episodes, the same for every policy (default 1024)")
     learners.add_argument("--seed", type=int, default=0, help="seed (default 0)")
     learners.set_defaults(func=_learners)
-    session = bench.add_parser("session", help="one closed-loop 25-item interview on the twin, no rendering")
+    session = bench.add_parser("session", help="one closed-loop 25-item interview on the twin, no rendering, "
+                                                  "under each physics preset")
     session.add_argument("--policy", default="reference", help="reference, rule or a checkpoint")
     session.add_argument("--seed", type=int, default=0, help="interview seed (default 0)")
     session.set_defaults(func=_session)

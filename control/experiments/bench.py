@@ -156,16 +156,25 @@ def bench_learners(steps: int = 25_000, eval_episodes: int = 1024, seed: int = 0
     return out
 
 
-def bench_session(seed: int = 0, policy: str = "reference") -> dict:
-    """Time of one closed-loop 25-item interview on the twin, no rendering."""
+def bench_session(seed: int = 0, policy: str = "reference", presets: tuple[str, ...] = ("accurate", "fast")) -> dict:
+    """Time of one closed-loop 25-item interview on the twin, no rendering, under each physics
+    preset (twin.physics): the same patient and policy, so the interviews differ only by the
+    physics."""
     from control.closed_loop.session import policy_from
+    from twin.runtime import Twin
 
-    session = policy_from(policy).session(seed=seed)
-    result = session.run()
-    return {"policy": policy, "seed": seed, "patient": result["patient_id"],
-            "interview_simulated_s": round(result["simulated_s"], 1), "interview_wall_s": round(result["wall_s"], 2),
-            "session_real_time_factor": round(result["real_time_factor"], 1),
-            "backchannels": len(result["backchannels"]), "mistimed_backchannels": result["mistimed_backchannels"]}
+    controller = policy_from(policy)
+    out: dict = {"policy": policy, "seed": seed}
+    for preset in presets:
+        session = controller.session(seed=seed, twin=Twin.create(seed=seed, log_hz=None, physics=preset))
+        result = session.run()
+        out["patient"] = result["patient_id"]
+        out[f"{preset}_interview_simulated_s"] = round(result["simulated_s"], 1)
+        out[f"{preset}_interview_wall_s"] = round(result["wall_s"], 2)
+        out[f"{preset}_session_real_time_factor"] = round(result["real_time_factor"], 1)
+        out[f"{preset}_backchannels"] = len(result["backchannels"])
+        out[f"{preset}_mistimed_backchannels"] = result["mistimed_backchannels"]
+    return out
 
 
 def bench_help(repeats: int = 5) -> dict:
