@@ -19,7 +19,8 @@ def bench_twin(seconds: float = 20.0, script: str = "listening", repeats: int = 
     over the same model, step and number of physics steps, their ratio, and the worst joint
     deviation from a 1 ms run of the same integrator (and from converged physics, RK4 at
     0.25 ms). Loops are timed ``repeats`` times, interleaved, and the best kept."""
-    from twin.physics import PRESETS, integrator_name, run_case
+    from twin.physics import PRESETS, integrator_name
+    from twin.physics_study import run_case
 
     parsed = load_script(script)
     converged, _ = run_case(parsed.commands, seconds, (0.00025, "RK4"))

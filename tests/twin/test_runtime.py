@@ -1,5 +1,6 @@
 """Tracking, eye-head coordination and limits of the twin on the shipped scripts."""
 
+import copy
 import math
 
 import mujoco
@@ -93,18 +94,27 @@ def test_vor_counter_rotation_gain_during_neck_motion(model, distance_m):
     target = np.array([0.1 + distance_m, 0.0, 1.2])
     twin.schedule(bh.GazeAt(0.0, tuple(target)))
     twin.run(1.5)
-    q0 = twin.joint_angles()
+
+    def wanted_eye_yaw():  # eye-in-head yaw that points the left eye at the target
+        head, eye = twin.data.body("head"), twin.data.body("eye_left")
+        v = head.xmat.reshape(3, 3).T @ (target - eye.xpos)
+        return math.atan2(v[1], v[0])
+
+    q0, w0 = twin.joint_angles(), wanted_eye_yaw()
     twin.schedule(bh.SetJoint(twin.time, "neck_yaw", 0.35))
     errors = []
     for _ in range(150):
         twin.step()
         errors.append(twin.gaze_error_deg(target))
-    q1 = twin.joint_angles()
+    q1, w1 = twin.joint_angles(), wanted_eye_yaw()
     neck = q1[twin.index["neck_yaw"]] - q0[twin.index["neck_yaw"]]
     eye = q1[twin.index["eye_left_yaw"]] - q0[twin.index["eye_left_yaw"]]
     assert abs(neck) > 0.3
-    gain = -eye / neck
-    assert 0.9 <= gain <= 1.05, gain
+    # The eyes sit in front of the neck's axis, so a target at a finite distance needs a gain
+    # a little above 1 (1.03 at 3 m): the achieved gain is held to the geometric one.
+    gain, geometric = -eye / neck, -(w1 - w0) / neck
+    assert 1.0 < geometric < 1.05
+    assert abs(gain / geometric - 1.0) <= 0.03, (gain, geometric)
     # The gaze stays on target while the head turns at up to 2 rad/s (a brief slip at the
     # turn's onset, well under human VOR retinal slip at such speeds).
     assert max(errors) < 1.5 and np.mean(errors) < 0.5, (max(errors), np.mean(errors))
@@ -248,3 +258,17 @@ def test_bad_backlash_raises_one_line(model, value, match):
     per_actuator[twin.index["jaw_pitch"]] = -1.0
     with pytest.raises(ValueError, match="for jaw_pitch"):
         twin.set_backlash(per_actuator)
+
+
+def test_physics_presets_and_the_model_files_default(model):
+    from twin.physics import PRESETS, configure, integrator_name
+
+    step, integrator = PRESETS["accurate"]
+    assert model.opt.timestep == pytest.approx(step) and integrator_name(model) == integrator.lower()
+    fast = Twin.create(model=model, physics="fast")
+    assert fast.model.opt.timestep == 0.005 and fast.substeps == 2
+    assert model.opt.timestep == pytest.approx(step)  # the given model is not changed
+    with pytest.raises(ValueError, match="unknown physics preset 'quick'; known: accurate, fast"):
+        configure(copy.copy(model), "quick")
+    with pytest.raises(ValueError, match=r"physics step must be in \[1e-05, 0.01\] s"):
+        configure(copy.copy(model), (1.0, "RK4"))
