@@ -270,5 +270,5 @@ def test_physics_presets_and_the_model_files_default(model):
     assert model.opt.timestep == pytest.approx(step)  # the given model is not changed
     with pytest.raises(ValueError, match="unknown physics preset 'quick'; known: accurate, fast"):
         configure(copy.copy(model), "quick")
-    with pytest.raises(ValueError, match=r"physics step must be in \[1e-05, 0.01\] s"):
+    with pytest.raises(ValueError, match=r"physics step must be in \[1e-5, 0.01\] s, got 1.0"):
         configure(copy.copy(model), (1.0, "RK4"))
