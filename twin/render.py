@@ -6,7 +6,7 @@ import os
 import subprocess
 import sys
 import unicodedata
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -127,9 +127,10 @@ class FrameInfo:
     subtitle: str = ""
     timing: tuple[float, float, float, float, float] | None = None
     rapport: float | None = None
-    wear: dict[str, float] = field(default_factory=dict)      # actuator -> budget share
+    wear: dict[str, float] = field(default_factory=dict)      # actuator -> budget share (1.0 = on budget)
     timeline: list[tuple[float, float, str]] = field(default_factory=list)  # (start_s, end_s, kind)
     title: str = ""
+    wear_title: str = "WEAR (budget share)"  # what the wear gauges show
 
 
 def view_slots(size: tuple[int, int] = (960, 540), n_views: int = 3) -> list[tuple[int, int, int, int]]:
@@ -178,32 +179,71 @@ def _panel(img: np.ndarray, x0: int, y0: int, x1: int, y1: int, alpha: float = 0
     cv2.addWeighted(roi, 1.0 - alpha, np.full_like(roi, color), alpha, 0.0, dst=roi)
 
 
+# Font scales are given at 960x540 and scale with the frame (its height, for frames at least 16:9
+# wide; else its width), line widths too: at 640x360 the layout is the same at 2/3 size. The
+# smallest, 0.42, is then about 6 px high, the least that stays readable.
+SMALL, LABEL, HEAD = 0.42, 0.44, 0.46
+# Joint-name words shortened where a gauge label would not fit (never cut mid-word).
+_SHORT = {"upper": "up", "lower": "low", "left": "L", "right": "R", "center": "C", "corner": "crn",
+          "stretch": "str", "pucker": "puck", "wrinkle": "wrk"}
+
+
+@dataclass(frozen=True)
+class TextBox:
+    """One text as drawn: its panel's name and box, and its own box (x0, y0, x1, y1) in pixels."""
+    panel: str
+    panel_box: tuple[int, int, int, int]
+    text: str
+    box: tuple[int, int, int, int]
+    font_scale: float
+    thickness: int
+
+
 class _Painter:
-    def __init__(self, img: np.ndarray, scale: float):
+    def __init__(self, img: np.ndarray, scale: float, record: list | None = None):
         import cv2
 
-        self.cv2, self.img, self.s = cv2, img, scale
+        self.cv2, self.img, self.s, self.record = cv2, img, scale, record
+        self.panel = ("frame", (0, 0, img.shape[1], img.shape[0]))
 
     def px(self, v: float) -> int:
         return int(round(v * self.s))
+
+    def font(self, size: float, thick: int = 1) -> tuple[float, int]:
+        return size * self.s, max(1, int(round(thick * self.s)))
 
     def text(self, text: str, x: float, y: float, size: float = 0.45, color="text", thick: int = 1) -> int:
         """Anti-aliased text with its baseline at (x, y); returns the width drawn."""
         cv2 = self.cv2
         rgb = _COLORS.get(color, color) if isinstance(color, str) else color
-        scale = size * self.s
-        t = max(1, int(round(thick * self.s)))
+        scale, t = self.font(size, thick)
         cv2.putText(self.img, text, (int(x), int(y)), cv2.FONT_HERSHEY_SIMPLEX, scale, rgb, t, cv2.LINE_AA)
-        return cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, t)[0][0]
+        (w, h), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, t)
+        if self.record is not None:
+            self.record.append(TextBox(self.panel[0], self.panel[1], text,
+                                       (int(x), int(y) - h, int(x) + w, int(y) + base), scale, t))
+        return w
 
     def text_width(self, text: str, size: float = 0.45, thick: int = 1) -> int:
-        t = max(1, int(round(thick * self.s)))
-        return self.cv2.getTextSize(text, self.cv2.FONT_HERSHEY_SIMPLEX, size * self.s, t)[0][0]
+        scale, t = self.font(size, thick)
+        return self.cv2.getTextSize(text, self.cv2.FONT_HERSHEY_SIMPLEX, scale, t)[0][0]
+
+    def fitted(self, text: str, max_w: int, size: float, floor: float = 0.8) -> float:
+        """``size``, or down to ``floor`` of it, so that ``text`` fits ``max_w`` where it can."""
+        low = size * floor
+        while size > low and self.text_width(text, size) > max_w:
+            size = max(low, size - 0.01)
+        return size
 
     def rect(self, x0, y0, x1, y1, color, filled=True) -> None:
         rgb = _COLORS.get(color, color) if isinstance(color, str) else color
         self.cv2.rectangle(self.img, (int(x0), int(y0)), (int(x1), int(y1)), rgb,
-                           -1 if filled else 1, self.cv2.LINE_AA)
+                           -1 if filled else max(1, self.px(1)), self.cv2.LINE_AA)
+
+    def line(self, p0, p1, color, thick: float = 1) -> None:
+        rgb = _COLORS.get(color, color) if isinstance(color, str) else color
+        self.cv2.line(self.img, (int(p0[0]), int(p0[1])), (int(p1[0]), int(p1[1])), rgb,
+                      max(1, self.px(thick)), self.cv2.LINE_AA)
 
     def bar(self, x, y, w, h, frac, color, marks: Sequence[float] = ()) -> None:
         self.rect(x, y, x + w, y + h, "bar_bg")
@@ -212,7 +252,7 @@ class _Painter:
             self.rect(x, y, x + max(1, int(round(w * f))), y + h, color)
         for m in marks:
             mx = x + int(round(w * m))
-            self.cv2.line(self.img, (mx, int(y) - 1), (mx, int(y + h) + 1), _COLORS["text"], 1, self.cv2.LINE_AA)
+            self.line((mx, y - self.px(1)), (mx, y + h + self.px(1)), "text")
 
     def wrap(self, text: str, max_w: int, size: float) -> list[str]:
         words, lines, line = text.split(), [], ""
@@ -226,6 +266,17 @@ class _Painter:
         if line:
             lines.append(line)
         return lines
+
+
+def gauge_label(name: str, fits: Callable[[str], bool]) -> str:
+    """An actuator's gauge label: its words, shortened word by word (``_SHORT``) from the last
+    until the label fits; never cut inside a word."""
+    words = _ascii(name.removesuffix("_act").replace("_", " ")).split()
+    for i in range(len(words) - 1, -1, -1):
+        if fits(" ".join(words)):
+            break
+        words[i] = _SHORT.get(words[i], words[i])
+    return " ".join(words)
 
 
 def _fit(view: np.ndarray, w: int, h: int) -> np.ndarray:
@@ -242,14 +293,14 @@ def _fit(view: np.ndarray, w: int, h: int) -> np.ndarray:
 
 
 def compose_frame(views: Mapping[str, np.ndarray], info: FrameInfo,
-                  size: tuple[int, int] = (960, 540)) -> np.ndarray:
+                  size: tuple[int, int] = (960, 540), *, texts: list[TextBox] | None = None) -> np.ndarray:
     """One video frame: the views laid out as in ``view_slots`` plus the overlays. Deterministic:
-    the same views and info give the same pixels."""
+    the same views and info give the same pixels. ``texts``, where given, receives a ``TextBox``
+    for every text drawn (layout checks)."""
     width, height = _check_size(size)
     img = np.empty((height, width, 3), np.uint8)
     img[:] = (24, 26, 32)
-    s = width / 960.0
-    p = _Painter(img, s)
+    p = _Painter(img, min(width / 960.0, height / 540.0), texts)
     names = list(views)
     slots = view_slots((width, height), len(names))
     for name, (x, y, w, h) in zip(names, slots):
@@ -257,18 +308,20 @@ def compose_frame(views: Mapping[str, np.ndarray], info: FrameInfo,
     for i, (name, (x, y, w, h)) in enumerate(zip(names, slots)):
         if i > 0:  # thin border + label on the insets
             p.rect(x, y, x + w - 1, y + h - 1, (70, 74, 84), filled=False)
+        p.panel = (f"view {name}", (x, y, x + w, y + h))
         label = _ascii(name.replace("_", " "))
-        lw = p.text_width(label, 0.36)
-        _panel(img, x + p.px(4), y + h - p.px(20), x + p.px(12) + lw, y + h - p.px(4), 0.55)
-        p.text(label, x + p.px(8), y + h - p.px(8), 0.36, "dim")
+        size_ = p.fitted(label, w - p.px(16), LABEL)
+        lw = p.text_width(label, size_)
+        _panel(img, x + p.px(4), y + h - p.px(24), x + p.px(12) + lw, y + h - p.px(4), 0.55)
+        p.text(label, x + p.px(8), y + h - p.px(9), size_, "dim")
 
     main_w, main_h = slots[0][2:] if slots else view_slots((width, height), 1)[0][2:]
     side_x = main_w
     _draw_banner(p, img, info, main_w)
     _draw_subtitle(p, img, info, 0, main_h, main_w, height - main_h - p.px(44))
     _draw_timeline(p, img, info, p.px(10), height - p.px(40), main_w - p.px(20), p.px(32))
-    _draw_gauges(p, img, info, side_x, view_slots((width, height), 3)[2][1] + view_slots((width, height), 3)[2][3],
-                 width - side_x, height)
+    inset = view_slots((width, height), 3)[2]
+    _draw_gauges(p, img, info, side_x, inset[1] + inset[3], width - side_x, height)
     return img
 
 
@@ -276,49 +329,61 @@ def _draw_banner(p: _Painter, img, info: FrameInfo, main_w: int) -> None:
     title = _ascii(info.title)
     item = _ascii(info.item)
     clock = f"{int(info.t_s // 60):02d}:{info.t_s % 60:04.1f}"
+    room = main_w - p.px(120)  # the clock's corner stays free
     lines = []
     if title:
-        lines.append((title, 0.42, "dim"))
+        lines.append((title, p.fitted(title, room, HEAD), "dim"))
     if item:
-        for line in p.wrap(item, main_w - p.px(120), 0.5)[:2]:
-            lines.append((line, 0.5, "text"))
-    h = p.px(10) + p.px(20) * max(1, len(lines))
+        wrapped = p.wrap(item, room, 0.55)
+        if len(wrapped) > 2:  # two lines at most: say that the item goes on
+            wrapped = [wrapped[0], " ".join(p.wrap(" ".join(wrapped[1:]), room - p.text_width(" ...", 0.55),
+                                                   0.55)[:1]) + " ..."]
+        lines += [(line, 0.55, "text") for line in wrapped]
+    h = p.px(10) + p.px(22) * max(1, len(lines))
+    p.panel = ("banner", (0, 0, main_w, h))
     _panel(img, 0, 0, main_w, h, 0.55)
-    y = p.px(20)
+    y = p.px(22)
     for text, size, color in lines:
         p.text(text, p.px(10), y, size, color)
-        y += p.px(20)
-    cw = p.text_width(clock, 0.5)
-    p.text(clock, main_w - cw - p.px(10), p.px(20), 0.5, "text")
+        y += p.px(22)
+    cw = p.text_width(clock, 0.55)
+    p.text(clock, main_w - cw - p.px(10), p.px(22), 0.55, "text")
 
 
 def _draw_subtitle(p: _Painter, img, info: FrameInfo, x: int, y: int, w: int, h: int) -> None:
     img[y:y + h + p.px(44), x:x + w] = _COLORS["panel"]
+    p.panel = ("subtitle", (x, y, x + w, y + h))
     speaker = info.speaker.strip().lower()
     text = _ascii(info.subtitle)
     if not text:
         return
     color = _COLORS.get(speaker, _COLORS["text"])
     label = {"robot": "Ameca", "patient": "Patient"}.get(speaker, speaker.title())
-    size = 0.55
+    size = 0.58
+    step = p.px(25)
     lx = x + p.px(12)
     lw = p.text(f"{label}:", lx, y + p.px(26), size, color, 2) + p.px(8) if label else 0
-    lines = p.wrap(text, w - p.px(24) - lw, size)
-    max_lines = max(1, (h - p.px(8)) // p.px(24))
+    room = w - p.px(24) - lw
+    lines = p.wrap(text, room, size)
+    max_lines = max(1, (h - p.px(34)) // step + 1)
     if len(lines) > max_lines:  # keep the latest words on screen
-        lines = lines[-max_lines:]
-        lines[0] = "... " + lines[0]
+        for k in range(max_lines, 0, -1):
+            shown = p.wrap("... " + " ".join(lines[-k:]), room, size)
+            if len(shown) <= max_lines:
+                break
+        lines = shown
     for i, line in enumerate(lines):
-        p.text(line, lx + lw, y + p.px(26) + i * p.px(24), size, "text")
+        p.text(line, lx + lw, y + p.px(26) + i * step, size, "text")
 
 
 def _draw_timeline(p: _Painter, img, info: FrameInfo, x: int, y: int, w: int, h: int) -> None:
     t = float(info.t_s)
     window = TIMELINE_WINDOW_S
+    p.panel = ("timeline", (x, y, x + w, y + h))
     _panel(img, x, y, x + w, y + h, 0.5, (40, 43, 52))
-    p.text("robot", x + p.px(4), y + p.px(12), 0.3, "robot")
-    p.text("patient", x + p.px(4), y + h - p.px(4), 0.3, "patient")
-    x, w = x + p.px(50), w - p.px(54)
+    p.text("robot", x + p.px(4), y + p.px(13), SMALL, "robot")
+    p.text("patient", x + p.px(4), y + h - p.px(4), SMALL, "patient")
+    x, w = x + p.px(56), w - p.px(60)
     start = 0.0 if t < 0.8 * window else t - 0.8 * window
     end = start + window
 
@@ -335,7 +400,7 @@ def _draw_timeline(p: _Painter, img, info: FrameInfo, x: int, y: int, w: int, h:
         elif kind in ("backchannel", "backchannel_late"):  # a late one: the nod landed after the patient resumed
             cx = xs(s0)
             color = _COLORS["backchannel" if kind == "backchannel" else "bad"]
-            p.cv2.circle(img, (cx, y + p.px(8)), max(2, p.px(3)), color, -1, p.cv2.LINE_AA)
+            p.cv2.circle(img, (cx, y + p.px(8)), max(2, p.px(4)), color, -1, p.cv2.LINE_AA)
         elif kind in lane:
             y0, y1 = lane[kind]
             p.rect(xs(s0), y0, max(xs(s1), xs(s0) + 1), y1, kind)
@@ -343,48 +408,49 @@ def _draw_timeline(p: _Painter, img, info: FrameInfo, x: int, y: int, w: int, h:
     first = int(np.ceil(start / 5.0)) * 5
     for tick in range(first, int(end) + 1, 5):
         tx = xs(tick)
-        p.cv2.line(img, (tx, y + h - p.px(3)), (tx, y + h), _COLORS["dim"], 1, p.cv2.LINE_AA)
+        p.line((tx, y + h - p.px(3)), (tx, y + h), "dim")
     cx = xs(t)
-    p.cv2.line(img, (cx, y - p.px(3)), (cx, y + h + p.px(2)), _COLORS["cursor"], max(1, p.px(2)), p.cv2.LINE_AA)
+    p.line((cx, y - p.px(3)), (cx, y + h + p.px(2)), "cursor", 2)
 
 
 def _draw_gauges(p: _Painter, img, info: FrameInfo, x: int, y: int, w: int, y_end: int) -> None:
     img[y:y_end, x:x + w] = _COLORS["panel"]
+    p.panel = ("gauges", (x, y, x + w, y_end))
     pad = p.px(10)
-    bx = x + p.px(96)
-    bw = w - (bx - x) - p.px(48)
-    row = p.px(17)
-    cy = y + p.px(16)
-    p.text("TIMING", x + pad, cy, 0.36, "accent")
-    cy += p.px(6)
+    bx = x + p.px(104)
+    bw = w - (bx - x) - p.px(46)
+    label_w = bx - x - pad - p.px(4)
+    row = p.px(19)
+    cy = y + p.px(17)
+    p.text("TIMING", x + pad, cy, HEAD, "accent")
+    cy += p.px(5)
     if info.timing is not None:
         for label, v, lo, hi in zip(TIMING_LABELS, info.timing, TIMING_LOW, TIMING_HIGH):
             cy += row
-            p.text(label, x + pad, cy, 0.34, "dim")
-            p.bar(bx, cy - p.px(8), bw, p.px(8), (float(v) - lo) / (hi - lo), "robot")
-            p.text(f"{float(v):.2f}" if hi < 5 else f"{float(v):.1f}", bx + bw + p.px(5), cy, 0.32, "text")
+            p.text(label, x + pad, cy, p.fitted(label, label_w, LABEL), "dim")
+            p.bar(bx, cy - p.px(9), bw, p.px(9), (float(v) - lo) / (hi - lo), "robot")
+            p.text(f"{float(v):.2f}" if hi < 5 else f"{float(v):.1f}", bx + bw + p.px(5), cy, SMALL, "text")
     else:
         cy += row
-        p.text("-", x + pad, cy, 0.34, "dim")
-    cy += row + p.px(4)
-    p.text("rapport", x + pad, cy, 0.34, "dim")
+        p.text("-", x + pad, cy, LABEL, "dim")
+    cy += row + p.px(3)
+    p.text("rapport", x + pad, cy, LABEL, "dim")
     if info.rapport is not None:
         r = float(np.clip(info.rapport, 0.0, 1.0))
         color = tuple(int(round(a + (b - a) * r)) for a, b in zip(_COLORS["warn"], _COLORS["ok"]))
-        p.bar(bx, cy - p.px(9), bw, p.px(10), r, color)
-        p.text(f"{r:.2f}", bx + bw + p.px(5), cy, 0.32, "text")
-    cy += row + p.px(4)
-    p.text("WEAR (budget share)", x + pad, cy, 0.36, "accent")
-    cy += p.px(4)
+        p.bar(bx, cy - p.px(10), bw, p.px(10), r, color)
+        p.text(f"{r:.2f}", bx + bw + p.px(5), cy, SMALL, "text")
+    cy += row + p.px(3)
+    title = _ascii(info.wear_title)
+    p.text(title, x + pad, cy, p.fitted(title, w - 2 * pad, HEAD), "accent")
+    cy += p.px(3)
     items = sorted(info.wear.items(), key=lambda kv: (-float(kv[1]), kv[0]))
     room = max(0, (y_end - cy - p.px(4)) // row)
     for name, share in items[:room]:
         cy += row
         share = float(share)
         color = "bad" if share > 1.0 else "warn" if share > 0.8 else "ok"
-        label = _ascii(name.removesuffix("_act").replace("_", " "))
-        while label and p.text_width(label, 0.32) > bx - x - pad - p.px(4):
-            label = label[:-1]
-        p.text(label, x + pad, cy, 0.32, "dim")
-        p.bar(bx, cy - p.px(8), bw, p.px(8), share / 1.25, color, marks=(1 / 1.25,))
-        p.text(f"{share:.2f}", bx + bw + p.px(5), cy, 0.32, "bad" if share > 1.0 else "text")
+        label = gauge_label(name, lambda text: p.text_width(text, LABEL) <= label_w)
+        p.text(label, x + pad, cy, p.fitted(label, label_w, LABEL, floor=0.6), "dim")
+        p.bar(bx, cy - p.px(9), bw, p.px(9), share / 1.25, color, marks=(1 / 1.25,))
+        p.text(f"{share:.2f}", bx + bw + p.px(5), cy, SMALL, "bad" if share > 1.0 else "text")

@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 
 from twin.paths import models_dir
-from twin.wear import ActuatorRating
+from twin.wear import ActuatorRating, WearBudget
 
 # The twin plans references inside the joint range by this share of the span on each side, so
 # that servo overshoot and ruckig's braking distance stay inside the physical range.
@@ -36,6 +36,8 @@ _RATING_KEYS = (
     "rated_life_h",
     "rated_speed_rad_s",
 )
+# A family's service plan (twin.wear.WearBudget); an actuator's "budget" overrides single keys.
+_BUDGET_KEYS = ("service_interval_h", "travel_rad_per_h", "reversals_per_h", "motion_cycles_per_h")
 
 
 class SpecError(ValueError):
@@ -97,6 +99,8 @@ def load_specs(
         if family not in families:
             raise SpecError(f"{path}: {joint}: unknown family {family!r}")
         values = {**families[family], **{k: v for k, v in entry.items() if k != "family"}}
+        budget = _budget(families[family].get("budget"), entry.get("budget"), family, f"{path}: {joint}")
+        values.pop("budget", None)
         unknown = set(values) - set(_LIMIT_KEYS) - set(_RATING_KEYS)
         if unknown:
             raise SpecError(f"{path}: {joint}: unknown keys {sorted(unknown)}")
@@ -117,13 +121,34 @@ def load_specs(
                 max_velocity=numbers["max_velocity"],
                 max_acceleration=numbers["max_acceleration"],
                 max_jerk=numbers["max_jerk"],
-                rating=ActuatorRating(name=joint, **{k: numbers[k] for k in _RATING_KEYS}),
+                rating=ActuatorRating(name=joint, **{k: numbers[k] for k in _RATING_KEYS}, budget=budget),
             )
         )
     extra = set(entries) - {s.name for s in specs}
     if extra:
         raise SpecError(f"{path}: entries for joints the model lacks: {sorted(extra)}")
     return specs
+
+
+def _budget(family: object, entry: object, plan: str, where: str) -> WearBudget | None:
+    """The family's budget with the actuator's keys over it; None where neither gives one."""
+    if family is None and entry is None:
+        return None
+    merged = {}
+    for part, label in ((family, f"family {plan!r}"), (entry, "entry")):
+        if part is None:
+            continue
+        if not isinstance(part, dict):
+            raise SpecError(f"{where}.budget ({label}): expected an object, got {part!r}")
+        unknown = set(part) - set(_BUDGET_KEYS)
+        if unknown:
+            raise SpecError(f"{where}.budget ({label}): unknown keys {sorted(unknown)}")
+        merged.update(part)
+    missing = set(_BUDGET_KEYS) - set(merged)
+    if missing:
+        raise SpecError(f"{where}.budget: missing keys {sorted(missing)}")
+    numbers = {k: _positive_number(v, f"{where}.budget.{k}") for k, v in merged.items()}
+    return WearBudget(**numbers, plan=plan if entry is None else f"{plan} (own)")
 
 
 def limits_array(specs: list[ActuatorSpec]) -> dict[str, np.ndarray]:

@@ -275,7 +275,8 @@ def synthesize_speech(segments: Sequence[tuple[float, str, str, dict]], duration
     """Render ``(start_s, speaker, text, voice)`` segments with espeak-ng into one mono 16-bit
     WAV of ``duration_s`` at ``path`` (atomically). ``voice`` keys: ``rate_wpm`` (default 150),
     ``pitch`` (0-99, default 50), ``amplitude`` (0-200), ``voice`` (an espeak-ng voice, default
-    ``en+m3`` for the robot, ``en+f2`` otherwise). Overlapping speech is mixed. Returns False
+    ``en+m3`` for the robot, ``en+f2`` otherwise). Overlapping speech is mixed; a segment that
+    starts before 0 loses its head. Returns False
     (writing nothing) where espeak-ng is not installed."""
     exe = espeak_exe()
     if exe is None:
@@ -293,7 +294,9 @@ def synthesize_speech(segments: Sequence[tuple[float, str, str, dict]], duration
             voice = dict(voice or {})
             voice.setdefault("voice", DEFAULT_VOICES.get(speaker, DEFAULT_VOICES["patient"]))
             samples = espeak(exe, text, voice, seg_wav, sample_rate)
-            at = max(0, int(round(start_s * sample_rate)))
+            at = int(round(start_s * sample_rate))
+            if at < 0:  # begun before the clip: its head is cut
+                samples, at = samples[-at:], 0
             n = min(samples.size, total - at)
             if n > 0:
                 mix[at:at + n] += samples[:n]

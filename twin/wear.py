@@ -11,7 +11,7 @@ import json
 import math
 import os
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +35,44 @@ _MAX_GROWTH, _MAX_BLOCK = 5.0, 1024
 RAINFLOW_BATCH = 16
 _WINDOW = 256  # samples searched at a time for the next turn of one column
 LIFE = ("miner_damage", "bearing_consumed")
+BUDGET_SHARE_NOTE = (
+    "A budget share is use per hour / budget per hour, the budget being the actuator's service plan"
+    " (its family's, models/ameca/README.md): 1.0 = on budget, > 1 = wearing faster than the service plan"
+    " allows (bold); Miner damage and bearing life are budgeted at one life per service interval.")
 RESOURCES = LIFE + ("travel_rad", "reversals", "motion_cycles")
+
+
+@dataclass(frozen=True)
+class WearBudget:
+    """A service plan: what an actuator may consume per hour of interviewing. A budget share is
+    use per hour / budget per hour: 1.0 = on budget, > 1 = wearing faster than the plan allows.
+    ``plan`` names whose plan it is (an actuator family; models/ameca/README.md gives each
+    family's numbers and why)."""
+
+    # Assumption: hours of interviewing between planned services.
+    service_interval_h: float = 2000.0
+    # Assumption: 1 rad/s of average joint travel, a busy but sustainable expressive head.
+    travel_rad_per_h: float = 3600.0
+    # Assumption: two direction changes per second on average (nods, glances, lip motion).
+    reversals_per_h: float = 7200.0
+    # Assumption: one skin/cable stretch cycle per second, 7.2e6 per 2000 h interval, under
+    # the ~1e7 flex life commonly quoted for silicone skin and flexing cables.
+    motion_cycles_per_h: float = 3600.0
+    plan: str = "default"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.plan, str) or not self.plan:
+            raise ValueError("WearBudget.plan must be a non-empty string")
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name != "plan" and not (math.isfinite(value) and value > 0):
+                raise ValueError(f"WearBudget.{f.name} must be finite and > 0, got {value!r}")
+
+    def per_hour(self) -> dict[str, float]:
+        """Per-hour budget per resource; a life resource may use its whole life per service interval."""
+        life = 1.0 / self.service_interval_h
+        return {"miner_damage": life, "bearing_consumed": life, "travel_rad": self.travel_rad_per_h,
+                "reversals": self.reversals_per_h, "motion_cycles": self.motion_cycles_per_h}
 
 
 @dataclass(frozen=True)
@@ -57,12 +94,16 @@ class ActuatorRating:
     ambient_c: float = 25.0           # assumption: indoor interview room
     derate_c: float = 50.0            # moteus-style derating onset (REFERENCES.md)
     limit_c: float = 80.0             # Dynamixel default temperature limit (REFERENCES.md)
+    budget: WearBudget | None = None  # this actuator's service plan; None: the summary's budget
 
     def __post_init__(self) -> None:
         if not self.name:
             raise ValueError("ActuatorRating.name must be a non-empty string")
-        for field, value in asdict(self).items():
-            if field in ("name", "ambient_c", "derate_c", "limit_c") or value is None:
+        if self.budget is not None and not isinstance(self.budget, WearBudget):
+            raise ValueError(f"actuator {self.name!r}: budget must be a WearBudget or None")
+        for f in fields(self):
+            field, value = f.name, getattr(self, f.name)
+            if field in ("name", "ambient_c", "derate_c", "limit_c", "budget") or value is None:
                 continue
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"actuator {self.name!r}: {field} must be finite and > 0, got {value!r}")
@@ -75,30 +116,6 @@ class ActuatorRating:
     def s_ref_nm(self) -> float:
         """S-N reference range; by default a full reversal at the rated torque."""
         return self.sn_range_ref_nm if self.sn_range_ref_nm is not None else 2.0 * self.rated_torque_nm
-
-
-@dataclass(frozen=True)
-class WearBudget:
-    # Assumption: hours of interviewing between planned services.
-    service_interval_h: float = 2000.0
-    # Assumption: 1 rad/s of average joint travel, a busy but sustainable expressive head.
-    travel_rad_per_h: float = 3600.0
-    # Assumption: two direction changes per second on average (nods, glances, lip motion).
-    reversals_per_h: float = 7200.0
-    # Assumption: one skin/cable stretch cycle per second, 7.2e6 per 2000 h interval, under
-    # the ~1e7 flex life commonly quoted for silicone skin and flexing cables.
-    motion_cycles_per_h: float = 3600.0
-
-    def __post_init__(self) -> None:
-        for field, value in asdict(self).items():
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"WearBudget.{field} must be finite and > 0, got {value!r}")
-
-    def per_hour(self) -> dict[str, float]:
-        """Per-hour budget per resource; a life resource may use its whole life per service interval."""
-        life = 1.0 / self.service_interval_h
-        return {"miner_damage": life, "bearing_consumed": life, "travel_rad": self.travel_rad_per_h,
-                "reversals": self.reversals_per_h, "motion_cycles": self.motion_cycles_per_h}
 
 
 def _cycles(series: list[float]) -> list[tuple]:
@@ -363,8 +380,10 @@ class WearLedger:
         points = sum(map(len, self._residue + self._queued)) + 2 * len(self._closed_count) + self.n
         return sum(a.nbytes for a in arrays) + 8 * points + sum(a.nbytes for h in self._history for a in h)
 
-    def _actuator(self, i: int, hours: float, budget: dict[str, float]) -> dict:
+    def _actuator(self, i: int, hours: float, default: WearBudget) -> dict:
         r, n = self.ratings[i], self.n
+        plan = r.budget or default
+        budget = plan.per_hour()
         motion = self._closed_count[i] + sum(cyc[2] for cyc in self._open_cycles(i))
         torque, damage, top = self._closed_count[n + i], self._closed_damage[i], self._closed_max[n + i]
         for rng, _mean, count, _a, _b in self._open_cycles(n + i):
@@ -382,18 +401,23 @@ class WearLedger:
              "ambient_c": r.ambient_c, "derate_c": r.derate_c, "limit_c": r.limit_c}
         rates = {k: a[k] / hours if hours > 0 else None for k in RESOURCES}
         share = {k: v / budget[k] if v is not None else None for k, v in rates.items()}
+        worst = max(RESOURCES, key=lambda k: share[k] or 0.0)
+        # Budget-hours: the hours of interviewing the plan allows for what was used so far.
+        used_h = max(a[k] / budget[k] for k in RESOURCES)
         lives = [1.0 / rates[k] for k in LIFE if rates[k]]
         flags = [f for f, on in (("rms_over_rating", a["rms_torque_ratio"] > 1.0),
                                  ("winding_above_derate", a["peak_winding_c"] > r.derate_c),
                                  ("winding_above_limit", a["peak_winding_c"] > r.limit_c)) if on]
         flags += [f"over_budget:{k}" for k, v in share.items() if v is not None and v > 1.0]
-        return {**a, "per_hour": rates, "budget_share": share,
+        return {**a, "per_hour": rates, "budget": asdict(plan), "budget_per_hour": budget, "budget_share": share,
+                "worst_resource": worst if (share[worst] or 0.0) > 0 else None, "budget_hours_used": used_h,
                 "service_interval_h": min(lives) if lives else math.inf, "flags": flags}
 
     def summary(self, budget: WearBudget = WearBudget()) -> dict:
-        """JSON-ready figures per actuator and in total; non-finite values (inf interval) become null."""
-        hours, per_hour = self.elapsed_s / 3600.0, budget.per_hour()
-        actuators = {name: self._actuator(i, hours, per_hour) for i, name in enumerate(self.names)}
+        """JSON-ready figures per actuator and in total; non-finite values (inf interval) become null.
+        ``budget`` is the plan of the actuators whose rating carries none (``ActuatorRating.budget``)."""
+        hours = self.elapsed_s / 3600.0
+        actuators = {name: self._actuator(i, hours, budget) for i, name in enumerate(self.names)}
         return _json_ready({"elapsed_s": self.elapsed_s, "dt_s": self.dt_s, "budget": asdict(budget),
                             "actuators": actuators, "total": _total(actuators), "assumptions": self._assumptions()})
 
@@ -426,6 +450,8 @@ def _total(actuators: dict[str, dict]) -> dict:
     interval = actuators[limiting]["service_interval_h"]
     values = list(actuators.values())
     return {"worst_actuator": worst if worst_share(worst) > 0 else None, "worst_budget_share": worst_share(worst),
+            "worst_resource": actuators[worst]["worst_resource"],
+            "over_budget": [k for k in actuators if worst_share(k) > 1.0],
             "min_service_interval_h": interval, "limiting_actuator": limiting if math.isfinite(interval) else None,
             **{k: sum(a[k] for a in values) for k in ("travel_rad", "reversals", "motion_cycles", "torque_cycles")},
             "max_miner_damage": max(a["miner_damage"] for a in values),
@@ -449,30 +475,53 @@ def _fmt(v, spec: str = ".3g", none: str = "—") -> str:
     return none if v is None else format(v, spec)
 
 
+def share_cell(share: float, resource: str | None, markdown: bool = True) -> str:
+    """A budget share with its wear mode, in bold where it is over budget (> 1)."""
+    text = f"{share:.3g}" + (f" ({resource.replace('_', ' ')})" if resource else "")
+    return f"**{text}**" if markdown and share > 1.0 else text
+
+
+def _plans(actuators: dict) -> str:
+    """Each service plan in use once: its per-hour budgets and the actuators it covers."""
+    plans: dict[str, tuple[dict, list[str]]] = {}
+    for name, a in actuators.items():
+        plans.setdefault(a["budget"]["plan"], (a["budget"], []))[1].append(name)
+    return "; ".join(f"{plan} ({len(names)} actuator{'s' * (len(names) > 1)}): service interval "
+                     f"{b['service_interval_h']:g} h, travel {b['travel_rad_per_h']:g} rad, reversals "
+                     f"{b['reversals_per_h']:g}, motion cycles {b['motion_cycles_per_h']:g} per hour"
+                     for plan, (b, names) in plans.items())
+
+
 def _markdown(s: dict) -> str:
     head = ("| actuator | travel rad | reversals | motion cycles | torque cycles | Miner /h | bearing /h "
-            "| RMS τ / rated | peak winding °C | service interval h | flags |")
+            "| RMS τ / rated | peak winding °C | service interval h | budget share (mode) | plan | flags |")
     rows = [head, "|" + "---|" * (head.count("|") - 1)]
     for name, a in s["actuators"].items():
         ph = a["per_hour"]
         rows.append(f"| {name} | {a['travel_rad']:.4g} | {a['reversals']} | {a['motion_cycles']:g} "
                     f"| {a['torque_cycles']:g} | {_fmt(ph['miner_damage'])} | {_fmt(ph['bearing_consumed'])} "
                     f"| {a['rms_torque_ratio']:.3f} | {a['peak_winding_c']:.1f} "
-                    f"| {_fmt(a['service_interval_h'], '.4g', '∞')} | {', '.join(a['flags']) or 'ok'} |")
+                    f"| {_fmt(a['service_interval_h'], '.4g', '∞')} "
+                    f"| {share_cell(worst_budget_share(a), a['worst_resource'])} | {a['budget']['plan']} "
+                    f"| {', '.join(a['flags']) or 'ok'} |")
     t = s["total"]
     rows.append(f"| **total** | {t['travel_rad']:.4g} | {t['reversals']} | {t['motion_cycles']:g} "
                 f"| {t['torque_cycles']:g} | max damage {t['max_miner_damage']:.3g} "
                 f"| max consumed {t['max_bearing_consumed']:.3g} | | {t['peak_winding_c']:.1f} "
-                f"| {_fmt(t['min_service_interval_h'], '.4g', '∞')} | {len(t['flagged'])} flagged |")
-    budget = ", ".join(f"{k} = {v:g}" for k, v in s["budget"].items())
+                f"| {_fmt(t['min_service_interval_h'], '.4g', '∞')} "
+                f"| max {share_cell(t['worst_budget_share'], None)} | | {len(t['flagged'])} flagged |")
+    over = ", ".join(t["over_budget"]) or "none"
     return "\n".join([
         "# Actuator wear ledger", "",
         f"Elapsed: {s['elapsed_s']:.1f} s ({s['elapsed_s'] / 3600:.3f} h of interviewing), dt = {s['dt_s']:g} s. "
-        f"Limiting actuator: {t['limiting_actuator'] or 'none (no life consumed)'}; "
-        f"worst budget share {t['worst_budget_share']:.3g} ({t['worst_actuator'] or 'none'}).", "",
+        f"Shortest life (limiting actuator): {t['limiting_actuator'] or 'none (no life consumed)'}; "
+        f"highest budget share: {t['worst_actuator'] or 'none'} "
+        f"{share_cell(t['worst_budget_share'], t['worst_resource'])}; over budget: {over}.", "",
+        BUDGET_SHARE_NOTE + " The service interval column is the hours until Miner damage or bearing life"
+        " reaches 1 at the observed rate.", "",
         *rows, "",
         "## Assumptions", "",
-        " ".join(s.get("assumptions", [])) + f" Budget: {budget}.", ""])
+        " ".join(s.get("assumptions", [])) + f" Budgets: {_plans(s['actuators'])}.", ""])
 
 
 def _figure_png(s: dict) -> bytes:
@@ -495,7 +544,8 @@ def _figure_png(s: dict) -> bytes:
     ax.axvline(1.0, color="k", ls="--", lw=1, label="budget")
     ax.set_yticks(y, names)
     ax.invert_yaxis()
-    ax.set(xlabel="share of the per-hour budget (1 = uses it exactly)", title="Wear rate vs budget")
+    ax.set(xlabel="budget share: use per hour / budget per hour (1 = on budget, > 1 = faster than the plan)",
+           title="Wear rate vs service plan")
     ax.legend(fontsize=8, loc="best")
     peak = [acts[k]["peak_winding_c"] for k in names]
     axt.barh(y, peak, color="tab:red", alpha=0.6, label="peak winding")

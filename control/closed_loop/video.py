@@ -1,7 +1,7 @@
 """Rollout videos of an interview: the dialogue drives the physical twin and the rendered patient.
 
 Two drivers feed the renderer, which only sees a driver's ``robot_angles(t)``,
-``patient_state(t)``, ``info_at(t)`` and ``wear_at(t)``:
+``patient_state(t)``, ``info_at(t)`` and ``budget_hours_at(t)``:
 
 * ``PolicyDriver`` (``render --policy``): the closed-loop session (``control.closed_loop.session``). A
   policy (a learner checkpoint, ``reference`` or ``rule``) times every turn, the twin executes
@@ -33,13 +33,17 @@ from dialogue.interview import Interview, InterviewConfig
 from dialogue.patient import PatientAgent
 from twin import behaviours as bh
 from twin.runtime import Twin
-from twin.wear import worst_budget_share
 
 # Where the patient's eyes are in the interview scene (models/patient places them there).
 PATIENT_EYES = (1.1, 0.0, 1.17)
 # Main view first (the two-shot), then the insets: the robot's face and the patient's face.
 VIEWS = ("wide", "over_patient", "over_robot")
 WEAR_GAUGES = ("neck_upper_pitch", "eye_left_yaw", "lid_upper_left", "jaw_pitch")
+# A window around the session's nods (``nod_window``): it opens this long before its first nod,
+# so the patient's words that drew it are on screen, and shows a nod only with a second after it
+# (the apex lands about 0.3 s after the command).
+NOD_LEAD_S, NOD_SHOWN_S = 4.0, 1.0
+BACKCHANNELS = ("backchannel", "backchannel_late")
 
 
 @dataclass
@@ -48,6 +52,33 @@ class Segment:
     end_s: float
     kind: str  # robot | patient | backchannel
     text: str
+
+
+def clock(t: float) -> str:
+    return f"{int(t // 60):02d}:{int(t % 60):02d}"
+
+
+def nod_window(segments, length_s: float, end_s: float, lead_s: float = NOD_LEAD_S) -> tuple[float, float]:
+    """The ``length_s`` window of a session's timeline (``Segment``s, or (start, end, kind, text)) to
+    show its backchannels: one with a late nod where the session has one, then one with an on-time
+    nod beside it, then the most nods, then the earliest. (0, length_s) where nothing nodded."""
+    nods = sorted((float(seg[0]), seg[2] == "backchannel_late") for seg in map(_fields, segments)
+                  if seg[2] in BACKCHANNELS)
+    after = min(NOD_SHOWN_S, 0.5 * length_s)  # a short window still shows its nod
+    lead_s = min(lead_s, length_s - after)
+    best = None
+    for when, _ in nods:
+        start = max(0.0, min(when - lead_s, end_s - length_s))
+        stop = min(start + length_s, end_s)
+        shown = [late for at, late in nods if start <= at and at + after <= stop]
+        key = (any(shown), any(shown) and not all(shown), len(shown), -start)
+        if best is None or key > best[0]:
+            best = (key, start, stop)
+    return (best[1], best[2]) if best else (0.0, min(length_s, end_s))
+
+
+def _fields(seg) -> tuple:
+    return (seg.start_s, seg.end_s, seg.kind, seg.text) if isinstance(seg, Segment) else tuple(seg)
 
 
 def _latest(trace, t: float, default):
@@ -63,7 +94,7 @@ class _Driver:
     """What both drivers share: the patient's streams, the overlays, the voices. A subclass sets
     ``patient``, ``agent``, ``segments``, ``item_starts`` [(t, "phq8:1")], ``rapport_trace``
     [(t, rapport)], ``duration_s``, ``result`` and ``twin``, and answers ``robot_angles``,
-    ``timing_at`` and ``wear_at``."""
+    ``timing_at`` and ``budget_hours_at``."""
 
     def _patient_streams(self, fps: float) -> dict[str, np.ndarray]:
         """The patient's nonverbal streams over the whole video, speaking where the timeline says."""
@@ -117,16 +148,18 @@ class _Driver:
         return {"item": item_text, "speaker": speaker, "subtitle": subtitle, "rapport": rapport,
                 "timeline": timeline, "timing": self.timing_at(t)}
 
-    def speech_segments(self) -> list[tuple[float, str, str, dict]]:
+    def speech_segments(self, start_s: float = 0.0, end_s: float = math.inf) -> list[tuple[float, str, str, dict]]:
+        """The speech heard between ``start_s`` and ``end_s``, timed from ``start_s`` (a line begun
+        earlier starts before 0: its head is cut)."""
         voices = {"robot": {"rate_wpm": 150, "pitch": 40}, "patient": patient_voice(self.patient.profile)}
         merged: list[tuple[float, str, str, dict]] = []
         for seg in self.segments:
-            if seg.kind in voices:
+            if seg.kind in voices and seg.end_s > start_s and seg.start_s < end_s:
                 voice = dict(voices[seg.kind])
                 if seg.kind == "robot" and seg.end_s > seg.start_s:  # a line longer than its slot is voiced faster
                     voice["rate_wpm"] = max(voice["rate_wpm"], int(np.ceil(60 * len(seg.text.split())
                                                                            / (seg.end_s - seg.start_s))))
-                merged.append((seg.start_s, seg.kind, seg.text, voice))
+                merged.append((seg.start_s - start_s, seg.kind, seg.text, voice))
         return merged
 
 
@@ -177,8 +210,10 @@ class ScriptedDriver(_Driver):
     def timing_at(self, t: float) -> tuple:
         return tuple(self.action.to_array().tolist())
 
-    def wear_at(self, t: float) -> dict[str, float]:
-        return {name: worst_budget_share(a) for name, a in self.twin.wear.summary()["actuators"].items()}
+    def budget_hours_at(self, t: float) -> dict[str, float]:
+        """Per actuator, the hours of interviewing its service plan allows for its wear up to ``t``
+        (``twin.wear``'s budget_hours_used; the twin has run to ``t``)."""
+        return {name: a["budget_hours_used"] for name, a in self.twin.wear.summary()["actuators"].items()}
 
 
 class PolicyDriver(_Driver):
@@ -217,17 +252,28 @@ class PolicyDriver(_Driver):
     def timing_at(self, t: float) -> tuple:
         return _latest(self._actions, t, self._actions[0][1])
 
-    def wear_at(self, t: float) -> dict[str, float]:
-        return _latest(self.session.wear_trace, t, self.session.wear_trace[0][1])
+    def budget_hours_at(self, t: float) -> dict[str, float]:
+        """As ``ScriptedDriver.budget_hours_at``, from the session's wear trace (taken after each
+        item): worst share x elapsed hours is exact there, and interpolated linearly between."""
+        trace = self.session.wear_trace
+        names = list(trace[0][1])
+        times = np.array([when for when, _ in trace])
+        used = np.array([[shares[name] * when / 3600.0 for name in names] for when, shares in trace])
+        return {name: float(np.interp(t, times, used[:, k])) for k, name in enumerate(names)}
 
 
 def render_interview(patient_id: str, out: str | os.PathLike[str], *, seconds: float | None = None,
                      size: tuple[int, int] = (960, 540), fps: float = 30.0, seed: int = 0, items: int | None = 2,
                      appearance: str | None = None, audio: bool = True,
                      progress: Callable[[float, float], None] | None = None,
-                     notice: Callable[[str], None] = print, policy: str | None = None) -> dict:
+                     notice: Callable[[str], None] = print, policy: str | None = None,
+                     start_s: float = 0.0, around_nods: bool = False) -> dict:
     """Render an interview of ``patient_id`` to ``out`` (.mp4, or .gif): scripted, or closed-loop
-    under ``policy`` (a checkpoint, ``reference`` or ``rule``; see ``PolicyDriver``)."""
+    under ``policy`` (a checkpoint, ``reference`` or ``rule``; see ``PolicyDriver``). The video
+    covers ``seconds`` (default: to the end of the first ``items`` items) from ``start_s``; with
+    ``around_nods`` it covers the window of ``seconds`` (default 20) of the whole interview that
+    ``nod_window`` picks around its backchannels. The wear gauges show each actuator's budget used
+    so far, as a share of what its service plan allows up to the video's last frame."""
     from twin import face as face_module
     from twin.render import FrameInfo, compose_frame, view_slots
     from twin.scene import InterviewScene
@@ -241,11 +287,19 @@ def render_interview(patient_id: str, out: str | os.PathLike[str], *, seconds: f
         raise ValueError(f"unknown appearance {appearance!r}; choose from {sorted(face_module.APPEARANCES)}")
     if items is not None and int(items) < 1:
         raise ValueError(f"--items must be >= 1, got {items!r}")
-    driver = (ScriptedDriver(patient_id, seed=seed, items=items) if policy is None
-              else PolicyDriver(policy, patient_id, seed=seed, items=items))
-    duration = driver.duration_s if seconds is None else min(float(seconds), driver.duration_s)
-    if not duration > 0:
+    if not (math.isfinite(start_s) and start_s >= 0):
+        raise ValueError(f"--start must be a finite number >= 0, got {start_s!r}")
+    if seconds is not None and not float(seconds) > 0:
         raise ValueError(f"--seconds must be positive, got {seconds!r}")
+    driver = (ScriptedDriver(patient_id, seed=seed, items=items) if policy is None
+              else PolicyDriver(policy, patient_id, seed=seed, items=None if around_nods else items))
+    if around_nods:
+        start_s, end_s = nod_window(driver.segments, 20.0 if seconds is None else float(seconds), driver.duration_s)
+    else:
+        end_s = driver.duration_s if seconds is None else min(start_s + float(seconds), driver.duration_s)
+    duration = end_s - start_s
+    if not duration > 0:
+        raise ValueError(f"--start {start_s:g} is past the interview's end ({driver.duration_s:.1f} s)")
     scene = InterviewScene()
     face = face_module.PatientFace(scene.model)
     # A stable per-patient default look (str hash is salted per process, crc32 is not).
@@ -259,7 +313,7 @@ def render_interview(patient_id: str, out: str | os.PathLike[str], *, seconds: f
     if audio and str(out).endswith(".mp4"):
         handle, name = tempfile.mkstemp(suffix=".wav")
         os.close(handle)
-        if synthesize_speech(driver.speech_segments(), duration, Path(name)):
+        if synthesize_speech(driver.speech_segments(start_s, end_s), duration, Path(name)):
             audio_path = Path(name)
         else:
             Path(name).unlink(missing_ok=True)
@@ -269,7 +323,7 @@ def render_interview(patient_id: str, out: str | os.PathLike[str], *, seconds: f
     try:
         with VideoWriter(out, fps=fps, size=size, audio=audio_path) as writer:
             for k in range(n_frames):
-                t = k / fps
+                t = start_s + k / fps
                 state = driver.patient_state(t)
                 scene.set_robot(driver.twin.names, driver.robot_angles(t))
                 face.set_weights(face_module.weights_from_aus({a: state[a] for a in face_module.AU_TO_BLENDSHAPES
@@ -281,10 +335,13 @@ def render_interview(patient_id: str, out: str | os.PathLike[str], *, seconds: f
                 scene.forward()
                 views = {camera: scene.render(camera, w, h) for camera, (_, _, w, h) in zip(VIEWS, slots)}
                 if k % max(1, int(fps)) == 0:  # the ledger summary is not free: once a second
-                    wear = driver.wear_at(t)
-                    gauges = {name: wear[name] for name in WEAR_GAUGES}
+                    used = driver.budget_hours_at(t)
+                    # Budget used so far over what the plan allows to the last frame: it fills as the
+                    # video runs and ends at the interview's hourly budget share up to there.
+                    gauges = {name: used[name] / (end_s / 3600.0) for name in WEAR_GAUGES}
                 info = driver.info_at(t)
-                frame = compose_frame(views, FrameInfo(t_s=t, title=f"patient {patient_id}", wear=gauges, **info),
+                frame = compose_frame(views, FrameInfo(t_s=t, title=f"patient {patient_id}", wear=gauges,
+                                                       wear_title=f"WEAR (budget to {clock(end_s)})", **info),
                                       size=size)
                 writer.write(frame)
                 if progress and (k % 10 == 0 or k == n_frames - 1):
@@ -292,7 +349,10 @@ def render_interview(patient_id: str, out: str | os.PathLike[str], *, seconds: f
     finally:
         if audio_path:
             audio_path.unlink(missing_ok=True)
-    return {"frames": n_frames, "fps": fps, "duration_s": n_frames / fps, "audio": audio_path is not None,
+    nods = [{"t_s": seg.start_s, "late": seg.kind == "backchannel_late"} for seg in driver.segments
+            if seg.kind in BACKCHANNELS and start_s <= seg.start_s < end_s]
+    return {"frames": n_frames, "fps": fps, "duration_s": n_frames / fps, "start_s": start_s,
+            "end_s": start_s + n_frames / fps, "nods": nods, "audio": audio_path is not None,
             "appearance": key, "interview": driver.result, "driver": driver}
 
 

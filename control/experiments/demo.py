@@ -1,9 +1,9 @@
 """The short end-to-end demo on built-in defaults (``ameca-sim demo``).
 
 A minute of attentive listening on the twin (logs and wear report); a CEM timing policy trained
-in seconds; that policy driving one closed-loop interview through the twin, its first two items
-rendered (where a GL context can be made), and the interview's result, transcript, audit log and
-wear report.
+in seconds; that policy driving one closed-loop interview through the twin, 20 s of it rendered
+around its backchannel nods (where a GL context can be made), and the interview's result,
+transcript, audit log and wear report.
 """
 
 from __future__ import annotations
@@ -12,6 +12,28 @@ from collections.abc import Callable
 from pathlib import Path
 
 from dialogue.protocol import describe_event
+
+VIDEO_S = 20.0  # the rendered window of the interview
+
+
+def describe_window(rendered: dict) -> str:
+    """Where the rendered window lies in the interview and the nods in it, in words."""
+    from control.closed_loop.video import clock
+
+    nods = ", ".join(f"{clock(n['t_s'])}{' (late: red)' if n['late'] else ''}" for n in rendered["nods"])
+    return (f"{clock(rendered['start_s'])}-{clock(rendered['end_s'])} of it, "
+            + (f"backchannel nods at {nods}" if nods else "no backchannel nods in the interview"))
+
+
+def render_demo_video(patient: str, video: str | Path, policy: str, seed: int = 0, *, seconds: float = VIDEO_S,
+                      fps: float = 12.0, size: tuple[int, int] = (960, 540), progress=None, notice=print) -> dict:
+    """The demo's video: ``seconds`` of the closed-loop interview around its backchannel nods, a
+    late one where there is one (``control.closed_loop.video.nod_window``). 20 s at 12 fps is about
+    two minutes of software rendering on 2 cores."""
+    from control.closed_loop.video import render_interview
+
+    return render_interview(patient, video, fps=fps, seconds=seconds, size=size, seed=seed, around_nods=True,
+                            progress=progress, notice=notice, policy=policy)
 
 
 def run_demo(out: str | Path = "renders/demo", seconds: float = 60.0, seed: int = 0, patient: str = "S012",
@@ -37,20 +59,18 @@ def run_demo(out: str | Path = "renders/demo", seconds: float = 60.0, seed: int 
     policy = str(policy_dir / "final.pt")
     loop_dir = out / "closed_loop"
     try:
-        from control.closed_loop.video import render_interview, write_rendered_session
+        from control.closed_loop.video import write_rendered_session
 
         video = out / "interview.mp4"
-        # The first two items, 12 fps, at most 20 s: about two minutes of software rendering on 2 cores.
-        rendered = render_interview(patient, video, items=2, fps=12.0, seconds=20.0, seed=seed,
-                                    progress=progress("demo: rendering the closed-loop interview"),
-                                    notice=log, policy=policy)
+        rendered = render_demo_video(patient, video, policy, seed,
+                                     progress=progress("demo: rendering the closed-loop interview"), notice=log)
     except RenderUnavailable as exc:
         log(f"no video: {exc}")
         loop = run_session_to_dir(policy, loop_dir, seed=seed, patient_id=patient)
         video, rendered = None, None
     else:
-        log(f"rendered {video} ({rendered['frames']} frames, {rendered['duration_s']:.0f} s): the CEM policy "
-            f"timing the first 2 items of patient {patient}'s interview through the twin")
+        log(f"rendered {video} ({rendered['frames']} frames, {rendered['duration_s']:.1f} s): the CEM policy "
+            f"timing patient {patient}'s interview through the twin, {describe_window(rendered)}")
         loop = write_rendered_session(rendered, policy, loop_dir)
     log(f"closed-loop interview of {loop['patient_id']} under the CEM policy: return {loop['return']:.2f}, "
         f"{loop['mistimed_backchannels']} of {len(loop['backchannels'])} backchannels mistimed, "

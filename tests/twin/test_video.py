@@ -262,3 +262,65 @@ def test_compose_frame_other_sizes_and_bad_views():
     assert frame.shape == (720, 1280, 3)
     with pytest.raises(ValueError):
         compose_frame({"v": np.zeros((100, 100), np.uint8)}, FrameInfo(t_s=0.0))
+
+
+# --- the overlay at small sizes ------------------------------------------------------------------
+
+JOINTS = ("neck_lower_pitch", "neck_lower_roll", "neck_yaw", "neck_upper_pitch", "neck_upper_roll", "eye_left_yaw",
+          "eye_left_pitch", "eye_right_yaw", "eye_right_pitch", "lid_upper_left", "lid_lower_left", "lid_upper_right",
+          "lid_lower_right", "brow_inner_left", "brow_outer_left", "brow_inner_right", "brow_outer_right",
+          "nose_wrinkle", "lip_pucker_upper", "lip_upper_left", "lip_upper_center", "lip_upper_right",
+          "lip_corner_left_stretch", "lip_corner_left_raise", "lip_corner_right_stretch", "lip_corner_right_raise",
+          "jaw_pitch", "jaw_yaw", "lip_pucker_lower", "lip_lower_left", "lip_lower_center", "lip_lower_right")
+
+
+def _layout(size, **kw):
+    views = {name: np.full((h, w, 3), 90, np.uint8)
+             for name, (x, y, w, h) in zip(("wide", "over_patient", "over_robot"), view_slots(size, 3))}
+    texts = []
+    frame = compose_frame(views, _info(**kw), size=size, texts=texts)
+    return frame, texts
+
+
+@pytest.mark.parametrize("size", [(640, 360), (960, 540), (1280, 720)])
+def test_every_overlay_text_lies_inside_its_panel(size):
+    from twin.render import gauge_label
+
+    long_answer = ("I have been feeling pretty low most days, to be honest, it comes and goes, and some days "
+                   "are much worse than others, I just do not really know what to say about it any more. " * 2)
+    for k in range(0, len(JOINTS), 4):  # every actuator's gauge label, four at a time
+        wear = {name: 0.3 + 0.3 * i for i, name in enumerate(JOINTS[k:k + 4])}
+        _, texts = _layout(size, speaker="patient", subtitle=long_answer, wear=wear,
+                           item="PCL-C 12/17: Feeling as if your future will somehow be cut short, " * 3)
+        panels = {t.panel for t in texts}
+        assert {"banner", "subtitle", "timeline", "gauges", "view wide"} <= panels
+        for t in texts:
+            x0, y0, x1, y1 = t.box
+            px0, py0, px1, py1 = t.panel_box
+            assert px0 <= x0 and py0 <= y0 and x1 <= px1 and y1 <= py1, (size, t)
+            assert 0 <= x0 and 0 <= y0 and x1 <= size[0] and y1 <= size[1], (size, t)
+            # Readable: at least 6 px high capitals (Hershey simplex: about 22 px at scale 1).
+            assert 22 * t.font_scale >= 6.0, (size, t)
+        drawn = [t.text for t in texts if t.panel == "gauges"]
+        labels = [text for text in drawn[drawn.index("WEAR (budget share)") + 1:] if not text[0].isdigit()]
+        order = sorted(wear, key=lambda name: -wear[name])  # gauges are drawn most used first
+        assert len(labels) == len(order)
+        for name, shown in zip(order, labels):  # each named in whole words or their short forms, never cut
+            words, short = name.split("_"), gauge_label(name, lambda text: False).split()
+            assert len(shown.split()) == len(words), (name, shown)
+            assert all(w in (full, brief) for w, full, brief in zip(shown.split(), words, short)), (name, shown)
+        assert any(t.text.endswith(" ...") for t in texts if t.panel == "banner")  # the long item says it goes on
+        assert any(t.text.startswith("... ") for t in texts if t.panel == "subtitle")  # the latest words kept
+
+
+def test_overlay_scales_with_the_frame():
+    _, small = _layout((640, 360))
+    _, large = _layout((960, 540))
+    scale = {t.text: t.font_scale for t in large}
+    for t in small:
+        if t.text in scale:
+            assert t.font_scale == pytest.approx(scale[t.text] * 2 / 3, rel=0.15), t.text
+    wear_640 = next(t for t in small if t.text.startswith("neck"))
+    assert wear_640.text == "neck yaw"  # short names stay whole
+    _, texts = _layout((640, 360), wear={"neck_upper_pitch_act": 0.5})
+    assert "neck up pitch" in [t.text for t in texts]  # 'neck upper pitch' does not fit at 640x360

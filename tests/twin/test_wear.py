@@ -358,3 +358,71 @@ def test_bad_input():
         replace(rating(), derate_c=90.0)
     with pytest.raises(ValueError, match="service_interval_h"):
         WearBudget(service_interval_h=0)
+
+
+# 9. Service plans per actuator (its family's budget) and the report's budget shares.
+def test_an_actuators_own_budget_replaces_the_default(tmp_path):
+    dt, T = 0.01, 2000
+    q = periodic(10, 200, np.sin)[:T, None] * 0.2 * np.ones((1, 2))  # 3600 reversals an hour
+    lean = WearBudget(reversals_per_h=100.0, motion_cycles_per_h=50.0, plan="lip")
+    led = WearLedger([rating("own", budget=lean), rating("default")], dt)
+    led.update(q, np.gradient(q, dt, axis=0), np.zeros_like(q))
+    s = led.summary()
+    own, default = s["actuators"]["own"], s["actuators"]["default"]
+    hours = led.elapsed_s / 3600.0
+    assert own["reversals"] == default["reversals"] > 0  # the same motion
+    assert own["budget"]["plan"] == "lip" and default["budget"]["plan"] == "default"
+    assert own["budget_share"]["reversals"] == pytest.approx(own["reversals"] / hours / 100.0, rel=1e-12)
+    assert default["budget_share"]["reversals"] == pytest.approx(default["reversals"] / hours / 7200.0, rel=1e-12)
+    # Budget-hours: the hours the plan allows for the wear so far = worst share x elapsed hours.
+    for a in (own, default):
+        worst = max(v for v in a["budget_share"].values())
+        assert a["budget_hours_used"] == pytest.approx(worst * hours, rel=1e-12)
+        assert a["worst_resource"] == max(a["budget_share"], key=a["budget_share"].get)
+    assert own["budget_share"]["reversals"] > 1.0 > default["budget_share"]["reversals"]
+    assert "over_budget:reversals" in own["flags"] and s["total"]["over_budget"] == ["own"]
+    assert s["total"]["worst_actuator"] == "own"
+    paths = write_report(s, tmp_path)
+    md = paths["md"].read_text()
+    assert "use per hour / budget per hour" in md and "1.0 = on budget" in md
+    own_row = next(line for line in md.splitlines() if line.startswith("| own |"))
+    default_row = next(line for line in md.splitlines() if line.startswith("| default |"))
+    assert "**" in own_row and "**" not in default_row  # over budget is bold, on budget is not
+    assert "lip (1 actuator): service interval 2000 h" in md
+    json.loads(paths["json"].read_text(), parse_constant=lambda x: pytest.fail(f"non-finite {x}"))
+    with pytest.raises(ValueError, match="budget must be a WearBudget"):
+        rating(budget={"reversals_per_h": 1.0})
+    with pytest.raises(ValueError, match="WearBudget.reversals_per_h must be finite"):
+        WearBudget(reversals_per_h=float("inf"))
+
+
+def test_the_side_file_gives_each_family_its_budget(tmp_path):
+    import mujoco
+
+    from twin.paths import models_dir
+    from twin.specs import SpecError, load_specs
+
+    model = mujoco.MjModel.from_xml_path(str(models_dir() / "ameca" / "scene.xml"))
+    specs = load_specs(model)
+    raw = json.loads((models_dir() / "ameca" / "actuators.json").read_text())
+    for spec in specs:  # every family has its plan, named after it
+        budget = spec.rating.budget
+        assert budget is not None and budget.plan == spec.family
+        assert {k: getattr(budget, k) for k in raw["families"][spec.family]["budget"]} == \
+            raw["families"][spec.family]["budget"]
+    plans = {s.family: s.rating.budget for s in specs}
+    assert len({(b.reversals_per_h, b.motion_cycles_per_h) for b in plans.values()}) > 3  # not one default
+    good = (models_dir() / "ameca" / "actuators.json").read_text()
+    bad = tmp_path / "actuators.json"
+    bad.write_text(good.replace('"jaw_yaw": {"family": "jaw"}',
+                                '"jaw_yaw": {"family": "jaw", "budget": {"reversals_per_h": 5}}'))
+    jaw_yaw = next(s for s in load_specs(model, bad) if s.name == "jaw_yaw").rating.budget
+    assert jaw_yaw.reversals_per_h == 5 and jaw_yaw.motion_cycles_per_h == plans["jaw"].motion_cycles_per_h
+    bad.write_text(good.replace('"jaw_yaw": {"family": "jaw"}',
+                                '"jaw_yaw": {"family": "jaw", "budget": {"reversals_per_h": -5}}'))
+    with pytest.raises(SpecError, match=r"jaw_yaw.budget.reversals_per_h: must be finite and > 0"):
+        load_specs(model, bad)
+    bad.write_text(good.replace('"jaw_yaw": {"family": "jaw"}',
+                                '"jaw_yaw": {"family": "jaw", "budget": {"nods_per_h": 5}}'))
+    with pytest.raises(SpecError, match=r"actuators.json: jaw_yaw.budget \(entry\): unknown keys \['nods_per_h'\]"):
+        load_specs(model, bad)
