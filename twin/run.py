@@ -52,35 +52,55 @@ def run_script_to_dir(
     log_hz: float | None = None,
     budget: WearBudget | None = None,
     progress: Callable[[float, float], None] | None = None,
+    params: str | os.PathLike[str] | None = None,
+    log_csv: str | os.PathLike[str] | None = None,
 ) -> dict:
     """Run ``script`` (a built-in name or a JSON path) and write into ``out_dir``:
     ``config.json``, ``log.npz``, ``events.jsonl``, ``tracking.json`` and the wear report
     (``wear.json``, ``wear.md``, ``wear.png``). The log rate defaults to the 100 Hz control
     rate, decimated for long runs (see ``MAX_LOG_ROWS``); tracking statistics and the wear
-    ledger always use every control tick. Returns the tracking summary."""
-    twin = Twin.create(seed=seed)
+    ledger always use every control tick. Returns the tracking summary.
+
+    ``params``: a JSON file of known head parameters (``twin.transfer.load_twin_params``) given to
+    the twin; ``log_csv``: also write the sysid log (``twin.transfer`` CSV: every actuator's setpoint
+    and angle at every control tick, the file's encoder noise added to the angles), refused if the
+    file exists. Bad input raises ValueError before anything is written."""
+    from twin import transfer
+
+    if log_csv is not None and Path(log_csv).exists():
+        raise ValueError(f"{log_csv} exists: a finished log is never overwritten; pick another --log-csv")
+    head = transfer.load_twin_params(params) if params is not None else None
+    twin = (transfer.LoggingTwin if log_csv is not None else Twin).create(seed=seed)
     parsed = load_script(script, frozenset(twin.names))
     duration = parsed.duration_s if seconds is None else float(seconds)
     if not (math.isfinite(duration) and 0 < duration <= MAX_RUN_S):
         raise ValueError(f"--seconds must be a positive number of at most {MAX_RUN_S:g} (a day), got {seconds!r}")
+    if log_csv is not None and duration > transfer.MAX_CSV_LOG_S:
+        raise ValueError(f"--log-csv keeps every tick: runs of at most {transfer.MAX_CSV_LOG_S:g} s, got {duration:g}")
+    if head is not None:
+        transfer.apply_twin_params(twin, head)
     log_hz = auto_log_hz(duration) if log_hz is None else log_hz
     twin.set_log_hz(log_hz)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     config = {"script": parsed.name, "script_source": parsed.source, "seconds": duration,
               "seed": seed, "physics_hz": round(1.0 / twin.model.opt.timestep),
-              "control_hz": round(1.0 / twin.dt_tick), "log_hz": log_hz}
+              "control_hz": round(1.0 / twin.dt_tick), "log_hz": log_hz,
+              "params": head.as_json() if head is not None else None,
+              "log_csv": str(log_csv) if log_csv is not None else None}
     atomic_write_text(out / "config.json", json.dumps(config, indent=2) + "\n")
 
     twin.schedule_script(parsed)
     chunk_s = 1.0
     done = 0.0
-    while done < duration - 1e-9:
-        step = min(chunk_s, duration - done)
-        twin.run(step)
-        done += step
-        if progress:
-            progress(done, duration)
+    with transfer.captured_mujoco_warnings():  # an unstable run is one error line, not a warning per step
+        while done < duration - 1e-9:
+            step = min(chunk_s, duration - done)
+            twin.run(step)
+            done += step
+            transfer.check_stable(twin.data, f"twin run of {parsed.name}")
+            if progress:
+                progress(done, duration)
 
     log = twin.log()
     buffer = io.BytesIO()
@@ -99,7 +119,22 @@ def run_script_to_dir(
     }
     atomic_write_text(out / "tracking.json", json.dumps(tracking, indent=2) + "\n")
     write_report(twin.wear.summary(budget or WearBudget()), out)
+    if log_csv is not None:
+        write_joint_log(twin, log_csv, head.sensor_noise_rad if head is not None else 0.0, seed)
     return tracking
+
+
+def write_joint_log(twin, path: str | os.PathLike[str], sensor_noise_rad: float = 0.0, seed: int = 0) -> Path:
+    """A ``LoggingTwin``'s setpoint log as ``twin.transfer`` CSV at ``path``, with Gaussian encoder
+    noise of ``sensor_noise_rad`` (seeded) on the measured angles."""
+    from twin.transfer import write_log
+
+    logs = twin.joint_logs()
+    if sensor_noise_rad > 0:
+        rng = np.random.default_rng([seed, 16])  # its own stream: the run's draws are untouched
+        for log in logs:
+            log.measured_rad = log.measured_rad + rng.normal(0.0, sensor_noise_rad, log.measured_rad.shape)
+    return write_log(path, logs)
 
 
 def snapshot_to_png(out: str | Path, size: tuple[int, int] = (480, 400),

@@ -105,6 +105,8 @@ def _interview(args: argparse.Namespace) -> int:
     from control.closed_loop.session import run_session_to_dir, run_text_interview_to_dir
     from dialogue import protocol
 
+    if args.log_csv is not None and args.policy is None:
+        return fail("--log-csv needs --policy (the text interview does not run the twin)")
     if args.policy is None:
         result = run_text_interview_to_dir(args.patient, args.out, seed=args.seed, cohort_seed=args.cohort_seed)
         phq, pcl = result["screening"]["phq8"], result["screening"]["pclc"]
@@ -121,9 +123,11 @@ def _interview(args: argparse.Namespace) -> int:
     # closed loop: the policy times every turn, the twin executes it
     if args.cohort_seed != 0:
         return fail("--policy runs on the default cohort (--cohort-seed 0)")
-    loop = run_session_to_dir(args.policy, args.out, seed=args.seed, patient_id=args.patient)
+    loop = run_session_to_dir(args.policy, args.out, seed=args.seed, patient_id=args.patient, log_csv=args.log_csv)
     s = loop["screening"]
     print(f"wrote {args.out}/: result.json transcript.md audit.jsonl wear.json wear.md wear.png")
+    if args.log_csv:
+        print(f"wrote {args.log_csv}: the twin's setpoint and angle per actuator and control tick (sysid log)")
     for event in loop["safety_events"]:
         print(f"safety: {protocol.describe_event(event)} ({loop['items_asked']} of 25 items asked)")
     print(f"closed-loop return {loop['return']:.2f}; {len(loop['backchannels'])} backchannels, "
@@ -175,4 +179,7 @@ def add_commands(sub) -> None:
     interview.add_argument("--out", required=True, help="output folder")
     interview.add_argument("--policy", default=None,
                            help="reference, rule or a checkpoint: a closed-loop interview on the twin instead")
+    interview.add_argument("--log-csv", default=None, metavar="PATH",
+                           help="with --policy: also write the twin's sysid log (CSV time_s,actuator,target_rad,"
+                                "measured_rad, every actuator at 100 Hz; tens of MB for a full interview)")
     interview.set_defaults(func=_interview)

@@ -3,9 +3,20 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from control.cli.common import fail, log, positive_float, positive_int
+
+
+def non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
 
 
 def _wear_report(args: argparse.Namespace) -> int:
@@ -20,12 +31,39 @@ def _wear_report(args: argparse.Namespace) -> int:
     return 0
 
 
-def _transfer(args: argparse.Namespace) -> int:
-    from control.closed_loop.transfer_test import transfer
+# transfer --replay-trial's exit status when the rerun differs from the record.
+REPLAY_DIFFERS_EXIT = 3
 
+
+def _transfer(args: argparse.Namespace) -> int:
+    from control.closed_loop.transfer_test import describe, replay_trial, transfer
+
+    if args.replay_trial is not None or args.from_ is not None:
+        if args.replay_trial is None or args.from_ is None:
+            return fail("--replay-trial N and --from DIR/transfer.json go together")
+        given = [flag for flag, value in (("--policy", args.policy), ("--trials", args.trials),
+                                          ("--ranges", args.ranges), ("--thresholds", args.thresholds),
+                                          ("--seed", args.seed), ("--out", args.out),
+                                          ("--physics", args.physics)) if value is not None]
+        if given:
+            return fail(f"a replay takes its policy, draw, seed and thresholds from --from; drop {', '.join(given)}")
+        result = replay_trial(args.from_, args.replay_trial, log=log)
+        row = result["replayed"]
+        print(f"trial {args.replay_trial}: {describe(row)} (tracking {row['tracking_rms_deg']:.4f} deg, gaze "
+              f"{row['gaze_error_deg']:.4f} deg, degradation {row['return_degradation']:+.4f})")
+        if result["same"]:
+            print(f"same result as recorded in {args.from_}")
+            return 0
+        print(f"ameca-sim: warning: the rerun differs from {args.from_} in {', '.join(result['differences'])}",
+              file=sys.stderr)
+        return REPLAY_DIFFERS_EXIT
+    missing = [flag for flag, value in (("--policy", args.policy), ("--out", args.out)) if value is None]
+    if missing:
+        return fail(f"the following arguments are required: {', '.join(missing)}")
     try:
-        transfer(args.policy, args.trials, args.out, ranges=args.ranges, thresholds=args.thresholds, seed=args.seed,
-                 log=log)
+        transfer(args.policy, 5 if args.trials is None else args.trials, args.out, ranges=args.ranges,
+                 thresholds=args.thresholds, seed=0 if args.seed is None else args.seed, log=log,
+                 physics=args.physics)
     except ValueError as error:
         return fail(str(error))
     print((Path(args.out) / "transfer.md").read_text())
@@ -44,10 +82,17 @@ def add_commands(sub) -> None:
     wear.set_defaults(func=_wear_report)
 
     transfer = sub.add_parser("transfer", help="a policy's interviews on randomised heads, pass / fail")
-    transfer.add_argument("--policy", required=True, help="reference, rule or a checkpoint")
-    transfer.add_argument("--trials", type=positive_int, default=5, help="randomised heads (default 5)")
+    transfer.add_argument("--policy", default=None, help="reference, rule or a checkpoint")
+    transfer.add_argument("--trials", type=positive_int, default=None, help="randomised heads (default 5)")
     transfer.add_argument("--ranges", default=None, help="JSON randomisation ranges (twin.transfer.DEFAULT_RANGES)")
     transfer.add_argument("--thresholds", default=None, help="JSON pass / fail thresholds")
-    transfer.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
-    transfer.add_argument("--out", required=True, help="output folder")
+    transfer.add_argument("--seed", type=int, default=None, help="seed of the draws (default 0)")
+    transfer.add_argument("--out", default=None, help="output folder (refused if it holds a transfer.json)")
+    transfer.add_argument("--physics", default=None, choices=["accurate", "fast"],
+                          help="physics preset (default: the model's own, accurate; fast is about 3x quicker "
+                               "but its wear figures, the service interval, are not to be read)")
+    transfer.add_argument("--replay-trial", type=non_negative_int, default=None, metavar="N",
+                          help="rerun trial N of --from on its recorded draw and check the result is the same")
+    transfer.add_argument("--from", dest="from_", default=None, metavar="FILE",
+                          help="the transfer.json to replay a trial of")
     transfer.set_defaults(func=_transfer)

@@ -366,10 +366,28 @@ def transcript_markdown(session: Session) -> str:
     return "\n".join(lines)
 
 
-def run_session_to_dir(policy: str, out, seed: int = 0, patient_id: str | None = None) -> dict:
-    """One closed-loop interview with ``policy`` written into ``out`` (see ``write_session``)."""
-    session = policy_from(policy).session(seed=seed, patient_id=patient_id, words=True)
-    return write_session(session, session.run(), policy, out)
+def run_session_to_dir(policy: str, out, seed: int = 0, patient_id: str | None = None, log_csv=None) -> dict:
+    """One closed-loop interview with ``policy`` written into ``out`` (see ``write_session``);
+    ``log_csv``: also the twin's sysid log there (``twin.transfer`` CSV, every actuator's setpoint and
+    angle at every control tick), refused if the file exists. An unstable twin is an error."""
+    from pathlib import Path
+
+    from twin.run import write_joint_log
+    from twin.transfer import LoggingTwin, captured_mujoco_warnings, check_stable
+
+    twin = None
+    if log_csv is not None:
+        if Path(log_csv).exists():
+            raise ValueError(f"{log_csv} exists: a finished log is never overwritten; pick another --log-csv")
+        twin = LoggingTwin.create(seed=seed, log_hz=None)  # the twin a session makes by default, logging
+    session = policy_from(policy).session(seed=seed, patient_id=patient_id, words=True, twin=twin)
+    with captured_mujoco_warnings():
+        result = session.run()
+    check_stable(session.twin.data, "the closed-loop session")
+    written = write_session(session, result, policy, out)
+    if log_csv is not None:
+        write_joint_log(session.twin, log_csv)
+    return written
 
 
 def write_session(session: Session, result: dict, policy: str, out) -> dict:
