@@ -54,6 +54,7 @@ def run_script_to_dir(
     progress: Callable[[float, float], None] | None = None,
     params: str | os.PathLike[str] | None = None,
     log_csv: str | os.PathLike[str] | None = None,
+    physics: str | None = None,
 ) -> dict:
     """Run ``script`` (a built-in name or a JSON path) and write into ``out_dir``:
     ``config.json``, ``log.npz``, ``events.jsonl``, ``tracking.json`` and the wear report
@@ -64,13 +65,15 @@ def run_script_to_dir(
     ``params``: a JSON file of known head parameters (``twin.transfer.load_twin_params``) given to
     the twin; ``log_csv``: also write the sysid log (``twin.transfer`` CSV: every actuator's setpoint
     and angle at every control tick, the file's encoder noise added to the angles), refused if the
-    file exists. Bad input raises ValueError before anything is written."""
+    file exists; ``physics``: a ``twin.physics`` preset (None: the model's own, accurate). Bad input
+    raises ValueError before anything is written."""
     from twin import transfer
+    from twin.physics import integrator_name
 
     if log_csv is not None and Path(log_csv).exists():
         raise ValueError(f"{log_csv} exists: a finished log is never overwritten; pick another --log-csv")
     head = transfer.load_twin_params(params) if params is not None else None
-    twin = (transfer.LoggingTwin if log_csv is not None else Twin).create(seed=seed)
+    twin = (transfer.LoggingTwin if log_csv is not None else Twin).create(seed=seed, physics=physics)
     parsed = load_script(script, frozenset(twin.names))
     duration = parsed.duration_s if seconds is None else float(seconds)
     if not (math.isfinite(duration) and 0 < duration <= MAX_RUN_S):
@@ -85,6 +88,7 @@ def run_script_to_dir(
     out.mkdir(parents=True, exist_ok=True)
     config = {"script": parsed.name, "script_source": parsed.source, "seconds": duration,
               "seed": seed, "physics_hz": round(1.0 / twin.model.opt.timestep),
+              "physics": physics or "accurate", "integrator": integrator_name(twin.model),
               "control_hz": round(1.0 / twin.dt_tick), "log_hz": log_hz,
               "params": head.as_json() if head is not None else None,
               "log_csv": str(log_csv) if log_csv is not None else None}

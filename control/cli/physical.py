@@ -15,7 +15,7 @@ def _twin_run(args: argparse.Namespace) -> int:
 
     tracking = run_script_to_dir(args.script, args.out, seconds=args.seconds, seed=args.seed,
                                  log_hz=args.log_hz, progress=progress(f"twin {args.script}"),
-                                 params=args.params, log_csv=args.log_csv)
+                                 params=args.params, log_csv=args.log_csv, physics=args.physics)
     print(f"wrote {Path(args.out)}/: config.json log.npz events.jsonl tracking.json wear.json wear.md wear.png")
     if args.log_csv:
         print(f"wrote {args.log_csv}: every actuator's setpoint and angle at every control tick (sysid log)")
@@ -115,6 +115,9 @@ def add_commands(sub) -> None:
     run.add_argument("--log-csv", default=None, metavar="PATH",
                      help="also write the sysid log (CSV time_s,actuator,target_rad,measured_rad at 100 Hz, "
                           "every actuator; runs of at most an hour)")
+    run.add_argument("--physics", default=None, choices=["accurate", "fast"],
+                     help="physics preset (default: the model's own, accurate: RK4 at 1/700 s; fast: implicitfast at "
+                          "5 ms, about 3x quicker, its wear figures not to be read)")
     run.set_defaults(func=_twin_run)
 
     excite = twin.add_parser("excite", help="write a behaviour script that excites one actuator for sysid")
