@@ -1,6 +1,6 @@
 """The twin runtime: behaviour commands -> ruckig references -> position servos in MuJoCo.
 
-Physics runs at the model's timestep (500 Hz); references are planned at ``control_hz``
+Physics runs at the model's timestep (RK4 at 700 Hz); references are planned at ``control_hz``
 (100 Hz) and held for the physics steps in between. Each servo gets the reference plus a
 model-based feed-forward (velocity, inertia and gravity), as servo drives with feed-forward
 gains do, folded into its position setpoint. References always stay inside the joint's soft

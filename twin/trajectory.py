@@ -283,6 +283,10 @@ class JointGroup:
             return False  # the common case: every joint farther from its range ends than any stop
         flagged = False
         for k, (q, v, a) in enumerate(zip(*new)):
+            if not self._lo[k] <= q <= self._hi[k]:
+                # ruckig's last sample of a plan ending on a range end may overshoot it by ~1e-9
+                # rad (polynomial rounding): held on the end. Larger exits are braked below.
+                q = new[0][k] = min(max(q, self._lo[k]), self._hi[k])
             up = v > 0 or (v == 0 and a > 0)
             room = self._hi[k] - q if up else q - self._lo[k]
             if room >= self._reach[k]:

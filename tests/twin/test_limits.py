@@ -99,3 +99,13 @@ def test_ten_thousand_random_streams_break_no_limit():
     assert report["streams"] == 10_000
     assert report["failing_streams"] == [], report["failing_streams"][:10]
     assert math.isfinite(report["worst_joint_excess_deg"])
+
+
+@pytest.mark.parametrize("stream", [2354, 4901, 7659])
+def test_streams_the_long_fuzz_once_failed(model, stream):
+    # Seed 0 of the 10 000-stream run: two plans ending on a range end overshot it by 3e-9 rad
+    # (now held on the end), and one first tick from rest ran 0.12 % over the jerk limit.
+    rng = np.random.default_rng([0, stream])
+    twin = Twin.create(model=model, seed=stream, log_hz=None)
+    result = fuzz.check_stream(twin, fuzz.random_stream(rng, twin.names))
+    assert fuzz.violations(result) == [], result
