@@ -1,6 +1,11 @@
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+# The default run simulates on the fast physics preset (implicitfast at 5 ms, about 3x quicker)
+# so that closed-loop sessions stay cheap; the tests of physical figures (limits, the presets'
+# accuracy, system identification) name their physics. AMECA_SIM_PHYSICS=accurate runs all on
+# the model's own.
+os.environ.setdefault("AMECA_SIM_PHYSICS", "fast")
 
 from hypothesis import settings  # noqa: E402
 

@@ -13,7 +13,8 @@ on every control tick, that
 
 Streams mix every behaviour type, and are batched (many commands on one tick), interleaved and
 conflicting (several behaviours on the same joints), and re-targeted on every tick (a gaze
-target or a joint target jumping every 10 ms). Prints a summary and exits 1 on any violation.
+target or a joint target jumping every 10 ms). The twin runs its default, accurate physics
+(whatever ``AMECA_SIM_PHYSICS`` says). Prints a summary and exits 1 on any violation.
 """
 
 from __future__ import annotations
@@ -164,7 +165,7 @@ def _worker(args: tuple[int, int, int]) -> list[dict]:
     out = []
     for k in range(start, start + count):
         rng = np.random.default_rng([seed, k])
-        twin = Twin.create(model=model, seed=k, log_hz=None)
+        twin = Twin.create(model=model, seed=k, log_hz=None, physics="accurate")  # the guarantee's physics
         stream = random_stream(rng, twin.names)
         result = check_stream(twin, stream)
         result["stream"] = k

@@ -5,11 +5,16 @@ and ``fast`` (implicitfast at 5 ms, about three times the speed, with the errors
 reports: joints within a few hundredths of a radian, but the wear figures of the fast face
 servos are several times off and are not to be read from it). ``python -m twin.physics_study``
 runs the comparison that chose the default.
+
+``AMECA_SIM_PHYSICS=fast`` (or ``accurate``) in the environment sets the preset wherever none is
+given (``Twin.create``, sysid's replay, transfer trials, sessions, videos): the test suite's
+default run uses it to stay quick; the tests of physical figures name their preset.
 """
 
 from __future__ import annotations
 
 import math
+import os
 
 import mujoco
 
@@ -20,6 +25,19 @@ PRESETS: dict[str, tuple[float, str]] = {
 _INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4,
                 "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
                 "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
+
+ENV_VAR = "AMECA_SIM_PHYSICS"
+
+
+def default_preset() -> str | None:
+    """The preset named by ``AMECA_SIM_PHYSICS``, or None (the model file's own) when unset."""
+    value = os.environ.get(ENV_VAR, "")
+    if not value:
+        return None
+    if value not in PRESETS:
+        raise ValueError(f"{ENV_VAR}={value!r}: unknown physics preset; known: {', '.join(PRESETS)}")
+    return value
+
 
 def configure(model: mujoco.MjModel, physics: str | tuple[float, str]) -> mujoco.MjModel:
     """Set ``model``'s step and integrator from a preset name or a (step_s, integrator) pair."""

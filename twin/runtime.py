@@ -234,7 +234,12 @@ class Twin:
         **kwargs,
     ) -> Twin:
         """``physics``: a preset of :mod:`twin.physics` (``"accurate"``, the model file's own
-        step and integrator; ``"fast"``) or a (step_s, integrator) pair; None keeps the model's."""
+        step and integrator; ``"fast"``) or a (step_s, integrator) pair; None keeps the model's
+        (or takes ``AMECA_SIM_PHYSICS`` where set)."""
+        if physics is None:
+            from twin.physics import default_preset
+
+            physics = default_preset()
         if model is None:
             model = mujoco.MjModel.from_xml_path(str(model_path or default_model_path()))
         elif physics is not None:

@@ -259,7 +259,11 @@ class ReplaySim:
                  others: dict[str, JointLog] | None = None):
         from twin.specs import load_specs
 
+        from twin.physics import configure, default_preset
+
         self.model = mujoco.MjModel.from_xml_path(str(model_path or default_model_path()))
+        if default_preset() is not None:  # the replay runs the physics the twin runs
+            configure(self.model, default_preset())
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.actuator = actuator
@@ -795,10 +799,11 @@ def twin_from_draw(draw: dict, seed: int = 0, physics: str | None = None) -> Twi
     the model file's own step and integrator)."""
     from twin.specs import load_specs
 
-    model = mujoco.MjModel.from_xml_path(str(default_model_path()))
-    if physics is not None:
-        from twin.physics import configure
+    from twin.physics import configure, default_preset
 
+    model = mujoco.MjModel.from_xml_path(str(default_model_path()))
+    physics = default_preset() if physics is None else physics
+    if physics is not None:
         configure(model, physics)
     specs = load_specs(model)
     for spec in specs:

@@ -130,6 +130,10 @@ def transfer(policy: str, trials: int, out, ranges=None, thresholds=None, seed: 
         raise ValueError(f"{out / 'transfer.json'} exists: a finished transfer test is never overwritten; "
                          "pick another --out")
     ranges, limits = load_ranges(ranges), load_thresholds(thresholds)
+    if physics is None:
+        from twin.physics import default_preset
+
+        physics = default_preset()  # recorded, so that a replay runs the same physics
     if physics is not None:
         from twin.physics import PRESETS
 
@@ -233,7 +237,10 @@ def replay_trial(path, trial: int, log=None) -> dict:
     draw = check_draw(recorded.get("draw"), _names(), f"{path}: trials_detail[{trial}].draw")
     if log:
         log(f"replaying trial {trial} of {path} ({report['policy']}, session seed {seed + trial})")
-    replayed = comparable(run_trial(policy_from(report["policy"]), trial, seed, draw, limits, physics))
+    # null: the model file's own physics, which the matching model digest pins: "accurate",
+    # whatever AMECA_SIM_PHYSICS says now.
+    replayed = comparable(run_trial(policy_from(report["policy"]), trial, seed, draw, limits,
+                                    physics or "accurate"))
     differences = sorted(k for k in set(recorded) | set(replayed) if recorded.get(k) != replayed.get(k))
     return {"recorded": recorded, "replayed": replayed, "same": not differences, "differences": differences}
 

@@ -94,7 +94,7 @@ def test_random_command_streams_never_drive_a_joint_past_its_limits(model):
     @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
     @given(st.lists(commands(names), min_size=1, max_size=12))
     def check(stream):
-        twin = Twin.create(model=model, log_hz=100.0)
+        twin = Twin.create(model=model, log_hz=100.0, physics="accurate")  # the physics the limits hold for
         accepted = 0
         for command in stream:
             try:

@@ -20,7 +20,7 @@ def model():
 
 
 def run_checked(model, commands, seconds):
-    twin = Twin.create(model=model, seed=0, log_hz=None)
+    twin = Twin.create(model=model, seed=0, log_hz=None, physics="accurate")
     for command in commands:
         twin.schedule(command)
     result = fuzz.check_stream(twin, [], seconds)
@@ -106,6 +106,6 @@ def test_streams_the_long_fuzz_once_failed(model, stream):
     # Seed 0 of the 10 000-stream run: two plans ending on a range end overshot it by 3e-9 rad
     # (now held on the end), and one first tick from rest ran 0.12 % over the jerk limit.
     rng = np.random.default_rng([0, stream])
-    twin = Twin.create(model=model, seed=stream, log_hz=None)
+    twin = Twin.create(model=model, seed=stream, log_hz=None, physics="accurate")
     result = fuzz.check_stream(twin, fuzz.random_stream(rng, twin.names))
     assert fuzz.violations(result) == [], result

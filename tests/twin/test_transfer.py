@@ -62,9 +62,11 @@ def test_sysid_recovers_hidden_parameters_within_10_percent(tmp_path, capsys):
     assert "never overwritten" in capsys.readouterr().err
 
 
-def test_readme_route_excite_log_fit_recovers_the_known_head(tmp_path, capsys):
+def test_readme_route_excite_log_fit_recovers_the_known_head(tmp_path, capsys, monkeypatch):
     """The README's walk-through, literally: excite, run with known parameters and --log-csv, sysid
-    --truth: every parameter within 10 % of the truth, printed beside it."""
+    --truth: every parameter within 10 % of the truth, printed beside it. On the model's own
+    (accurate) physics, as a user runs it."""
+    monkeypatch.delenv("AMECA_SIM_PHYSICS", raising=False)
     script, head, log = tmp_path / "excite.json", tmp_path / "head.json", tmp_path / "excite.csv"
     assert main(["twin", "excite", "--actuator", "neck_upper_pitch", "--out", str(script)]) == 0
     head.write_text(json.dumps({"delay_s": 0.02, "sensor_noise_rad": 0.0005,
