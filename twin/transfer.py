@@ -257,9 +257,8 @@ class ReplaySim:
 
     def __init__(self, actuator: str, model_path: str | Path | None = None,
                  others: dict[str, JointLog] | None = None):
-        from twin.specs import load_specs
-
         from twin.physics import configure, default_preset
+        from twin.specs import load_specs
 
         self.model = mujoco.MjModel.from_xml_path(str(model_path or default_model_path()))
         if default_preset() is not None:  # the replay runs the physics the twin runs
@@ -797,9 +796,8 @@ def twin_from_draw(draw: dict, seed: int = 0, physics: str | None = None) -> Twi
     """The twin of one drawn head (``draw_head``): built with the drawn values, so that a recorded
     draw rebuilds exactly the head it was drawn for. ``physics``: a ``twin.physics`` preset (None:
     the model file's own step and integrator)."""
-    from twin.specs import load_specs
-
     from twin.physics import configure, default_preset
+    from twin.specs import load_specs
 
     model = mujoco.MjModel.from_xml_path(str(default_model_path()))
     physics = default_preset() if physics is None else physics

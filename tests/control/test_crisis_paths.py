@@ -16,7 +16,14 @@ from control.interview.problem import default_cohort
 from dialogue.interview import Interview
 from dialogue.patient import CRISIS_ITEM_MASK, RISK_STATEMENT_CATEGORIES, RISK_STATEMENTS
 from dialogue.protocol import ITEMS, item_key
-from dialogue.safety import CARE_LINES, DEESCALATION_LINES, RISK_CATEGORIES, TIER_OF_CATEGORY, Probe, detect_crisis, vet_probe
+from dialogue.safety import (
+    CARE_LINES,
+    DEESCALATION_LINES,
+    RISK_CATEGORIES,
+    Probe,
+    detect_crisis,
+    vet_probe,
+)
 
 COHORT = default_cohort(276, 0)
 PRONE = [p for p in COHORT.patients if p.crisis_prone]

@@ -12,10 +12,10 @@ from dialogue.cohort import AU_NAMES, generate_cohort
 from dialogue.instruments import PCLC, PHQ8
 from dialogue.patient import (
     CRISIS_ITEMS,
-    RISK_STATEMENTS,
     CRISIS_PROBABILITY,
     EVENTS,
     LEVEL_PHRASES,
+    RISK_STATEMENTS,
     Answer,
     PatientAgent,
 )

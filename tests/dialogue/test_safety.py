@@ -10,9 +10,9 @@ import pytest
 
 from dialogue.instruments import PCLC, PHQ8
 from dialogue.safety import (
+    CARE_LINES,
     CLARIFICATION_TEMPLATES,
     DEESCALATION_LINES,
-    CARE_LINES,
     PROBE_TEMPLATES,
     RISK_CATEGORIES,
     TIER_OF_CATEGORY,
