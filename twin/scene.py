@@ -231,11 +231,13 @@ def build_spec(patient_xml: Path | None = None, robot_xml: Path | None = None) -
     spec.modelname = "interview_room"
     spec.compiler.degree = False
     spec.compiler.autolimits = True
-    spec.option.timestep = 0.002
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     _room(spec)
 
     robot = mujoco.MjSpec.from_file(str(robot_xml))
+    # The room runs the robot's physics options (attach warns on a mismatch, and a warning
+    # handler that raises would abort inside MuJoCo).
+    spec.option.timestep = robot.option.timestep
+    spec.option.integrator = robot.option.integrator
     _resolve_files(robot, robot_xml.resolve().parent)
     _rename_clashing_assets(robot, _asset_names(spec), "robot_")
     with _quiet_empty_prefix():
