@@ -248,6 +248,7 @@ def build_spec(patient_xml: Path | None = None, robot_xml: Path | None = None) -
     if not patient_xml.exists():
         raise FileNotFoundError(f"patient model not found: {patient_xml}")
     patient = mujoco.MjSpec.from_file(str(patient_xml))
+    patient.option.timestep, patient.option.integrator = spec.option.timestep, spec.option.integrator
     _resolve_files(patient, patient_xml.resolve().parent)
     _rename_clashing_assets(patient, _asset_names(spec), "patient_")
     if patient.body("patient") is None:
