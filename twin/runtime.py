@@ -235,8 +235,8 @@ class Twin:
     ) -> Twin:
         """``physics``: a preset of :mod:`twin.physics` (``"accurate"``, the model file's own
         step and integrator; ``"fast"``) or a (step_s, integrator) pair; None keeps the model's
-        (or takes ``AMECA_SIM_PHYSICS`` where set)."""
-        if physics is None:
+        (a model loaded from its file here takes ``AMECA_SIM_PHYSICS`` where set)."""
+        if physics is None and model is None:  # a given model keeps its own options
             from twin.physics import default_preset
 
             physics = default_preset()

@@ -120,9 +120,11 @@ def test_bad_hardware_weights_are_refused(argv, capsys):
     assert exit_info.value.code == 2 and ("hardware_weight must be" in err or "weights repeat" in err), err
 
 
-def test_twin_wear_check_replays_the_first_evaluation_episodes():
+def test_twin_wear_check_replays_the_first_evaluation_episodes(monkeypatch):
     """Closed-loop session k plays evaluation episode k: the twin's wear and the surrogate's on
-    that episode agree within the surrogate's fit error (held-out relative RMS 8 %, margin 2x)."""
+    that episode agree within the surrogate's fit error (held-out relative RMS 8 %, margin 2x).
+    On the model's own physics, which the surrogate is fitted to."""
+    monkeypatch.delenv("AMECA_SIM_PHYSICS", raising=False)
     from control.closed_loop.session import policy_from
     from control.experiments.studies import _tradeoff_episodes, _twin_wear
     from control.interview.reference import reference_action
