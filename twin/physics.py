@@ -45,8 +45,10 @@ def configure(model: mujoco.MjModel, physics: str | tuple[float, str]) -> mujoco
         if physics not in PRESETS:
             raise ValueError(f"unknown physics preset {physics!r}; known: {', '.join(PRESETS)}")
         physics = PRESETS[physics]
+    if not (isinstance(physics, (tuple, list)) and len(physics) == 2 and isinstance(physics[1], str)):
+        raise ValueError(f"physics must be a preset name or a (step_s, integrator name) pair, got {physics!r}")
     step, integrator = physics
-    if not (isinstance(step, (int, float)) and math.isfinite(step) and 1e-5 <= step <= 0.01):
+    if isinstance(step, bool) or not (isinstance(step, (int, float)) and math.isfinite(step) and 1e-5 <= step <= 0.01):
         raise ValueError(f"physics step must be in [1e-5, 0.01] s, got {step!r}")
     if integrator.lower() not in _INTEGRATORS:
         raise ValueError(f"unknown integrator {integrator!r}; known: {', '.join(_INTEGRATORS)}")

@@ -68,7 +68,7 @@ def run_script_to_dir(
     file exists; ``physics``: a ``twin.physics`` preset (None: the model's own, accurate). Bad input
     raises ValueError before anything is written."""
     from twin import transfer
-    from twin.physics import integrator_name
+    from twin.physics import default_preset, integrator_name
 
     if log_csv is not None and Path(log_csv).exists():
         raise ValueError(f"{log_csv} exists: a finished log is never overwritten; pick another --log-csv")
@@ -88,7 +88,7 @@ def run_script_to_dir(
     out.mkdir(parents=True, exist_ok=True)
     config = {"script": parsed.name, "script_source": parsed.source, "seconds": duration,
               "seed": seed, "physics_hz": round(1.0 / twin.model.opt.timestep),
-              "physics": physics or "accurate", "integrator": integrator_name(twin.model),
+              "physics": physics or default_preset() or "accurate", "integrator": integrator_name(twin.model),
               "control_hz": round(1.0 / twin.dt_tick), "log_hz": log_hz,
               "params": head.as_json() if head is not None else None,
               "log_csv": str(log_csv) if log_csv is not None else None}

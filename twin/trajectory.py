@@ -35,9 +35,9 @@ def stopping_distance(v: float, a: float, a_max: float, j_max: float) -> float:
     ``v``) before it can be at rest, braking as hard as the acceleration and jerk limits allow:
     the jerk takes the acceleration to -a_max (or to the triangular peak), holds it, and
     releases it to 0 as the velocity reaches 0. Exact for piecewise-constant jerk."""
-    if v < 0:
+    if v < 0 or (v == 0 and a < 0):  # mirror: measure in the direction of motion
         v, a = -v, -a
-    if v == 0.0 and a <= 0.0:
+    if v == 0.0 and a == 0.0:
         return 0.0
     segments = _brake_segments(v, a, a_max, j_max)
     x = 0.0
@@ -78,7 +78,7 @@ def _advance(v: float, a: float, segments: list[tuple[float, float]], dt: float)
         dt -= step
         if dt <= 0:
             return x, v, a
-    return x, 0.0, 0.0
+    return x + v * dt, v, a  # the segments end with the acceleration released
 
 
 class TrajectoryError(RuntimeError):
@@ -263,6 +263,10 @@ class JointGroup:
         if self._unstoppable(new):
             new = self._braked(new)
             result = Result.Working
+            # Every joint now plans to rest (as ruckig's input says), the braked ones where they stop.
+            self.target_velocity = np.zeros(self.size)
+            self._moving_target = False
+            self._inp.minimum_duration = None
             self._inp.target_position, self._inp.target_velocity = list(self.target), [0.0] * self.size
             self.state[:] = new
             self._inp.current_position, self._inp.current_velocity, self._inp.current_acceleration = new
@@ -319,7 +323,13 @@ class JointGroup:
         return new
 
     def _brake_plan(self, v: float, a: float, k: int) -> list[tuple[float, float]]:
-        return _brake_segments(v, a, self._amax[k], self._jmax[k]) if v > 0 or a > 0 else []
+        """Jerk-limited segments ending with the acceleration at 0. Where releasing the present
+        deceleration alone stops the joint, the release runs to its end: the joint stops on the
+        way (at the stopping distance) and creeps back a little, away from the range end."""
+        j = self._jmax[k]
+        if a < 0 and v - a * a / (2.0 * j) <= 0:
+            return [(-a / j, j)]
+        return _brake_segments(v, a, self._amax[k], j) if v > 0 or a > 0 else []
 
     def _ruckig_update(self) -> Result:
         try:

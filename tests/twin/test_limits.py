@@ -53,7 +53,7 @@ def test_speech_with_the_neck_slammed_end_to_end_stays_inside(model):
 def test_stopping_distance_matches_the_braking_profile_it_describes(v, a):
     amax, jmax = 300.0, 3e4
     segments = _brake_segments(v, a, amax, jmax)
-    x, v_end, a_end = _advance(v, a, segments, sum(d for d, _ in segments) + 1.0)
+    x, v_end, a_end = _advance(v, a, segments, sum(d for d, _ in segments))
     assert x == pytest.approx(stopping_distance(v, a, amax, jmax), rel=1e-9, abs=1e-12)
     # Along the profile: the limits hold and the velocity never reverses before the end.
     t = np.linspace(0.0, sum(d for d, _ in segments), 50)
@@ -61,6 +61,50 @@ def test_stopping_distance_matches_the_braking_profile_it_describes(v, a):
         _, vk, ak = _advance(v, a, segments, float(tk))
         assert abs(ak) <= amax * (1 + 1e-9) + 1e-9 or abs(ak) <= abs(a) + 1e-9
         assert vk >= -1e-6
+
+
+def test_a_joint_at_rest_with_an_acceleration_has_a_stopping_distance():
+    assert stopping_distance(0.0, -5.0, 300.0, 3e4) == stopping_distance(0.0, 5.0, 300.0, 3e4) > 0
+
+
+def test_the_brake_override_keeps_every_limit_and_moves_no_other_joint_on():
+    # Recorded in review: the override zeroed ruckig's target velocities but not the group's,
+    # and a joint stopping by releasing its deceleration ended the tick at a = 0 (jerk 10x over).
+    n = 2
+
+    def neck_like():  # the neck's limits: 2 rad/s, 10 rad/s^2, 100 rad/s^3
+        return JointGroup("neck", range(n), 0.01, np.full(n, 2.0), np.full(n, 10.0), np.full(n, 100.0),
+                          np.full(n, -1.0), np.full(n, 1.0), np.zeros(n), np.full(n, -1.1), np.full(n, 1.1))
+
+    group = neck_like()
+    group.set_target([0.5, 0.2], [0.0, 0.5])
+    group._unsafe[0] = True
+    prev = [list(group._inp.current_position), [0.01, 0.0], [-10.0, 0.0]]
+    group._inp.current_velocity, group._inp.current_acceleration = prev[1], prev[2]
+    new = group._braked([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]])
+    assert abs(new[2][0] - prev[2][0]) <= 100.0 * 0.01 * (1 + 1e-9)  # jerk-limited over the tick
+    assert new[1][0] < 0.01
+    group = neck_like()
+    group.set_target([0.5, 0.2], [0.0, 0.5])
+    real = group._unstoppable
+    forced = iter([True])
+
+    def once(new):  # force one override of joint 0 on the first sample
+        if next(forced, False):
+            group._unsafe[0] = True
+            return True
+        return real(new)
+
+    group._unstoppable = once
+    velocities, accelerations = [], []
+    for _ in range(200):
+        group.update()
+        velocities.append(group.velocity.copy())
+        accelerations.append(group.acceleration.copy())
+        assert np.all(np.abs(group.position) <= 1.0 + 1e-9)
+    dv = np.abs(np.diff(np.array(velocities), axis=0)) / 0.01
+    assert np.all(dv <= 10.0 * 1.01)  # no velocity jumps beyond the acceleration limit
+    assert group.braked == 1 and np.all(group.target_velocity == 0.0)
 
 
 def test_a_plan_that_cuts_its_brake_short_is_overridden():
