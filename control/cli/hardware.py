@@ -6,17 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from control.cli.common import fail, log, positive_float, positive_int
-
-
-def non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
-    return value
+from control.cli.common import fail, log, non_negative_int, positive_float, positive_int
 
 
 def _wear_report(args: argparse.Namespace) -> int:
