@@ -37,6 +37,29 @@ def progress(label: str):
     return update
 
 
+def grid_progress(label: str):
+    """A progress callback (runs done, runs in all, the slowest running run) drawing one bar for a
+    whole grid on stderr when it is a terminal (the log lines say the same otherwise)."""
+    if not sys.stderr.isatty():
+        return None
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("runs"),
+                   TimeElapsedColumn(), TextColumn("{task.fields[slowest]}"), transient=True)
+    task = None
+
+    def update(done: int, total: int, slowest: str) -> None:
+        nonlocal task
+        if task is None:
+            bar.start()
+            task = bar.add_task(label, total=total, slowest="")
+        bar.update(task, completed=done, slowest=slowest)
+        if done >= total:
+            bar.stop()
+
+    return update
+
+
 def log(line: str) -> None:
     print(line, flush=True)
 
@@ -91,6 +114,8 @@ def seeds(text: str) -> tuple[int, ...]:
         values = tuple(int(x) for x in text.split(","))
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected comma-separated whole numbers, got {text!r}") from None
+    if any(v < 0 for v in values):
+        raise argparse.ArgumentTypeError(f"seeds must be >= 0, got {text!r}")
     if len(set(values)) != len(values):
         raise argparse.ArgumentTypeError(f"seeds repeat in {text!r}")
     return values

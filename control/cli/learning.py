@@ -7,8 +7,10 @@ from pathlib import Path
 
 from control.cli.common import (
     fail,
+    grid_progress,
     hardware_weight,
     log,
+    non_negative_int,
     positive_float,
     positive_int,
     print_tables,
@@ -45,9 +47,13 @@ def _anchor(text: str):
 
 
 def _train(args: argparse.Namespace) -> int:
+    import json
+    import shutil
+
     import torch
 
     from control.experiments.train import RunConfig, run
+    from twin.runfolder import LOCK_NAME, FolderError, claim
 
     torch.set_num_threads(args.threads)
     try:
@@ -60,7 +66,32 @@ def _train(args: argparse.Namespace) -> int:
                         anchor=args.anchor, renderer=args.renderer)
     except ValueError as error:
         return fail(str(error))
-    summary = run(cfg, args.out, progress=progress(f"train {args.algo}"), log=log)
+    out = Path(args.out)
+    try:
+        lock = claim(out, resume=args.resume, overwrite=args.overwrite, what="run", log=log)
+    except FolderError as error:
+        return fail(str(error))
+    try:
+        from control.experiments.studies import StudyError, config_differences, finished_run
+
+        try:
+            kept = args.resume and finished_run(out, cfg)
+            changed = config_differences(out, cfg) if args.resume else None
+        except StudyError as error:
+            return fail(str(error))
+        if changed:
+            return fail(f"{out} holds an unfinished run of another configuration (differs in {changed}); "
+                        "--overwrite moves it aside")
+        if kept:
+            print(f"{out} holds this run, finished; kept (--overwrite to train it again)")
+            summary = json.loads((out / "summary.json").read_text())
+        else:
+            for path in out.iterdir():  # an unfinished run starts again from scratch: its seed fixes every number
+                if path.name != LOCK_NAME:
+                    shutil.rmtree(path) if path.is_dir() else path.unlink()
+            summary = run(cfg, out, progress=progress(f"train {args.algo}"), log=log)
+    finally:
+        lock.release()
     m = summary["metrics"]
     print(f"wall_s: {summary['wall_s']}")
     for name in ("reward", "coverage", "rapport", "balance", "pace"):
@@ -69,13 +100,28 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _grid(args: argparse.Namespace, label: str) -> dict:
+    """The keyword arguments every grid command passes on: where its runs go and what is kept."""
+    return {"jobs": args.jobs, "resume": args.resume, "overwrite": args.overwrite, "executor": args.executor,
+            "scheduler": args.scheduler, "log": log, "progress": grid_progress(label)}
+
+
+def _evaluation(args: argparse.Namespace) -> dict:
+    """The grid options of an evaluation of a finished study (nothing to resume: one table)."""
+    return {"jobs": args.jobs, "overwrite": args.overwrite, "executor": args.executor, "scheduler": args.scheduler,
+            "log": log, "progress": grid_progress("robustness")}
+
+
+GRID_ERRORS = (ValueError,)  # StudyError, FolderError, ExecutorError, a bad option: each one line
+
+
 def _study(args: argparse.Namespace) -> int:
-    from control.experiments.studies import StudyError, study
+    from control.experiments.studies import study
 
     try:
-        result = study(args.out, preset=args.preset, jobs=args.jobs, resume=args.resume, algos=args.algos or ALGOS,
-                       seeds=args.seeds, episodes=args.episodes, log=log)
-    except StudyError as error:
+        result = study(args.out, preset=args.preset, algos=args.algos or ALGOS, seeds=args.seeds,
+                       episodes=args.episodes, **_grid(args, "study"))
+    except GRID_ERRORS as error:
         return fail(str(error))
     print_tables(result["key_outcomes"], result["decision_quality"])
     print(f"tables and figures: {args.out}")
@@ -83,27 +129,25 @@ def _study(args: argparse.Namespace) -> int:
 
 
 def _ablate(args: argparse.Namespace) -> int:
-    from control.experiments.studies import StudyError, ablate
+    from control.experiments.studies import ablate
 
     try:
-        result = ablate(args.out, preset=args.preset, jobs=args.jobs, resume=args.resume, seeds=args.seeds,
-                        episodes=args.episodes, algo=args.algo, log=log)
-    except StudyError as error:
+        result = ablate(args.out, preset=args.preset, seeds=args.seeds, episodes=args.episodes, algo=args.algo,
+                        **_grid(args, "ablate"))
+    except GRID_ERRORS as error:
         return fail(str(error))
     print_tables(result["key_outcomes"], result["decision_quality"])
     return 0
 
 
 def _tradeoff(args: argparse.Namespace) -> int:
-    from control.experiments.studies import StudyError, tradeoff
+    from control.experiments.studies import tradeoff
 
-    if args.twin_sessions < 0:
-        return fail("--twin-sessions must be >= 0")
     try:
         result = tradeoff(args.out, weights=args.weights, algos=args.algos, seeds=args.seeds,
-                          episodes=args.episodes, eval_every=args.eval_every, jobs=args.jobs, resume=args.resume,
-                          eval_episodes=args.eval_episodes, twin_sessions=args.twin_sessions, log=log)
-    except (StudyError, ValueError) as error:
+                          episodes=args.episodes, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
+                          twin_sessions=args.twin_sessions, **_grid(args, "tradeoff"))
+    except GRID_ERRORS as error:
         return fail(str(error))
     print_tables(result["table"])
     print(f"table and figure: {Path(args.out) / 'tradeoff.md'}, {Path(args.out) / 'tradeoff.png'}")
@@ -111,17 +155,16 @@ def _tradeoff(args: argparse.Namespace) -> int:
 
 
 def _robustness(args: argparse.Namespace) -> int:
-    from control.experiments.studies import StudyError, robustness
+    from control.experiments.studies import robustness
 
     if args.renderer == "swap":
         return _renderer_swap(args)
-    for flag, value in (("--conditions", args.conditions), ("--seeds", args.seeds), ("--jobs", args.jobs),
-                        ("--policy", args.policy)):
+    for flag, value in (("--conditions", args.conditions), ("--seeds", args.seeds), ("--policy", args.policy)):
         if value is not None:
             return fail(f"{flag} needs --renderer swap")
     try:
-        result = robustness(args.study, args.out, episodes=args.episodes or 256, seed=args.seed, log=log)
-    except StudyError as error:
+        result = robustness(args.study, args.out, episodes=args.episodes or 256, seed=args.seed, **_evaluation(args))
+    except GRID_ERRORS as error:
         return fail(str(error))
     print_tables(result["returns"], result["cutpoints"])
     for condition, order in result["ranking"].items():
@@ -131,7 +174,6 @@ def _robustness(args: argparse.Namespace) -> int:
 
 def _renderer_swap(args: argparse.Namespace) -> int:
     from control.experiments.renderer_swap import DEFAULT_CONDITIONS, renderer_swap, tables
-    from control.experiments.studies import StudyError
 
     extra = {}
     for spec in args.policy or []:
@@ -142,9 +184,8 @@ def _renderer_swap(args: argparse.Namespace) -> int:
     try:
         summary = renderer_swap(args.study, args.out, episodes=args.episodes or 64, seed=args.seed, extra=extra,
                                 conditions=args.conditions or DEFAULT_CONDITIONS, seeds=args.seeds or 1,
-                                jobs=args.jobs or 2,
-                                log=log)
-    except (StudyError, ValueError) as error:
+                                **_evaluation(args))
+    except GRID_ERRORS as error:
         return fail(str(error))
     print_tables(*tables(summary))
     for c, holds in summary["ranking_holds"].items():
@@ -161,9 +202,9 @@ def _compare(args: argparse.Namespace) -> int:
     from control.closed_loop.session import policy_from
     from control.experiments.paired import compare, write
 
+    from twin.runfolder import FolderError, claim
+
     out = Path(args.out)
-    if (out / "paired.json").exists():
-        return fail(f"{out / 'paired.json'} exists: a finished comparison is never overwritten; pick another --out")
     policies = {}
     for spec in args.policy or []:
         try:
@@ -171,11 +212,34 @@ def _compare(args: argparse.Namespace) -> int:
         except (OSError, ValueError, KeyError) as error:
             return fail(f"--policy {spec}: {error}")
         policies[spec] = controller
-    result = compare(policies, args.episodes, args.seed, args.constant_episodes, progress=print)
-    write(result, out)
+    try:
+        lock = claim(out, overwrite=args.overwrite, what="comparison", log=log)
+    except FolderError as error:
+        return fail(str(error))
+    try:
+        result = compare(policies, args.episodes, args.seed, args.constant_episodes, progress=print)
+        write(result, out)
+    finally:
+        lock.release()
     print((out / "paired.md").read_text(), end="")
     print(f"wrote {out}/: paired.json paired.md paired.csv paired.tex paired.png")
     return 0
+
+
+def _grid_options(cmd, what: str = "runs") -> None:
+    cmd.add_argument("--jobs", type=positive_int, default=2,
+                     help=f"{what} in parallel: local worker processes, or the ephemeral Dask cluster's workers "
+                          "(default 2)")
+    cmd.add_argument("--executor", choices=("local", "dask"), default="local",
+                     help="local worker processes (default) or Dask (pip install -e \".[dask]\"): an ephemeral "
+                          "LocalCluster on 127.0.0.1, or the cluster at --scheduler")
+    cmd.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                     help="with --executor dask: an existing Dask scheduler (e.g. tcp://10.0.0.5:8786); every "
+                          "worker must see the output folder (a shared filesystem)")
+    keep = cmd.add_mutually_exclusive_group()
+    keep.add_argument("--resume", action="store_true", help="keep finished runs, redo the rest")
+    keep.add_argument("--overwrite", action="store_true",
+                      help="move an existing output folder aside (to OUT.replaced-DATE) and start afresh")
 
 
 def add_commands(sub) -> None:
@@ -186,15 +250,23 @@ def add_commands(sub) -> None:
     cmp.add_argument("--episodes", type=positive_int, default=2048, help="held-out episodes (default 2048)")
     cmp.add_argument("--constant-episodes", type=positive_int, default=256,
                      help="training episodes scoring each constant candidate (default 256)")
-    cmp.add_argument("--seed", type=int, default=0, help="seed (default 0)")
-    cmp.add_argument("--out", required=True, help="output folder")
+    cmp.add_argument("--seed", type=non_negative_int, default=0, help="seed (default 0)")
+    cmp.add_argument("--out", required=True, help="output folder (an existing one needs --overwrite)")
+    cmp.add_argument("--overwrite", action="store_true",
+                     help="move an existing output folder aside (to OUT.replaced-DATE) first")
     cmp.set_defaults(func=_compare)
 
     train = sub.add_parser("train", help="train a timing policy (TD3, PPO or CEM) on the batched interview")
     train.add_argument("--algo", choices=ALGOS, default="td3", help="learner (default td3)")
     train.add_argument("--episodes", type=positive_int, default=3000, help="training episodes (default 3000)")
-    train.add_argument("--seed", type=int, default=0, help="seed of the run (default 0)")
-    train.add_argument("--out", required=True, help="output folder")
+    train.add_argument("--seed", type=non_negative_int, default=0, help="seed of the run (default 0)")
+    train.add_argument("--out", required=True,
+                       help="output folder (an existing one needs --resume or --overwrite; one folder, one run)")
+    keep = train.add_mutually_exclusive_group()
+    keep.add_argument("--resume", action="store_true",
+                      help="keep the folder's run if it is this one, finished; otherwise train it from scratch")
+    keep.add_argument("--overwrite", action="store_true",
+                      help="move an existing output folder aside (to OUT.replaced-DATE) and train afresh")
     train.add_argument("--observation", choices=("dict", "vector"), default="dict",
                        help="observation layout (default dict)")
     train.add_argument("--envs", type=positive_int, default=16, help="patients stepped together (not CEM)")
@@ -230,9 +302,8 @@ def add_commands(sub) -> None:
         cmd = sub.add_parser(name, help=text)
         cmd.add_argument("--preset", choices=("quick", "paper"), default="quick",
                          help="quick (minutes) or paper (the paper's budget) (default quick)")
-        cmd.add_argument("--out", required=True, help="output folder (an existing one needs --resume)")
-        cmd.add_argument("--resume", action="store_true", help="keep finished runs, redo the rest")
-        cmd.add_argument("--jobs", type=positive_int, default=2, help="runs in parallel processes (default 2)")
+        cmd.add_argument("--out", required=True, help="output folder (an existing one needs --resume or --overwrite)")
+        _grid_options(cmd)
         cmd.add_argument("--seeds", type=seeds, default=None, help="override the preset's seeds, e.g. 0,1,2")
         cmd.add_argument("--episodes", type=positive_int, default=None, help="override the preset's episodes")
         if name == "study":
@@ -244,7 +315,7 @@ def add_commands(sub) -> None:
 
     trade = sub.add_parser("tradeoff", help="each learner trained at several hardware weights: rapport and "
                                             "coverage against wear per interview")
-    trade.add_argument("--out", required=True, help="output folder (an existing one needs --resume)")
+    trade.add_argument("--out", required=True, help="output folder (an existing one needs --resume or --overwrite)")
     trade.add_argument("--weights", type=weights, default=(0.0, 0.3, 0.6, 0.9),
                        help="hardware weights w_hw in [0, 1), comma-separated (default 0,0.3,0.6,0.9)")
     trade.add_argument("--algos", type=_algos, default=ALGOS, help="subset of td3,ppo,cem (default all)")
@@ -253,10 +324,9 @@ def add_commands(sub) -> None:
     trade.add_argument("--eval-every", type=positive_int, default=100, help="evaluate every N episodes (default 100)")
     trade.add_argument("--eval-episodes", type=positive_int, default=256,
                        help="evaluation episodes per final policy (default 256)")
-    trade.add_argument("--twin-sessions", type=int, default=2,
+    trade.add_argument("--twin-sessions", type=non_negative_int, default=2,
                        help="closed-loop twin interviews per policy to check the wear surrogate (0: none)")
-    trade.add_argument("--jobs", type=positive_int, default=2, help="runs in parallel processes (default 2)")
-    trade.add_argument("--resume", action="store_true", help="keep finished runs, redo the rest")
+    _grid_options(trade)
     trade.set_defaults(func=_tradeoff)
 
     robust = sub.add_parser("robustness", help="a finished study's policies under dropout, held-out patients, cutpoints")
@@ -274,6 +344,13 @@ def add_commands(sub) -> None:
                         help="with --renderer swap: runs per learner, seeds 0..N-1 (default 1)")
     robust.add_argument("--policy", action="append", default=None, metavar="NAME=RUN_DIR",
                         help="with --renderer swap: also a run folder of `ameca-sim train` (repeatable)")
-    robust.add_argument("--jobs", type=positive_int, default=None,
-                        help="with --renderer swap: parallel processes (default 2)")
+    robust.add_argument("--jobs", type=positive_int, default=2,
+                        help="evaluations in parallel: local worker processes, or the ephemeral Dask cluster's "
+                             "workers (default 2)")
+    robust.add_argument("--executor", choices=("local", "dask"), default="local",
+                        help="local worker processes (default) or Dask, as for `study`")
+    robust.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="with --executor dask: an existing Dask scheduler")
+    robust.add_argument("--overwrite", action="store_true",
+                        help="move a finished robustness (or renderer-swap) table aside first, into replaced-DATE/")
     robust.set_defaults(func=_robustness)

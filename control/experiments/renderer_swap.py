@@ -17,7 +17,6 @@ import json
 import os
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
@@ -29,16 +28,13 @@ QUALITY = ("wasted_wait_s", "overlap_s", "interruption_rate", "backchannel_preci
            "phq8_correct", "kappa_face")
 
 
-def _init_worker() -> None:
+def evaluate(run_dir: str, condition: str, episodes: int, seed: int) -> dict:
+    """One policy on ``episodes`` held-out first episodes under ``condition``: per-episode return
+    and decision-quality figures (a grid task: one torch thread, off-screen GL)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     import torch
 
     torch.set_num_threads(1)
-
-
-def evaluate(run_dir: str, condition: str, episodes: int, seed: int) -> dict:
-    """One policy on ``episodes`` held-out first episodes under ``condition``: per-episode return
-    and decision-quality figures."""
     from control.experiments.train import play_first_episodes
     from control.interview.batched import BatchedInterviewEnv
     from control.interview.perceived import perceiver
@@ -99,11 +95,12 @@ def _policies(study_dir: Path, seeds: int) -> dict[str, Path]:
 
 def renderer_swap(study_dir: str | Path, out: str | Path | None = None, episodes: int = 64, seed: int = 7,
                   conditions=DEFAULT_CONDITIONS, seeds: int = 1, jobs: int = 2, extra: dict | None = None,
-                  log: Callable[[str], None] | None = None) -> dict:
+                  log: Callable[[str], None] | None = None, executor: str = "local", scheduler: str | None = None,
+                  overwrite: bool = False, progress: Callable[[int, int, str], None] | None = None) -> dict:
     """The study's first ``seeds`` runs of each learner, and ``extra`` runs by name (a run folder
     of `ameca-sim train`, e.g. one trained under B-noise), under each renderer condition."""
-    from control.experiments.paired import clustered_difference
-    from control.experiments.studies import StudyError
+    from control.experiments.executors import check_executor
+    from control.experiments.studies import StudyError, owned_outputs
 
     study_dir = Path(study_dir)
     out = Path(out) if out is not None else study_dir
@@ -115,8 +112,7 @@ def renderer_swap(study_dir: str | Path, out: str | Path | None = None, episodes
         conditions.insert(0, "A")
     if episodes < 2:
         raise StudyError(f"episodes must be >= 2, got {episodes}")
-    if (out / "renderer_swap.json").exists():
-        raise StudyError(f"{out / 'renderer_swap.json'} exists: a finished table is never overwritten; pick another --out")
+    check_executor(executor, scheduler)
     policies = _policies(study_dir, seeds)
     for name, run_dir in (extra or {}).items():
         if name in policies:
@@ -149,34 +145,47 @@ def renderer_swap(study_dir: str | Path, out: str | Path | None = None, episodes
                     check_gl()
                 except RenderUnavailable as error:
                     raise StudyError(f"renderer {c} needs off-screen rendering: {error}") from None
-    out.mkdir(parents=True, exist_ok=True)
+    with owned_outputs(out, study_dir, "renderer_swap.json", ("renderer_swap", "renderer_swap_ranking"), overwrite,
+                       log):
+        summary = _swap(policies, conditions, episodes, seed, jobs, executor, scheduler, log, progress)
+        write(summary, out)
+    return summary
+
+
+def _swap(policies, conditions, episodes, seed, jobs, executor, scheduler, log, progress) -> dict:
+    """Every policy under every condition on the executor, then the paired comparison."""
+    from control.experiments.executors import Task, TaskFailed, run_tasks
+    from control.experiments.paired import clustered_difference
+    from control.experiments.studies import StudyError
+
     jobs_list = [(name, c) for c in sorted(conditions, key=lambda c: c not in ("B", "B'")) for name in policies]
     results: dict[str, dict[str, dict]] = {}
     start = time.perf_counter()
-    pool = ProcessPoolExecutor(max_workers=max(1, int(jobs)), initializer=_init_worker)
-    try:
-        futures = {pool.submit(evaluate, str(policies[name]), c, episodes, seed): (name, c) for name, c in jobs_list}
-        rendered = sum(c in ("B", "B'") for _, c in jobs_list)
-        done_rendered, rendered_s = 0, 0.0
-        for k, future in enumerate(as_completed(futures), 1):
-            name, c = futures[future]
-            try:
-                r = future.result()
-            except Exception as error:  # one line, and the other jobs are not waited for
-                raise StudyError(f"renderer swap: {name} under {c} failed: {type(error).__name__}: "
-                                 f"{str(error).splitlines()[0] if str(error) else ''}") from None
-            results.setdefault(name, {})[c] = {key: np.asarray(v, float) for key, v in r["arrays"].items()}
-            if c in ("B", "B'"):
-                done_rendered, rendered_s = done_rendered + 1, rendered_s + r["seconds"]
-            if log:
-                elapsed = time.perf_counter() - start
-                # rendered jobs dominate: their mean time, the ones left, the workers sharing them
-                left_s = rendered_s / max(done_rendered, 1) * (rendered - done_rendered) / max(1, int(jobs))
-                left = f", about {left_s / 60:.0f} min left" if done_rendered and rendered > done_rendered else ""
-                log(f"renderer swap: {name} under {c} ({k}/{len(jobs_list)}, {r['frames']} frames, "
-                    f"{r['seconds']:.0f} s; {elapsed:.0f} s in all{left})")
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+    rendered = sum(c in ("B", "B'") for _, c in jobs_list)
+    state = {"done": 0, "rendered": 0, "rendered_s": 0.0}
+
+    def done(key: str, r: dict) -> None:
+        name, c = key.split("\t")
+        results.setdefault(name, {})[c] = {k: np.asarray(v, float) for k, v in r["arrays"].items()}
+        state["done"] += 1
+        if c in ("B", "B'"):
+            state["rendered"] += 1
+            state["rendered_s"] += r["seconds"]
+        if log:
+            elapsed = time.perf_counter() - start
+            # rendered jobs dominate: their mean time, the ones left, the workers sharing them
+            left_s = state["rendered_s"] / max(state["rendered"], 1) * (rendered - state["rendered"]) / max(1, int(jobs))
+            left = f", about {left_s / 60:.0f} min left" if state["rendered"] and rendered > state["rendered"] else ""
+            log(f"renderer swap: {name} under {c} ({state['done']}/{len(jobs_list)}, {r['frames']} frames, "
+                f"{r['seconds']:.0f} s; {elapsed:.0f} s in all{left})")
+        if progress:
+            progress(state["done"], len(jobs_list), "")
+
+    tasks = [Task(f"{name}\t{c}", evaluate, (str(policies[name]), c, episodes, seed)) for name, c in jobs_list]
+    try:  # one line, and the other jobs are not waited for
+        run_tasks(tasks, executor, jobs, scheduler, on_done=done, log=log)
+    except TaskFailed as error:
+        raise StudyError(f"renderer swap: {str(error).replace(chr(9), ' under ', 1)}") from None
     names = list(policies)
     patients = results[names[0]]["A"]["patients"]
     for name in names:  # every policy met the same episodes
@@ -218,7 +227,6 @@ def renderer_swap(study_dir: str | Path, out: str | Path | None = None, episodes
         summary["reversals"][c] = reversed_pairs
         summary["ranking_holds"][c] = not reversed_pairs
         summary["same_order"][c] = summary["ranking"][c]["order"] == a_order
-    write(summary, out)
     return summary
 
 

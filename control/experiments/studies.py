@@ -21,12 +21,13 @@ import json
 import math
 import shutil
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
+from control.experiments.executors import check_executor
 from control.experiments.train import ALGOS, DECISION_QUALITY, SUMMARY_METRICS, RunConfig
 from twin.atomic import atomic_save_figure, atomic_write_text
 
@@ -49,48 +50,134 @@ class StudyError(ValueError):
 
 # --- running ---------------------------------------------------------------------------------------
 
+ATTEMPTS = ".attempts"  # runs in progress: OUT/.attempts/<name>.<host>-<pid>-<ns>/, renamed into OUT/runs/<name>
 
-def _worker(cfg_dict: dict, out: str) -> tuple[str, dict]:
+
+class _ProgressFile:
+    """A run's progress as OUT/.attempts/<attempt>/progress.json, at most once a second (the study's
+    bar reads it, whichever machine runs the run)."""
+
+    def __init__(self, path: Path, name: str):
+        self.path, self.name, self.last = path, name, 0.0
+
+    def __call__(self, done: float, total: float) -> None:
+        import time
+
+        now = time.monotonic()
+        if now - self.last >= 1.0 or done >= total:
+            self.last = now
+            atomic_write_text(self.path, json.dumps({"run": self.name, "done": done, "total": total}))
+
+
+def run_task(cfg_dict: dict, root: str, name: str) -> dict:
+    """One run of a grid, on whichever worker: trained from scratch in its own attempt folder,
+    which is renamed into ``root/name`` when finished (so a run folder is always a finished run);
+    a run some other try has already finished is returned as it is."""
+    import os
+    import socket
+    import time
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
     import torch
 
     from control.experiments.train import run
 
     torch.set_num_threads(1)
     cfg = RunConfig(**cfg_dict)
-    return out, run(cfg, out)
+    final = Path(root) / name
+    if finished_run(final, cfg):
+        return json.loads((final / "summary.json").read_text())
+    attempt = Path(root).parent / ATTEMPTS / f"{name}.{socket.gethostname()}-{os.getpid()}-{time.time_ns()}"
+    summary = run(cfg, attempt, progress=_ProgressFile(attempt / "progress.json", name))
+    (attempt / "progress.json").unlink(missing_ok=True)
+    try:
+        os.rename(attempt, final)
+    except OSError:
+        if not finished_run(final, cfg):
+            raise
+        shutil.rmtree(attempt, ignore_errors=True)  # another try finished first: the same numbers
+        return json.loads((final / "summary.json").read_text())
+    return summary
 
 
 def run_name(cfg: RunConfig, variant: str = "") -> str:
     return f"{cfg.algo}{'_' + variant if variant else ''}_s{cfg.seed}"
 
 
-def _finished(run_dir: Path, cfg: RunConfig) -> bool:
-    summary, config = run_dir / "summary.json", run_dir / "config.json"
-    if not summary.exists():
-        return False
+def config_differences(run_dir: Path, cfg: RunConfig) -> list[str] | None:
+    """The fields in which the run in ``run_dir`` was configured otherwise than ``cfg`` (None
+    when it has no config.json)."""
+    config = run_dir / "config.json"
+    if not config.exists():
+        return None
     try:
         saved = json.loads(config.read_text())["run"]
-        json.loads(summary.read_text())
-    except (OSError, ValueError, KeyError) as error:
-        raise StudyError(f"{run_dir} has an unreadable config.json or summary.json ({error}); "
-                         "delete that run folder to redo it") from None
+        if not isinstance(saved, dict):
+            raise TypeError("run is not an object")
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise StudyError(f"{config}: unreadable ({type(error).__name__}); delete that run folder to redo it") from None
     expected = json.loads(json.dumps(asdict(cfg), default=str))
     # A field added since the run was made reads as its default (None) in the older config.
-    changed = sorted(k for k in set(expected) | set(saved) if saved.get(k) != expected.get(k))
+    return sorted(k for k in set(expected) | set(saved) if saved.get(k) != expected.get(k))
+
+
+def finished_run(run_dir: Path, cfg: RunConfig) -> bool:
+    """Whether ``run_dir`` holds this configuration's run, finished (StudyError: another one's)."""
+    if not (run_dir / "summary.json").exists():
+        return False
+    changed = config_differences(run_dir, cfg)
+    try:
+        json.loads((run_dir / "summary.json").read_text())
+    except (OSError, ValueError) as error:
+        raise StudyError(f"{run_dir / 'summary.json'}: unreadable ({type(error).__name__}); delete that run folder "
+                         "to redo it") from None
+    if changed is None:
+        raise StudyError(f"{run_dir} has a summary.json but no config.json; delete that run folder to redo it")
     if changed:
         raise StudyError(f"{run_dir} was made with a different configuration (differs in {changed}); "
                          "use another --out or delete it")
     return True
 
 
+@contextmanager
+def owned(out: Path, resume: bool, overwrite: bool, what: str, log=None):
+    """``out`` claimed for this process (``twin.runfolder.claim``) for the block's duration."""
+    from twin.runfolder import FolderError, claim
+
+    try:
+        lock = claim(out, resume=resume, overwrite=overwrite, what=what, log=log)
+    except FolderError as error:
+        raise StudyError(str(error)) from None
+    try:
+        yield lock
+    finally:
+        lock.release()
+
+
+def _running(out: Path) -> list[tuple[str, float, float]]:
+    """(run, done, total) of every run in progress, from their progress files."""
+    found = []
+    for path in (out / ATTEMPTS).glob("*/progress.json"):
+        try:
+            p = json.loads(path.read_text())
+            found.append((str(p["run"]), float(p["done"]), float(p["total"])))
+        except (OSError, ValueError, KeyError, TypeError):
+            continue  # being written or just renamed away
+    return found
+
+
 def run_all(runs: dict[str, RunConfig], out: Path, jobs: int = 2, resume: bool = False,
-            log: Callable[[str], None] | None = None) -> dict[str, dict]:
+            log: Callable[[str], None] | None = None, executor: str = "local", scheduler: str | None = None,
+            progress: Callable[[int, int, str], None] | None = None) -> dict[str, dict]:
     """Run every configuration (name -> RunConfig) into ``out/runs/name``; returns name -> summary.
+    The caller owns ``out`` (``owned``); ``executor``/``scheduler``: ``control.experiments.executors``.
+    ``progress(done, total, slowest)`` follows the grid: runs finished and the slowest running run.
 
     A "best_constant" anchor is searched here, once per distinct environment set-up, and handed
     to the runs as numbers (the workers do not each repeat the search)."""
     from dataclasses import replace
 
+    from control.experiments.executors import Task, TaskFailed, run_tasks
     from control.experiments.train import resolve_anchor
 
     runs = {name: replace(cfg, anchor=resolve_anchor(cfg)) if cfg.anchor == "best_constant" else cfg
@@ -98,6 +185,7 @@ def run_all(runs: dict[str, RunConfig], out: Path, jobs: int = 2, resume: bool =
     out = Path(out)
     root = out / "runs"
     root.mkdir(parents=True, exist_ok=True)
+    shutil.rmtree(out / ATTEMPTS, ignore_errors=True)  # tries of a study that was stopped: redone from scratch
     todo, summaries = {}, {}
     for name, cfg in runs.items():
         run_dir = root / name
@@ -105,30 +193,41 @@ def run_all(runs: dict[str, RunConfig], out: Path, jobs: int = 2, resume: bool =
             if not resume:
                 raise StudyError(f"{run_dir} already exists; rerun with --resume to continue this study "
                                  "or choose another --out")
-            if _finished(run_dir, cfg):
+            if finished_run(run_dir, cfg):
                 summaries[name] = json.loads((run_dir / "summary.json").read_text())
                 if log:
                     log(f"{name}: finished earlier, kept")
                 continue
-            shutil.rmtree(run_dir)  # an interrupted run restarts from scratch: its seed fixes every number
+            shutil.rmtree(run_dir)  # an unfinished run restarts from scratch: its seed fixes every number
         todo[name] = cfg
-    if todo:
-        jobs = max(1, min(int(jobs), len(todo)))
-        if jobs == 1:
-            for name, cfg in todo.items():
-                _, summaries[name] = _worker(asdict(cfg), str(root / name))
-                if log:
-                    log(f"{name}: done in {summaries[name]['wall_s']} s")
-        else:
-            import multiprocessing as mp
 
-            with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
-                futures = {pool.submit(_worker, asdict(cfg), str(root / name)): name for name, cfg in todo.items()}
-                for future in as_completed(futures):
-                    name = futures[future]
-                    _, summaries[name] = future.result()
-                    if log:
-                        log(f"{name}: done in {summaries[name]['wall_s']} s ({len(summaries)}/{len(runs)})")
+    def describe() -> str:
+        running = [r for r in _running(out) if r[0] in todo and r[0] not in summaries]
+        if not running:
+            return ""
+        name, done, total = min(running, key=lambda r: r[1] / max(r[2], 1.0))
+        return f"slowest running: {name} {done:.0f}/{total:.0f} episodes"
+
+    def done(name: str, summary: dict) -> None:
+        summaries[name] = summary
+        slowest = describe()
+        if log:
+            log(f"{name}: done in {summary['wall_s']} s ({len(summaries)}/{len(runs)})"
+                + (f"; {slowest}" if slowest else ""))
+        if progress:
+            progress(len(summaries), len(runs), slowest)
+
+    def tick() -> None:
+        if progress:
+            progress(len(summaries), len(runs), describe())
+
+    if progress:
+        progress(len(summaries), len(runs), "")
+    tasks = [Task(name, run_task, (asdict(cfg), str(root), name)) for name, cfg in todo.items()]
+    try:
+        run_tasks(tasks, executor, jobs, scheduler, on_done=done, on_tick=tick, log=log)
+    except TaskFailed as error:
+        raise StudyError(f"{error} (finished runs are kept; rerun with --resume)") from None
     return {name: summaries[name] for name in runs}
 
 
@@ -337,7 +436,9 @@ def _base(preset: str, **overrides) -> tuple[dict, dict]:
 
 
 def study(out: str | Path, preset: str = "quick", jobs: int = 2, resume: bool = False, algos=ALGOS,
-          seeds=None, episodes: int | None = None, log: Callable[[str], None] | None = None) -> dict:
+          seeds=None, episodes: int | None = None, log: Callable[[str], None] | None = None,
+          overwrite: bool = False, executor: str = "local", scheduler: str | None = None,
+          progress: Callable[[int, int, str], None] | None = None) -> dict:
     """The three learners over the preset's seeds; writes the tables and figures into ``out``."""
     out = Path(out)
     p, common = _base(preset, episodes=episodes, seeds=seeds)
@@ -346,46 +447,50 @@ def study(out: str | Path, preset: str = "quick", jobs: int = 2, resume: bool = 
             raise StudyError(f"unknown learner {algo!r}; use {ALGOS}")
     runs = {run_name(cfg): cfg for cfg in (RunConfig(algo=a, seed=int(s), **common) for a in algos
                                            for s in p["seeds"])}
-    summaries = run_all(runs, out, jobs, resume, log)
-    atomic_write_text(out / "study.json", json.dumps({"preset": preset, "runs": sorted(runs), **common,
-                                                   "seeds": list(p["seeds"])}, indent=2))
-    by_algo = {a.upper(): [summaries[n] for n, c in runs.items() if c.algo == a] for a in algos}
-    dirs = {a.upper(): [out / "runs" / n for n, c in runs.items() if c.algo == a] for a in algos}
-    key, quality = outcome_tables(by_algo)
-    key.title = "Learning curves (evaluation rounds on training patients): " + key.title
-    quality.title = "Learning curves (evaluation rounds on training patients): " + quality.title
-    key.write(out, "key_outcomes")
-    quality.write(out, "decision_quality")
-    held_key, held_quality = heldout_outcomes(dirs)
-    held_key.write(out, "heldout_outcomes")
-    held_quality.write(out, "heldout_decision_quality")
-    written = figures(dirs, by_algo, out)
-    # every final policy on the same held-out episodes, beside the best constant, reference and oracle
-    from control.closed_loop.session import policy_from
-    from control.experiments import paired
+    check_executor(executor, scheduler)
+    with owned(out, resume, overwrite, "study", log):
+        summaries = run_all(runs, out, jobs, resume, log, executor, scheduler, progress)
+        atomic_write_text(out / "study.json", json.dumps({"preset": preset, "runs": sorted(runs), **common,
+                                                       "seeds": list(p["seeds"])}, indent=2))
+        by_algo = {a.upper(): [summaries[n] for n, c in runs.items() if c.algo == a] for a in algos}
+        dirs = {a.upper(): [out / "runs" / n for n, c in runs.items() if c.algo == a] for a in algos}
+        key, quality = outcome_tables(by_algo)
+        key.title = "Learning curves (evaluation rounds on training patients): " + key.title
+        quality.title = "Learning curves (evaluation rounds on training patients): " + quality.title
+        key.write(out, "key_outcomes")
+        quality.write(out, "decision_quality")
+        held_key, held_quality = heldout_outcomes(dirs)
+        held_key.write(out, "heldout_outcomes")
+        held_quality.write(out, "heldout_decision_quality")
+        written = figures(dirs, by_algo, out)
+        # every final policy on the same held-out episodes, beside the best constant, reference and oracle
+        from control.closed_loop.session import policy_from
+        from control.experiments import paired
 
-    policies = {f"{c.algo.upper()} seed {c.seed}": policy_from(str(out / "runs" / n / "final.pt"))
-                for n, c in runs.items()}
-    seeds_of = {a.upper(): [f"{c.algo.upper()} seed {c.seed}" for c in runs.values() if c.algo == a] for a in algos}
-    comparison = paired.compare(policies, int(p["paired_episodes"]), 0, int(p["constant_episodes"]),
-                                progress=log, groups=seeds_of)
-    paired.write(comparison, out)
-    groups: dict[str, list] = {}
-    for c in runs.values():
-        groups.setdefault(c.algo.upper(), []).append(policies[f"{c.algo.upper()} seed {c.seed}"])
-    effects = paired.rule_effects(groups, int(p["paired_episodes"]), 0, progress=log)
-    if effects:
-        atomic_write_text(out / "turn_manager_effects.json", json.dumps(effects, indent=1, allow_nan=False) + "\n")
-        atomic_write_text(out / "turn_manager_effects.md", paired.rule_effects_markdown(effects, int(p["paired_episodes"])))
-    timing = {n: s["wall_s"] for n, s in summaries.items()}
-    atomic_write_text(out / "timing.json", json.dumps(timing, indent=2))  # wall times vary; kept out of the tables
-    return {"key_outcomes": key, "decision_quality": quality, "heldout_outcomes": held_key,
-            "heldout_decision_quality": held_quality, "figures": written, "summaries": summaries,
-            "paired": comparison, "turn_manager_effects": effects}
+        policies = {f"{c.algo.upper()} seed {c.seed}": policy_from(str(out / "runs" / n / "final.pt"))
+                    for n, c in runs.items()}
+        seeds_of = {a.upper(): [f"{c.algo.upper()} seed {c.seed}" for c in runs.values() if c.algo == a] for a in algos}
+        comparison = paired.compare(policies, int(p["paired_episodes"]), 0, int(p["constant_episodes"]),
+                                    progress=log, groups=seeds_of)
+        paired.write(comparison, out)
+        groups: dict[str, list] = {}
+        for c in runs.values():
+            groups.setdefault(c.algo.upper(), []).append(policies[f"{c.algo.upper()} seed {c.seed}"])
+        effects = paired.rule_effects(groups, int(p["paired_episodes"]), 0, progress=log)
+        if effects:
+            atomic_write_text(out / "turn_manager_effects.json", json.dumps(effects, indent=1, allow_nan=False) + "\n")
+            atomic_write_text(out / "turn_manager_effects.md", paired.rule_effects_markdown(effects, int(p["paired_episodes"])))
+        timing = {n: s["wall_s"] for n, s in summaries.items()}
+        atomic_write_text(out / "timing.json", json.dumps(timing, indent=2))  # wall times vary; kept out of the tables
+        return {"key_outcomes": key, "decision_quality": quality, "heldout_outcomes": held_key,
+                "heldout_decision_quality": held_quality, "figures": written, "summaries": summaries,
+                "paired": comparison, "turn_manager_effects": effects}
 
 
 def ablate(out: str | Path, preset: str = "quick", jobs: int = 2, resume: bool = False, seeds=None,
-           episodes: int | None = None, algo: str = "td3", log: Callable[[str], None] | None = None) -> dict:
+           episodes: int | None = None, algo: str = "td3", log: Callable[[str], None] | None = None,
+           overwrite: bool = False, executor: str = "local", scheduler: str | None = None,
+           progress: Callable[[int, int, str], None] | None = None) -> dict:
     """Ours and each of CF, UA, TR, XF, PR removed (one at a time), for ``algo``."""
     out = Path(out)
     p, common = _base(preset, episodes=episodes, seeds=seeds)
@@ -395,32 +500,34 @@ def ablate(out: str | Path, preset: str = "quick", jobs: int = 2, resume: bool =
         for s in p["seeds"]:
             cfg = RunConfig(algo=algo, seed=int(s), **common, **switch)
             runs[run_name(cfg, "ours" if variant == "ours" else "no" + variant[1:])] = cfg
-    summaries = run_all(runs, out, jobs, resume, log)
-    groups = {}
-    for variant in variants:
-        tag = "ours" if variant == "ours" else "no" + variant[1:]
-        label = f"{algo.upper()} (ours)" if variant == "ours" else f"{algo.upper()} {variant}"
-        groups[label] = [summaries[n] for n in runs if n.startswith(f"{algo}_{tag}_s")]
-    key, quality = outcome_tables(groups)
-    key.title = "Ablations (one component removed at a time), learning curves on training patients: " + key.title
-    key.write(out, "ablation_outcomes")
-    quality.write(out, "ablation_decision_quality")
-    tags = {label: ("ours" if label.endswith("(ours)") else "no" + label.split(" -")[1]) for label in groups}
-    held_key, held_quality = heldout_outcomes(
-        {label: [out / "runs" / n for n in runs if n.startswith(f"{algo}_{tag}_s")] for label, tag in tags.items()})
-    held_key.title = "Ablations: " + held_key.title
-    held_key.write(out, "ablation_heldout_outcomes")
-    held_quality.write(out, "ablation_heldout_decision_quality")
-    # every variant's final policies on the same held-out episodes (PR is left out: its policies
-    # were trained for a robot that hears no prosody, so the prosody environment is not theirs)
-    from control.closed_loop.session import policy_from
-    from control.experiments import paired
+    check_executor(executor, scheduler)
+    with owned(out, resume, overwrite, "study", log):
+        summaries = run_all(runs, out, jobs, resume, log, executor, scheduler, progress)
+        groups = {}
+        for variant in variants:
+            tag = "ours" if variant == "ours" else "no" + variant[1:]
+            label = f"{algo.upper()} (ours)" if variant == "ours" else f"{algo.upper()} {variant}"
+            groups[label] = [summaries[n] for n in runs if n.startswith(f"{algo}_{tag}_s")]
+        key, quality = outcome_tables(groups)
+        key.title = "Ablations (one component removed at a time), learning curves on training patients: " + key.title
+        key.write(out, "ablation_outcomes")
+        quality.write(out, "ablation_decision_quality")
+        tags = {label: ("ours" if label.endswith("(ours)") else "no" + label.split(" -")[1]) for label in groups}
+        held_key, held_quality = heldout_outcomes(
+            {label: [out / "runs" / n for n in runs if n.startswith(f"{algo}_{tag}_s")] for label, tag in tags.items()})
+        held_key.title = "Ablations: " + held_key.title
+        held_key.write(out, "ablation_heldout_outcomes")
+        held_quality.write(out, "ablation_heldout_decision_quality")
+        # every variant's final policies on the same held-out episodes (PR is left out: its policies
+        # were trained for a robot that hears no prosody, so the prosody environment is not theirs)
+        from control.closed_loop.session import policy_from
+        from control.experiments import paired
 
-    policies = {f"{algo.upper()} {'(ours)' if n.split('_')[1] == 'ours' else '-' + n.split('_')[1][2:].upper()} "
-                f"seed {c.seed}": policy_from(str(out / "runs" / n / "final.pt")) for n, c in runs.items() if c.pr}
-    comparison = paired.compare(policies, int(p["paired_episodes"]), 0, int(p["constant_episodes"]), progress=log)
-    paired.write(comparison, out)
-    return {"key_outcomes": key, "decision_quality": quality, "summaries": summaries, "paired": comparison}
+        policies = {f"{algo.upper()} {'(ours)' if n.split('_')[1] == 'ours' else '-' + n.split('_')[1][2:].upper()} "
+                    f"seed {c.seed}": policy_from(str(out / "runs" / n / "final.pt")) for n, c in runs.items() if c.pr}
+        comparison = paired.compare(policies, int(p["paired_episodes"]), 0, int(p["constant_episodes"]), progress=log)
+        paired.write(comparison, out)
+        return {"key_outcomes": key, "decision_quality": quality, "summaries": summaries, "paired": comparison}
 
 
 ROBUST_DROPOUT = (0.0, 0.2, 0.4)
@@ -447,38 +554,114 @@ def evaluate_checkpoint(path: Path, observation: str, episodes: int, seed: int, 
             "pclc_true": final["pclc_true_total"]}
 
 
+def robust_task(run_dir: str, episodes: int, seed: int) -> dict[str, list]:
+    """One run's final policy under each dropout level and at each cutpoint (a grid task)."""
+    import os
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import torch
+
+    torch.set_num_threads(1)
+    run_dir = Path(run_dir)
+    saved = json.loads((run_dir / "config.json").read_text())
+    cfg, env_opts = saved["run"], saved["environment"]
+    r: dict[str, list] = {}
+    common = {"observation": env_opts["observation"], "episodes": episodes, "ua": cfg["ua"], "pr": cfg["pr"],
+              "tr": cfg["tr"]}
+    for p in ROBUST_DROPOUT:
+        ev = evaluate_checkpoint(run_dir / "final.pt", seed=seed, split="heldout", modality_dropout=p, **common)
+        r[f"dropout {p:g}"] = [float(ev["return"].mean())]
+        if p == 0.0:
+            for cut in ROBUST_PHQ8_CUTS:
+                r[f"PHQ-8 ≥ {cut}"] = [float(np.mean((ev["phq8_map"] >= cut) == (ev["phq8_true"] >= cut)))]
+            for cut in ROBUST_PCLC_CUTS:
+                r[f"PCL-C ≥ {cut}"] = [float(np.mean((ev["pclc_map"] >= cut) == (ev["pclc_true"] >= cut)))]
+            r["_heldout_patients"] = [int(i) for i in ev["patients"]]
+    return r
+
+
+@contextmanager
+def owned_outputs(out: Path, study_dir: Path, marker: str, stems: tuple[str, ...], overwrite: bool, log=None):
+    """The outputs of an evaluation of a finished study (``marker`` and ``stems``.*), written into
+    the study's own folder (locked meanwhile: no study writes it at the same time) or into another
+    ``out`` (claimed). A finished evaluation is refused unless ``overwrite``, which first moves
+    its files aside (into ``replaced-DATE/`` in the study folder)."""
+    import datetime
+
+    from twin.runfolder import FolderError, FolderLock, claim
+
+    try:
+        if out.resolve() != study_dir.resolve():
+            lock = claim(out, overwrite=overwrite, what=f"{marker.split('.')[0]} evaluation", log=log)
+        else:
+            lock = FolderLock(out).acquire()
+    except FolderError as error:
+        raise StudyError(str(error)) from None
+    try:
+        if (out / marker).exists():
+            if not overwrite:
+                raise StudyError(f"{out / marker} exists: a finished table is never overwritten; pick another --out "
+                                 "or --overwrite to move it aside")
+            aside = out / f"replaced-{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}"
+            aside.mkdir(exist_ok=True)
+            for path in sorted(out.iterdir()):
+                if path.is_file() and (path.name == marker or path.name.split(".")[0] in stems):
+                    path.rename(aside / path.name)
+            if log:
+                log(f"{out}: the earlier {marker} and its tables were moved aside to {aside}")
+        yield lock
+    finally:
+        lock.release()
+
+
 def robustness(study_dir: str | Path, out: str | Path | None = None, episodes: int = 256, seed: int = 7,
-               log: Callable[[str], None] | None = None) -> dict:
+               log: Callable[[str], None] | None = None, jobs: int = 2, executor: str = "local",
+               scheduler: str | None = None, overwrite: bool = False,
+               progress: Callable[[int, int, str], None] | None = None) -> dict:
     """Evaluate a finished study's final checkpoints on held-out patients under modality dropout and
     at other screening cutpoints (no retraining; every run meets the same episodes); tables into
-    ``out`` (default: the study)."""
+    ``out`` (default: the study). One task per run, on ``executor``."""
+    from control.experiments.executors import Task, TaskFailed, run_tasks
+
     study_dir = Path(study_dir)
     out = Path(out) if out is not None else study_dir
-    out.mkdir(parents=True, exist_ok=True)
+    check_executor(executor, scheduler)
     run_dirs = sorted(d for d in (study_dir / "runs").glob("*_s*") if (d / "final.pt").exists())
     if not run_dirs:
         raise StudyError(f"{study_dir} has no finished runs (runs/*/final.pt); run `ameca-sim study` first")
-    results: dict[str, dict[str, list]] = {}
-    for run_dir in run_dirs:
-        saved = json.loads((run_dir / "config.json").read_text())
-        cfg, env_opts = saved["run"], saved["environment"]
-        group = cfg["algo"].upper() if run_dir.name.count("_") == 1 else run_dir.name.rsplit("_s", 1)[0]
-        r = results.setdefault(group, {})
-        common = {"observation": env_opts["observation"], "episodes": episodes, "ua": cfg["ua"], "pr": cfg["pr"],
-                  "tr": cfg["tr"]}
-        for p in ROBUST_DROPOUT:
-            ev = evaluate_checkpoint(run_dir / "final.pt", seed=seed, split="heldout", modality_dropout=p, **common)
-            r.setdefault(f"dropout {p:g}", []).append(float(ev["return"].mean()))
-            if p == 0.0:
-                for cut in ROBUST_PHQ8_CUTS:
-                    r.setdefault(f"PHQ-8 ≥ {cut}", []).append(float(np.mean((ev["phq8_map"] >= cut)
-                                                                           == (ev["phq8_true"] >= cut))))
-                for cut in ROBUST_PCLC_CUTS:
-                    r.setdefault(f"PCL-C ≥ {cut}", []).append(float(np.mean((ev["pclc_map"] >= cut)
-                                                                           == (ev["pclc_true"] >= cut))))
-                r.setdefault("_heldout_patients", []).extend(int(i) for i in ev["patients"])
-        if log:
-            log(f"robustness: {run_dir.name} evaluated")
+    for run_dir in run_dirs:  # a run that cannot be read fails here, not in a worker
+        try:
+            saved = json.loads((run_dir / "config.json").read_text())
+            _ = [saved["run"][k] for k in ("algo", "ua", "pr", "tr")], saved["environment"]["observation"]
+        except (OSError, ValueError, KeyError, TypeError):
+            raise StudyError(f"{run_dir / 'config.json'}: missing or incomplete (run, environment)") from None
+    with owned_outputs(out, study_dir, "robustness.json", ("robustness_returns", "robustness_cutpoints"),
+                       overwrite, log):
+        finished: dict[str, dict] = {}
+
+        def done(name: str, r: dict) -> None:
+            finished[name] = r
+            if log:
+                log(f"robustness: {name} evaluated ({len(finished)}/{len(run_dirs)})")
+            if progress:
+                progress(len(finished), len(run_dirs), "")
+
+        tasks = [Task(d.name, robust_task, (str(d), int(episodes), int(seed))) for d in run_dirs]
+        try:
+            run_tasks(tasks, executor, jobs, scheduler, on_done=done, log=log)
+        except TaskFailed as error:
+            raise StudyError(f"robustness: {error}") from None
+        results: dict[str, dict[str, list]] = {}
+        for run_dir in run_dirs:  # in the runs' order, whichever finished first
+            saved = json.loads((run_dir / "config.json").read_text())
+            group = saved["run"]["algo"].upper() if run_dir.name.count("_") == 1 else run_dir.name.rsplit("_s", 1)[0]
+            r = results.setdefault(group, {})
+            for key, values in finished[run_dir.name].items():
+                r.setdefault(key, []).extend(values)
+        return _robustness_tables(results, out, episodes, seed)
+
+
+def _robustness_tables(results: dict, out: Path, episodes: int, seed: int) -> dict:
     conditions = [f"dropout {p:g}" for p in ROBUST_DROPOUT]
     rows = [[g, str(len(r[conditions[0]]))] + [_fmt(*mean_ci(r[c])) for c in conditions] for g, r in results.items()]
     returns = Table(f"Evaluation return (one interview) on held-out patients under sensor dropout, {episodes} episodes "
@@ -530,7 +713,9 @@ def _twin_wear(controller, sessions: int, seed: int) -> float:
 
 def tradeoff(out: str | Path, weights=TRADEOFF_WEIGHTS, algos=ALGOS, seeds=(0,), episodes: int = 1000,
              eval_every: int = 100, jobs: int = 2, resume: bool = False, eval_episodes: int = 256,
-             twin_sessions: int = 2, seed: int = 7, log: Callable[[str], None] | None = None) -> dict:
+             twin_sessions: int = 2, seed: int = 7, log: Callable[[str], None] | None = None,
+             overwrite: bool = False, executor: str = "local", scheduler: str | None = None,
+             progress: Callable[[int, int, str], None] | None = None) -> dict:
     """Each learner trained at each hardware weight w_hw (the share of the preference given to
     the hardware-economy metric), then its final policy evaluated on the same ``eval_episodes``
     patients-episodes: rapport and coverage against wear per interview (the surrogate, and the
@@ -559,61 +744,63 @@ def tradeoff(out: str | Path, weights=TRADEOFF_WEIGHTS, algos=ALGOS, seeds=(0,),
                 cfg = RunConfig(algo=algo, seed=int(s), episodes=int(episodes), eval_every=int(eval_every),
                                 hardware_weight=w, anchor="best_constant")
                 runs[run_name(cfg, f"hw{w:g}")] = cfg
-    summaries = run_all(runs, out, jobs, resume, log)
-    points: dict[str, dict[float, list[dict]]] = {}
-    for name, cfg in runs.items():
-        path = out / "runs" / name / "final.pt"
-        learner = load_learner(path)
-        observation = cfg.observation  # every learner reads its run's layout (CEM: vector, κ and history)
-        ev = _tradeoff_episodes(lambda obs, learner=learner: learner.act(obs, explore=False), observation,
-                                eval_episodes, seed,
-                                cfg.hardware_weight, TurnManager(enabled=cfg.ua), learner.uncertainty)
-        point = {k: float(v.mean()) for k, v in ev.items()}
-        if twin_sessions > 0:  # session k plays the patient and draws of evaluation episode k
-            point["twin_wear"] = _twin_wear(policy_from(str(path)), twin_sessions, seed)
-            point["surrogate_wear_same"] = float(ev["wear"][:twin_sessions].mean())
-        points.setdefault(cfg.algo.upper(), {}).setdefault(cfg.hardware_weight, []).append(point)
-        if log:
-            log(f"tradeoff: {name} evaluated (wear {1e6 * point['wear']:.1f} ppm per interview, "
-                f"rapport {point['rapport']:.3f})")
-    rule = RULE_ACTION.to_array()
-    baselines = {}
-    for label, act in (("rule", lambda obs: np.tile(rule, (len(obs), 1))), ("reference", reference_action)):
-        ev = _tradeoff_episodes(act, "vector", eval_episodes, seed, 0.0)
-        point = {k: float(v.mean()) for k, v in ev.items()}
+    check_executor(executor, scheduler)
+    with owned(out, resume, overwrite, "study", log):
+        summaries = run_all(runs, out, jobs, resume, log, executor, scheduler, progress)
+        points: dict[str, dict[float, list[dict]]] = {}
+        for name, cfg in runs.items():
+            path = out / "runs" / name / "final.pt"
+            learner = load_learner(path)
+            observation = cfg.observation  # every learner reads its run's layout (CEM: vector, κ and history)
+            ev = _tradeoff_episodes(lambda obs, learner=learner: learner.act(obs, explore=False), observation,
+                                    eval_episodes, seed,
+                                    cfg.hardware_weight, TurnManager(enabled=cfg.ua), learner.uncertainty)
+            point = {k: float(v.mean()) for k, v in ev.items()}
+            if twin_sessions > 0:  # session k plays the patient and draws of evaluation episode k
+                point["twin_wear"] = _twin_wear(policy_from(str(path)), twin_sessions, seed)
+                point["surrogate_wear_same"] = float(ev["wear"][:twin_sessions].mean())
+            points.setdefault(cfg.algo.upper(), {}).setdefault(cfg.hardware_weight, []).append(point)
+            if log:
+                log(f"tradeoff: {name} evaluated (wear {1e6 * point['wear']:.1f} ppm per interview, "
+                    f"rapport {point['rapport']:.3f})")
+        rule = RULE_ACTION.to_array()
+        baselines = {}
+        for label, act in (("rule", lambda obs: np.tile(rule, (len(obs), 1))), ("reference", reference_action)):
+            ev = _tradeoff_episodes(act, "vector", eval_episodes, seed, 0.0)
+            point = {k: float(v.mean()) for k, v in ev.items()}
+            if twin_sessions > 0:
+                point["twin_wear"] = _twin_wear(policy_from(label), twin_sessions, seed)
+                point["surrogate_wear_same"] = float(ev["wear"][:twin_sessions].mean())
+            baselines[label] = point
+
+        header = ["Method", "w_hw", "Seeds", "Rapport", "Coverage", "Wear / interview (ppm, surrogate)"]
         if twin_sessions > 0:
-            point["twin_wear"] = _twin_wear(policy_from(label), twin_sessions, seed)
-            point["surrogate_wear_same"] = float(ev["wear"][:twin_sessions].mean())
-        baselines[label] = point
+            header.append(f"Twin / surrogate wear, first {twin_sessions} episodes")
+        header.append("Return (its own reward)")
 
-    header = ["Method", "w_hw", "Seeds", "Rapport", "Coverage", "Wear / interview (ppm, surrogate)"]
-    if twin_sessions > 0:
-        header.append(f"Twin / surrogate wear, first {twin_sessions} episodes")
-    header.append("Return (its own reward)")
+        def cells(pts: list[dict]) -> list[str]:
+            row = [_fmt(*mean_ci([p["rapport"] for p in pts])), _fmt(*mean_ci([p["coverage"] for p in pts])),
+                   _fmt(*mean_ci([1e6 * p["wear"] for p in pts]), digits=2)]
+            if twin_sessions > 0:
+                row.append(_fmt(*mean_ci([p["twin_wear"] / p["surrogate_wear_same"] for p in pts]), digits=3))
+            return row + [_fmt(*mean_ci([p["return"] for p in pts]))]
 
-    def cells(pts: list[dict]) -> list[str]:
-        row = [_fmt(*mean_ci([p["rapport"] for p in pts])), _fmt(*mean_ci([p["coverage"] for p in pts])),
-               _fmt(*mean_ci([1e6 * p["wear"] for p in pts]), digits=2)]
-        if twin_sessions > 0:
-            row.append(_fmt(*mean_ci([p["twin_wear"] / p["surrogate_wear_same"] for p in pts]), digits=3))
-        return row + [_fmt(*mean_ci([p["return"] for p in pts]))]
-
-    rows = [[algo, f"{w:g}", str(len(pts))] + cells(pts) for algo, by_w in points.items() for w, pts in by_w.items()]
-    rows += [[label, "-", "-"] + cells([p]) for label, p in baselines.items()]
-    table = Table(f"Wear against rapport and coverage: each learner trained at hardware weight w_hw, "
-                  f"{episodes} episodes; final policies on the same {eval_episodes} episodes; wear = life used "
-                  f"per interview in parts per million, summed over the actuators (mean ± 95 % CI across seeds)",
-                  header, rows)
-    table.write(out, "tradeoff")
-    _tradeoff_figure(points, baselines, out / "tradeoff.png")
-    atomic_write_text(out / "tradeoff.json", json.dumps(
-        {"weights": weights, "episodes": episodes, "eval_episodes": eval_episodes, "seed": seed,
-         "twin_sessions": twin_sessions, "points": {a: {f"{w:g}": p for w, p in by_w.items()}
-                                                    for a, by_w in points.items()},
-         "baselines": baselines}, indent=2))
-    timing = {n: s["wall_s"] for n, s in summaries.items()}
-    atomic_write_text(out / "timing.json", json.dumps(timing, indent=2))
-    return {"table": table, "points": points, "baselines": baselines, "summaries": summaries}
+        rows = [[algo, f"{w:g}", str(len(pts))] + cells(pts) for algo, by_w in points.items() for w, pts in by_w.items()]
+        rows += [[label, "-", "-"] + cells([p]) for label, p in baselines.items()]
+        table = Table(f"Wear against rapport and coverage: each learner trained at hardware weight w_hw, "
+                      f"{episodes} episodes; final policies on the same {eval_episodes} episodes; wear = life used "
+                      f"per interview in parts per million, summed over the actuators (mean ± 95 % CI across seeds)",
+                      header, rows)
+        table.write(out, "tradeoff")
+        _tradeoff_figure(points, baselines, out / "tradeoff.png")
+        atomic_write_text(out / "tradeoff.json", json.dumps(
+            {"weights": weights, "episodes": episodes, "eval_episodes": eval_episodes, "seed": seed,
+             "twin_sessions": twin_sessions, "points": {a: {f"{w:g}": p for w, p in by_w.items()}
+                                                        for a, by_w in points.items()},
+             "baselines": baselines}, indent=2))
+        timing = {n: s["wall_s"] for n, s in summaries.items()}
+        atomic_write_text(out / "timing.json", json.dumps(timing, indent=2))
+        return {"table": table, "points": points, "baselines": baselines, "summaries": summaries}
 
 
 def _tradeoff_figure(points: dict, baselines: dict, path: Path) -> None:

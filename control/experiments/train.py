@@ -86,6 +86,8 @@ class RunConfig:
             raise ValueError(f"algo must be one of {ALGOS}, got {self.algo!r}")
         if self.episodes < 1 or self.envs < 1 or self.eval_every < 1 or self.eval_envs < 1:
             raise ValueError("episodes, envs, eval_every and eval_envs must be >= 1")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or not 0 <= self.seed < 2**31:
+            raise ValueError(f"seed must be a whole number in 0 .. 2^31-1, got {self.seed!r}")
         if self.eval_split not in ("train", "heldout"):
             raise ValueError(f"eval_split must be 'train' or 'heldout', got {self.eval_split!r}")
         from control.interview.batched import check_hardware_weight, check_perception
@@ -319,12 +321,16 @@ def _tensorboard(out: Path):
 
 def run(cfg: RunConfig, out: str | Path, progress: Callable[[float, float], None] | None = None,
         log: Callable[[str], None] | None = None) -> dict:
-    """Train one learner as ``cfg`` says, writing everything into ``out``; returns the summary."""
+    """Train one learner as ``cfg`` says, writing everything into ``out`` (a new or empty folder:
+    one folder, one run); returns the summary."""
     from control.interview.batched import BatchedInterviewEnv
     from control.learners.counterfactual import Counterfactual
     from control.learners.turn_manager import TurnManager
+    from twin.runfolder import holds_anything
 
     out = Path(out)
+    if holds_anything(out):
+        raise ValueError(f"{out} already holds files; a run is written into a new or empty folder")
     out.mkdir(parents=True, exist_ok=True)
     n_train = cfg.envs
     if cfg.algo == "cem":  # one generation = one batched episode of the whole population
