@@ -201,7 +201,6 @@ def _renderer_swap(args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace) -> int:
     from control.closed_loop.session import policy_from
     from control.experiments.paired import compare, write
-
     from twin.runfolder import FolderError, claim
 
     out = Path(args.out)

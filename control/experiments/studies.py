@@ -33,10 +33,11 @@ from twin.atomic import atomic_save_figure, atomic_write_text
 
 PRESETS = {
     # a few minutes on 2 cores: 3 learners x 2 seeds x 150 episodes
-    "quick": {"episodes": 150, "seeds": (0, 1), "eval_every": 25, "paired_episodes": 256, "constant_episodes": 32},
+    "quick": {"episodes": 150, "seeds": (0, 1), "eval_every": 25, "paired_episodes": 256, "constant_episodes": 32,
+              "heldout_episodes": 512},
     # the paper's scale: 3 learners x 5 seeds x 3000 episodes
     "paper": {"episodes": 3000, "seeds": (0, 1, 2, 3, 4), "eval_every": 100, "paired_episodes": 2048,
-              "constant_episodes": 256},
+              "constant_episodes": 256, "heldout_episodes": 512},
 }
 ABLATIONS = {"CF": {"cf": False}, "UA": {"ua": False}, "TR": {"tr": False}, "XF": {"xf": False}, "PR": {"pr": False}}
 LABELS = {"reward": "Reward", "coverage": "Coverage", "rapport": "Rapport", "balance": "Balance (severity accuracy)", "pace": "Pace",
@@ -228,6 +229,7 @@ def run_all(runs: dict[str, RunConfig], out: Path, jobs: int = 2, resume: bool =
         run_tasks(tasks, executor, jobs, scheduler, on_done=done, on_tick=tick, log=log)
     except TaskFailed as error:
         raise StudyError(f"{error} (finished runs are kept; rerun with --resume)") from None
+    shutil.rmtree(out / ATTEMPTS, ignore_errors=True)  # every run is in runs/: what is left are dead tries
     return {name: summaries[name] for name in runs}
 
 
@@ -459,7 +461,7 @@ def study(out: str | Path, preset: str = "quick", jobs: int = 2, resume: bool = 
         quality.title = "Learning curves (evaluation rounds on training patients): " + quality.title
         key.write(out, "key_outcomes")
         quality.write(out, "decision_quality")
-        held_key, held_quality = heldout_outcomes(dirs)
+        held_key, held_quality = heldout_outcomes(dirs, int(p["heldout_episodes"]))
         held_key.write(out, "heldout_outcomes")
         held_quality.write(out, "heldout_decision_quality")
         written = figures(dirs, by_algo, out)
@@ -514,7 +516,8 @@ def ablate(out: str | Path, preset: str = "quick", jobs: int = 2, resume: bool =
         quality.write(out, "ablation_decision_quality")
         tags = {label: ("ours" if label.endswith("(ours)") else "no" + label.split(" -")[1]) for label in groups}
         held_key, held_quality = heldout_outcomes(
-            {label: [out / "runs" / n for n in runs if n.startswith(f"{algo}_{tag}_s")] for label, tag in tags.items()})
+            {label: [out / "runs" / n for n in runs if n.startswith(f"{algo}_{tag}_s")] for label, tag in tags.items()},
+            int(p["heldout_episodes"]))
         held_key.title = "Ablations: " + held_key.title
         held_key.write(out, "ablation_heldout_outcomes")
         held_quality.write(out, "ablation_heldout_decision_quality")
