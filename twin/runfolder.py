@@ -109,13 +109,35 @@ class FolderLock:
             raise FolderError(f"{self.folder} is in use by {_owner_text(owner)}; wait for it to finish or stop it")
 
     def release(self) -> None:
+        """Empty the record and drop the lock. The file stays: unlinking it could remove the lock
+        file of a newer owner (a folder renamed meanwhile, or taken over)."""
         if self.fd is None:
             return
         try:
-            self.path.unlink(missing_ok=True)
+            os.ftruncate(self.fd, 0)
         finally:
             os.close(self.fd)
             self.fd = None
+
+    def owner(self) -> dict | None:
+        """The live owner's record if another process holds the lock, else None (nothing written)."""
+        import fcntl
+
+        try:
+            fd = os.open(self.path, os.O_RDONLY)
+        except FileNotFoundError:
+            return None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return _read_owner(self.path) or {}
+        except OSError:  # no flock here: judge by the record
+            owner = _read_owner(self.path)
+            same_host = owner.get("host") == socket.gethostname()
+            return owner if owner and (not same_host or _process_alive(owner.get("pid"))) else None
+        finally:
+            os.close(fd)
+        return None
 
     def __enter__(self) -> FolderLock:
         return self if self.fd is not None else self.acquire()
@@ -125,8 +147,13 @@ class FolderLock:
 
 
 def holds_anything(folder: Path) -> bool:
-    """Whether ``folder`` holds anything but a lock file."""
-    return folder.is_dir() and any(p.name != LOCK_NAME for p in folder.iterdir())
+    """Whether ``folder`` holds a file other than its lock (empty sub-folders do not count)."""
+    return folder.is_dir() and any(p.name != LOCK_NAME and not p.is_dir() for p in folder.rglob("*"))
+
+
+def _contents(folder: Path, shown: int = 3) -> str:
+    names = sorted(p.name for p in folder.iterdir() if p.name != LOCK_NAME)
+    return ", ".join(names[:shown]) + (f" and {len(names) - shown} more" if len(names) > shown else "")
 
 
 def aside_name(folder: Path) -> Path:
@@ -141,34 +168,40 @@ def aside_name(folder: Path) -> Path:
 
 
 def claim(folder: str | os.PathLike[str], resume: bool = False, overwrite: bool = False,
-          what: str = "run", log=None, command: str | None = None) -> FolderLock:
+          what: str = "run", log=None, command: str | None = None, resumable: bool = True) -> FolderLock:
     """Create or take ``folder`` for writing and lock it; returns the held lock.
 
     An existing folder that holds anything is refused unless ``resume`` (the caller then keeps
     what it can check and redoes the rest) or ``overwrite`` (it is first moved aside, see
-    ``aside_name``). A folder locked by a live process is refused either way."""
+    ``aside_name``). A folder locked by a live process is refused either way. ``resumable``:
+    whether the command has a ``--resume`` to suggest."""
     folder = Path(folder)
     if resume and overwrite:
         raise FolderError("--resume and --overwrite exclude each other: keep the finished runs, or move them aside")
     if folder.exists() and not folder.is_dir():
         raise FolderError(f"{folder} exists and is not a folder")
     if holds_anything(folder):
+        if not (resume or overwrite):  # refused: look at the lock without taking it
+            owner = FolderLock(folder).owner()
+            if owner is not None:
+                raise FolderError(f"{folder} is in use by {_owner_text(owner)}; wait for it to finish or stop it")
+            hint = "rerun with --resume to continue it, with --overwrite" if resumable else "rerun with --overwrite"
+            raise FolderError(f"{folder} is not empty ({_contents(folder)}): a {what} is never written over; {hint} "
+                              "to move it aside first, or choose another --out")
         lock = FolderLock(folder, command).acquire()  # refuses a live owner
         if resume:
             _say_took_over(lock, log)
             return lock
-        if not overwrite:
-            lock.release()
-            raise FolderError(f"{folder} already holds a {what}; rerun with --resume to continue it, with --overwrite "
-                              "to move it aside first, or choose another --out")
-        target = aside_name(folder)
         try:
+            target = aside_name(folder.resolve())
             folder.rename(target)
-        finally:
-            lock.release()  # the lock file went aside with the folder
+        except OSError as error:
+            lock.release()
+            raise FolderError(f"{folder}: cannot move it aside ({error.strerror or error})") from None
+        lock.release()  # its lock file went aside with the folder
         (target / LOCK_NAME).unlink(missing_ok=True)
         if log:
-            log(f"{folder}: the earlier {what} was moved aside to {target}")
+            log(f"{folder}: the earlier contents were moved aside to {target}")
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as error:

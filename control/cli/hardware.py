@@ -10,12 +10,25 @@ from control.cli.common import fail, log, non_negative_int, positive_float, posi
 
 
 def _wear_report(args: argparse.Namespace) -> int:
+    from control.closed_loop.session import policy_from
     from control.closed_loop.wear_report import wear_report
+    from twin.runfolder import FolderError, claim
 
+    for spec in args.policy or []:  # every policy readable before the folder is made
+        try:
+            policy_from(spec)
+        except (OSError, ValueError, KeyError) as error:
+            return fail(f"--policy {spec}: {error}")
+    try:
+        lock = claim(args.out, overwrite=args.overwrite, what="wear report", log=log, resumable=False)
+    except FolderError as error:
+        return fail(str(error))
     try:
         report = wear_report(args.policy, args.out, patients=args.patients, hours=args.hours, seed=args.seed, log=log)
     except ValueError as error:
         return fail(str(error))
+    finally:
+        lock.release()
     print((Path(args.out) / "wear_report.md").read_text())
     print(f"policies: {', '.join(report['policies'])}")
     return 0
@@ -67,8 +80,10 @@ def add_commands(sub) -> None:
     wear.add_argument("--patients", type=positive_int, default=3, help="closed-loop interviews per policy (default 3)")
     wear.add_argument("--hours", type=positive_float, default=100.0,
                       help="deployment to project the rates over (default 100)")
-    wear.add_argument("--seed", type=int, default=0, help="seed of the first interview (default 0)")
-    wear.add_argument("--out", required=True, help="output folder")
+    wear.add_argument("--seed", type=non_negative_int, default=0, help="seed of the first interview (default 0)")
+    wear.add_argument("--out", required=True, help="output folder (an existing one needs --overwrite)")
+    wear.add_argument("--overwrite", action="store_true",
+                      help="move an existing output folder aside (to OUT.replaced-DATE) first")
     wear.set_defaults(func=_wear_report)
 
     transfer = sub.add_parser("transfer", help="a policy's interviews on randomised heads, pass / fail")
@@ -76,7 +91,7 @@ def add_commands(sub) -> None:
     transfer.add_argument("--trials", type=positive_int, default=None, help="randomised heads (default 5)")
     transfer.add_argument("--ranges", default=None, help="JSON randomisation ranges (twin.transfer.DEFAULT_RANGES)")
     transfer.add_argument("--thresholds", default=None, help="JSON pass / fail thresholds")
-    transfer.add_argument("--seed", type=int, default=None, help="seed of the draws (default 0)")
+    transfer.add_argument("--seed", type=non_negative_int, default=None, help="seed of the draws (default 0)")
     transfer.add_argument("--out", default=None, help="output folder (refused if it holds a transfer.json)")
     transfer.add_argument("--physics", default=None, choices=["accurate", "fast"],
                           help="physics preset (default: the model's own, accurate; fast is about 3x quicker "

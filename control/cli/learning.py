@@ -46,6 +46,16 @@ def _anchor(text: str):
     return values
 
 
+# what `train` writes into its folder (an unfinished run's files are replaced on --resume; anything
+# else in the folder means it is not a run, and it is refused)
+RUN_FILES = frozenset({".lock", "config.json", "train.csv", "eval.csv", "checkpoint.pt", "final.pt", "summary.json",
+                       "curve.png", "tensorboard"})
+
+
+def _partial(name: str) -> bool:
+    return name.startswith(".") and name.endswith(".tmp")  # an atomic write cut short
+
+
 def _train(args: argparse.Namespace) -> int:
     import json
     import shutil
@@ -53,7 +63,7 @@ def _train(args: argparse.Namespace) -> int:
     import torch
 
     from control.experiments.train import RunConfig, run
-    from twin.runfolder import LOCK_NAME, FolderError, claim
+    from twin.runfolder import LOCK_NAME, FolderError, claim, holds_anything
 
     torch.set_num_threads(args.threads)
     try:
@@ -82,13 +92,21 @@ def _train(args: argparse.Namespace) -> int:
         if changed:
             return fail(f"{out} holds an unfinished run of another configuration (differs in {changed}); "
                         "--overwrite moves it aside")
+        others = sorted(p.name for p in out.iterdir() if p.name not in RUN_FILES and not _partial(p.name))
+        if args.resume and not kept and (others or (holds_anything(out) and changed is None)):
+            return fail(f"{out} does not hold a run of `ameca-sim train` ({', '.join(others[:3]) or 'no config.json'}); "
+                        "--overwrite moves it aside")
         if kept:
             print(f"{out} holds this run, finished; kept (--overwrite to train it again)")
             summary = json.loads((out / "summary.json").read_text())
         else:
-            for path in out.iterdir():  # an unfinished run starts again from scratch: its seed fixes every number
-                if path.name != LOCK_NAME:
-                    shutil.rmtree(path) if path.is_dir() else path.unlink()
+            partial = [p.name for p in out.iterdir() if _partial(p.name)]
+            for name in sorted(RUN_FILES - {LOCK_NAME}) + partial:  # an unfinished run starts again from scratch
+                path = out / name
+                if path.is_dir():
+                    shutil.rmtree(path)
+                elif path.exists():
+                    path.unlink()
             summary = run(cfg, out, progress=progress(f"train {args.algo}"), log=log)
     finally:
         lock.release()
@@ -212,7 +230,7 @@ def _compare(args: argparse.Namespace) -> int:
             return fail(f"--policy {spec}: {error}")
         policies[spec] = controller
     try:
-        lock = claim(out, overwrite=args.overwrite, what="comparison", log=log)
+        lock = claim(out, overwrite=args.overwrite, what="comparison", log=log, resumable=False)
     except FolderError as error:
         return fail(str(error))
     try:
@@ -351,5 +369,6 @@ def add_commands(sub) -> None:
     robust.add_argument("--scheduler", default=None, metavar="ADDRESS",
                         help="with --executor dask: an existing Dask scheduler")
     robust.add_argument("--overwrite", action="store_true",
-                        help="move a finished robustness (or renderer-swap) table aside first, into replaced-DATE/")
+                        help="move a finished robustness (or renderer-swap) table aside first: in the study folder "
+                             "its files into replaced-DATE/ there; another --out to OUT.replaced-DATE")
     robust.set_defaults(func=_robustness)

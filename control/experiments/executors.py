@@ -23,6 +23,7 @@ from __future__ import annotations
 import os
 import threading
 import time
+import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -62,6 +63,26 @@ def check_executor(executor: str, scheduler: str | None) -> None:
         raise ExecutorError("--scheduler needs --executor dask")
     if executor == "dask" and not dask_available():
         raise ExecutorError("--executor dask needs Dask's distributed package: pip install -e \".[dask]\"")
+    if scheduler is not None:
+        _check_scheduler(scheduler)
+
+
+def _check_scheduler(address: str) -> None:
+    """A well-formed address whose scheduler answers a connection, checked in seconds."""
+    import socket
+
+    from distributed.comm import parse_address, parse_host_port
+
+    try:
+        scheme, location = parse_address(address)
+        host, port = parse_host_port(location) if scheme in ("tcp", "tls") else (None, None)
+    except (ValueError, TypeError) as error:
+        raise ExecutorError(f"--scheduler {address!r}: not a Dask address, e.g. tcp://10.0.0.5:8786 ({error})") from None
+    if host is not None:
+        try:
+            socket.create_connection((host, int(port)), timeout=5).close()
+        except OSError as error:
+            raise ExecutorError(f"--scheduler {address}: nothing answers there ({error.strerror or error})") from None
 
 
 # --- local --------------------------------------------------------------------------------------
@@ -176,7 +197,7 @@ class DaskCluster:
         else:
             try:
                 self.client = Client(scheduler, timeout="20s", set_as_default=False)
-            except (OSError, TimeoutError) as error:
+            except (OSError, TimeoutError, ValueError, TypeError) as error:
                 raise ExecutorError(f"--scheduler {scheduler}: cannot reach a Dask scheduler there "
                                     f"({_one_line(error)})") from None
         services = self.client.scheduler_info().get("services", {})
@@ -209,8 +230,9 @@ def _run_dask(tasks: list[Task], jobs: int, scheduler: str | None, on_done, on_t
 
     def submit(task: Task):
         tries[task.key] += 1
-        # a new key per try: a resubmitted task never meets the scheduler's memory of the failed one
-        return dask.client.submit(task.fn, *task.args, key=f"{task.key}-try{tries[task.key]}-{os.getpid()}",
+        # a new key per try (and per client: clients sharing a scheduler must not share tasks); a
+    # resubmitted task never meets the scheduler's memory of the failed one
+        return dask.client.submit(task.fn, *task.args, key=f"{task.key}-try{tries[task.key]}-{uuid.uuid4().hex}",
                                   pure=False, retries=0)
 
     try:

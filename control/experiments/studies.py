@@ -136,7 +136,7 @@ def finished_run(run_dir: Path, cfg: RunConfig) -> bool:
         raise StudyError(f"{run_dir} has a summary.json but no config.json; delete that run folder to redo it")
     if changed:
         raise StudyError(f"{run_dir} was made with a different configuration (differs in {changed}); "
-                         "use another --out or delete it")
+                         "use another --out, or --overwrite to move the folder aside")
     return True
 
 
@@ -595,7 +595,7 @@ def owned_outputs(out: Path, study_dir: Path, marker: str, stems: tuple[str, ...
 
     try:
         if out.resolve() != study_dir.resolve():
-            lock = claim(out, overwrite=overwrite, what=f"{marker.split('.')[0]} evaluation", log=log)
+            lock = claim(out, overwrite=overwrite, what="finished table", log=log, resumable=False)
         else:
             lock = FolderLock(out).acquire()
     except FolderError as error:

@@ -13,3 +13,14 @@ def one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(threads)
+
+
+from study_helpers import reduced_study  # noqa: E402
+
+
+@pytest.fixture
+def small_study():
+    """A reduced study: the quick preset with its held-out tables and paired comparison on few
+    episodes and a coarse constant search (the runs themselves are as asked)."""
+    with reduced_study():
+        yield

@@ -8,16 +8,16 @@ import signal
 import threading
 import time
 from pathlib import Path
-from unittest import mock
 
 import pytest
 
 distributed = pytest.importorskip("distributed", reason="the Dask executor needs distributed: pip install -e '.[dask]'")
 
+from study_helpers import reduced_study  # noqa: E402
+
 from control.experiments import studies  # noqa: E402
 
 # a reduced study: one learner, two seeds, the held-out tables and the comparison on few episodes
-SMALL_PRESET = {**studies.PRESETS["quick"], "paired_episodes": 32, "constant_episodes": 8, "heldout_episodes": 32}
 GRID = {"algos": ("ppo",), "seeds": (0, 1), "episodes": 96}
 
 
@@ -27,7 +27,7 @@ def _outputs(folder: Path) -> dict[str, bytes]:
 
 
 def _study(out: Path, **options) -> dict[str, bytes]:
-    with mock.patch.dict(studies.PRESETS, {"quick": SMALL_PRESET}):
+    with reduced_study():
         studies.study(out, **GRID, **options)
     return _outputs(out)
 

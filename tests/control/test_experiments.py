@@ -31,7 +31,7 @@ def test_mean_ci_is_a_student_t_interval():
     assert mean_ci([5.0]) == (5.0, None)
 
 
-def test_study_writes_every_table_and_figure_and_refuses_to_overwrite(tmp_path, capsys):
+def test_study_writes_every_table_and_figure_and_refuses_to_overwrite(tmp_path, capsys, small_study):
     out = tmp_path / "study"
     assert main(["study", "--out", str(out), *SMALL]) == 0
     for name in [f"{t}.{ext}" for t in TABLES for ext in ("md", "csv", "tex")] + \
@@ -63,7 +63,7 @@ def test_study_writes_every_table_and_figure_and_refuses_to_overwrite(tmp_path, 
     assert {cohort.patients[i].id for i in ev["patients"]} <= heldout
 
 
-def test_killed_study_resumes_without_redoing_finished_runs(tmp_path):
+def test_killed_study_resumes_without_redoing_finished_runs(tmp_path, small_study):
     reference = tmp_path / "uninterrupted"
     study(reference, algos=("ppo", "cem"), seeds=(0, 1), episodes=64, jobs=1)
     out = tmp_path / "killed"

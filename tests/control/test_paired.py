@@ -102,7 +102,8 @@ def test_compare_writes_its_table_and_never_overwrites(tmp_path, capsys):
     assert room["oracle_gap"] == result["policies"]["oracle"]["difference_from_managed_constant"]["mean"]
     assert "static CEM (5-D) + turn manager" in (out / "paired.tex").read_text()
     assert main(args) == 2
-    assert "never overwritten" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "never written over" in err and "--overwrite" in err and "--resume" not in err
 
 
 def test_a_dict_observation_learner_is_compared_behind_its_turn_manager(tmp_path, capsys):

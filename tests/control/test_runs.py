@@ -19,7 +19,7 @@ from control.cli import main
 
 def _digests(folder: Path) -> dict[str, str]:
     return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(folder.rglob("*")) if p.is_file()}
+            for p in sorted(folder.rglob("*")) if p.is_file() and p.name != ".lock"}
 
 
 def _cli(*args: str, **kwargs) -> subprocess.Popen:
@@ -39,7 +39,7 @@ def test_a_second_train_into_a_finished_run_is_refused_and_the_run_kept(tmp_path
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
-    assert proc.returncode == 2 and "already holds a run" in err and "--resume" in err, err
+    assert proc.returncode == 2 and "is not empty" in err and "--resume" in err, err
     assert _digests(out) == before
     from control.closed_loop.session import policy_from
 
@@ -149,3 +149,12 @@ def test_workers_die_with_a_sigkilled_study(tmp_path):
             pass
     # the folder resumes: the killed runs' tries are discarded, nothing half-written is kept
     assert not list((out / "runs").glob("*"))
+
+
+def test_resume_never_clears_a_folder_that_is_not_a_run(tmp_path, capsys):
+    out = tmp_path / "mine"
+    (out / "sub").mkdir(parents=True)
+    (out / "notes.txt").write_text("precious")
+    assert main(["train", "--algo", "cem", "--episodes", "64", "--out", str(out), "--resume"]) == 2
+    assert "does not hold a run" in capsys.readouterr().err
+    assert (out / "notes.txt").read_text() == "precious" and (out / "sub").is_dir()

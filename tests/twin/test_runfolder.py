@@ -19,7 +19,7 @@ def test_a_new_folder_is_created_and_locked_by_this_process(tmp_path):
     owner = json.loads((out / LOCK_NAME).read_text())
     assert owner["pid"] == os.getpid() and owner["host"] and owner["started"]
     lock.release()
-    assert out.is_dir() and not (out / LOCK_NAME).exists()
+    assert out.is_dir() and (out / LOCK_NAME).read_text() == ""  # emptied, not unlinked (see below)
 
 
 def test_a_second_writer_is_refused_with_the_owner_named(tmp_path):
@@ -34,9 +34,9 @@ def test_a_folder_holding_a_run_is_refused_resumed_or_moved_aside(tmp_path):
     out = tmp_path / "run"
     out.mkdir()
     (out / "summary.json").write_text("{}")
-    with pytest.raises(FolderError, match="already holds a run; rerun with --resume"):
+    with pytest.raises(FolderError, match=r"is not empty \(summary.json\): a run is never written over; rerun with --resume"):
         claim(out)
-    assert (out / "summary.json").read_text() == "{}" and not (out / LOCK_NAME).exists()
+    assert (out / "summary.json").read_text() == "{}" and not (out / LOCK_NAME).exists()  # refused: no lock made
     with claim(out, resume=True):
         assert (out / "summary.json").exists()
     logged = []
@@ -75,6 +75,29 @@ def test_the_lock_of_a_killed_owner_is_taken_over(tmp_path):
         assert lock.took_over["pid"] == dead
         assert json.loads((out / LOCK_NAME).read_text())["pid"] == os.getpid()
     assert f"pid {dead}" in logged[0] and "no longer runs" in logged[0]
+
+
+def test_releasing_a_lock_never_frees_a_newer_owner(tmp_path):
+    """A folder renamed under its owner, and a new owner of the old name: the first owner's
+    release leaves the second's lock alone (an unlink-on-release would free it)."""
+    (tmp_path / "F").mkdir()
+    first = FolderLock(tmp_path / "F").acquire()
+    (tmp_path / "F").rename(tmp_path / "G")
+    second = claim(tmp_path / "F")
+    first.release()
+    with pytest.raises(FolderError, match=f"in use by pid {os.getpid()}"):
+        claim(tmp_path / "F", resume=True)
+    second.release()
+
+
+def test_a_refused_command_leaves_a_stale_lock_for_the_next_owner_to_report(tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "summary.json").write_text("{}")
+    (out / LOCK_NAME).write_text(json.dumps({"pid": 999999999, "host": "elsewhere", "command": "x"}))
+    with pytest.raises(FolderError, match="is not empty"):
+        claim(out)
+    assert json.loads((out / LOCK_NAME).read_text())["pid"] == 999999999  # not rewritten by a refusal
 
 
 def test_a_lock_removed_and_recreated_meanwhile_is_not_shared(tmp_path):
