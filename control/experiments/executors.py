@@ -95,9 +95,30 @@ def _watch_parent(parent: int) -> None:
         time.sleep(0.5)
 
 
-def init_local_worker(parent: int) -> None:
-    """Runs first in every local worker: die with the parent, one torch thread, off-screen GL."""
+M_MMAP_THRESHOLD = -3  # glibc mallopt parameter
+
+
+def prepare_worker() -> None:
+    """What every grid task runs first, on whichever worker: off-screen GL, one torch thread
+    (each run depends only on its configuration and seed), and glibc's memory allocator as in
+    a plain process. Dask's nanny starts its workers with MALLOC_TRIM_THRESHOLD_ set, which also
+    pins the mmap threshold at 128 KiB: every larger tensor is then mapped and faulted in afresh
+    (measured: a TD3 run 1.5x slower). A fixed 64 MiB threshold restores the plain process's speed."""
     os.environ.setdefault("MUJOCO_GL", "egl")
+    if "MALLOC_TRIM_THRESHOLD_" in os.environ:
+        try:
+            import ctypes
+
+            ctypes.CDLL(None).mallopt(M_MMAP_THRESHOLD, 64 << 20)
+        except (OSError, AttributeError):  # not glibc
+            pass
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def init_local_worker(parent: int) -> None:
+    """Runs first in every local worker: die with the parent, then as every task (``prepare_worker``)."""
     try:  # Linux: the kernel sends SIGKILL when the parent dies, whatever killed it
         import ctypes
         import signal
@@ -108,9 +129,7 @@ def init_local_worker(parent: int) -> None:
     if os.getppid() != parent:  # the parent died before the request above
         os._exit(1)
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True, name="watch-parent").start()
-    import torch
-
-    torch.set_num_threads(1)
+    prepare_worker()
 
 
 def _stop_pool(pool) -> None:
@@ -182,6 +201,7 @@ class DaskCluster:
         from distributed import Client, LocalCluster
 
         self.cluster = None
+        self.environ = dict(os.environ)  # the nannies of a LocalCluster write into this process's environment
         if scheduler is None:
             # the workers inherit what the tasks read from the environment
             env = {k: v for k, v in os.environ.items() if k in ("MUJOCO_GL", "AMECA_SIM_PHYSICS")}
@@ -211,6 +231,9 @@ class DaskCluster:
         self.client.close()
         if self.cluster is not None:
             self.cluster.close()
+        for key in set(os.environ) - set(self.environ):
+            del os.environ[key]
+        os.environ.update(self.environ)
 
 
 def _has_bokeh() -> bool:

@@ -14,7 +14,6 @@ tex,json,png}``; a finished table is never overwritten.
 from __future__ import annotations
 
 import json
-import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -31,10 +30,9 @@ QUALITY = ("wasted_wait_s", "overlap_s", "interruption_rate", "backchannel_preci
 def evaluate(run_dir: str, condition: str, episodes: int, seed: int) -> dict:
     """One policy on ``episodes`` held-out first episodes under ``condition``: per-episode return
     and decision-quality figures (a grid task: one torch thread, off-screen GL)."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    import torch
+    from control.experiments.executors import prepare_worker
 
-    torch.set_num_threads(1)
+    prepare_worker()
     from control.experiments.train import play_first_episodes
     from control.interview.batched import BatchedInterviewEnv
     from control.interview.perceived import perceiver

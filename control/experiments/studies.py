@@ -78,12 +78,10 @@ def run_task(cfg_dict: dict, root: str, name: str) -> dict:
     import socket
     import time
 
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    import torch
-
+    from control.experiments.executors import prepare_worker
     from control.experiments.train import run
 
-    torch.set_num_threads(1)
+    prepare_worker()
     cfg = RunConfig(**cfg_dict)
     final = Path(root) / name
     if finished_run(final, cfg):
@@ -559,12 +557,9 @@ def evaluate_checkpoint(path: Path, observation: str, episodes: int, seed: int, 
 
 def robust_task(run_dir: str, episodes: int, seed: int) -> dict[str, list]:
     """One run's final policy under each dropout level and at each cutpoint (a grid task)."""
-    import os
+    from control.experiments.executors import prepare_worker
 
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    import torch
-
-    torch.set_num_threads(1)
+    prepare_worker()
     run_dir = Path(run_dir)
     saved = json.loads((run_dir / "config.json").read_text())
     cfg, env_opts = saved["run"], saved["environment"]
