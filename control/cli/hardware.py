@@ -48,6 +48,7 @@ def _transfer(args: argparse.Namespace) -> int:
                                           ("--ranges", args.ranges), ("--thresholds", args.thresholds),
                                           ("--seed", args.seed), ("--out", args.out),
                                           ("--physics", args.physics)) if value is not None]
+        given += ["--overwrite"] if args.overwrite else []
         if given:
             return fail(f"a replay takes its policy, draw, seed and thresholds from --from; drop {', '.join(given)}")
         result = replay_trial(args.from_, args.replay_trial, log=log)
@@ -66,7 +67,7 @@ def _transfer(args: argparse.Namespace) -> int:
     try:
         transfer(args.policy, 5 if args.trials is None else args.trials, args.out, ranges=args.ranges,
                  thresholds=args.thresholds, seed=0 if args.seed is None else args.seed, log=log,
-                 physics=args.physics)
+                 physics=args.physics, overwrite=args.overwrite)
     except ValueError as error:
         return fail(str(error))
     print((Path(args.out) / "transfer.md").read_text())
@@ -92,7 +93,9 @@ def add_commands(sub) -> None:
     transfer.add_argument("--ranges", default=None, help="JSON randomisation ranges (twin.transfer.DEFAULT_RANGES)")
     transfer.add_argument("--thresholds", default=None, help="JSON pass / fail thresholds")
     transfer.add_argument("--seed", type=non_negative_int, default=None, help="seed of the draws (default 0)")
-    transfer.add_argument("--out", default=None, help="output folder (refused if it holds a transfer.json)")
+    transfer.add_argument("--out", default=None, help="output folder (a new or empty one, unless --overwrite)")
+    transfer.add_argument("--overwrite", action="store_true",
+                          help="move an existing output folder aside (to OUT.replaced-DATE) first")
     transfer.add_argument("--physics", default=None, choices=["accurate", "fast"],
                           help="physics preset (default: the model's own, accurate; fast is about 3x quicker "
                                "but its wear figures, the service interval, are not to be read)")

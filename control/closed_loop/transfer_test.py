@@ -114,19 +114,22 @@ def describe(row: dict) -> str:
 
 
 def transfer(policy: str, trials: int, out, ranges=None, thresholds=None, seed: int = 0, log=None,
-             physics: str | None = None) -> dict:
+             physics: str | None = None, overwrite: bool = False) -> dict:
     """``trials`` randomised heads for ``policy`` into ``out``: ``transfer.json`` (every trial's
     draw, figures, verdict and failures) and ``transfer.md``. ``physics``: a ``twin.physics``
     preset (None: the model's own; ``"fast"`` runs about three times quicker but its wear figures,
     the service interval, are not to be read). Refuses an ``out`` that already holds a
-    ``transfer.json``; bad ranges or thresholds raise ValueError before anything is written."""
+    ``transfer.json`` (``overwrite``: it is moved aside first) and, like every output folder, one
+    another process writes (``twin.runfolder``); bad ranges or thresholds raise ValueError before
+    anything is written."""
     from control.closed_loop.session import policy_from
-    from twin.transfer import draw_head, load_ranges, model_digest
+    from twin.runfolder import claim
+    from twin.transfer import load_ranges
 
     if trials < 1:
         raise ValueError(f"trials must be >= 1, got {trials}")
     out = Path(out)
-    if (out / "transfer.json").exists():
+    if (out / "transfer.json").exists() and not overwrite:
         raise ValueError(f"{out / 'transfer.json'} exists: a finished transfer test is never overwritten; "
                          "pick another --out")
     ranges, limits = load_ranges(ranges), load_thresholds(thresholds)
@@ -142,6 +145,13 @@ def transfer(policy: str, trials: int, out, ranges=None, thresholds=None, seed: 
     controller = policy_from(policy)
     names = _names()
     rows = []
+    with claim(out, overwrite=overwrite, what="transfer test", log=log, resumable=False):
+        return _trials(policy, trials, out, ranges, limits, seed, log, physics, controller, names, rows)
+
+
+def _trials(policy, trials, out, ranges, limits, seed, log, physics, controller, names, rows) -> dict:
+    from twin.transfer import draw_head, model_digest
+
     for k in range(trials):
         draw = draw_head(ranges, np.random.default_rng([seed, k]), names)
         row = run_trial(controller, k, seed, draw, limits, physics)

@@ -234,3 +234,16 @@ def test_a_replay_runs_the_recorded_draw_not_a_fresh_one(recorded, tmp_path, mon
     assert seen["draw"] == row["draw"] and seen["physics"] == "fast" and (seen["k"], seen["seed"]) == (0, 0)
     err = capsys.readouterr().err
     assert "differs" in err and "gaze_error_deg" in err and err.count("\n") == 1
+
+
+def test_overwrite_moves_a_finished_transfer_test_aside_whole(recorded, tmp_path, capsys):
+    import shutil
+
+    out = tmp_path / "t"
+    shutil.copytree(recorded, out)
+    before = (out / "transfer.json").read_bytes()
+    assert main(["transfer", "--policy", "rule", "--trials", "1", "--physics", "fast", "--out", str(out),
+                 "--overwrite"]) == 0
+    aside = [p for p in tmp_path.iterdir() if p.name.startswith("t.replaced-")]
+    assert len(aside) == 1 and (aside[0] / "transfer.json").read_bytes() == before
+    assert strict_json(out / "transfer.json")["trials"] == 1
