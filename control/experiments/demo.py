@@ -41,18 +41,29 @@ def run_demo(out: str | Path = "renders/demo", seconds: float = 60.0, seed: int 
              log: Callable[[str], None] = print) -> dict:
     """Run the demo into ``out``; ``progress(label)`` gives a (done, total) callback or None; ``log``
     receives one line per stage. Returns the paths and figures of each stage."""
+    from twin.runfolder import claim
+
+    out = Path(out)
+    # the demo regenerates its own folder each time (one demo at a time: the lock)
+    with claim(out, resume=True, what="demo", log=log):
+        return _demo(out, patient, seconds, seed, progress, log)
+
+
+def _demo(out: Path, patient: str, seconds: float, seed: int, progress, log) -> dict:
+    import shutil
+
     from control.closed_loop.session import run_session_to_dir
     from control.experiments.train import RunConfig, run
     from twin.render import RenderUnavailable
     from twin.run import run_script_to_dir
 
-    out = Path(out)
     tracking = run_script_to_dir("listening", out / "twin_listening", seconds=seconds, seed=seed,
                                  progress=progress("demo: twin listening"))
     log(f"twin ran 'listening' for {tracking['seconds']:.0f} s; worst joint tracking RMS "
         f"{tracking['tracking_rms_deg_max']:.3f} deg")
     log(f"logs and wear report in {out / 'twin_listening'}/ (wear.md, wear.png)")
     policy_dir = out / "policy"
+    shutil.rmtree(policy_dir, ignore_errors=True)  # the previous demo's policy: a run folder holds one run
     summary = run(RunConfig(algo="cem", episodes=3000, seed=seed), policy_dir)
     log(f"trained a CEM timing policy (3000 episodes, {summary['wall_s']:.0f} s): evaluation return "
         f"{summary['first_evaluation_return']:.2f} -> {summary['final_evaluation_return']:.2f}; {policy_dir}/")
