@@ -10,9 +10,13 @@ from control.cli.common import fail, positive_float, positive_int, progress, siz
 
 def _demo(args: argparse.Namespace) -> int:
     from control.experiments.demo import run_demo
+    from twin.runfolder import FolderError
 
-    run_demo(args.out, seconds=args.seconds, seed=args.seed, patient=args.patient,
-             progress=progress, log=lambda line: print(f"demo: {line}", flush=True))
+    try:
+        run_demo(args.out, seconds=args.seconds, seed=args.seed, patient=args.patient,
+                 progress=progress, log=lambda line: print(f"demo: {line}", flush=True))
+    except FolderError as error:
+        return fail(str(error))
     return 0
 
 

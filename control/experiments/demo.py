@@ -36,15 +36,23 @@ def render_demo_video(patient: str, video: str | Path, policy: str, seed: int = 
                             progress=progress, notice=notice, policy=policy)
 
 
+DEMO_ENTRIES = frozenset({".lock", "twin_listening", "policy", "closed_loop", "interview.mp4"})
+
+
 def run_demo(out: str | Path = "renders/demo", seconds: float = 60.0, seed: int = 0, patient: str = "S012",
              progress: Callable[[str], Callable | None] = lambda label: None,
              log: Callable[[str], None] = print) -> dict:
     """Run the demo into ``out``; ``progress(label)`` gives a (done, total) callback or None; ``log``
     receives one line per stage. Returns the paths and figures of each stage."""
-    from twin.runfolder import claim
+    from twin.runfolder import FolderError, claim
 
     out = Path(out)
-    # the demo regenerates its own folder each time (one demo at a time: the lock)
+    # the demo regenerates its own folder each time (one demo at a time: the lock), and no other
+    others = sorted(p.name for p in out.iterdir() if p.name not in DEMO_ENTRIES
+                    and not (p.name.startswith(".") and p.name.endswith(".tmp"))) if out.is_dir() else []
+    if others:
+        raise FolderError(f"{out} holds more than a demo ({', '.join(others[:3])}); the demo regenerates its folder, "
+                          "so give it a new or a demo's own --out")
     with claim(out, resume=True, what="demo", log=log):
         return _demo(out, patient, seconds, seed, progress, log)
 

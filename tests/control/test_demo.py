@@ -70,3 +70,14 @@ def test_the_demo_renders_its_window_around_the_nods(tmp_path, gl):
     assert any(n["late"] for n in rendered["nods"]) and "(late: red)" in describe_window(rendered)
     frames = iio.imread(tmp_path / "demo.mp4")
     assert frames.shape == (6, 180, 320, 3) and frames.std() > 10
+
+
+def test_the_demo_refuses_a_folder_that_is_not_a_demo(tmp_path, capsys):
+    from control.cli import main
+
+    (tmp_path / "policy").mkdir()
+    (tmp_path / "policy" / "final.pt").write_bytes(b"a user's run")
+    (tmp_path / "study.json").write_text("{}")
+    assert main(["demo", "--out", str(tmp_path)]) == 2
+    assert "holds more than a demo (study.json)" in capsys.readouterr().err
+    assert (tmp_path / "policy" / "final.pt").read_bytes() == b"a user's run"
