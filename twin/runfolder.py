@@ -168,13 +168,15 @@ def aside_name(folder: Path) -> Path:
 
 
 def claim(folder: str | os.PathLike[str], resume: bool = False, overwrite: bool = False,
-          what: str = "run", log=None, command: str | None = None, resumable: bool = True) -> FolderLock:
+          what: str = "run", log=None, command: str | None = None, resumable: bool = True,
+          inputs=()) -> FolderLock:
     """Create or take ``folder`` for writing and lock it; returns the held lock.
 
     An existing folder that holds anything is refused unless ``resume`` (the caller then keeps
     what it can check and redoes the rest) or ``overwrite`` (it is first moved aside, see
     ``aside_name``). A folder locked by a live process is refused either way. ``resumable``:
-    whether the command has a ``--resume`` to suggest."""
+    whether the command has a ``--resume`` to suggest; ``inputs``: paths the command reads, never
+    moved aside with the folder."""
     folder = Path(folder)
     if resume and overwrite:
         raise FolderError("--resume and --overwrite exclude each other: keep the finished runs, or move them aside")
@@ -188,6 +190,13 @@ def claim(folder: str | os.PathLike[str], resume: bool = False, overwrite: bool 
             hint = "rerun with --resume to continue it, with --overwrite" if resumable else "rerun with --overwrite"
             raise FolderError(f"{folder} is not empty ({_contents(folder)}): a {what} is never written over; {hint} "
                               "to move it aside first, or choose another --out")
+        if overwrite:
+            here = folder.resolve()
+            for path in inputs:
+                target = Path(path).resolve()
+                if target == here or here in target.parents:
+                    raise FolderError(f"{folder} holds this command's own input {path}; --overwrite would move it "
+                                      "aside: choose another --out")
         lock = FolderLock(folder, command).acquire()  # refuses a live owner
         if resume:
             _say_took_over(lock, log)

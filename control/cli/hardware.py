@@ -20,7 +20,8 @@ def _wear_report(args: argparse.Namespace) -> int:
         except (OSError, ValueError, KeyError) as error:
             return fail(f"--policy {spec}: {error}")
     try:
-        lock = claim(args.out, overwrite=args.overwrite, what="wear report", log=log, resumable=False)
+        lock = claim(args.out, overwrite=args.overwrite, what="wear report", log=log, resumable=False,
+                     inputs=[spec for spec in args.policy if spec not in ("reference", "rule")])
     except FolderError as error:
         return fail(str(error))
     try:

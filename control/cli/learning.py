@@ -230,7 +230,8 @@ def _compare(args: argparse.Namespace) -> int:
             return fail(f"--policy {spec}: {error}")
         policies[spec] = controller
     try:
-        lock = claim(out, overwrite=args.overwrite, what="comparison", log=log, resumable=False)
+        lock = claim(out, overwrite=args.overwrite, what="comparison", log=log, resumable=False,
+                     inputs=[spec for spec in args.policy or [] if spec not in ("reference", "rule")])
     except FolderError as error:
         return fail(str(error))
     try:

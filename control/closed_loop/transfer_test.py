@@ -131,7 +131,8 @@ def transfer(policy: str, trials: int, out, ranges=None, thresholds=None, seed: 
     out = Path(out)
     if (out / "transfer.json").exists() and not overwrite:
         raise ValueError(f"{out / 'transfer.json'} exists: a finished transfer test is never overwritten; "
-                         "pick another --out")
+                         "pick another --out, or --overwrite to move it aside first")
+    ranges_path, thresholds_path = ranges, thresholds
     ranges, limits = load_ranges(ranges), load_thresholds(thresholds)
     if physics is None:
         from twin.physics import default_preset
@@ -145,7 +146,9 @@ def transfer(policy: str, trials: int, out, ranges=None, thresholds=None, seed: 
     controller = policy_from(policy)
     names = _names()
     rows = []
-    with claim(out, overwrite=overwrite, what="transfer test", log=log, resumable=False):
+    inputs = [p for p in (policy, ranges_path, thresholds_path)
+              if isinstance(p, (str, Path)) and p not in ("reference", "rule")]
+    with claim(out, overwrite=overwrite, what="transfer test", log=log, resumable=False, inputs=inputs):
         return _trials(policy, trials, out, ranges, limits, seed, log, physics, controller, names, rows)
 
 

@@ -50,6 +50,17 @@ def run_demo(out: str | Path = "renders/demo", seconds: float = 60.0, seed: int 
     # the demo regenerates its own folder each time (one demo at a time: the lock), and no other
     others = sorted(p.name for p in out.iterdir() if p.name not in DEMO_ENTRIES
                     and not (p.name.startswith(".") and p.name.endswith(".tmp"))) if out.is_dir() else []
+    policy = out / "policy"
+    if not others and policy.exists():  # a demo's policy is a CEM run of its own; anything else is someone's run
+        from control.experiments.studies import StudyError, config_differences
+        from control.experiments.train import RunConfig
+
+        try:
+            changed = config_differences(policy, RunConfig(algo="cem", episodes=3000, seed=seed))
+        except StudyError:
+            changed = ["config.json"]
+        if changed is None or changed:
+            others = ["policy/ (not this demo's CEM run)"]
     if others:
         raise FolderError(f"{out} holds more than a demo ({', '.join(others[:3])}); the demo regenerates its folder, "
                           "so give it a new or a demo's own --out")
@@ -71,8 +82,9 @@ def _demo(out: Path, patient: str, seconds: float, seed: int, progress, log) -> 
         f"{tracking['tracking_rms_deg_max']:.3f} deg")
     log(f"logs and wear report in {out / 'twin_listening'}/ (wear.md, wear.png)")
     policy_dir = out / "policy"
-    shutil.rmtree(policy_dir, ignore_errors=True)  # the previous demo's policy: a run folder holds one run
-    summary = run(RunConfig(algo="cem", episodes=3000, seed=seed), policy_dir)
+    cfg = RunConfig(algo="cem", episodes=3000, seed=seed)
+    shutil.rmtree(policy_dir, ignore_errors=True)  # a demo's own policy (checked above): one folder, one run
+    summary = run(cfg, policy_dir)
     log(f"trained a CEM timing policy (3000 episodes, {summary['wall_s']:.0f} s): evaluation return "
         f"{summary['first_evaluation_return']:.2f} -> {summary['final_evaluation_return']:.2f}; {policy_dir}/")
     policy = str(policy_dir / "final.pt")

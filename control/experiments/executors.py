@@ -83,6 +83,31 @@ def _check_scheduler(address: str) -> None:
             socket.create_connection((host, int(port)), timeout=5).close()
         except OSError as error:
             raise ExecutorError(f"--scheduler {address}: nothing answers there ({error.strerror or error})") from None
+    import asyncio
+
+    try:  # something answers: is it a scheduler? (a dashboard port, say, would hang the client)
+        reply = asyncio.run(_identity(address))
+    except RuntimeError as error:
+        if "running event loop" in str(error):
+            return  # called from inside an event loop (a notebook): the client's own connect decides
+        raise ExecutorError(f"--scheduler {address}: no Dask scheduler answers there ({_one_line(error)})") from None
+    except Exception as error:  # what a stranger's reply decodes to is open-ended (MemoryError included)
+        raise ExecutorError(f"--scheduler {address}: no Dask scheduler answers there ({_one_line(error)})") from None
+    if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+        raise ExecutorError(f"--scheduler {address}: it answers, but not as a Dask scheduler")
+
+
+async def _identity(address: str):
+    import asyncio
+
+    from distributed.comm import connect
+
+    comm = await asyncio.wait_for(connect(address, timeout=5), 8)
+    try:
+        await asyncio.wait_for(comm.write({"op": "identity", "reply": True}), 5)
+        return await asyncio.wait_for(comm.read(), 5)
+    finally:
+        comm.abort()
 
 
 # --- local --------------------------------------------------------------------------------------
@@ -134,8 +159,9 @@ def init_local_worker(parent: int) -> None:
 
 def _stop_pool(pool) -> None:
     """Cancel what is queued and stop the workers now (a failed grid does not wait for them)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # shutdown() clears the table
     pool.shutdown(wait=False, cancel_futures=True)
-    for process in list(getattr(pool, "_processes", {}).values()):
+    for process in processes:
         if process.is_alive():
             process.kill()
 
@@ -201,13 +227,17 @@ class DaskCluster:
         from distributed import Client, LocalCluster
 
         self.cluster = None
-        self.environ = dict(os.environ)  # the nannies of a LocalCluster write into this process's environment
+        # the nannies of a LocalCluster write their workers' variables into this process's environment
+        nanny_keys = set(dask.config.get("distributed.nanny.pre-spawn-environ", {})) | {"PYTHONHASHSEED"}
+        self.environ = {k: os.environ.get(k) for k in nanny_keys}
         if scheduler is None:
             # the workers inherit what the tasks read from the environment
             env = {k: v for k, v in os.environ.items() if k in ("MUJOCO_GL", "AMECA_SIM_PHYSICS")}
             env.setdefault("MUJOCO_GL", "egl")
             env.update(OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
-            with dask.config.set({"distributed.scheduler.allowed-failures": int(retries)}):
+            # without MALLOC_TRIM_THRESHOLD_ (see prepare_worker: other clusters' workers get the fix there)
+            with dask.config.set({"distributed.scheduler.allowed-failures": int(retries),
+                                  "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
                 # on loopback, any free port (no dashboard_address would bind :8787 on every interface)
                 dashboard = "127.0.0.1:0"
                 self.cluster = LocalCluster(n_workers=int(jobs), threads_per_worker=1, processes=True,
@@ -228,12 +258,17 @@ class DaskCluster:
             log(f"dask: {where}, {workers} workers" + (f"; dashboard {self.dashboard}" if self.dashboard else ""))
 
     def close(self) -> None:
-        self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
-        for key in set(os.environ) - set(self.environ):
-            del os.environ[key]
-        os.environ.update(self.environ)
+        try:
+            self.client.close()
+            if self.cluster is not None:
+                self.cluster.close()
+        finally:
+            if self.cluster is not None:
+                for key, value in self.environ.items():
+                    if value is None:
+                        os.environ.pop(key, None)
+                    else:
+                        os.environ[key] = value
 
 
 def _has_bokeh() -> bool:

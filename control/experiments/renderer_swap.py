@@ -144,7 +144,7 @@ def renderer_swap(study_dir: str | Path, out: str | Path | None = None, episodes
                 except RenderUnavailable as error:
                     raise StudyError(f"renderer {c} needs off-screen rendering: {error}") from None
     with owned_outputs(out, study_dir, "renderer_swap.json", ("renderer_swap", "renderer_swap_ranking"), overwrite,
-                       log):
+                       log, inputs=tuple(policies.values())):
         summary = _swap(policies, conditions, episodes, seed, jobs, executor, scheduler, log, progress)
         write(summary, out)
     return summary

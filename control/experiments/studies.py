@@ -579,7 +579,8 @@ def robust_task(run_dir: str, episodes: int, seed: int) -> dict[str, list]:
 
 
 @contextmanager
-def owned_outputs(out: Path, study_dir: Path, marker: str, stems: tuple[str, ...], overwrite: bool, log=None):
+def owned_outputs(out: Path, study_dir: Path, marker: str, stems: tuple[str, ...], overwrite: bool, log=None,
+                  inputs=()):
     """The outputs of an evaluation of a finished study (``marker`` and ``stems``.*), written into
     the study's own folder (locked meanwhile: no study writes it at the same time) or into another
     ``out`` (claimed). A finished evaluation is refused unless ``overwrite``, which first moves
@@ -590,7 +591,8 @@ def owned_outputs(out: Path, study_dir: Path, marker: str, stems: tuple[str, ...
 
     try:
         if out.resolve() != study_dir.resolve():
-            lock = claim(out, overwrite=overwrite, what="finished table", log=log, resumable=False)
+            lock = claim(out, overwrite=overwrite, what="finished table", log=log, resumable=False,
+                         inputs=(study_dir, *inputs))
         else:
             lock = FolderLock(out).acquire()
     except FolderError as error:

@@ -127,3 +127,23 @@ def test_a_worker_killed_mid_run_costs_nothing_but_time(tmp_path, local_tables, 
     for name, stamp in killed["finished"].items():  # and no finished one was
         assert (out / "runs" / name / "summary.json").stat().st_mtime_ns == stamp
     assert not list((out / studies.ATTEMPTS).glob("*/progress.json"))
+
+
+def test_a_scheduler_address_that_is_not_a_scheduler_fails_in_one_line_before_anything_is_made(tmp_path, capsys):
+    import socket
+
+    from control.cli import main
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen()  # accepts and never answers, as a dashboard port or another service might
+    port = server.getsockname()[1]
+    try:
+        started = time.time()
+        code = main(["study", "--out", str(tmp_path / "s"), "--executor", "dask", "--scheduler",
+                     f"tcp://127.0.0.1:{port}"])
+    finally:
+        server.close()
+    err = capsys.readouterr().err
+    assert code == 2 and "no Dask scheduler answers there" in err and err.count("\n") == 1, err
+    assert time.time() - started < 30 and not (tmp_path / "s").exists()

@@ -81,3 +81,13 @@ def test_the_demo_refuses_a_folder_that_is_not_a_demo(tmp_path, capsys):
     assert main(["demo", "--out", str(tmp_path)]) == 2
     assert "holds more than a demo (study.json)" in capsys.readouterr().err
     assert (tmp_path / "policy" / "final.pt").read_bytes() == b"a user's run"
+
+
+def test_the_demo_never_deletes_a_policy_run_that_is_not_its_own(tmp_path, capsys):
+    from control.cli import main
+
+    assert main(["train", "--algo", "cem", "--episodes", "64", "--out", str(tmp_path / "policy")]) == 0
+    before = (tmp_path / "policy" / "final.pt").read_bytes()
+    assert main(["demo", "--out", str(tmp_path)]) == 2
+    assert "not this demo's CEM run" in capsys.readouterr().err
+    assert (tmp_path / "policy" / "final.pt").read_bytes() == before

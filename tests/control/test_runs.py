@@ -158,3 +158,24 @@ def test_resume_never_clears_a_folder_that_is_not_a_run(tmp_path, capsys):
     assert main(["train", "--algo", "cem", "--episodes", "64", "--out", str(out), "--resume"]) == 2
     assert "does not hold a run" in capsys.readouterr().err
     assert (out / "notes.txt").read_text() == "precious" and (out / "sub").is_dir()
+
+
+def test_local_workers_failing_end_in_one_line_and_dying_workers_are_retried_boundedly():
+    """A task that raises stops the grid with one TaskFailed line; a worker that dies breaks the
+    pool, which is rebuilt for the unfinished tasks at most RETRIES times."""
+    from control.experiments.executors import RETRIES, Task, TaskFailed, run_tasks
+
+    with pytest.raises(TaskFailed, match=r"^bad failed: ValueError: invalid literal"):
+        run_tasks([Task("bad", int, ("x",)), Task("slow", time.sleep, (30,))], "local", jobs=2)
+    started = time.time()
+    with pytest.raises(TaskFailed, match=rf"a worker process died {RETRIES + 1} times .* running dies"):
+        run_tasks([Task("dies", os._exit, (9,)), Task("fine", abs, (-1,))], "local", jobs=2)
+    assert time.time() - started < 120
+
+
+def test_overwrite_never_moves_the_commands_own_inputs_aside(tmp_path, capsys):
+    run = tmp_path / "res" / "policy"
+    assert main(["train", "--algo", "cem", "--episodes", "64", "--out", str(run)]) == 0
+    assert main(["compare", "--policy", str(run / "final.pt"), "--episodes", "8", "--constant-episodes", "8",
+                 "--out", str(tmp_path / "res"), "--overwrite"]) == 2
+    assert "holds this command's own input" in capsys.readouterr().err and (run / "final.pt").exists()
