@@ -32,6 +32,11 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
     return path
 
 
+def is_partial_write(name: str) -> bool:
+    """Whether a file name is one of ``atomic_write_bytes``' temporaries (a write cut short)."""
+    return name.startswith(".") and name.endswith(".tmp")
+
+
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
 

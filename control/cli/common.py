@@ -60,6 +60,27 @@ def grid_progress(label: str):
     return update
 
 
+MOVE_ASIDE = "move an existing output folder aside (to OUT.replaced-DATE) first"
+
+
+def keep_options(cmd, overwrite_help: str = MOVE_ASIDE, resume_help: str | None = None) -> None:
+    """``--overwrite`` and, for a command that can resume, ``--resume`` (they exclude each other)."""
+    if resume_help is None:
+        cmd.add_argument("--overwrite", action="store_true", help=overwrite_help)
+        return
+    keep = cmd.add_mutually_exclusive_group()
+    keep.add_argument("--resume", action="store_true", help=resume_help)
+    keep.add_argument("--overwrite", action="store_true", help=overwrite_help)
+
+
+def executor_options(cmd, scheduler_help: str) -> None:
+    """``--executor`` and ``--scheduler`` (``control.experiments.executors``)."""
+    cmd.add_argument("--executor", choices=("local", "dask"), default="local",
+                     help="local worker processes (default) or Dask (pip install -e \".[dask]\"): an ephemeral "
+                          "LocalCluster on 127.0.0.1, or the cluster at --scheduler")
+    cmd.add_argument("--scheduler", default=None, metavar="ADDRESS", help=scheduler_help)
+
+
 def log(line: str) -> None:
     print(line, flush=True)
 

@@ -6,11 +6,11 @@ import argparse
 import sys
 from pathlib import Path
 
-from control.cli.common import fail, log, non_negative_int, positive_float, positive_int
+from control.cli.common import fail, keep_options, log, non_negative_int, positive_float, positive_int
 
 
 def _wear_report(args: argparse.Namespace) -> int:
-    from control.closed_loop.session import policy_from
+    from control.closed_loop.session import checkpoint_paths, policy_from
     from control.closed_loop.wear_report import wear_report
     from twin.runfolder import FolderError, claim
 
@@ -21,7 +21,7 @@ def _wear_report(args: argparse.Namespace) -> int:
             return fail(f"--policy {spec}: {error}")
     try:
         lock = claim(args.out, overwrite=args.overwrite, what="wear report", log=log, resumable=False,
-                     inputs=[spec for spec in args.policy if spec not in ("reference", "rule")])
+                     inputs=checkpoint_paths(args.policy))
     except FolderError as error:
         return fail(str(error))
     try:
@@ -84,8 +84,7 @@ def add_commands(sub) -> None:
                       help="deployment to project the rates over (default 100)")
     wear.add_argument("--seed", type=non_negative_int, default=0, help="seed of the first interview (default 0)")
     wear.add_argument("--out", required=True, help="output folder (an existing one needs --overwrite)")
-    wear.add_argument("--overwrite", action="store_true",
-                      help="move an existing output folder aside (to OUT.replaced-DATE) first")
+    keep_options(wear)
     wear.set_defaults(func=_wear_report)
 
     transfer = sub.add_parser("transfer", help="a policy's interviews on randomised heads, pass / fail")
@@ -95,8 +94,7 @@ def add_commands(sub) -> None:
     transfer.add_argument("--thresholds", default=None, help="JSON pass / fail thresholds")
     transfer.add_argument("--seed", type=non_negative_int, default=None, help="seed of the draws (default 0)")
     transfer.add_argument("--out", default=None, help="output folder (a new or empty one, unless --overwrite)")
-    transfer.add_argument("--overwrite", action="store_true",
-                          help="move an existing output folder aside (to OUT.replaced-DATE) first")
+    keep_options(transfer)
     transfer.add_argument("--physics", default=None, choices=["accurate", "fast"],
                           help="physics preset (default: the model's own, accurate; fast is about 3x quicker "
                                "but its wear figures, the service interval, are not to be read)")

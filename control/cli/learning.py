@@ -6,9 +6,11 @@ import argparse
 from pathlib import Path
 
 from control.cli.common import (
+    executor_options,
     fail,
     grid_progress,
     hardware_weight,
+    keep_options,
     log,
     non_negative_int,
     positive_float,
@@ -52,10 +54,6 @@ RUN_FILES = frozenset({".lock", "config.json", "train.csv", "eval.csv", "checkpo
                        "curve.png", "tensorboard"})
 
 
-def _partial(name: str) -> bool:
-    return name.startswith(".") and name.endswith(".tmp")  # an atomic write cut short
-
-
 def _train(args: argparse.Namespace) -> int:
     import json
     import shutil
@@ -63,6 +61,7 @@ def _train(args: argparse.Namespace) -> int:
     import torch
 
     from control.experiments.train import RunConfig, run
+    from twin.atomic import is_partial_write
     from twin.runfolder import LOCK_NAME, FolderError, claim, holds_anything
 
     torch.set_num_threads(args.threads)
@@ -92,7 +91,7 @@ def _train(args: argparse.Namespace) -> int:
         if changed:
             return fail(f"{out} holds an unfinished run of another configuration (differs in {changed}); "
                         "--overwrite moves it aside")
-        others = sorted(p.name for p in out.iterdir() if p.name not in RUN_FILES and not _partial(p.name))
+        others = sorted(p.name for p in out.iterdir() if p.name not in RUN_FILES and not is_partial_write(p.name))
         if args.resume and not kept and (others or (holds_anything(out) and changed is None)):
             return fail(f"{out} does not hold a run of `ameca-sim train` ({', '.join(others[:3]) or 'no config.json'}); "
                         "--overwrite moves it aside")
@@ -100,7 +99,7 @@ def _train(args: argparse.Namespace) -> int:
             print(f"{out} holds this run, finished; kept (--overwrite to train it again)")
             summary = json.loads((out / "summary.json").read_text())
         else:
-            partial = [p.name for p in out.iterdir() if _partial(p.name)]
+            partial = [p.name for p in out.iterdir() if is_partial_write(p.name)]
             for name in sorted(RUN_FILES - {LOCK_NAME}) + partial:  # an unfinished run starts again from scratch
                 path = out / name
                 if path.is_dir():
@@ -217,7 +216,7 @@ def _renderer_swap(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from control.closed_loop.session import policy_from
+    from control.closed_loop.session import checkpoint_paths, policy_from
     from control.experiments.paired import compare, write
     from twin.runfolder import FolderError, claim
 
@@ -231,7 +230,7 @@ def _compare(args: argparse.Namespace) -> int:
         policies[spec] = controller
     try:
         lock = claim(out, overwrite=args.overwrite, what="comparison", log=log, resumable=False,
-                     inputs=[spec for spec in args.policy or [] if spec not in ("reference", "rule")])
+                     inputs=checkpoint_paths(args.policy))
     except FolderError as error:
         return fail(str(error))
     try:
@@ -248,16 +247,10 @@ def _grid_options(cmd, what: str = "runs") -> None:
     cmd.add_argument("--jobs", type=positive_int, default=2,
                      help=f"{what} in parallel: local worker processes, or the ephemeral Dask cluster's workers "
                           "(default 2)")
-    cmd.add_argument("--executor", choices=("local", "dask"), default="local",
-                     help="local worker processes (default) or Dask (pip install -e \".[dask]\"): an ephemeral "
-                          "LocalCluster on 127.0.0.1, or the cluster at --scheduler")
-    cmd.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                     help="with --executor dask: an existing Dask scheduler (e.g. tcp://10.0.0.5:8786); every "
+    executor_options(cmd, "with --executor dask: an existing Dask scheduler (e.g. tcp://10.0.0.5:8786); every "
                           "worker must see the output folder (a shared filesystem)")
-    keep = cmd.add_mutually_exclusive_group()
-    keep.add_argument("--resume", action="store_true", help="keep finished runs, redo the rest")
-    keep.add_argument("--overwrite", action="store_true",
-                      help="move an existing output folder aside (to OUT.replaced-DATE) and start afresh")
+    keep_options(cmd, "move an existing output folder aside (to OUT.replaced-DATE) and start afresh",
+                 resume_help="keep finished runs, redo the rest")
 
 
 def add_commands(sub) -> None:
@@ -270,8 +263,7 @@ def add_commands(sub) -> None:
                      help="training episodes scoring each constant candidate (default 256)")
     cmp.add_argument("--seed", type=non_negative_int, default=0, help="seed (default 0)")
     cmp.add_argument("--out", required=True, help="output folder (an existing one needs --overwrite)")
-    cmp.add_argument("--overwrite", action="store_true",
-                     help="move an existing output folder aside (to OUT.replaced-DATE) first")
+    keep_options(cmp)
     cmp.set_defaults(func=_compare)
 
     train = sub.add_parser("train", help="train a timing policy (TD3, PPO or CEM) on the batched interview")
@@ -280,11 +272,8 @@ def add_commands(sub) -> None:
     train.add_argument("--seed", type=non_negative_int, default=0, help="seed of the run (default 0)")
     train.add_argument("--out", required=True,
                        help="output folder (an existing one needs --resume or --overwrite; one folder, one run)")
-    keep = train.add_mutually_exclusive_group()
-    keep.add_argument("--resume", action="store_true",
-                      help="keep the folder's run if it is this one, finished; otherwise train it from scratch")
-    keep.add_argument("--overwrite", action="store_true",
-                      help="move an existing output folder aside (to OUT.replaced-DATE) and train afresh")
+    keep_options(train, "move an existing output folder aside (to OUT.replaced-DATE) and train afresh",
+                 resume_help="keep the folder's run if it is this one, finished; otherwise train it from scratch")
     train.add_argument("--observation", choices=("dict", "vector"), default="dict",
                        help="observation layout (default dict)")
     train.add_argument("--envs", type=positive_int, default=16, help="patients stepped together (not CEM)")
@@ -365,11 +354,7 @@ def add_commands(sub) -> None:
     robust.add_argument("--jobs", type=positive_int, default=2,
                         help="evaluations in parallel: local worker processes, or the ephemeral Dask cluster's "
                              "workers (default 2)")
-    robust.add_argument("--executor", choices=("local", "dask"), default="local",
-                        help="local worker processes (default) or Dask, as for `study`")
-    robust.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                        help="with --executor dask: an existing Dask scheduler")
-    robust.add_argument("--overwrite", action="store_true",
-                        help="move a finished robustness (or renderer-swap) table aside first: in the study folder "
-                             "its files into replaced-DATE/ there; another --out to OUT.replaced-DATE")
+    executor_options(robust, "with --executor dask: an existing Dask scheduler")
+    keep_options(robust, "move a finished robustness (or renderer-swap) table aside first: in the study folder "
+                         "its files into replaced-DATE/ there; another --out to OUT.replaced-DATE")
     robust.set_defaults(func=_robustness)

@@ -307,6 +307,14 @@ class Controller(NamedTuple):
                        turn_manager=self.manager, policy_name=self.name, **kwargs)
 
 
+BUILT_IN_POLICIES = ("reference", "rule")
+
+
+def checkpoint_paths(specs) -> list[str]:
+    """The specs among ``specs`` (``policy_from``'s) that name checkpoint files, not built-in policies."""
+    return [spec for spec in specs or [] if spec not in BUILT_IN_POLICIES]
+
+
 def policy_from(spec: str, observation: str = "vector") -> Controller:
     """``"reference"``, ``"rule"`` or a learner checkpoint -> its ``Controller``. A learner acts
     behind the turn manager, as in training (``ua`` of the run's config.json beside the

@@ -122,9 +122,9 @@ def transfer(policy: str, trials: int, out, ranges=None, thresholds=None, seed: 
     ``transfer.json`` (``overwrite``: it is moved aside first) and, like every output folder, one
     another process writes (``twin.runfolder``); bad ranges or thresholds raise ValueError before
     anything is written."""
-    from control.closed_loop.session import policy_from
+    from control.closed_loop.session import checkpoint_paths, policy_from
     from twin.runfolder import claim
-    from twin.transfer import load_ranges
+    from twin.transfer import draw_head, load_ranges, model_digest
 
     if trials < 1:
         raise ValueError(f"trials must be >= 1, got {trials}")
@@ -132,7 +132,7 @@ def transfer(policy: str, trials: int, out, ranges=None, thresholds=None, seed: 
     if (out / "transfer.json").exists() and not overwrite:
         raise ValueError(f"{out / 'transfer.json'} exists: a finished transfer test is never overwritten; "
                          "pick another --out, or --overwrite to move it aside first")
-    ranges_path, thresholds_path = ranges, thresholds
+    inputs = checkpoint_paths([policy]) + [p for p in (ranges, thresholds) if isinstance(p, (str, Path))]
     ranges, limits = load_ranges(ranges), load_thresholds(thresholds)
     if physics is None:
         from twin.physics import default_preset
@@ -146,32 +146,24 @@ def transfer(policy: str, trials: int, out, ranges=None, thresholds=None, seed: 
     controller = policy_from(policy)
     names = _names()
     rows = []
-    inputs = [p for p in (policy, ranges_path, thresholds_path)
-              if isinstance(p, (str, Path)) and p not in ("reference", "rule")]
     with claim(out, overwrite=overwrite, what="transfer test", log=log, resumable=False, inputs=inputs):
-        return _trials(policy, trials, out, ranges, limits, seed, log, physics, controller, names, rows)
-
-
-def _trials(policy, trials, out, ranges, limits, seed, log, physics, controller, names, rows) -> dict:
-    from twin.transfer import draw_head, model_digest
-
-    for k in range(trials):
-        draw = draw_head(ranges, np.random.default_rng([seed, k]), names)
-        row = run_trial(controller, k, seed, draw, limits, physics)
-        rows.append(row)
-        if log:
-            log(f"trial {k + 1}/{trials}: {describe(row)} (tracking {row['tracking_rms_deg']:.2f} deg, "
-                f"gaze {row['gaze_error_deg']:.2f} deg, backchannel timing {1000 * row['backchannel_timing_error_s']:.0f}"
-                f" ms, degradation {row['return_degradation']:+.3f})")
-    summary = summarise(rows, limits)
-    report = {"policy": policy, "trials": trials, "seed": seed, "ranges": {k: list(v) for k, v in ranges.items()},
-              "thresholds": limits, "pass_rate": float(np.mean([r["passed"] for r in rows])), "summary": summary,
-              "model_digest": model_digest(), "physics": physics,
-              "trials_detail": rows}
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "transfer.md", markdown(report))
-    atomic_write_json(out / "transfer.json", report, indent=2)  # last: its presence marks a finished run
-    return report
+        for k in range(trials):
+            draw = draw_head(ranges, np.random.default_rng([seed, k]), names)
+            row = run_trial(controller, k, seed, draw, limits, physics)
+            rows.append(row)
+            if log:
+                log(f"trial {k + 1}/{trials}: {describe(row)} (tracking {row['tracking_rms_deg']:.2f} deg, "
+                    f"gaze {row['gaze_error_deg']:.2f} deg, backchannel timing {1000 * row['backchannel_timing_error_s']:.0f}"
+                    f" ms, degradation {row['return_degradation']:+.3f})")
+        summary = summarise(rows, limits)
+        report = {"policy": policy, "trials": trials, "seed": seed, "ranges": {k: list(v) for k, v in ranges.items()},
+                  "thresholds": limits, "pass_rate": float(np.mean([r["passed"] for r in rows])), "summary": summary,
+                  "model_digest": model_digest(), "physics": physics,
+                  "trials_detail": rows}
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out / "transfer.md", markdown(report))
+        atomic_write_json(out / "transfer.json", report, indent=2)  # last: its presence marks a finished run
+        return report
 
 
 def summarise(rows: list[dict], limits: dict) -> dict:

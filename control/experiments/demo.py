@@ -39,24 +39,31 @@ def render_demo_video(patient: str, video: str | Path, policy: str, seed: int = 
 DEMO_ENTRIES = frozenset({".lock", "twin_listening", "policy", "closed_loop", "interview.mp4"})
 
 
+def demo_policy_config(seed: int):
+    """The run the demo trains into ``OUT/policy``: CEM, 3000 episodes."""
+    from control.experiments.train import RunConfig
+
+    return RunConfig(algo="cem", episodes=3000, seed=seed)
+
+
 def run_demo(out: str | Path = "renders/demo", seconds: float = 60.0, seed: int = 0, patient: str = "S012",
              progress: Callable[[str], Callable | None] = lambda label: None,
              log: Callable[[str], None] = print) -> dict:
     """Run the demo into ``out``; ``progress(label)`` gives a (done, total) callback or None; ``log``
     receives one line per stage. Returns the paths and figures of each stage."""
+    from twin.atomic import is_partial_write
     from twin.runfolder import FolderError, claim
 
     out = Path(out)
     # the demo regenerates its own folder each time (one demo at a time: the lock), and no other
     others = sorted(p.name for p in out.iterdir() if p.name not in DEMO_ENTRIES
-                    and not (p.name.startswith(".") and p.name.endswith(".tmp"))) if out.is_dir() else []
+                    and not is_partial_write(p.name)) if out.is_dir() else []
     policy = out / "policy"
     if not others and policy.exists():  # a demo's policy is a CEM run of its own; anything else is someone's run
         from control.experiments.studies import StudyError, config_differences
-        from control.experiments.train import RunConfig
 
         try:
-            changed = config_differences(policy, RunConfig(algo="cem", episodes=3000, seed=seed))
+            changed = config_differences(policy, demo_policy_config(seed))
         except StudyError:
             changed = ["config.json"]
         if changed is None or changed:
@@ -72,7 +79,7 @@ def _demo(out: Path, patient: str, seconds: float, seed: int, progress, log) -> 
     import shutil
 
     from control.closed_loop.session import run_session_to_dir
-    from control.experiments.train import RunConfig, run
+    from control.experiments.train import run
     from twin.render import RenderUnavailable
     from twin.run import run_script_to_dir
 
@@ -82,7 +89,7 @@ def _demo(out: Path, patient: str, seconds: float, seed: int, progress, log) -> 
         f"{tracking['tracking_rms_deg_max']:.3f} deg")
     log(f"logs and wear report in {out / 'twin_listening'}/ (wear.md, wear.png)")
     policy_dir = out / "policy"
-    cfg = RunConfig(algo="cem", episodes=3000, seed=seed)
+    cfg = demo_policy_config(seed)
     shutil.rmtree(policy_dir, ignore_errors=True)  # a demo's own policy (checked above): one folder, one run
     summary = run(cfg, policy_dir)
     log(f"trained a CEM timing policy (3000 episodes, {summary['wall_s']:.0f} s): evaluation return "

@@ -143,7 +143,8 @@ def prepare_worker() -> None:
 
 
 def init_local_worker(parent: int) -> None:
-    """Runs first in every local worker: die with the parent, then as every task (``prepare_worker``)."""
+    """Runs first in every local worker: die with the parent; off-screen GL before a task's module
+    (unpickled before the task runs) can import mujoco."""
     try:  # Linux: the kernel sends SIGKILL when the parent dies, whatever killed it
         import ctypes
         import signal

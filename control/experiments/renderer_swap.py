@@ -98,7 +98,7 @@ def renderer_swap(study_dir: str | Path, out: str | Path | None = None, episodes
     """The study's first ``seeds`` runs of each learner, and ``extra`` runs by name (a run folder
     of `ameca-sim train`, e.g. one trained under B-noise), under each renderer condition."""
     from control.experiments.executors import check_executor
-    from control.experiments.studies import StudyError, owned_outputs
+    from control.experiments.studies import StudyError, check_run_configs, owned_outputs
 
     study_dir = Path(study_dir)
     out = Path(out) if out is not None else study_dir
@@ -121,12 +121,7 @@ def renderer_swap(study_dir: str | Path, out: str | Path | None = None, episodes
     if not policies:
         raise StudyError(f"{study_dir} has no finished runs of seeds 0..{seeds - 1} (runs/<algo>_s<k>/final.pt); "
                          "run `ameca-sim study` first")
-    for run_dir in policies.values():  # a run the swap cannot read fails here, not in a worker
-        try:
-            saved = json.loads((run_dir / "config.json").read_text())
-            _ = [saved["run"][k] for k in ("ua", "pr", "tr")], saved["environment"]["observation"]
-        except (OSError, ValueError, KeyError, TypeError):
-            raise StudyError(f"{run_dir / 'config.json'}: missing or incomplete (run, environment)") from None
+    check_run_configs(policies.values())  # a run the swap cannot read fails here, not in a worker
     for c in conditions:  # so do a missing error model, extractor or GL context
         if c != "A":
             from control.interview.perceived import load_avert, load_noise

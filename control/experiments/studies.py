@@ -555,6 +555,17 @@ def evaluate_checkpoint(path: Path, observation: str, episodes: int, seed: int, 
             "pclc_true": final["pclc_true_total"]}
 
 
+def check_run_configs(run_dirs) -> None:
+    """Every run's config.json holds what an evaluation of its final policy reads (StudyError,
+    one line, before any worker starts)."""
+    for run_dir in run_dirs:
+        try:
+            saved = json.loads((Path(run_dir) / "config.json").read_text())
+            _ = [saved["run"][k] for k in ("algo", "ua", "pr", "tr")], saved["environment"]["observation"]
+        except (OSError, ValueError, KeyError, TypeError):
+            raise StudyError(f"{Path(run_dir) / 'config.json'}: missing or incomplete (run, environment)") from None
+
+
 def robust_task(run_dir: str, episodes: int, seed: int) -> dict[str, list]:
     """One run's final policy under each dropout level and at each cutpoint (a grid task)."""
     from control.experiments.executors import prepare_worker
@@ -629,12 +640,7 @@ def robustness(study_dir: str | Path, out: str | Path | None = None, episodes: i
     run_dirs = sorted(d for d in (study_dir / "runs").glob("*_s*") if (d / "final.pt").exists())
     if not run_dirs:
         raise StudyError(f"{study_dir} has no finished runs (runs/*/final.pt); run `ameca-sim study` first")
-    for run_dir in run_dirs:  # a run that cannot be read fails here, not in a worker
-        try:
-            saved = json.loads((run_dir / "config.json").read_text())
-            _ = [saved["run"][k] for k in ("algo", "ua", "pr", "tr")], saved["environment"]["observation"]
-        except (OSError, ValueError, KeyError, TypeError):
-            raise StudyError(f"{run_dir / 'config.json'}: missing or incomplete (run, environment)") from None
+    check_run_configs(run_dirs)
     with owned_outputs(out, study_dir, "robustness.json", ("robustness_returns", "robustness_cutpoints"),
                        overwrite, log):
         finished: dict[str, dict] = {}
