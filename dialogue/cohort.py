@@ -35,9 +35,15 @@ SCALAR_FEATURES = ("gaze_aversion", "head_motion_energy", "shoulder_posture", "p
                    "pause_s", "pause_sd_s", "units_per_answer")
 BOUND_FEATURES = AU_NAMES + tuple(f for f in SCALAR_FEATURES if not f.endswith("_sd_s"))
 TRAIT_NAMES = ("baseline_rapport", "gaze_avoidant", "vigilance", "verbosity", "disclosure",
-               "preferred_immediacy")
+               "preferred_immediacy") + ("reaction_slope", "reaction_carryover", "preference_drift")
+# The immediacy response law's documented ranges (a cohort file outside them is refused):
+# reaction_slope, gaze-aversion share per unit of (offered - preferred) immediacy, > 0 compensates,
+# < 0 reciprocates; reaction_carryover, share of the last exchange's reaction still shown (lag);
+# preference_drift, share of the gap to the offered immediacy a reciprocating patient's preference
+# closes per exchange.
+REACTION_RANGES = {"reaction_slope": (-0.6, 0.6), "reaction_carryover": (0.0, 0.8), "preference_drift": (0.0, 0.5)}
 COHORT_FORMAT = "ameca-sim/cohort"
-COHORT_VERSION = 1
+COHORT_VERSION = 2  # 2: the immediacy response law among the traits
 
 
 class CohortFormatError(ValueError):
@@ -101,6 +107,19 @@ EFFECTS: dict[str, Effect] = {
     "disclosure": Effect(0.85, -0.04, -0.08, 0.08, 0.2, 1.0),  # stigma, PTSD avoidance lower honesty a bit
     "preferred_immediacy": Effect(0.75, -0.04, -0.12, 0.10, 0.05, 1.0),  # PTSD patients want less nodding
     "immediacy_per_gaze_avoidant": Effect(-0.20),  # and gaze-avoidant ones less eye contact: -0.2 over 0..1
+    # How a patient responds to the robot's immediacy (Patterson 1976/1982, arousal labelling:
+    # immediacy from a partner labelled positively is reciprocated, negatively compensated;
+    # Burgoon & Hale 1988, expectancy violations). Assumptions: up to 60 % of patients reciprocate,
+    # fewer the warier they are (P = 0.6 * (1 - wary), so ~30 % of the cohort); the size of the
+    # gaze response is lognormal around Argyle & Dean's compensation, median 0.25 of the time per
+    # unit of immediacy (sigma 0.4, clipped 0.05..0.6); the reaction lags: a share uniform in 0..0.7
+    # of the last exchange's reaction is still shown (spread over turns); a reciprocating patient's
+    # preference closes 5-30 % of the gap to what is offered per exchange.
+    "reciprocate_share_max": Effect(0.6),
+    "reaction_slope_median": Effect(0.25),
+    "reaction_slope_log_sd": Effect(0.4),
+    "reaction_carryover_max": Effect(0.7),
+    "preference_drift_range": Effect(0.05, hi=0.30),
 }
 
 
@@ -279,6 +298,40 @@ def derive_traits(profile: NonverbalProfile, depression: float, ptsd: float,
             "preferred_immediacy": float(np.clip(immediacy, 0.0, 1.0))}
 
 
+def reaction_law(traits: dict[str, float], rng: np.random.Generator) -> dict[str, float]:
+    """The patient's immediacy response law (``REACTION_RANGES``), drawn from the population of
+    ``EFFECTS`` (reciprocation less likely the warier the patient)."""
+    u_style, z_size, u_carry, u_drift = rng.random(), rng.standard_normal(), rng.random(), rng.random()
+    wary = max(traits["gaze_avoidant"], traits["vigilance"])
+    reciprocates = u_style < EFFECTS["reciprocate_share_max"].base * (1.0 - wary)
+    lo, hi = 0.05, REACTION_RANGES["reaction_slope"][1]
+    size = float(np.clip(EFFECTS["reaction_slope_median"].base * math.exp(EFFECTS["reaction_slope_log_sd"].base
+                                                                          * z_size), lo, hi))
+    drift = EFFECTS["preference_drift_range"]
+    return {"reaction_slope": -size if reciprocates else size,
+            "reaction_carryover": float(EFFECTS["reaction_carryover_max"].base * u_carry),
+            "preference_drift": float(drift.base + (drift.hi - drift.base) * u_drift) if reciprocates else 0.0}
+
+
+def check_traits(traits: dict, patient_id: str) -> dict[str, float]:
+    """The traits of a cohort file's patient: every name of ``TRAIT_NAMES``, finite, and the response
+    law inside ``REACTION_RANGES`` (the others in 0..2); CohortFormatError naming patient and field."""
+    out = {}
+    for name in TRAIT_NAMES:
+        if name not in traits:
+            raise CohortFormatError(f"cohort patient {patient_id!r}: missing field traits.{name}")
+        value = traits[name]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise CohortFormatError(f"cohort patient {patient_id!r}: field traits.{name} must be a finite number, "
+                                    f"got {value!r}")
+        lo, hi = REACTION_RANGES.get(name, (0.0, 2.0))
+        if not lo <= value <= hi:
+            raise CohortFormatError(f"cohort patient {patient_id!r}: field traits.{name} = {value!r} is outside "
+                                    f"its documented range {lo}..{hi}")
+        out[name] = float(value)
+    return out
+
+
 def crisis_eligible(phq8: tuple[int, ...]) -> bool:
     """PHQ-8 >= 20 (severe band) or item 2 ("Feeling down, depressed, or hopeless") at 3."""
     return sum(phq8) >= 20 or phq8[1] == 3
@@ -325,7 +378,8 @@ class Patient:
             return Patient(id=str(data["id"]), split=data["split"], source=data["source"], gender=data["gender"],
                            depression=float(data["depression"]), ptsd=float(data["ptsd"]),
                            phq8=tuple(int(v) for v in data["phq8"]), pclc=tuple(int(v) for v in data["pclc"]),
-                           imputed=tuple(data["imputed"]), profile=profile, traits=dict(data["traits"]),
+                           imputed=tuple(data["imputed"]), profile=profile,
+                           traits=check_traits(dict(data["traits"]), str(data["id"])),
                            crisis_prone=bool(data["crisis_prone"]), labels=dict(data.get("labels", {})))
         except KeyError as exc:
             raise CohortFormatError(f"cohort patient {data.get('id', '?')!r}: missing field {exc.args[0]!r}") from None
@@ -376,8 +430,8 @@ def generate_cohort(n: int = 276, seed: int = 0, heldout_fraction: float = 0.2) 
     if not 0.0 <= heldout_fraction < 1.0:
         raise ValueError(f"generate_cohort: heldout_fraction must be in [0, 1), got {heldout_fraction}")
     # Independent streams, so that changing one model part leaves the others' draws alone.
-    r_latent, r_items, r_profile, r_split, r_crisis = (np.random.default_rng(s)
-                                                       for s in np.random.SeedSequence(seed).spawn(5))
+    r_latent, r_items, r_profile, r_split, r_crisis, r_reaction = (
+        np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(6))
     d, p = sample_latents(n, r_latent)
     female = r_latent.random(n) < EFFECTS["female_share"].base
     phq8 = sample_items("phq8", d, p, r_items)
@@ -391,11 +445,12 @@ def generate_cohort(n: int = 276, seed: int = 0, heldout_fraction: float = 0.2) 
         gender = "female" if female[i] else "male"
         profile = model_profile(float(d[i]), float(p[i]), gender, r_profile)
         items = tuple(int(v) for v in phq8[i])
+        traits = derive_traits(profile, float(d[i]), float(p[i]), r_profile)
+        traits.update(reaction_law(traits, r_reaction))
         patients.append(Patient(
             id=f"S{i:0{width}d}", split="heldout" if heldout[i] else "train", source="synthetic", gender=gender,
             depression=float(d[i]), ptsd=float(p[i]), phq8=items, pclc=tuple(int(v) for v in pclc[i]),
-            imputed=(), profile=profile, traits=derive_traits(profile, float(d[i]), float(p[i]), r_profile),
-            crisis_prone=bool(crisis_eligible(items) and crisis_draw[i])))
+            imputed=(), profile=profile, traits=traits, crisis_prone=bool(crisis_eligible(items) and crisis_draw[i])))
     return Cohort(tuple(patients), seed, "synthetic")
 
 
@@ -437,5 +492,16 @@ def cohort_statistics(cohort: Cohort) -> dict:
 
 
 def read_cohort(path: str | os.PathLike[str]) -> Cohort:
-    with open(path, encoding="utf-8") as handle:
-        return Cohort.from_json(json.load(handle))
+    """The cohort file at ``path``; CohortFormatError naming the file (and patient and field)."""
+    try:
+        with open(path, encoding="utf-8") as handle:
+            data = json.load(handle, parse_constant=_refuse_constant)
+        return Cohort.from_json(data)
+    except CohortFormatError as error:
+        raise CohortFormatError(f"{path}: {error}") from None
+    except (ValueError, UnicodeDecodeError) as error:
+        raise CohortFormatError(f"{path}: not a readable cohort JSON document ({error})") from None
+
+
+def _refuse_constant(name: str):
+    raise CohortFormatError(f"non-finite number {name} (every value must be finite)")

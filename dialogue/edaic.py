@@ -41,9 +41,12 @@ from dialogue.cohort import (
     derive_traits,
     generate_cohort,
     model_profile,
+    reaction_law,
     sum_distribution,
 )
 from dialogue.instruments import PCLC, PHQ8
+
+REACTION_STREAM = 0x5EAC  # the response law's own stream beside a participant's, so other draws stay as they were
 
 SPLIT_FILES = {"train": "train_split.csv", "dev": "dev_split.csv", "test": "test_split.csv"}
 LABEL_COLUMNS = ("Participant_ID", "Gender", "PHQ_Binary", "PHQ_Score", "PCL-C (PTSD)", "PTSD Severity")
@@ -377,9 +380,11 @@ def load_edaic(root: str | os.PathLike[str], seed: int = 0, *, min_confidence: f
         profile, filled = _profile(pid, root, d, p, lab.gender, min_confidence, rng)
         imputed = (("phq8",) if pid not in detailed else ()) + ("pclc",) + tuple(filled) + ("traits",)
         crisis = crisis_eligible(phq) and rng.random() < EFFECTS["crisis_rate_among_severe"].base
+        traits = derive_traits(profile, d, p, rng)
+        traits.update(reaction_law(traits, np.random.default_rng([seed, int(pid), REACTION_STREAM])))
         patients.append(Patient(id=pid, split=lab.split, source="edaic", gender=lab.gender, depression=d,
                                 ptsd=p, phq8=phq, pclc=pcl, imputed=imputed, profile=profile,
-                                traits=derive_traits(profile, d, p, rng), crisis_prone=bool(crisis),
+                                traits=traits, crisis_prone=bool(crisis),
                                 labels=dict(lab.labels)))
     return Cohort(tuple(patients), seed, "edaic")
 

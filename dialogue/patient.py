@@ -338,36 +338,50 @@ def prosody(pitch_variability_st, depression):
     return contrast, noise_sd
 
 
-def immediacy_step(gain, preferred, wary):
-    """Rapport change from one exchange's immediacy (nod amplitude, gaze contact) against the
-    patient's preference; too much threatens a vigilant or gaze-avoidant patient more."""
+# How the patient responds to the robot's immediacy: the law is the patient's own (the cohort's
+# traits reaction_slope, reaction_carryover, preference_drift; dialogue.cohort.reaction_law).
+# Compensators (slope > 0; Argyle & Dean 1965, equilibrium theory) withdraw their gaze when the
+# robot is more immediate than they prefer and seek it when less, an over-immediate robot amplified
+# for wary patients as in immediacy_step, and a mismatch either way costs rapport. Reciprocators
+# (slope < 0; Patterson 1982, immediacy from a partner labelled positively is returned; Burgoon &
+# Hale 1988) look at the robot more the more immediate it is, welcome more than they expected
+# (only too little costs rapport) and their preference moves toward what is offered. Either way
+# the reaction lags: a share ``carryover`` of the last exchange's reaction is still shown. The robot
+# sees none of this directly, only the patient's total gaze aversion.
+# Assumption: preferred immediacy also rises by 0.3 per unit of rapport above baseline (a warmer
+# patient accepts more contact), so the preference drifts with rapport.
+PREFERENCE_RAPPORT_GAIN = 0.3
+RESPONSE_LAW = ("reaction_slope", "reaction_carryover", "preference_drift")
+
+
+def offered_immediacy(gain):
+    """The immediacy (0..1) of the action's gain (``IMMEDIACY_GAIN_RANGE`` mapped onto 0..1)."""
     lo, hi = IMMEDIACY_GAIN_RANGE
-    offered = np.clip((np.asarray(gain, float) - lo) / (hi - lo), 0.0, 1.0)
-    mismatch = np.abs(offered - preferred)
-    mismatch = np.where(offered > preferred, mismatch * (1.0 + IMMEDIACY_THREAT_SENSITIVITY * wary), mismatch)
-    step = IMMEDIACY_STEP * (1.0 + IMMEDIACY_WARY_GAIN * wary) * (IMMEDIACY_TOLERANCE - mismatch)
-    return np.maximum(step, IMMEDIACY_MAX_LOSS)
+    return np.clip((np.asarray(gain, float) - lo) / (hi - lo), 0.0, 1.0)
 
 
-# Compensation (Argyle & Dean 1965, "Eye-contact, distance and affiliation": equilibrium
-# theory; Patterson 1976, the arousal model of intimacy): when a partner's immediacy exceeds what
-# a person finds comfortable they withdraw, looking away and leaning back; when it falls short
-# they seek contact. Assumption: the patient's gaze aversion while the robot nods and holds gaze
-# moves by 0.25 of the time per unit of (offered - preferred) on the 0..1 immediacy scale, an
-# over-immediate robot amplified for wary patients as in immediacy_step. Seen by the face
-# channel as the difference of two gaze shares, so with sqrt(2) x their noise (REACTION_NOISE_SD).
-COMPENSATION_GAZE_GAIN = 0.25
-REACTION_NOISE_SD = 0.07
+def immediacy_response(gain, rapport, baseline, preferred, shown, slope, carryover, drift, wary):
+    """One exchange's immediacy ``gain`` against the patient's response law, vectorised.
 
-
-def immediacy_reaction(gain, preferred, wary):
-    """Signed withdrawal (+) or approach (-) of the patient's gaze in reaction to the robot's
-    immediacy ``gain`` (share of time, before perception noise)."""
-    lo, hi = IMMEDIACY_GAIN_RANGE
-    offered = np.clip((np.asarray(gain, float) - lo) / (hi - lo), 0.0, 1.0)
-    excess = offered - np.asarray(preferred, float)
-    excess = np.where(excess > 0, excess * (1.0 + IMMEDIACY_THREAT_SENSITIVITY * np.asarray(wary, float)), excess)
-    return COMPENSATION_GAZE_GAIN * excess
+    ``preferred``: the patient's own preference so far (before rapport's shift); ``shown``: the gaze
+    reaction (share of time, + = withdrawal) shown after the last exchange. Returns (rapport step,
+    preferred after, reaction shown after)."""
+    offered = offered_immediacy(gain)
+    slope, wary = np.asarray(slope, float), np.asarray(wary, float)
+    now = np.clip(np.asarray(preferred, float) + PREFERENCE_RAPPORT_GAIN * (np.asarray(rapport, float)
+                                                                             - np.asarray(baseline, float)), 0.0, 1.0)
+    excess = offered - now
+    amplified = np.where(excess > 0, excess * (1.0 + IMMEDIACY_THREAT_SENSITIVITY * wary), excess)
+    reciprocates = slope < 0
+    target = np.where(reciprocates, slope * excess, slope * amplified)
+    carryover = np.asarray(carryover, float)
+    shown_after = carryover * np.asarray(shown, float) + (1.0 - carryover) * target
+    mismatch = np.where(reciprocates, np.maximum(-excess, 0.0), np.abs(amplified))
+    step = np.maximum(IMMEDIACY_STEP * (1.0 + IMMEDIACY_WARY_GAIN * wary) * (IMMEDIACY_TOLERANCE - mismatch),
+                      IMMEDIACY_MAX_LOSS)
+    preferred_after = np.where(reciprocates, np.asarray(preferred, float) + np.asarray(drift, float) * (offered - now),
+                               np.asarray(preferred, float))
+    return step, np.clip(preferred_after, 0.0, 1.0), shown_after
 
 
 def awkward_wait_step(excess_s):
@@ -375,10 +389,12 @@ def awkward_wait_step(excess_s):
     return np.maximum(AWKWARD_WAIT_STEP_PER_S * np.asarray(excess_s, float), AWKWARD_WAIT_MAX_STEP)
 
 
-def react_to_turn(rapport, interrupted, response_gap_s, good_backchannels, backchannels, gain, preferred, wary,
+def react_to_turn(rapport, interrupted, response_gap_s, good_backchannels, backchannels, gain, state, law,
                   mask=True):
-    """Rapport after one exchange: interruption, awkward wait, each good then each bad backchannel,
-    immediacy, in that order, clipped to [0, 1] after each event (only where ``mask``)."""
+    """Rapport and the immediacy state after one exchange: interruption, awkward wait, each good then
+    each bad backchannel, immediacy (``immediacy_response``), in that order, clipped to [0, 1] after
+    each event (only where ``mask``). ``state``: {"preferred", "shown"}; ``law``: {"baseline",
+    "reaction_slope", "reaction_carryover", "preference_drift", "wary"}. Returns (rapport, state)."""
     from dialogue.turns import AWKWARD_AFTER_S
 
     mask = np.asarray(mask, bool)
@@ -392,7 +408,19 @@ def react_to_turn(rapport, interrupted, response_gap_s, good_backchannels, backc
         r = np.where(mask & (good > j), np.clip(r + GOOD_BACKCHANNEL_STEP, 0, 1), r)
     for j in range(int(np.max(bad, initial=0))):
         r = np.where(mask & (bad > j), np.clip(r + BAD_BACKCHANNEL_STEP, 0, 1), r)
-    return np.where(mask, np.clip(r + immediacy_step(gain, preferred, wary), 0, 1), r)
+    step, preferred, shown = immediacy_response(gain, r, law["baseline"], state["preferred"], state["shown"],
+                                                law["reaction_slope"], law["reaction_carryover"],
+                                                law["preference_drift"], law["wary"])
+    state = {"preferred": np.where(mask, preferred, state["preferred"]), "shown": np.where(mask, shown, state["shown"])}
+    return np.where(mask, np.clip(r + step, 0, 1), r), state
+
+
+def gaze_share(profile_share, rapport, baseline, shown):
+    """The share of time the patient looks away: the profile's, more when rapport is below baseline,
+    plus the reaction to the robot's immediacy shown now (what every renderer shows)."""
+    return np.clip(np.asarray(profile_share, float) + RAPPORT_GAZE_GAIN * (np.asarray(baseline, float)
+                                                                            - np.asarray(rapport, float))
+                   + np.asarray(shown, float), 0.0, MAX_AVERSION_SHARE)
 
 
 def _pick(rng: np.random.Generator, options: tuple[str, ...]) -> str:
@@ -467,6 +495,8 @@ class PatientAgent:
         self.risk_statement = risk_statement_index(crisis_uniforms[n_items:])
         self._voiced: set[int] = set()
         self._face: _FaceState | None = None
+        # the immediacy response's state: the preference so far and the gaze reaction shown
+        self.immediacy_state = {"preferred": float(patient.traits["preferred_immediacy"]), "shown": 0.0}
 
     # -- rapport -------------------------------------------------------------------------------
 
@@ -481,7 +511,10 @@ class PatientAgent:
         if not math.isfinite(magnitude) or magnitude < 0:
             raise ValueError(f"magnitude must be finite and >= 0, got {magnitude!r}")
         if event == "immediacy":
-            step = immediacy_step(magnitude, float(self.patient.traits["preferred_immediacy"]), self.wary)
+            step, preferred, shown = immediacy_response(magnitude, self.rapport, self.baseline_rapport,
+                                                        self.immediacy_state["preferred"],
+                                                        self.immediacy_state["shown"], *self._law_values())
+            self.immediacy_state = {"preferred": float(preferred), "shown": float(shown)}
         elif event == "awkward_wait":
             step = awkward_wait_step(magnitude)
         else:
@@ -491,9 +524,25 @@ class PatientAgent:
     def react_to_turn(self, turn, gain: float) -> None:
         """Rapport after one exchange handled by ``turn`` (``dialogue.turns.TurnOutcome``) at immediacy
         ``gain``: the same rule as the batched interview (``react_to_turn``)."""
-        self.rapport = float(react_to_turn(self.rapport, turn.interrupted, turn.response_gap_s, turn.good_backchannels,
-                                           turn.backchannels, gain, float(self.patient.traits["preferred_immediacy"]),
-                                           self.wary))
+        rapport, state = react_to_turn(self.rapport, turn.interrupted, turn.response_gap_s, turn.good_backchannels,
+                                       turn.backchannels, gain, self.immediacy_state, self.law)
+        self.rapport = float(rapport)
+        self.immediacy_state = {k: float(v) for k, v in state.items()}
+
+    @property
+    def law(self) -> dict[str, float]:
+        """The patient's immediacy response law, as ``react_to_turn`` reads it."""
+        return {"baseline": self.baseline_rapport, **{k: float(self.patient.traits[k]) for k in RESPONSE_LAW},
+                "wary": self.wary}
+
+    def _law_values(self) -> tuple[float, ...]:
+        return tuple(float(self.patient.traits[k]) for k in RESPONSE_LAW) + (self.wary,)
+
+    @property
+    def gaze_aversion_share(self) -> float:
+        """The share of time the patient looks away now (``gaze_share``)."""
+        return float(gaze_share(self.patient.profile.gaze_aversion, self.rapport, self.baseline_rapport,
+                                self.immediacy_state["shown"]))
 
     def _relax(self) -> None:
         self.rapport = float(relax(self.rapport, self.baseline_rapport))
@@ -747,8 +796,7 @@ class PatientAgent:
         """Look-away episodes (a two-state Markov chain whose stationary share is the aversion)."""
         rng, state = self._face_rng, self._face
         depression = float(np.logaddexp(0.0, self.patient.depression))  # softplus, as the cohort
-        share = float(np.clip(self.patient.profile.gaze_aversion
-                              + RAPPORT_GAZE_GAIN * (self.baseline_rapport - self.rapport), 0.0, MAX_AVERSION_SHARE))
+        share = self.gaze_aversion_share
         p_return = dt / GAZE_AVERSION_EPISODE_S
         p_avert = p_return * share / (1.0 - share)
         target, averted, current = np.zeros((n, 2)), state.averted, state.gaze_target

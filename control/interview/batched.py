@@ -31,10 +31,10 @@ from gymnasium.vector.utils import batch_space
 
 from control.interview import answer_bank
 from control.interview import problem as pr
+from control.interview.perceived import FRAME_DRAWS, patient_pose
 from control.interview.problem import N_STEPS, check_p, check_preference, check_split, default_cohort
 from control.interview.spaces import (
-    AU_MAX,
-    HEAD_SPEED_MAX_RAD_S,
+    HISTORY_TURNS,
     METRIC_NAMES,
     MODALITIES,
     SPEECH_DURATION_MAX_S,
@@ -90,7 +90,7 @@ N_O = 8 + 6 * WINDOW
 # sentence is read once per sentence (``crisis_sentence``), so the environment escalates exactly
 # where the text interview's detector would.
 N_CRISIS_U = pm.N_CRISIS_DRAWS
-REACTION_STREAM = 0x5EAC7  # entropy added to a sub-environment's seed for its reaction-noise stream
+FRAME_STREAM = 0xF4A3E  # entropy added to a sub-environment's seed for its frames' own stream
 # Life used by a typical item (reference policy, 256 episodes, measured with the surrogate).
 WEAR_PER_TYPICAL_ITEM = 1.1e-6
 HARDWARE_METRIC = "hardware_economy"
@@ -152,6 +152,7 @@ def _patient_table(cohort: Cohort) -> dict[str, np.ndarray]:
          "disclosure": np.array([p.traits["disclosure"] for p in ps]),
          "verbosity": np.array([p.traits["verbosity"] for p in ps]),
          "preferred": np.array([p.traits["preferred_immediacy"] for p in ps]),
+         **{key: np.array([p.traits[key] for p in ps]) for key in pm.RESPONSE_LAW},
          "wary": np.array([max(p.traits["gaze_avoidant"], p.traits["vigilance"]) for p in ps]),
          "crisis_prone": np.array([p.crisis_prone for p in ps]),
          "rate": np.array([f.speech_rate_sps for f in prof]),
@@ -174,6 +175,9 @@ def _patient_table(cohort: Cohort) -> dict[str, np.ndarray]:
                                 for p in ps])
     t["phq8_total"] = np.array([p.phq8_total for p in ps])
     t["pclc_total"] = np.array([p.pclc_total for p in ps])
+    rest = [patient_pose(i) for i in range(len(ps))]
+    t["rest_yaw"], t["rest_pitch"], t["rest_roll"] = (np.array([r[0][k] for r in rest]) for k in range(3))
+    t["posture"] = np.array([r[1] for r in rest])
     t["index"] = {p.id: i for i, p in enumerate(ps)}
     _TABLES[id(cohort)] = (cohort, t)
     return t
@@ -194,6 +198,22 @@ def _poisson_cdf(lam: np.ndarray, kmax: int) -> np.ndarray:
 
 _RISK_TIERS: np.ndarray | None = None
 TIER_NONE, TIER_POSSIBLE, TIER_CRISIS = 0, 1, 2
+
+
+# The history's reaction estimate (assumption): a ridge prior worth offered immediacy varied by
+# about 0.22 over one turn pair (0.05 in squared units), so a robot that never varies what it
+# offers reads no reaction, and the estimate grows with evidence over the whole interview.
+REACTION_RIDGE = 0.05
+
+
+def reaction_slope(pairs) -> np.ndarray:
+    """The ridge slope of the perceived aversion share on the immediacy offered in the exchange
+    before it, from the sums (n, Σ offered, Σ share, Σ offered², Σ offered·share) over turns."""
+    pairs = np.asarray(pairs, float)
+    count = np.maximum(pairs[:, 0], 1.0)
+    sxx = pairs[:, 3] - pairs[:, 1] ** 2 / count
+    sxy = pairs[:, 4] - pairs[:, 1] * pairs[:, 2] / count
+    return np.where(pairs[:, 0] >= 2, sxy / (np.maximum(sxx, 0.0) + REACTION_RIDGE), 0.0)
 
 
 def crisis_sentence(index: int) -> str:
@@ -231,9 +251,9 @@ class InterviewCore:
         self.pools = {s: np.array([self.table["index"][p.id] for p in pool], dtype=np.int64)
                       for s, pool in (("train", cohort.train()), ("heldout", cohort.heldout()))}
         self.rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(self.n)]
-        # The patient's reaction to the robot's immediacy is perceived with noise from a stream of
-        # its own, so adding it left every other draw of a seed as it was.
-        self.reaction_rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(self.n)]
+        # The frames of every window (control.interview.perceived.frame_states) draw from a stream of
+        # their own, so they leave every other draw of a seed as it was.
+        self.frame_rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(self.n)]
         self.t = np.zeros(self.n, dtype=np.int64)  # per sub-environment: a crisis ends an episode early
         self.drop_rapport_reward, self.prosody = bool(drop_rapport_reward), bool(prosody)
         # Optional hook: timeline of one exchange -> (n, MAX_PAUSES) bool "this backchannel landed
@@ -256,7 +276,7 @@ class InterviewCore:
         self.rngs = [np.random.default_rng(s) for s in seeds]
         self.seeds = [int(s) for s in seeds]
         self.episodes = np.zeros(self.n, np.int64)
-        self.reaction_rngs = [np.random.default_rng([int(s), REACTION_STREAM]) for s in seeds]
+        self.frame_rngs = [np.random.default_rng([int(s), FRAME_STREAM]) for s in seeds]
 
     def start(self, split: str | None = None, modality_dropout: float | None = None, patient_index=None,
               rows=None, crisis_uniforms=None):
@@ -281,9 +301,14 @@ class InterviewCore:
             self.posteriors = np.zeros((n, N_STEPS, answer_bank.MAX_LEVELS))
             self.crisis, self.crisis_phrase = np.zeros((n, N_STEPS), bool), np.zeros((n, N_STEPS), np.int64)
             self.probing_stopped = np.zeros(n, bool)
-            self.R = np.zeros((n, N_STEPS))
-            self.h_last, self.h_react = np.zeros((n, 9)), np.zeros(n)
+            self.F = np.zeros((n, N_STEPS + 1, WINDOW, FRAME_DRAWS))
+            self.preferred, self.shown = np.zeros(n), np.zeros(n)
+            self.h_last = np.zeros((n, 9))
             self.h_sum, self.h_count = np.zeros((n, 11)), np.zeros((n, 11))
+            self.h_pairs = np.zeros((n, 5))  # n, Σ offered, Σ share, Σ offered², Σ offered·share
+            self.h_shares = np.zeros((n, 2))  # Σ share, n over every window with a face
+            self.h_offered, self.h_share = np.zeros((n, HISTORY_TURNS)), np.zeros((n, HISTORY_TURNS))
+            self.h_prev_offered = np.zeros(n)
         m = rows.size
         # Three generator calls per sub-environment and episode (a block of uniforms, one of normals,
         # the crisis uniforms) keep resets cheap; the layout is fixed, so every draw has its place.
@@ -297,8 +322,7 @@ class InterviewCore:
             uniforms[j] = g.random(uniforms.shape[1])
             normals[j] = g.standard_normal(normals.shape[1])
             crisis_u[j] = g.random(N_CRISIS_U)
-        if self.observation == "dict":
-            self.R[rows] = np.stack([self.reaction_rngs[i].standard_normal(N_STEPS) for i in rows])
+        self.F[rows] = np.stack([self.frame_rngs[i].random((N_STEPS + 1, WINDOW, FRAME_DRAWS)) for i in rows])
         if crisis_uniforms is not None:
             crisis_u[:] = np.asarray(crisis_uniforms, float).reshape(N_CRISIS_U)
         pick = np.minimum((uniforms[:, 0] * pool.size).astype(np.int64), pool.size - 1)
@@ -326,6 +350,7 @@ class InterviewCore:
         self.probing_stopped[rows] = False
         self.episodes[rows] += 1
         self.rapport[rows] = self.P["baseline"][rows]
+        self.preferred[rows], self.shown[rows] = self.P["preferred"][rows], 0.0
         self.t[rows] = 0
         self.posteriors[rows] = 0.0
         self.episode_return[rows] = 0.0
@@ -380,17 +405,11 @@ class InterviewCore:
         self.episode_return += reward
         last = {k: np.where(clar.reshape((-1,) + (1,) * (np.ndim(first[k]) - 1)), second[k], first[k])
                 for k in ("onset", "mean_pause", "rate", "speech")}
-        turn = None
-        if self.observation == "vector" and self.perceive is not None:  # what perception needs of the turn
-            turn = {"action01": (a - ACTION_LOW) / (ACTION_HIGH - ACTION_LOW),
-                    "reaction_signed": pm.immediacy_reaction(a[:, 4], self.P["preferred"], self.P["wary"])}
-        if self.observation == "dict":  # what the robot saw of its own turn, for the history
-            reaction = pm.immediacy_reaction(a[:, 4], self.P["preferred"], self.P["wary"])
-            turn = {"action01": (a - ACTION_LOW) / (ACTION_HIGH - ACTION_LOW),
-                    "interrupted": ((first["cut"] > 0) | (clar & (second["cut"] > 0))).astype(float),
-                    "wasted": wasted / ((1.0 + c) * WASTED_WAIT_MAX_S), "precision": metrics[:, 9], "clarification": c,
-                    "reaction": np.clip(0.5 + reaction + pm.REACTION_NOISE_SD * self.R[rows, t], 0.0, 1.0),
-                    "reaction_signed": reaction}
+        turn = {"action01": (a - ACTION_LOW) / (ACTION_HIGH - ACTION_LOW)}  # what the robot knows of its own turn
+        if self.observation == "dict":
+            turn.update({"interrupted": ((first["cut"] > 0) | (clar & (second["cut"] > 0))).astype(float),
+                         "wasted": wasted / ((1.0 + c) * WASTED_WAIT_MAX_S), "precision": metrics[:, 9],
+                         "clarification": c})
         self.t += 1
         obs, kappa = self._observe({"onset": last["onset"], "pause": last["mean_pause"], "rate": last["rate"],
                                     "confidence": posterior.max(1), "speech": last["speech"], "turn": turn})
@@ -514,7 +533,10 @@ class InterviewCore:
 
         # The patient reacts (dialogue.patient.react_to_turn, the rule the text patient applies).
         if mask.any():
-            self.rapport = pm.react_to_turn(r, cut, gap, good, bc, a[:, 4], P["preferred"], P["wary"], mask)
+            state = {"preferred": self.preferred, "shown": self.shown}
+            law = {"baseline": P["baseline"], "wary": P["wary"], **{k: P[k] for k in pm.RESPONSE_LAW}}
+            self.rapport, state = pm.react_to_turn(r, cut, gap, good, bc, a[:, 4], state, law, mask)
+            self.preferred, self.shown = state["preferred"], state["shown"]
 
         # What the robot heard: the bank's reading of the first `heard` units.
         posterior = bank["posterior"][cell, entry, K - 1, heard - 1]
@@ -559,33 +581,22 @@ class InterviewCore:
         self.last_pause[rows] = np.where(np.isnan(heard["pause"]), self.last_pause[rows], heard["pause"])
         last_pause = self.last_pause[rows]
         rate = np.where(np.isnan(heard["rate"]), P["rate"], heard["rate"])
-        x, gaze, head = pr.turn_features(heard["onset"], last_pause, rate, heard["confidence"], t / N_STEPS,
-                                         P["au12"] - P["au04"], shift, P["gaze"], P["head"], P["pitch_var"], rapport,
-                                         o[:, [O_AFFECT, O_GAZE, O_HEAD, O_PITCH, O_PROXY]])
+        x, _, _ = pr.turn_features(heard["onset"], last_pause, rate, heard["confidence"], t / N_STEPS,
+                                   P["au12"] - P["au04"], shift, P["gaze"], P["head"], P["pitch_var"], rapport,
+                                   o[:, [O_AFFECT, O_GAZE, O_HEAD, O_PITCH, O_PROXY]])
         if not self.prosody:
             x[:, 6] = 0.0  # pitch variability is prosody
         dropped = self.D[rows, t] < self.p_episode
         for m, index in enumerate(MODALITIES.values()):
             x[:, list(index)] = np.where(dropped[:, m:m + 1], 0.0, x[:, list(index)])
         kappa = (~dropped).astype(np.float32)
-        turn, seen = heard.get("turn"), None
-        if self.perceive is not None:
-            x, kappa, dropped, turn, seen = self._perceived(rows, P, shift, o, x, kappa, dropped, turn)
+        turn = heard.get("turn")
+        x, kappa, dropped, seen = self._perceived(rows, P, rapport, o, x, kappa, dropped, turn)
         vector = np.clip(np.concatenate([x, self.w[rows]], 1), 0.0, 1.0).astype(np.float32)
         if self.observation == "vector":
             return vector, kappa
-        face_z = o[:, O_FACE].reshape(n, WINDOW, 3)
-        face = np.stack([(P["au12"][:, None] + pm.RAPPORT_SMILE_GAIN * shift[:, None]
-                          + P["au12_sd"][:, None] * face_z[:, :, 0]) / AU_MAX,
-                         (P["au04"][:, None] + P["au04_sd"][:, None] * face_z[:, :, 1]) / AU_MAX,
-                         gaze[:, None] + GAZE_SAMPLE_SD * face_z[:, :, 2]], axis=2)
-        share = np.sqrt(np.array(pm.HEAD_AXIS_SHARE))
-        pose = np.sqrt(head)[:, None, None] * share * np.abs(o[:, O_POSE].reshape(n, WINDOW, 3)) / HEAD_SPEED_MAX_RAD_S
         speech = heard["speech"] if heard["speech"] is not None else np.zeros((n, SPEECH_UNITS, 4))
-        windows = {"speech": speech, "face": face, "pose": pose}
-        if seen is not None:
-            windows["face"][seen["keep"]] = seen["face"]
-            windows["pose"][seen["keep"]] = seen["pose"]
+        windows = {"speech": speech, "face": seen["face"], "pose": seen["pose"]}
         for m, name in enumerate(("speech", "face", "pose")):
             windows[name] = np.where(dropped[:, m, None, None], 0.0, np.clip(windows[name], 0.0, 1.0))
         history = self._history(rows, x, dropped, turn)
@@ -593,46 +604,49 @@ class InterviewCore:
                "history": history}
         return obs, kappa
 
-    def _perceived(self, rows, P, shift, o, x, kappa, dropped, turn):
-        """The face and pose features of ``rows`` replaced by what ``self.perceive`` read from the
-        window's frames (``control.interview.perceived``; rows it leaves out keep theirs). Returns
-        (x, κ, dropped, turn, what was read: None, or its windows and ``keep`` for the dict layout)."""
-        from control.interview.perceived import features_from
+    def _perceived(self, rows, P, rapport, o, x, kappa, dropped, turn):
+        """The face and pose features of ``rows`` as the robot reads them from the window's frames:
+        a perfect reader of the frame states (condition A), replaced where ``self.perceive`` reads
+        them otherwise (``control.interview.perceived``; rows it leaves out keep A's). Returns (x,
+        κ, dropped, the window's readings: ``face`` and ``pose`` windows among them)."""
+        from control.interview.perceived import features_from, perceive_perfectly
 
         n = rows.size
+        t = self.t[rows]
         face_z = o[:, O_FACE].reshape(n, WINDOW, 3)
-        reaction = np.zeros(n) if turn is None else turn["reaction_signed"]
+        shift = rapport - P["baseline"]
         offered = np.full(n, 0.5) if turn is None else turn["action01"][:, 4]
         truth = {"au12": P["au12"][:, None] + pm.RAPPORT_SMILE_GAIN * shift[:, None] + P["au12_sd"][:, None] * face_z[:, :, 0],
                  "au04": P["au04"][:, None] + P["au04_sd"][:, None] * face_z[:, :, 1],
-                 "share": np.clip(P["gaze"] - pm.RAPPORT_GAZE_GAIN * shift + reaction, 0.0, 1.0),
+                 "share": pm.gaze_share(P["gaze"], rapport, P["baseline"], self.shown[rows]),
                  "speed": np.sqrt(P["head"])[:, None, None] * np.sqrt(np.array(pm.HEAD_AXIS_SHARE))
                  * np.abs(o[:, O_POSE].reshape(n, WINDOW, 3)),
-                 "offered": offered}
-        out = self.perceive(self, rows, truth)
-        if out is None:
-            return x, kappa, dropped, turn, None
-        keep = out["keep"]
+                 "offered": offered,
+                 "rest": np.stack([P["rest_yaw"], P["rest_pitch"], P["rest_roll"]], 1), "posture": P["posture"],
+                 "frame_u": self.F[rows, t]}
+        out = perceive_perfectly(truth)
+        other = None if self.perceive is None else self.perceive(self, rows, truth)
+        if other is not None:
+            keep = other["keep"]
+            for key, value in out.items():
+                value[keep] = other[key]
         x, kappa, dropped = x.copy(), kappa.copy(), dropped.copy()
         for column, value in features_from(out).items():
-            x[keep, column] = value
+            x[:, column] = value
         face_m, pose_m = list(MODALITIES).index("face"), list(MODALITIES).index("pose")
-        dropped[keep, face_m] |= ~out["face_found"]
-        dropped[keep, pose_m] |= ~out["pose_found"]
+        dropped[:, face_m] |= ~out["face_found"]
+        dropped[:, pose_m] |= ~out["pose_found"]
         for m in (face_m, pose_m):
             columns = list(MODALITIES[list(MODALITIES)[m]])
             x[:, columns] = np.where(dropped[:, m:m + 1], 0.0, x[:, columns])
-        kappa[keep, face_m] = np.where(dropped[keep, face_m], 0.0, out["kappa_face"])
-        kappa[keep, pose_m] = np.where(dropped[keep, pose_m], 0.0, out["kappa_pose"])
-        if turn is not None and "reaction" in turn:
-            turn = dict(turn)
-            turn["reaction"] = turn["reaction"].copy()
-            turn["reaction"][keep] = out["reaction"]
-        return x, kappa.astype(np.float32), dropped, turn, out
+        kappa[:, face_m] = np.where(dropped[:, face_m], 0.0, out["kappa_face"])
+        kappa[:, pose_m] = np.where(dropped[:, pose_m], 0.0, out["kappa_pose"])
+        return x, kappa.astype(np.float32), dropped, out
 
     def _history(self, rows, x, dropped, turn) -> np.ndarray:
         """The ``history`` part of the dict observation (``spaces.HISTORY_NAMES``) after the turn
-        ``turn`` (None: the greeting, which starts a new history)."""
+        ``turn`` (None: the greeting, which starts a new history). The immediacy estimates read
+        only the perceived aversion share (x's gaze feature) and the immediacy the robot offered."""
         n = rows.size
         present = np.ones((n, 9), bool)
         for m, index in enumerate(MODALITIES.values()):
@@ -640,24 +654,35 @@ class InterviewCore:
                 if j < 9:
                     present[:, j] = ~dropped[:, m]
         face = ~dropped[:, list(MODALITIES).index("face")]
+        share = x[:, 4]
         if turn is None:
-            for array in (self.h_last, self.h_react, self.h_sum, self.h_count):
+            for array in (self.h_last, self.h_sum, self.h_count, self.h_pairs, self.h_shares, self.h_offered,
+                          self.h_share):
                 array[rows] = 0.0
             values = np.concatenate([x[:, :9], np.zeros((n, 2))], 1)
             counted = np.concatenate([present, np.zeros((n, 2), bool)], 1)
+            change = np.full(n, 0.5)
         else:
-            reaction = np.where(face, turn["reaction"], 0.0)
+            offered = turn["action01"][:, 4]
             self.h_last[rows] = np.concatenate([turn["action01"], np.stack(
                 [turn["interrupted"], turn["wasted"], turn["precision"], turn["clarification"]], 1)], 1)
-            self.h_react[rows] = reaction
-            values = np.concatenate([x[:, :9], reaction[:, None], turn["action01"][:, 4:5]], 1)
-            counted = np.concatenate([present, face[:, None], np.ones((n, 1), bool)], 1)
+            values = np.concatenate([x[:, :9], np.zeros((n, 1)), offered[:, None]], 1)
+            counted = np.concatenate([present, np.zeros((n, 1), bool), np.ones((n, 1), bool)], 1)
+            seen = face.astype(float)
+            self.h_pairs[rows] += seen[:, None] * np.stack([np.ones(n), offered, share, offered ** 2, offered * share], 1)
+            before = self.h_shares[rows]
+            change = np.where(face & (before[:, 1] > 0),
+                              0.5 + share - before[:, 0] / np.maximum(before[:, 1], 1.0), 0.5)
+            self.h_offered[rows] = np.concatenate([offered[:, None], self.h_offered[rows, :-1]], 1)
+            self.h_share[rows] = np.concatenate([np.where(face, share, 0.0)[:, None], self.h_share[rows, :-1]], 1)
+        self.h_shares[rows] += np.stack([np.where(face, share, 0.0), face.astype(float)], 1)
         self.h_sum[rows] += np.where(counted, values, 0.0)
         self.h_count[rows] += counted
         count = self.h_count[rows]
         means = np.where(count > 0, self.h_sum[rows] / np.maximum(count, 1.0), 0.0)
-        history = np.concatenate([self.h_last[rows], self.h_react[rows][:, None], means[:, 9:10], means[:, :9],
-                                  means[:, 10:11]], 1)
+        history = np.concatenate([self.h_last[rows], (0.5 + reaction_slope(self.h_pairs[rows]))[:, None],
+                                  change[:, None], means[:, :9], means[:, 10:11], self.h_offered[rows],
+                                  self.h_share[rows]], 1)
         return np.clip(history, 0.0, 1.0).astype(np.float32)
 
     # -- screening outcome ------------------------------------------------------------------------

@@ -44,7 +44,7 @@ import numpy as np
 from control.interview import problem as pr
 from control.interview.spaces import AU_MAX, HEAD_SPEED_MAX_RAD_S, WINDOW
 
-CONDITIONS = ("A", "B", "B'", "B-noise", "B'-noise")
+CONDITIONS = ("A", "B-perfect", "B", "B'", "B-noise", "B'-noise")
 RENDERED = {"B": "train", "B'": "heldout"}
 NOISE_PATH = Path(__file__).with_name("data") / "perception_noise.json"
 NOISE_FORMAT = "ameca-sim/perception-noise/1"
@@ -66,39 +66,66 @@ def _rng(seed: int, episode: int, t: int) -> np.random.Generator:
     return np.random.default_rng([int(seed), int(episode), int(t), STREAM])
 
 
-def frame_states(truth: dict, rngs: list[np.random.Generator], patient_rngs: list[np.random.Generator]) -> dict:
-    """Per row and frame, what the frame shows (``twin.perception`` order): ``aus`` (n, W, 6),
-    ``pose`` (n, W, 6: gaze yaw / pitch, head yaw / pitch / roll, posture), ``look`` (n, W) bool
-    (the robot's eye on the face), ``averted`` (n, W) bool, and ``head`` (n, W, 3) the head
-    angles themselves."""
+# Per frame, the uniforms a window's states are drawn from (``FRAME_DRAWS`` per frame; the last three
+# columns of a window's first frame are the window's own draws).
+F_LOOK, F_JAW, F_BLINK = 0, 1, 2
+F_STEP = slice(3, 6)
+F_EYE = slice(6, 8)
+F_ROUND, F_START, F_SIDE = 8, 9, 10
+FRAME_DRAWS = 11
+
+
+def patient_pose(patient_index: int) -> tuple[np.ndarray, float]:
+    """A patient's resting head pose about frontal (yaw, pitch, roll; rad) and shoulder posture,
+    the same in every window and condition."""
+    from twin.perception import POSE_RANGE
+
+    g = np.random.default_rng([int(patient_index), STREAM])
+    lo = np.array([POSE_RANGE[k][0] for k in ("head_yaw", "head_pitch", "head_roll")])
+    hi = np.array([POSE_RANGE[k][1] for k in ("head_yaw", "head_pitch", "head_roll")])
+    return np.clip(g.normal(0.0, HEAD_OFFSET_SD, 3), 0.5 * lo, 0.5 * hi), float(g.uniform(0.0, 0.2))
+
+
+def frame_states(truth: dict) -> dict:
+    """Per row and frame, what the frame shows (``twin.perception`` order), vectorised: ``aus``
+    (n, W, 6), ``pose`` (n, W, 6: gaze yaw / pitch, head yaw / pitch / roll, posture), ``look``
+    (n, W) bool (the robot's eye on the face), ``averted`` (n, W) bool.
+
+    ``truth``: the window's AU12 / AU04 samples (n, W), the aversion ``share`` (n,), head
+    ``speed`` (n, W, 3), the immediacy ``offered`` (n,), the patient's resting ``rest`` (n, 3) and
+    ``posture`` (n,), and the frame uniforms ``frame_u`` (n, W, FRAME_DRAWS). The patient looks
+    away in one episode per window lasting round(share · W) frames (randomly rounded, so the
+    share is kept on average) starting at a random frame."""
+    from scipy.special import ndtri
+
     from twin.perception import AUS, POSE_RANGE
 
-    n = len(rngs)
+    u = np.asarray(truth["frame_u"], float)
+    n = u.shape[0]
+    frames = np.arange(WINDOW)[None, :]
     aus = np.zeros((n, WINDOW, len(AUS)))
     aus[:, :, AUS.index("AU12")] = np.clip(truth["au12"], 0.0, AU_MAX)
     aus[:, :, AUS.index("AU04")] = np.clip(truth["au04"], 0.0, AU_MAX)
-    pose = np.zeros((n, WINDOW, 6))
-    look = np.zeros((n, WINDOW), bool)
-    averted = np.zeros((n, WINDOW), bool)
+    aus[:, :, AUS.index("AU26")] = SPEECH_JAW_MAX * u[:, :, F_JAW]
+    aus[:, :, AUS.index("AU45")] = np.where(u[:, :, F_BLINK] < BLINK_SHARE, BLINK_AU45, 0.0)
     lo = np.array([POSE_RANGE[k][0] for k in ("head_yaw", "head_pitch", "head_roll")])
     hi = np.array([POSE_RANGE[k][1] for k in ("head_yaw", "head_pitch", "head_roll")])
     share_look = LOOK_SHARE_AT_LOWEST + (1.0 - LOOK_SHARE_AT_LOWEST) * np.clip(truth["offered"], 0.0, 1.0)
-    for i, g in enumerate(rngs):
-        aus[i, :, AUS.index("AU26")] = g.uniform(0.0, SPEECH_JAW_MAX, WINDOW)
-        aus[i, :, AUS.index("AU45")] = np.where(g.random(WINDOW) < BLINK_SHARE, BLINK_AU45, 0.0)
-        rest = np.clip(patient_rngs[i].normal(0.0, HEAD_OFFSET_SD, 3), 0.5 * lo, 0.5 * hi)
-        posture = patient_rngs[i].uniform(0.0, 0.2)
-        steps = truth["speed"][i] * FRAME_DT_S * g.choice([-1.0, 1.0], (WINDOW, 3))
-        head = rest + np.cumsum(steps, axis=0) - steps[0]
-        away = g.random(WINDOW) < truth["share"][i]
-        side = g.choice([-1.0, 1.0])
-        averted[i] = away
-        head_seen = head + np.where(away[:, None], [side * AVERT_HEAD_YAW, AVERT_HEAD_PITCH, 0.0], 0.0)
-        pose[i, :, 2:5] = np.clip(head_seen, lo, hi)
-        pose[i, :, 0] = np.where(away, side * AVERT_EYE_YAW, g.normal(0.0, 0.03, WINDOW))
-        pose[i, :, 1] = np.where(away, AVERT_EYE_PITCH, g.normal(0.0, 0.03, WINDOW))
-        pose[i, :, 5] = posture
-        look[i] = g.random(WINDOW) < share_look[i]
+    look = u[:, :, F_LOOK] < share_look[:, None]
+    count = np.clip(np.floor(np.clip(truth["share"], 0.0, 1.0) * WINDOW + u[:, 0, F_ROUND]), 0, WINDOW)
+    start = np.floor(u[:, 0, F_START] * (WINDOW - count + 1))
+    averted = (frames >= start[:, None]) & (frames < (start + count)[:, None])
+    side = np.where(u[:, 0, F_SIDE] < 0.5, -1.0, 1.0)[:, None]
+    steps = truth["speed"] * FRAME_DT_S * np.where(u[:, :, F_STEP] < 0.5, -1.0, 1.0)
+    head = truth["rest"][:, None, :] + np.cumsum(steps, axis=1) - steps[:, :1]
+    turn = np.stack([side * AVERT_HEAD_YAW, np.full_like(side, AVERT_HEAD_PITCH), np.zeros_like(side)], axis=2)
+    head_seen = head + np.where(averted[:, :, None], turn, 0.0)
+    eye = 0.03 * ndtri(np.clip(u[:, :, F_EYE], 1e-9, 1.0 - 1e-9))  # fixational jitter, rad
+    pose = np.zeros((n, WINDOW, 6))
+    pose[:, :, 2:5] = np.clip(head_seen, lo, hi)
+    pose[:, :, 0] = np.where(averted, side * AVERT_EYE_YAW, eye[:, :, 0])
+    pose[:, :, 1] = np.where(averted, AVERT_EYE_PITCH, eye[:, :, 1])
+    pose[:, :, 5] = np.asarray(truth["posture"], float)[:, None]
     return {"aus": aus, "pose": pose, "look": look, "averted": averted}
 
 
@@ -150,7 +177,10 @@ def aggregate(readings: dict, coef) -> dict:
     any_face = n_found > 0
     au12, au04 = readings["aus"][:, :, AUS.index("AU12")], readings["aus"][:, :, AUS.index("AU04")]
     head = readings["pose"][:, :, 2:5]
-    p_avert = avert_probability(avert_features(head, readings["pose"][:, :, 0:2], found), coef)
+    if "averted" in readings:  # a perfect reader knows which frames are averted
+        p_avert = readings["averted"].astype(float)
+    else:
+        p_avert = avert_probability(avert_features(head, readings["pose"][:, :, 0:2], found), coef)
 
     def found_mean(v):
         return np.where(any_face, (v * found).sum(1) / np.maximum(n_found, 1), 0.0)
@@ -174,7 +204,20 @@ def aggregate(readings: dict, coef) -> dict:
             "pose_found": n_pairs > 0, "frames_found": found.mean(1)}
 
 
-# --- the per-frame readings: rendered, or drawn from the error model --------------------------------
+# --- the per-frame readings: perfect, rendered, or drawn from the error model ----------------------
+
+class PerfectReadings:
+    """A perfect reader of the frame states: a face on exactly the frames the robot's eye is on
+    it, every AU, angle and aversion as it is (condition A, and B-perfect)."""
+
+    needs_rng = False
+
+    def __call__(self, states: dict, patients: np.ndarray, rngs) -> dict:
+        look = states["look"].astype(float)
+        return {"face_confidence": look, "reliability": look, "aus": states["aus"].copy(),
+                "pose": states["pose"].copy(), "averted": states["averted"] & states["look"]}
+
+
 
 class RenderedReadings:
     """Frames rendered from the robot's eyes (the face view and the gaze fovea), read by the face
@@ -354,10 +397,9 @@ class Perceiver:
 
     def __init__(self, readings, avert_coef, first_only: bool = True, record: bool = False):
         self.readings = readings
-        self.coef = list(avert_coef)
+        self.coef = None if avert_coef is None else list(avert_coef)
         self.first_only = bool(first_only)
         self.records: list[tuple[dict, dict]] | None = [] if record else None
-        self.baseline: dict[int, float] = {}  # row -> the aversion share perceived at its greeting
 
     def __call__(self, core, rows: np.ndarray, truth: dict) -> dict | None:
         if self.first_only:
@@ -367,26 +409,23 @@ class Perceiver:
         if not keep.any():
             return None
         sel = rows[keep]
-        t = core.t[sel]
-        rngs = [_rng(core.seeds[i], core.episodes[i], ti) for i, ti in zip(sel, t)]
-        patient_rngs = [np.random.default_rng([int(core.patient[i]), STREAM]) for i in sel]
         part = {k: v[keep] for k, v in truth.items()}
-        states = frame_states(part, rngs, patient_rngs)
+        states = frame_states(part)
+        rngs = None
+        if getattr(self.readings, "needs_rng", True):
+            rngs = [_rng(core.seeds[i], core.episodes[i], ti) for i, ti in zip(sel, core.t[sel])]
         readings = self.readings(states, core.patient[sel], rngs)
         if self.records is not None:
             self.records.append(({**states, "patient": core.patient[sel].copy(), "row": sel.copy()}, readings))
         out = aggregate(readings, self.coef)
-        reaction = np.full(len(sel), 0.5)
-        for j, (i, ti) in enumerate(zip(sel, t)):
-            if ti == 0:
-                self.baseline.pop(int(i), None)
-            if out["face_found"][j] and int(i) not in self.baseline:
-                self.baseline[int(i)] = float(out["share"][j])
-            if out["face_found"][j]:
-                reaction[j] = 0.5 + out["share"][j] - self.baseline[int(i)]
-        out["reaction"] = np.clip(reaction, 0.0, 1.0)
         out["keep"] = keep
         return out
+
+
+def perceive_perfectly(truth: dict) -> dict:
+    """Condition A: the window's features as a perfect reader of its frame states finds them (the
+    same functions as every other condition, so A and B-perfect are one definition)."""
+    return aggregate(PerfectReadings()(frame_states(truth), None, None), None)
 
 
 def features_from(out: dict) -> dict:
@@ -404,6 +443,8 @@ def perceiver(condition: str, first_only: bool = True, record: bool = False, noi
         raise ValueError(f"unknown renderer condition {condition!r}; use {', '.join(CONDITIONS)}")
     if condition == "A":
         return None
+    if condition == "B-perfect":
+        return Perceiver(PerfectReadings(), None, first_only, record)
     coef = load_avert(noise_path) if avert_coef is None else avert_coef
     if condition in RENDERED:
         return Perceiver(RenderedReadings(RENDERED[condition]), coef, first_only, record)

@@ -1,49 +1,89 @@
-"""Baselines for ``AmecaInterview-v0``: a hand-written state-dependent policy built from the patient
-model, a search for the best constant action, and an evaluator.
+"""Baselines for ``AmecaInterview-v0``: the hand-written rules, a model-based estimator, a search for
+the best constant action, and an evaluator.
 
-DESIGN.md asks that the reference policy beat the best constant action on held-out patients by
-a clear margin (otherwise the environment, not the learners, is wrong).
+No rule here knows the simulator: every coefficient is read from ``RULE_PARAMS_PATH``, which
+``python -m control.experiments.fit_rules`` writes from a fit on TRAIN patients (the file records
+the episodes, seeds and scores of the fit), and no module of this package's policies imports the
+patient model (a test holds this).
 
-How the reference reads the patient model (``dialogue.turns`` / ``dialogue.patient``); the
-coefficients (``REFERENCE_PARAMS``) were tuned by coordinate search on TRAIN episodes only:
+* **Reference rule** (``reference_action``, the 20-D vector): interruption tolerance
+  t0 + t1 * flatness of the voice (cue noise grows as pitch variability falls); maximum wait
+  m0 + m1 * slowness (long thinking pauses grow with the mean pause); latency part of the way
+  (l1) toward the observed onset latency above 1 s; backchannel rate 0.40; immediacy from a
+  least-squares map of the observed features onto the best immediacy of training patients,
+  shrunk toward the middle by g1 and shifted by g0.
+* **Reactive rule** (``reactive_reference_action``, the dict observation): the reference rule,
+  whose immediacy also follows the gaze response the history shows. On the first
+  ``probe_turns`` turns it offers ``probe`` above and below its own level in turn (a robot that
+  never varies what it offers cannot see how the patient responds); after that it moves its
+  immediacy against the estimated response (``reaction_estimate``: aversion rising with
+  immediacy reads as too much, falling as welcome) with gain ``follow``.
+* **Model-based estimator** (``model_based_action``): a Bayesian linear regression of each
+  turn's perceived aversion share on the immediacy offered before it (the history's last turns),
+  its prior on the response slope and its noise fitted on training patients; it offers the most
+  immediacy where the slope is probably negative (a patient who returns immediacy) and the
+  reference rule's level otherwise, weighted by that probability, probing like the reactive rule.
 
-* Interruption tolerance. Cue noise grows as the voice flattens (pitch variability below 3 st),
-  so pause and end cues overlap for flat-voiced, depressed patients; a strict threshold then
-  waits out the maximum on most ends. Tolerance = t0 + t1 * flatness.
-* Maximum wait. Long "thinking" pauses (3-8 s for severe depression) become more frequent and
-  longer as the mean pause grows: max wait = m0 + m1 * slowness (slowness from the observed
-  mean pause), so a slow pauser is not cut off while a brisk one is not kept waiting.
-* Latency. Part of the way toward the observed onset latency above 1 s (latency alignment
-  rewards matching it, pace charges the extra time).
-* Backchannel rate. Low (0.40): backchannels too close together or too many per answer are bad.
-* Immediacy. Preferred immediacy estimated from the observed features by a least-squares fit
-  on TRAIN episodes (gaze aversion carries most of it); gaze-avoidant / vigilant patients are
-  hurt more by an over-immediate robot.
-
-The reactive reference (``reactive_reference_action``, dict observation) also reads the patient's
-reaction to the robot's immediacy from the history: over-immediacy is met by gaze withdrawal and
-under-immediacy by approach (``dialogue.patient.immediacy_reaction``), so the mean reaction so far
-against the mean immediacy offered is an estimate of the preferred immediacy,
-``mean offered - (mean reaction - 0.5) / slope``. It is blended with the vector's estimate by
-``k / (k + k0)`` after ``k`` turns (the reaction is noisy, one turn is a weak reading).
-
-Full comparison: ``python -m control.interview.reference`` (best constant searched on train, 200 held-out
-episodes, paired).
+Full comparison: ``ameca-sim compare`` (control.experiments.paired).
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
+from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
+from scipy.special import ndtr
 
 from control.interview.problem import N_STEPS, ONSET_MAX_S, PAUSE_MAX_S, PITCH_VAR_MAX_ST
-from control.interview.spaces import HISTORY_NAMES, MODALITIES
+from control.interview.spaces import HISTORY_NAMES, HISTORY_TURNS, MODALITIES
 from dialogue.turns import ACTION_HIGH, ACTION_LOW, RULE_ACTION
 
+RULE_PARAMS_PATH = Path(__file__).with_name("data") / "rule_params.json"
+RULE_PARAMS_FORMAT = "ameca-sim/rule-params/1"
 # Population defaults used when a modality is masked (roughly the cohort's means).
 DEFAULT_ONSET_S, DEFAULT_PAUSE_S, DEFAULT_PITCH_VAR_ST, DEFAULT_GAZE = 1.0, 0.5, 2.7, 0.25
-MEAN_PREFERRED_IMMEDIACY = 0.63  # cohort mean of the trait (0.75 minus the average illness drive)
+IMMEDIACY_FEATURES = [0, 1, 2, 3, 4, 5, 6, 8]  # the vector features the immediacy map reads
+# The immediacy action's span (the gain bounds): offered immediacy 0..1 <-> gain.
+GAIN_LOW, GAIN_SPAN = 0.85, 0.30
+
+
+@lru_cache(maxsize=4)
+def _read_params(path: str) -> dict:
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no fitted rule parameters (python -m control.experiments.fit_rules)") from None
+    except (OSError, ValueError) as error:
+        raise ValueError(f"{path} is not a readable rule-parameter file ({type(error).__name__})") from None
+    if not isinstance(data, dict) or data.get("format") != RULE_PARAMS_FORMAT:
+        raise ValueError(f"{path}: format is not {RULE_PARAMS_FORMAT}")
+    for rule in ("reference", "reactive", "model_based"):
+        values = data.get(rule)
+        if not isinstance(values, dict):
+            raise ValueError(f"{path}: field {rule} is missing")
+        for key, value in values.items():
+            flat = np.asarray(value, float).reshape(-1)
+            if not np.all(np.isfinite(flat)):
+                raise ValueError(f"{path}: field {rule}.{key} must be finite numbers")
+    return data
+
+
+def rule_params(rule: str, path: Path | str = RULE_PARAMS_PATH) -> dict:
+    """The fitted parameters of ``rule`` ("reference", "reactive" or "model_based")."""
+    return dict(_read_params(str(path))[rule])
+
+
+def immediacy_gain(offered):
+    """The gain action that offers immediacy ``offered`` (0..1)."""
+    return GAIN_LOW + GAIN_SPAN * np.asarray(offered, float)
+
+
+def offered_immediacy(gain):
+    """The immediacy (0..1) a gain action offers (``immediacy_gain`` inverted)."""
+    return (np.asarray(gain, float) - GAIN_LOW) / GAIN_SPAN
 
 
 def _decode(obs: np.ndarray) -> dict:
@@ -57,32 +97,12 @@ def _decode(obs: np.ndarray) -> dict:
             "gaze": np.where(face, obs[:, 4], DEFAULT_GAZE)}
 
 
-# Coefficients of the reference rule, tuned by coordinate search on TRAIN episodes only (seeds
-# 500..539, split "train"); the DESIGN.md comparison is on held-out patients.
-IMMEDIACY_FIT = np.array([0.7092, -0.1213, -0.1088, 0.2331, -0.0349, -0.6923, 0.0375, 0.1892, -0.0601])
-IMMEDIACY_FEATURE_MEANS = np.array([0.36, 0.26, 0.48, 0.53, 0.30, 0.65, 0.45, 0.57])  # train means, for masked inputs
-# The immediacy action's span (the gain bounds): offered immediacy 0..1 <-> gain.
-GAIN_LOW, GAIN_SPAN = 0.85, 0.30
-
-
-def immediacy_gain(offered):
-    """The gain action that offers immediacy ``offered`` (0..1)."""
-    return GAIN_LOW + GAIN_SPAN * offered
-
-
-def offered_immediacy(gain):
-    """The immediacy (0..1) a gain action offers (``immediacy_gain`` inverted)."""
-    return (gain - GAIN_LOW) / GAIN_SPAN
-
-
-REFERENCE_PARAMS = {"t0": 0.475, "t1": 0.15, "m0": 5.0, "m1": 5.0, "l1": 2.25, "r1": 0.0, "g0": 0.025, "g1": 0.85}
-
-
 def reference_action(obs, params: dict | None = None) -> np.ndarray:
     """The hand-written timing rule for the patient the observation shows (see module docstring).
 
-    ``obs``: one 20-D vector, a batch (n, 20), or a Dict observation (its ``"vector"``)."""
-    p = REFERENCE_PARAMS if params is None else {**REFERENCE_PARAMS, **params}
+    ``obs``: one 20-D vector, a batch (n, 20), or a Dict observation (its ``"vector"``);
+    ``params``: overrides of the fitted parameters."""
+    p = {**rule_params("reference"), **(params or {})}
     x = np.asarray(obs["vector"] if isinstance(obs, dict) else obs, dtype=float)
     single = x.ndim == 1
     x = np.atleast_2d(x)
@@ -92,48 +112,80 @@ def reference_action(obs, params: dict | None = None) -> np.ndarray:
     tolerance = p["t0"] + p["t1"] * flat
     max_wait = p["m0"] + p["m1"] * slow
     latency_ds = 10.0 + p["l1"] * np.maximum(0.0, f["onset"] - 1.0)
-    rate = 0.40 + p["r1"] * slow
-    # Preferred immediacy estimated from the observed features: a least-squares fit on TRAIN
-    # episodes (seeds 3000..3059, 25 steps each; R^2 0.28, gaze aversion carries most of it).
-    # Masked modalities fall back to the population means.
-    feats = x[:, [0, 1, 2, 3, 4, 5, 6, 8]]
-    preferred = IMMEDIACY_FIT[0] + np.where(feats == 0.0, IMMEDIACY_FEATURE_MEANS, feats) @ IMMEDIACY_FIT[1:]
-    offered = 0.5 + p["g1"] * (preferred - p["g0"] - 0.5)
-    gain = immediacy_gain(offered)
-    action = np.clip(np.stack([latency_ds, max_wait, rate, tolerance, gain], axis=1), ACTION_LOW, ACTION_HIGH)
-    action = action.astype(np.float32)
+    rate = np.full(len(x), 0.40)
+    feats = x[:, IMMEDIACY_FEATURES]
+    fit = np.asarray(p["immediacy_fit"], float)
+    best = fit[0] + np.where(feats == 0.0, np.asarray(p["feature_means"], float), feats) @ fit[1:]
+    offered = np.clip(0.5 + p["g1"] * (best - p["g0"] - 0.5), 0.0, 1.0)
+    action = np.clip(np.stack([latency_ds, max_wait, rate, tolerance, immediacy_gain(offered)], axis=1),
+                     ACTION_LOW, ACTION_HIGH).astype(np.float32)
     return action[0] if single else action
 
 
-# Coefficients of the reactive rule, tuned on TRAIN episodes only (1 024 episodes, seed 123, split
-# "train"; a grid over k0 2..5 and slope 0.25..0.35, each with the rule's own immediacy gain g1 and
-# with 1: every cell within 0.06 of the best, the rule's g1 within 0.02). The rule's own g1 is kept,
-# so without a reaction seen the reactive rule is the rule.
-REACTIVE_PARAMS = {"k0": 3.0, "slope": 0.25}
-_REACTION = HISTORY_NAMES.index("mean_immediacy_reaction")
-_OFFERED = HISTORY_NAMES.index("mean_immediacy")
+_ESTIMATE = HISTORY_NAMES.index("reaction_estimate")
+_OFFERED_K = [HISTORY_NAMES.index(f"offered_{k}") for k in range(1, HISTORY_TURNS + 1)]
+_SHARE_K = [HISTORY_NAMES.index(f"share_{k}") for k in range(1, HISTORY_TURNS + 1)]
+
+
+def _dict_rows(obs) -> tuple[np.ndarray, np.ndarray, bool]:
+    if not isinstance(obs, dict) or "history" not in obs:
+        raise ValueError("this rule needs the dict observation (with its history)")
+    vector, history = np.asarray(obs["vector"], dtype=float), np.asarray(obs["history"], dtype=float)
+    return np.atleast_2d(vector), np.atleast_2d(history), vector.ndim == 1
+
+
+def _probe(base_offered: np.ndarray, vector: np.ndarray, p: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(the offered immediacy with the probing schedule applied, whether the turn probes)."""
+    turn = np.rint(vector[:, 9] * N_STEPS).astype(int)  # the progress feature is turns / N_STEPS
+    probing = turn < int(p["probe_turns"])
+    sign = np.where(turn % 2 == 0, 1.0, -1.0)
+    return np.where(probing, np.clip(base_offered + sign * p["probe"], 0.0, 1.0), base_offered), probing
 
 
 def reactive_reference_action(obs, params: dict | None = None) -> np.ndarray:
-    """``reference_action`` whose immediacy also follows the patient's reaction so far (a dict
-    observation, single or batched, with its ``history``; see the module docstring)."""
-    if not isinstance(obs, dict) or "history" not in obs:
-        raise ValueError("the reactive reference needs the dict observation (with its history)")
-    p = REACTIVE_PARAMS if params is None else {**REACTIVE_PARAMS, **params}
-    vector = np.asarray(obs["vector"], dtype=float)
-    history = np.asarray(obs["history"], dtype=float)
-    single = vector.ndim == 1
-    vector, history = np.atleast_2d(vector), np.atleast_2d(history)
+    """``reference_action`` whose immediacy probes, then follows the gaze response the history
+    shows (a dict observation, single or batched; see the module docstring)."""
+    p = {**rule_params("reactive"), **(params or {})}
+    vector, history, single = _dict_rows(obs)
     action = np.array(reference_action(vector), dtype=float)
-    q = REFERENCE_PARAMS
-    offered = offered_immediacy(action[:, 4])  # the rule's own immediacy map, inverted to its estimate
-    from_vector = (offered - 0.5) / q["g1"] + q["g0"] + 0.5
-    reaction, mean_offered = history[:, _REACTION], history[:, _OFFERED]
-    from_reaction = mean_offered - (reaction - 0.5) / p["slope"]
-    turns = vector[:, 9] * N_STEPS  # the progress feature is turns / N_STEPS
-    weight = np.where(reaction > 0.0, turns / (turns + p["k0"]), 0.0)  # 0: no face seen yet
-    preferred = (1.0 - weight) * from_vector + weight * from_reaction
-    action[:, 4] = immediacy_gain(np.clip(0.5 + q["g1"] * (preferred - q["g0"] - 0.5), 0.0, 1.0))
+    base = offered_immediacy(action[:, 4])
+    slope = history[:, _ESTIMATE] - 0.5
+    probed, probing = _probe(base, vector, p)
+    offered = np.where(probing, probed, np.clip(base - p["follow"] * slope, 0.0, 1.0))
+    action[:, 4] = immediacy_gain(offered)
+    action = np.clip(action, ACTION_LOW, ACTION_HIGH).astype(np.float32)
+    return action[0] if single else action
+
+
+def response_posterior(history: np.ndarray, p: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Posterior mean and SD of each row's response slope (aversion share per unit of immediacy)
+    from the history's last turns: Bayesian linear regression with a flat intercept, the prior
+    N(prior_mean, prior_sd²) and noise SD ``noise_sd`` fitted on training patients."""
+    offered, share = history[:, _OFFERED_K], history[:, _SHARE_K]
+    seen = share > 0.0
+    count = seen.sum(1)
+    mean_o = np.where(count > 0, (offered * seen).sum(1) / np.maximum(count, 1), 0.0)
+    mean_s = np.where(count > 0, (share * seen).sum(1) / np.maximum(count, 1), 0.0)
+    sxx = (((offered - mean_o[:, None]) ** 2) * seen).sum(1)
+    sxy = ((offered - mean_o[:, None]) * (share - mean_s[:, None]) * seen).sum(1)
+    precision = sxx / p["noise_sd"] ** 2 + 1.0 / p["prior_sd"] ** 2
+    mean = (sxy / p["noise_sd"] ** 2 + p["prior_mean"] / p["prior_sd"] ** 2) / precision
+    return mean, 1.0 / np.sqrt(precision)
+
+
+def model_based_action(obs, params: dict | None = None) -> np.ndarray:
+    """The reference rule's timing, with the immediacy a Bayesian estimate of the patient's
+    response law says is best (see the module docstring)."""
+    p = {**rule_params("model_based"), **(params or {})}
+    vector, history, single = _dict_rows(obs)
+    action = np.array(reference_action(vector), dtype=float)
+    base = offered_immediacy(action[:, 4])
+    mean, sd = response_posterior(history, p)
+    returns = ndtr(-mean / sd)  # P(slope < 0): the patient returns immediacy
+    probed, probing = _probe(base, vector, p)
+    offered = np.where(probing, probed, returns * p["high"] + (1.0 - returns) * np.clip(base - p["follow"] * mean,
+                                                                                        0.0, 1.0))
+    action[:, 4] = immediacy_gain(offered)
     action = np.clip(action, ACTION_LOW, ACTION_HIGH).astype(np.float32)
     return action[0] if single else action
 

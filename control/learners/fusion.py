@@ -58,7 +58,7 @@ FUSIONS = ("transformer", "concat")
 _MODALITY_NAMES = tuple(MODALITIES)
 _WINDOWS = tuple(WINDOW_OF[name] for name in _MODALITY_NAMES)  # ("speech", "face", "pose")
 _SPEECH_FLAG = DICT_SHAPES["speech"][1] - 1  # last speech column: 1 for a heard unit, 0 for padding
-_REACTION = HISTORY_NAMES.index("immediacy_reaction")  # the history's one reading of the current turn's face
+_REACTION = HISTORY_NAMES.index("share_change")  # the history's reading of the current turn's face
 
 Obs = torch.Tensor | dict[str, torch.Tensor]
 
