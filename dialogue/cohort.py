@@ -374,6 +374,12 @@ class Patient:
     def from_json(data: dict) -> Patient:
         try:
             prof = dict(data["profile"])
+            for key, value in [("depression", data["depression"]), ("ptsd", data["ptsd"])] + [
+                    (f"profile.{k}", v) for k, v in prof.items() if not k.startswith("au_")] + [
+                    (f"profile.{k}.{au}", v) for k in ("au_mean", "au_sd") for au, v in dict(prof[k]).items()]:
+                if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                    raise CohortFormatError(f"cohort patient {data.get('id', '?')!r}: field {key} must be a finite "
+                                            f"number, got {value!r}")
             profile = NonverbalProfile(**{k: dict(v) if k.startswith("au_") else float(v) for k, v in prof.items()})
             return Patient(id=str(data["id"]), split=data["split"], source=data["source"], gender=data["gender"],
                            depression=float(data["depression"]), ptsd=float(data["ptsd"]),
@@ -381,6 +387,8 @@ class Patient:
                            imputed=tuple(data["imputed"]), profile=profile,
                            traits=check_traits(dict(data["traits"]), str(data["id"])),
                            crisis_prone=bool(data["crisis_prone"]), labels=dict(data.get("labels", {})))
+        except CohortFormatError:
+            raise
         except KeyError as exc:
             raise CohortFormatError(f"cohort patient {data.get('id', '?')!r}: missing field {exc.args[0]!r}") from None
         except (TypeError, ValueError) as exc:
@@ -495,13 +503,10 @@ def read_cohort(path: str | os.PathLike[str]) -> Cohort:
     """The cohort file at ``path``; CohortFormatError naming the file (and patient and field)."""
     try:
         with open(path, encoding="utf-8") as handle:
-            data = json.load(handle, parse_constant=_refuse_constant)
+            data = json.load(handle)
         return Cohort.from_json(data)
     except CohortFormatError as error:
         raise CohortFormatError(f"{path}: {error}") from None
     except (ValueError, UnicodeDecodeError) as error:
         raise CohortFormatError(f"{path}: not a readable cohort JSON document ({error})") from None
 
-
-def _refuse_constant(name: str):
-    raise CohortFormatError(f"non-finite number {name} (every value must be finite)")

@@ -93,6 +93,22 @@ def _cohort(args: argparse.Namespace) -> int:
     from dialogue.edaic import load_cohort
     from twin.atomic import atomic_write_text
 
+    if args.check:
+        from dialogue.cohort import CohortFormatError, read_cohort
+
+        try:
+            cohort = read_cohort(args.check)
+        except OSError as error:
+            return fail(f"{args.check}: {error.strerror or error}")
+        except CohortFormatError as error:
+            return fail(str(error))
+        slopes = [p.traits["reaction_slope"] for p in cohort.patients]
+        print(f"{args.check}: a valid cohort of {len(cohort.patients)} patients ({len(cohort.train())} train, "
+              f"{len(cohort.heldout())} held out; {sum(s < 0 for s in slopes)} reciprocate the robot's immediacy, "
+              f"{sum(s > 0 for s in slopes)} compensate)")
+        return 0
+    if args.out is None:
+        return fail("cohort: give --out DIR to write a cohort, or --check FILE to check one")
     cohort = load_cohort(args.source[0], args.source[1] if len(args.source) > 1 else None, args.seed)
     out = Path(args.out)
     atomic_write_text(out / "cohort.json", json.dumps(cohort.to_json(), indent=1) + "\n")
@@ -163,8 +179,11 @@ def add_commands(sub) -> None:
     risk.add_argument("--json", action="store_true", help="print JSON instead of lines")
     risk.set_defaults(func=_check_risk)
 
-    cohort = sub.add_parser("cohort", help="write the patient cohort as JSON")
-    cohort.add_argument("--out", required=True, help="output folder")
+    cohort = sub.add_parser("cohort", help="write the patient cohort as JSON, or check a cohort file")
+    cohort.add_argument("--out", default=None, help="output folder")
+    cohort.add_argument("--check", default=None, metavar="FILE",
+                        help="check a cohort file (every field finite, the response law inside its documented "
+                             "ranges) instead of writing one")
     cohort.add_argument("--source", nargs="+", default=["synthetic"], metavar="synthetic|edaic PATH",
                         help="synthetic (default) or edaic PATH to a licensed E-DAIC release")
     cohort.add_argument("--seed", type=int, default=0, help="cohort seed (default 0)")

@@ -145,7 +145,7 @@ def bench_learners(steps: int = 25_000, eval_episodes: int = 1024, seed: int = 0
     out["sb3_td3_wall_s"] = round(time.perf_counter() - start, 1)
     policies["sb3_td3"] = lambda obs: model.predict(obs, deterministic=True)[0]
     policies["reference"] = reference_action
-    returns, patients = paired_returns(policies, eval_episodes, seed + 10_000, oracle=False)
+    returns, patients = paired_returns(policies, eval_episodes, seed + 10_000, privileged=False)
     for name, values in returns.items():
         out[f"{name.replace(' ', '_')}_heldout_return"] = round(float(values.mean()), 3)
     diff = clustered_difference(returns["ours_td3"], returns["sb3_td3"], patients)

@@ -1,9 +1,21 @@
 """Paired comparisons on held-out patients: every policy meets the same episodes (patients,
-preference weights and noise), beside the best constant action (searched on training patients),
-the reference policy and an oracle that is told each patient's true preferred immediacy.
+preference weights and noise), under each renderer condition asked for (A: a perfect reader of
+the patient's frames; B-noise: the perception-error model), beside the baselines a learner has
+to beat:
+
+* the best constant action, alone and behind the turn manager, each searched on training
+  patients with several search seeds; the better of the two, chosen on other training episodes,
+  is the constant every Δ is taken against;
+* the refit hand rules (reference, reactive) and a model-based estimator, their parameters
+  fitted on training patients (``python -m control.experiments.fit_rules``), behind the turn
+  manager; the best of them on the same selection episodes is the rule every learner's Δ vs the
+  rule is taken against;
+* the privileged reference: the reference rule's timing with the immediacy that suits the
+  patient's true response law, behind the turn manager. It is told what no robot can see, but it
+  is not an upper bound (its timing is the rule's), so a capture ratio above 1 can happen.
 
 Differences are reported with 95 % intervals clustered by patient (episodes of one patient are
-not independent), and the capture ratio (policy - best constant) / (oracle - best constant)
+not independent), and the capture ratio (policy − best constant) / (privileged − best constant)
 with a patient-cluster bootstrap interval.
 """
 
@@ -17,9 +29,9 @@ import numpy as np
 
 from control.interview.batched import BatchedInterviewEnv
 from control.interview.reference import (
-    REFERENCE_PARAMS,
     batched_returns,
     immediacy_gain,
+    model_based_action,
     reactive_reference_action,
     reference_action,
     search_constant,
@@ -27,6 +39,13 @@ from control.interview.reference import (
 from dialogue.turns import ACTION_HIGH, ACTION_LOW
 
 BOOTSTRAP = 2000  # patient-cluster resamples for the capture ratio's interval
+PRIVILEGED = "privileged reference + turn manager"
+CONSTANT_ALONE, CONSTANT_MANAGED = "best constant alone", "best constant + turn manager"
+RULES = {"reference rule + turn manager": (reference_action, "vector"),
+         "reactive rule + turn manager": (reactive_reference_action, "dict"),
+         "model-based estimator + turn manager": (model_based_action, "dict")}
+SEARCH_SEEDS = 3  # constant searches per kind, each on its own training episodes
+CONDITIONS = ("A", "B-noise")
 
 
 class _VectorView:
@@ -48,20 +67,22 @@ class _VectorView:
 
 
 def paired_returns(policies: dict, episodes: int, seed: int, split: str = "heldout",
-                   oracle: bool = True, rule_shares: dict | None = None) -> tuple[dict[str, np.ndarray], np.ndarray]:
+                   privileged: bool = True, rule_shares: dict | None = None,
+                   condition: str = "A") -> tuple[dict[str, np.ndarray], np.ndarray]:
     """The return of each policy on the same ``episodes`` episodes (one per sub-environment of one
-    batched env reset with ``seed``), and each episode's patient index. A policy is a callable on
-    the vector observation, or a ``control.closed_loop.session.Controller`` (its observation kind,
-    behind its turn manager); with ``oracle`` an "oracle" row is added. ``rule_shares`` (a dict)
-    receives, per policy behind a turn manager, the share of its turns each manager rule changed."""
-    from control.learners.turn_manager import ManagedEnv
+    batched env reset with ``seed``, features perceived under ``condition``), and each episode's
+    patient index. A policy is a callable on the vector observation, or a
+    ``control.closed_loop.session.Controller`` (its observation kind, behind its turn manager);
+    with ``privileged`` the privileged reference is added. ``rule_shares`` (a dict) receives, per
+    policy behind a turn manager, the share of its turns each manager rule changed."""
+    from control.learners.turn_manager import ManagedEnv, TurnManager
 
-    env = BatchedInterviewEnv(episodes, observation="dict")  # one env: the same draws for every policy
+    env = BatchedInterviewEnv(episodes, observation="dict", perception=condition)  # the same draws for every policy
     vector_env = _VectorView(env)
     out, patients = {}, None
     rows = dict(policies)
-    if oracle:
-        rows["oracle"] = oracle_policy(env)
+    if privileged:
+        rows[PRIVILEGED] = _Managed(privileged_policy(env), TurnManager())
     for name, policy in rows.items():
         if callable(policy):
             act, manager, uncertainty, kind = policy, None, None, "vector"
@@ -91,49 +112,48 @@ def paired_returns(policies: dict, episodes: int, seed: int, split: str = "heldo
     return out, patients
 
 
-def oracle_policy(env: BatchedInterviewEnv) -> Callable:
-    """The reference rule told each patient's true preferred immediacy (it estimates it otherwise):
-    an upper bound on what reading that one latent trait is worth."""
-    p = REFERENCE_PARAMS
+def privileged_policy(env: BatchedInterviewEnv) -> Callable:
+    """The reference rule's timing with the immediacy that suits each patient now by the true
+    response law (``InterviewCore.best_immediacy``): told what no robot sees, not an upper bound."""
 
     def act(obs):
         action = np.array(reference_action(obs), dtype=float)
-        preferred = env.core.P["preferred"]
-        offered = 0.5 + p["g1"] * (preferred - p["g0"] - 0.5)
-        action[:, 4] = immediacy_gain(offered)
+        action[:, 4] = immediacy_gain(env.core.best_immediacy())
         return np.clip(action, ACTION_LOW, ACTION_HIGH).astype(np.float32)
 
     return act
 
 
-def _oracle_gains(episodes: int, seed: int, split: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(vector, history, the oracle's immediacy gain) at every step of ``episodes`` episodes played
-    by the reference policy (which does not know the trait; the oracle's own actions would leak
-    it into the history's last action)."""
+def _privileged_gains(episodes: int, seed: int, split: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(vector, history, the privileged immediacy) at every step of ``episodes`` episodes played by
+    the reactive rule (which probes, so the history holds responses to read)."""
     env = BatchedInterviewEnv(episodes, observation="dict")
-    oracle = oracle_policy(env)
     obs, _ = env.reset(seed=seed, options={"split": split})
     xs, hs, ys, active = [], [], [], np.ones(episodes, bool)
     while active.any():
         xs.append(obs["vector"][active])
         hs.append(obs["history"][active])
-        ys.append(oracle(obs)[active, 4])
-        obs, _, terminated, _, _ = env.step(reference_action(obs))
+        ys.append(env.core.best_immediacy()[active])
+        obs, _, terminated, _, _ = env.step(reactive_reference_action(obs))
         active &= ~np.asarray(terminated, bool)
     return (np.concatenate(xs).astype(float), np.concatenate(hs).astype(float), np.concatenate(ys).astype(float))
 
 
+def _is_response(name: str) -> bool:
+    """A history entry that shows how the patient's gaze followed the robot's immediacy."""
+    return name in ("reaction_estimate", "share_change") or name.startswith(("offered_", "share_"))
+
+
 def headroom(episodes: int = 512, seed: int = 0) -> dict:
-    """How much of the oracle's one privileged input the observation carries: R² on held-out
-    patients of a least-squares fit (on training patients) of the oracle's immediacy gain from
-    the 20-D vector, from the vector and the dict observation's history without the patient's
-    reaction to the robot's immediacy, and from both with it. Near 1: a learner could in
-    principle read it; near 0: it cannot."""
+    """How much of the privileged input the observation carries: R² on held-out patients of a
+    least-squares fit (on training patients) of the immediacy that suits the patient, from the
+    20-D vector, from it and the history without the gaze-response entries, and from both with
+    them. Near 1: a learner could in principle read it; near 0: it cannot."""
     from control.interview.spaces import HISTORY_NAMES
 
-    x_train, h_train, y_train = _oracle_gains(episodes, seed + 20_000, "train")
-    x_test, h_test, y_test = _oracle_gains(episodes, seed + 30_000, "heldout")
-    no_reaction = [i for i, name in enumerate(HISTORY_NAMES) if "reaction" not in name]
+    x_train, h_train, y_train = _privileged_gains(episodes, seed + 20_000, "train")
+    x_test, h_test, y_test = _privileged_gains(episodes, seed + 30_000, "heldout")
+    no_response = [i for i, name in enumerate(HISTORY_NAMES) if not _is_response(name)]
 
     def r2(train, test) -> float:
         design_train = np.hstack([np.ones((len(train), 1)), train])
@@ -142,9 +162,9 @@ def headroom(episodes: int = 512, seed: int = 0) -> dict:
         total = ((y_test - y_test.mean()) ** 2).sum()
         return float(1.0 - (residual ** 2).sum() / total) if total > 0 else 0.0
 
-    return {"r2_oracle_gain_from_observation": r2(x_train, x_test),
-            "r2_with_history_no_reaction": r2(np.hstack([x_train, h_train[:, no_reaction]]),
-                                              np.hstack([x_test, h_test[:, no_reaction]])),
+    return {"r2_privileged_immediacy_from_observation": r2(x_train, x_test),
+            "r2_with_history_no_response": r2(np.hstack([x_train, h_train[:, no_response]]),
+                                              np.hstack([x_test, h_test[:, no_response]])),
             "r2_with_history": r2(np.hstack([x_train, h_train]), np.hstack([x_test, h_test])),
             "steps_fitted": int(len(y_train)), "steps_scored": int(len(y_test))}
 
@@ -247,7 +267,7 @@ def rule_effects(groups: dict, episodes: int = 2048, seed: int = 0, progress: Ca
         progress(f"turn-manager effects: {len(rows)} plays of {episodes} held-out episodes")
     names = {key: f"{key[0]}|{key[1]}|{key[2]}" for key in rows}
     shares: dict = {}
-    returns, patients = paired_returns({names[k]: v for k, v in rows.items()}, episodes, seed + 10_000, oracle=False,
+    returns, patients = paired_returns({names[k]: v for k, v in rows.items()}, episodes, seed + 10_000, privileged=False,
                                        rule_shares=shares)
     out = {}
     for label, seeds in members.items():
@@ -297,16 +317,16 @@ def clustered_difference(a: np.ndarray, b: np.ndarray, clusters: np.ndarray) -> 
             "episodes": int(d.size), "se_unclustered": float(d.std(ddof=1) / np.sqrt(d.size))}
 
 
-def capture_ratio(policy: np.ndarray, constant: np.ndarray, oracle: np.ndarray, clusters: np.ndarray,
+def capture_ratio(policy: np.ndarray, constant: np.ndarray, privileged: np.ndarray, clusters: np.ndarray,
                   rng: np.random.Generator) -> dict:
-    """(policy - constant) / (oracle - constant) on means, with a patient-cluster bootstrap 95 %
-    interval; None where the oracle does not beat the constant."""
+    """(policy - constant) / (privileged - constant) on means, with a patient-cluster bootstrap 95 %
+    interval; None where the privileged reference does not beat the constant."""
     clusters = np.asarray(clusters)
     groups = np.unique(clusters)
     members = [np.flatnonzero(clusters == c) for c in groups]
 
     def ratio(index):
-        gap = oracle[index].mean() - constant[index].mean()
+        gap = privileged[index].mean() - constant[index].mean()
         return None if gap <= 0 else float((policy[index].mean() - constant[index].mean()) / gap)
 
     point = ratio(np.arange(policy.size))
@@ -322,79 +342,114 @@ def capture_ratio(policy: np.ndarray, constant: np.ndarray, oracle: np.ndarray, 
     return {"ratio": point, "ci95": [float(lo), float(hi)]}
 
 
-# The hand-written rule a learner anchored on "reference" starts from (on the dict layout): it
-# also reads the patient's reaction to the robot's immediacy (control.interview.reference).
-REFERENCE_MANAGED = "reactive reference + turn manager"
+def _selection_returns(rows: dict, episodes: int, seed: int) -> dict[str, float]:
+    """Mean return of each row on training episodes no search used (the choice among searched
+    candidates is made there, so it is not the search's own luck)."""
+    returns, _ = paired_returns(rows, episodes, seed, split="train", privileged=False)
+    return {name: float(values.mean()) for name, values in returns.items()}
+
+
+def baselines(seed: int = 0, constant_episodes: int = 256, search_seeds: int = SEARCH_SEEDS,
+              say: Callable[[str], None] = lambda message: None) -> dict:
+    """The searched baselines of ``compare``: the best constant alone and behind the turn manager
+    (``search_seeds`` searches each, the best of each kind and then the better kind chosen on
+    separate training episodes), the static 5-D CEM, the refit rules and the best of them."""
+    from control.learners.turn_manager import TurnManager
+
+    say(f"searching the best constant ({search_seeds} search seeds, alone and behind the turn manager, "
+        f"{constant_episodes} training episodes each)")
+    candidates = {}
+    for k in range(search_seeds):
+        alone = best_constant(constant_episodes, seed + 1000 * k)
+        managed = best_constant(constant_episodes, seed + 1000 * k, managed=True)
+        candidates[f"alone, search seed {k}"] = (alone, False)
+        candidates[f"managed, search seed {k}"] = (managed, True)
+    rows = {name: _Managed(lambda obs, a=a: a, TurnManager()) if managed else (lambda obs, a=a: a)
+            for name, (a, managed) in candidates.items()}
+    for name, (act, kind) in RULES.items():
+        rows[name] = _Managed(act, TurnManager(), kind)
+    selection = _selection_returns(rows, max(constant_episodes * 4, 512), seed + 5_000)
+    say("choosing among them on separate training episodes: " + ", ".join(f"{n} {v:.3f}" for n, v in selection.items()))
+    pick = {kind: max((n for n in candidates if n.startswith(kind)), key=selection.get) for kind in ("alone", "managed")}
+    constant_name = CONSTANT_ALONE if selection[pick["alone"]] >= selection[pick["managed"]] else CONSTANT_MANAGED
+    rule_name = max(RULES, key=selection.get)
+    say("running the static 5-D CEM on training patients")
+    cem_action = static_cem(max(constant_episodes // 16, 1), seed)
+    return {"constant_alone": candidates[pick["alone"]][0], "constant_managed": candidates[pick["managed"]][0],
+            "constant": constant_name, "rule": rule_name, "static_cem": cem_action,
+            "selection": {"episodes": max(constant_episodes * 4, 512), "seed": seed + 5_000, "split": "train",
+                          "returns": {n: round(v, 4) for n, v in selection.items()},
+                          "candidates": {n: [round(float(x), 4) for x in a] for n, (a, _) in candidates.items()}}}
+
+
+def _entry(values: np.ndarray, returns: dict, patients: np.ndarray, base: dict, rng, k: int = 1) -> dict:
+    """One row's Δ vs the best constant and vs the best rule, and its capture ratio (``k`` plays of
+    the same episodes pooled, clustered by patient)."""
+    clusters = np.tile(patients, k)
+    constant, rule = np.tile(returns[base["constant"]], k), np.tile(returns[base["rule"]], k)
+    entry = {"mean_return": float(values.mean()),
+             "difference_from_best_constant": clustered_difference(values, constant, clusters),
+             "difference_from_best_rule": clustered_difference(values, rule, clusters),
+             "capture_ratio": capture_ratio(values, constant, np.tile(returns[PRIVILEGED], k), clusters, rng)}
+    entry["beats_constant"] = bool(entry["difference_from_best_constant"]["ci95"][0] > 0.0)
+    entry["beats_rule"] = bool(entry["difference_from_best_rule"]["ci95"][0] > 0.0)
+    return entry
 
 
 def compare(policies: dict, episodes: int = 2048, seed: int = 0, constant_episodes: int = 256,
-            progress: Callable[[str], None] | None = None, groups: dict[str, list[str]] | None = None) -> dict:
-    """The paired table: every policy, the best constant alone and behind the turn manager, the
-    paper's static 5-D CEM, the reference and the oracle, on the same ``episodes`` held-out
-    episodes. Differences and capture ratios are taken against the best constant behind the turn
-    manager (the learners act behind it too) and, beside it, against the best constant alone.
-    ``groups`` ({label: [policy names]}, e.g. a learner's seeds) adds a pooled row per group: its
-    policies' episodes together, intervals still clustered by patient."""
+            progress: Callable[[str], None] | None = None, groups: dict[str, list[str]] | None = None,
+            conditions=("A",), search_seeds: int = SEARCH_SEEDS) -> dict:
+    """The paired tables: every policy beside the baselines (module docstring) on the same
+    ``episodes`` held-out episodes, under each renderer condition of ``conditions``. ``groups``
+    ({label: [policy names]}, e.g. a learner's seeds) adds a pooled row per group: its policies'
+    episodes together, intervals still clustered by patient, with ``beats_constant`` and
+    ``beats_rule`` (the pooled 95 % interval above 0)."""
+    from control.interview.perceived import CONDITIONS as KNOWN
     from control.learners.turn_manager import TurnManager
 
+    for condition in conditions:
+        if condition not in KNOWN or condition in ("B", "B'"):
+            raise ValueError(f"compare: condition {condition!r} is not one a comparison can run (use A, B-perfect, "
+                             "B-noise or B'-noise; rendered B and B' are the renderer swap's)")
     say = progress or (lambda message: None)
-    say(f"searching the best constant on {constant_episodes} training episodes, alone and behind the turn manager")
-    action = best_constant(constant_episodes, seed)
-    managed_action = best_constant(constant_episodes, seed, managed=True)
-    say("running the static 5-D CEM on training patients")
-    cem_action = static_cem(max(constant_episodes // 16, 1), seed)
-    rows = {"best constant": lambda obs: action,
-            "best constant + turn manager": _Managed(lambda obs: managed_action, TurnManager()),
-            "static CEM (5-D) + turn manager": _Managed(lambda obs: cem_action, TurnManager()),
-            "reference": reference_action,
-            REFERENCE_MANAGED: _Managed(reactive_reference_action, TurnManager(), "dict"), **policies}
-    say(f"playing {len(rows) + 1} policies on the same {episodes} held-out episodes")
-    shares: dict = {}
-    returns, patients = paired_returns(rows, episodes, seed + 10_000, rule_shares=shares)
-    base, managed = returns["best constant"], returns["best constant + turn manager"]
-    reference = returns[REFERENCE_MANAGED]
+    base = baselines(seed, constant_episodes, search_seeds, say)
+    rows = {CONSTANT_ALONE: lambda obs: base["constant_alone"],
+            CONSTANT_MANAGED: _Managed(lambda obs: base["constant_managed"], TurnManager()),
+            "static CEM (5-D) + turn manager": _Managed(lambda obs: base["static_cem"], TurnManager()),
+            **{name: _Managed(act, TurnManager(), kind) for name, (act, kind) in RULES.items()}, **policies}
     rng = np.random.default_rng([seed, 0xCA97])
-    table = {}
-    for name, values in returns.items():
-        entry = {"mean_return": float(values.mean())}
-        if name != "best constant":
-            entry["difference_from_best_constant"] = clustered_difference(values, base, patients)
-        if name != "best constant + turn manager":
-            entry["difference_from_managed_constant"] = clustered_difference(values, managed, patients)
-            if name != "oracle":
-                entry["capture_ratio"] = capture_ratio(values, managed, returns["oracle"], patients, rng)
-        if name in policies:  # what learning adds to the hand-written rule, both behind the manager
-            entry["difference_from_managed_reference"] = clustered_difference(values, reference, patients)
-        if name in shares:
-            entry["turn_manager_rule_shares"] = shares[name]
-        table[name] = entry
-    pooled = {}
-    for label, names in (groups or {}).items():
-        names = [n for n in names if n in returns]
-        if not names:
-            continue
-        k = len(names)
-        values, clusters = np.concatenate([returns[n] for n in names]), np.tile(patients, k)
-        pooled[label] = {"policies": names, "mean_return": float(values.mean()),
-                         "difference_from_managed_constant": clustered_difference(values, np.tile(managed, k), clusters),
-                         "difference_from_best_constant": clustered_difference(values, np.tile(base, k), clusters),
-                         "difference_from_managed_reference": clustered_difference(values, np.tile(reference, k),
-                                                                                   clusters),
-                         "capture_ratio": capture_ratio(values, np.tile(managed, k), np.tile(returns["oracle"], k),
-                                                        clusters, rng)}
-        shares_of = [table[n].get("turn_manager_rule_shares", {}).get("backchannel") for n in names]
-        if all(v is not None for v in shares_of):
-            pooled[label]["uncertain_backchannel_share"] = float(np.mean(shares_of))
-    say("measuring how much of the oracle's input the observation carries")
+    tables = {}
+    for condition in conditions:
+        say(f"condition {condition}: playing {len(rows) + 1} policies on the same {episodes} held-out episodes")
+        shares: dict = {}
+        returns, patients = paired_returns(rows, episodes, seed + 10_000, rule_shares=shares, condition=condition)
+        table = {}
+        for name, values in returns.items():
+            entry = _entry(values, returns, patients, base, rng)
+            if name in shares:
+                entry["turn_manager_rule_shares"] = shares[name]
+            table[name] = entry
+        pooled = {}
+        for label, names in (groups or {}).items():
+            names = [n for n in names if n in returns]
+            if names:
+                values = np.concatenate([returns[n] for n in names])
+                pooled[label] = {"policies": names, **_entry(values, returns, patients, base, rng, len(names))}
+                shares_of = [table[n].get("turn_manager_rule_shares", {}).get("backchannel") for n in names]
+                if all(v is not None for v in shares_of):
+                    pooled[label]["uncertain_backchannel_share"] = float(np.mean(shares_of))
+        tables[condition] = {"policies": table, "pooled": pooled, "patients": int(np.unique(patients).size)}
+    say("measuring how much of the privileged input the observation carries")
     room = headroom(min(episodes, 512), seed)
-    room["oracle_gap"] = table["oracle"]["difference_from_managed_constant"]["mean"]
     say("measuring how far each metric can move with the action")
     ranges = metric_ranges(min(episodes, 256), seed + 40_000)
-    return {"metric_ranges": ranges, "best_constant_action": [round(float(v), 4) for v in action],
-            "best_managed_constant_action": [round(float(v), 4) for v in managed_action],
-            "static_cem_action": [round(float(v), 4) for v in cem_action], "episodes": episodes,
-            "patients": int(np.unique(patients).size), "split": "heldout", "seed": seed, "headroom": room,
-            "policies": table, "pooled": pooled}
+    first = tables[conditions[0]]
+    return {"metric_ranges": ranges, "best_constant": base["constant"], "best_rule": base["rule"],
+            "best_constant_action": [round(float(v), 4) for v in base["constant_alone"]],
+            "best_managed_constant_action": [round(float(v), 4) for v in base["constant_managed"]],
+            "static_cem_action": [round(float(v), 4) for v in base["static_cem"]], "selection": base["selection"],
+            "search_seeds": search_seeds, "episodes": episodes, "patients": first["patients"], "split": "heldout",
+            "seed": seed, "headroom": room, "conditions": tables}
 
 
 class _Managed:
@@ -412,59 +467,60 @@ def _cells(entry: dict, key: str, digits: str = "+.3f") -> tuple[str, str]:
     return f"{diff['mean']:{digits}}", f"[{diff['ci95'][0]:{digits}}, {diff['ci95'][1]:{digits}}]"
 
 
-def _joined(entry: dict, key: str = "difference_from_managed_reference") -> str:
-    d, ci = _cells(entry, key)
-    return d if d == "–" else f"{d} {ci}"
-
-
 def _share(entry: dict) -> str:
     shares = entry.get("turn_manager_rule_shares")
-    return "–" if shares is None else f"{100 * shares.get('backchannel', 0.0):.1f} %"
+    ub = entry.get("uncertain_backchannel_share", None if shares is None else shares.get("backchannel", 0.0))
+    return "–" if ub is None else f"{100 * ub:.1f} %"
+
+
+def _capture(entry: dict) -> str:
+    cap = entry.get("capture_ratio")
+    return "–" if not cap or cap["ratio"] is None else f"{cap['ratio']:.2f} [{cap['ci95'][0]:.2f}, {cap['ci95'][1]:.2f}]"
+
+
+def _yes(flag: bool) -> str:
+    return "**yes**" if flag else "no"
 
 
 def markdown(result: dict) -> str:
     lines = [f"Paired comparison on {result['episodes']} held-out episodes ({result['patients']} patients), every "
-             f"policy on the same episodes. Best constant {result['best_constant_action']}, behind the turn manager "
-             f"{result['best_managed_constant_action']}, static 5-D CEM {result['static_cem_action']} (all three "
-             "searched on training patients). Δ: paired difference of mean return, 95 % interval clustered by "
-             "patient. Capture: (policy − managed constant) / (oracle − managed constant), patient-bootstrap "
-             "interval. UB: share of turns on which the turn manager's uncertain-backchannel rule changed the "
-             "action. Δ ref: a policy's paired difference from the reactive reference (the hand-written rule "
-             "that also reads the patient's reaction to the robot's immediacy) behind the same turn manager: what "
-             "learning adds to the rule a learner anchored on it starts from.", "",
-             "| policy | mean return | Δ vs best constant + turn manager | 95 % interval | Δ vs best constant alone "
-             "| 95 % interval | capture ratio | UB | Δ ref [95 %] |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    for name, entry in result["policies"].items():
-        cap = entry.get("capture_ratio")
-        c = "–" if not cap or cap["ratio"] is None else f"{cap['ratio']:.2f} [{cap['ci95'][0]:.2f}, {cap['ci95'][1]:.2f}]"
-        dm, cim = _cells(entry, "difference_from_managed_constant")
-        d, ci = _cells(entry, "difference_from_best_constant")
-        lines.append(f"| {name} | {entry['mean_return']:.3f} | {dm} | {cim} | {d} | {ci} | {c} | {_share(entry)} "
-                     f"| {_joined(entry)} |")
-    pooled = result.get("pooled")
-    if pooled:
-        lines += ["", "Pooled over each learner's seeds (every seed's episodes together, intervals clustered by "
-                  "patient):", "",
-                  "| learner | policies | mean return | Δ vs best constant + turn manager | 95 % interval | "
-                  "Δ vs best constant alone | 95 % interval | capture ratio | UB | Δ ref [95 %] |",
-                  "|---|---|---|---|---|---|---|---|---|---|"]
-        for label, entry in pooled.items():
-            cap = entry["capture_ratio"]
-            c = "–" if cap["ratio"] is None else f"{cap['ratio']:.2f} [{cap['ci95'][0]:.2f}, {cap['ci95'][1]:.2f}]"
-            dm, cim = _cells(entry, "difference_from_managed_constant")
+             "policy on the same episodes in each condition. Best constant alone "
+             f"{result['best_constant_action']}, behind the turn manager {result['best_managed_constant_action']} "
+             f"({result['search_seeds']} searches each on training patients, the best of each and then the better "
+             f"kind chosen on {result['selection']['episodes']} other training episodes: **{result['best_constant']}**); "
+             f"the best refit hand rule on the same selection episodes: **{result['best_rule']}**. "
+             "Δ const, Δ rule: paired difference of mean return from that constant and that rule, 95 % interval "
+             "clustered by patient. Capture: (policy − best constant) / (privileged − best constant), "
+             "patient-bootstrap interval; the privileged reference is told the patient's true response law but "
+             "keeps the rule's timing, so it is no upper bound. UB: share of turns the turn manager's "
+             "uncertain-backchannel rule changed.", ""]
+    for condition, table in result["conditions"].items():
+        lines += [f"### Condition {condition}", "",
+                  "| policy | mean return | Δ const | 95 % interval | Δ rule | 95 % interval | capture | UB |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for name, entry in table["policies"].items():
             d, ci = _cells(entry, "difference_from_best_constant")
-            ub = entry.get("uncertain_backchannel_share")
-            lines.append(f"| {label} | {len(entry['policies'])} | {entry['mean_return']:.3f} | {dm} | {cim} | {d} | {ci} "
-                         f"| {c} | {'–' if ub is None else f'{100 * ub:.1f} %'} | {_joined(entry)} |")
+            r, cr = _cells(entry, "difference_from_best_rule")
+            lines.append(f"| {name} | {entry['mean_return']:.3f} | {d} | {ci} | {r} | {cr} | {_capture(entry)} | "
+                         f"{_share(entry)} |")
+        if table["pooled"]:
+            lines += ["", f"Pooled over each learner's seeds (condition {condition}; every seed's episodes together, "
+                      "intervals clustered by patient):", "",
+                      "| learner | policies | mean return | Δ const | 95 % interval | beats constant | Δ rule | "
+                      "95 % interval | beats rule | capture | UB |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+            for label, entry in table["pooled"].items():
+                d, ci = _cells(entry, "difference_from_best_constant")
+                r, cr = _cells(entry, "difference_from_best_rule")
+                lines.append(f"| {label} | {len(entry['policies'])} | {entry['mean_return']:.3f} | {d} | {ci} | "
+                             f"{_yes(entry['beats_constant'])} | {r} | {cr} | {_yes(entry['beats_rule'])} | "
+                             f"{_capture(entry)} | {_share(entry)} |")
+        lines.append("")
     room = result.get("headroom")
     if room:
-        lines += ["", f"Headroom: the oracle beats the best constant behind the turn manager by {room['oracle_gap']:+.3f}. "
-                  f"A linear read-out (fitted on training patients) explains, on held-out patients, R² = "
-                  f"{room['r2_oracle_gain_from_observation']:.2f} of the oracle's immediacy gain from the 20-D "
-                  f"vector, {room['r2_with_history_no_reaction']:.2f} with the dict observation's history "
-                  f"without the patient's reaction to the robot's immediacy, and {room['r2_with_history']:.2f} "
-                  "with it (observations of reference-policy interviews)."]
+        lines += [f"Headroom: a linear read-out (fitted on training patients) explains, on held-out patients, R² = "
+                  f"{room['r2_privileged_immediacy_from_observation']:.2f} of the privileged immediacy from the 20-D "
+                  f"vector, {room['r2_with_history_no_response']:.2f} with the history without its gaze-response "
+                  f"entries, and {room['r2_with_history']:.2f} with them (observations of reactive-rule interviews)."]
     ranges = result.get("metric_ranges")
     if ranges:
         inert = [name for name, r in ranges.items() if r["inert"]]
@@ -476,6 +532,14 @@ def markdown(result: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _csv_values(entry: dict) -> list:
+    const = entry.get("difference_from_best_constant") or {}
+    rule = entry.get("difference_from_best_rule") or {}
+    ub = entry.get("uncertain_backchannel_share", (entry.get("turn_manager_rule_shares") or {}).get("backchannel"))
+    return [const.get("mean"), *(const.get("ci95") or (None, None)), const.get("se_clustered"),
+            rule.get("mean"), *(rule.get("ci95") or (None, None)), (entry.get("capture_ratio") or {}).get("ratio"), ub]
+
+
 def write(result: dict, out: Path) -> None:
     """paired.json, paired.md, paired.csv, paired.tex and paired.png into ``out`` (each written to a
     temporary file, then renamed)."""
@@ -484,52 +548,31 @@ def write(result: dict, out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "paired.json", json.dumps(result, indent=1, allow_nan=False) + "\n")
     atomic_write_text(out / "paired.md", markdown(result))
-    csv = ["policy,mean_return,difference_managed,ci_low_managed,ci_high_managed,se_clustered_managed,"
-           "difference,ci_low,ci_high,capture_ratio,uncertain_backchannel_share,difference_reference,"
-           "ci_low_reference,ci_high_reference"]
-    for name, entry in result["policies"].items():
-        managed = entry.get("difference_from_managed_constant") or {}
-        alone = entry.get("difference_from_best_constant") or {}
-        cap = (entry.get("capture_ratio") or {}).get("ratio")
-        share = (entry.get("turn_manager_rule_shares") or {}).get("backchannel")
-        ref = entry.get("difference_from_managed_reference") or {}
-        values = (managed.get("mean"), *(managed.get("ci95") or (None, None)), managed.get("se_clustered"),
-                  alone.get("mean"), *(alone.get("ci95") or (None, None)), cap, share,
-                  ref.get("mean"), *(ref.get("ci95") or (None, None)))
-        csv.append(",".join([f'"{name}"', f"{entry['mean_return']:.6f}"]
-                            + [f"{v:.6f}" if v is not None else "" for v in values]))
-    for label, entry in (result.get("pooled") or {}).items():
-        managed = entry["difference_from_managed_constant"]
-        alone = entry["difference_from_best_constant"]
-        ref = entry["difference_from_managed_reference"]
-        values = (managed["mean"], *managed["ci95"], managed["se_clustered"], alone["mean"], *alone["ci95"],
-                  entry["capture_ratio"]["ratio"], entry.get("uncertain_backchannel_share"), ref["mean"], *ref["ci95"])
-        csv.append(",".join([f'"{label} (pooled)"', f"{entry['mean_return']:.6f}"]
-                            + [f"{v:.6f}" if v is not None else "" for v in values]))
+    csv = ["condition,policy,pooled,mean_return,difference_constant,ci_low_constant,ci_high_constant,"
+           "se_clustered_constant,difference_rule,ci_low_rule,ci_high_rule,capture_ratio,uncertain_backchannel_share,"
+           "beats_constant,beats_rule"]
+    for condition, table in result["conditions"].items():
+        for pooled, rows in ((False, table["policies"]), (True, table["pooled"])):
+            for name, entry in rows.items():
+                flags = [str(entry["beats_constant"]).lower(), str(entry["beats_rule"]).lower()]
+                csv.append(",".join([condition, f'"{name}"', str(pooled).lower(), f"{entry['mean_return']:.6f}"]
+                                    + [f"{v:.6f}" if v is not None else "" for v in _csv_values(entry)] + flags))
     atomic_write_text(out / "paired.csv", "\n".join(csv) + "\n")
     atomic_write_text(out / "paired.tex", latex(result))
     _figure(result, out / "paired.png")
 
 
 def latex(result: dict) -> str:
-    rows = [r"\begin{tabular}{lrrrrrr}", r"\hline",
-            r"policy & return & $\Delta$ vs constant + TM & 95\% CI (patient-clustered) & capture & UB & "
-            r"$\Delta$ vs reference + TM \\", r"\hline"]
-    for name, entry in result["policies"].items():
-        cap = entry.get("capture_ratio")
-        d, ci = _cells(entry, "difference_from_managed_constant")
-        d, ci = d.replace("–", "--"), ci.replace("–", "--")
-        c = "--" if not cap or cap["ratio"] is None else f"{cap['ratio']:.2f}"
-        ub = _share(entry).replace("–", "--").replace("%", r"\%")
-        label = name.replace("_", "\\_").replace("%", r"\%")
-        rows.append(f"{label} & {entry['mean_return']:.3f} & {d} & {ci} & {c} & {ub} & {_joined(entry).replace('–', '--')} \\\\")
-    for label, entry in (result.get("pooled") or {}).items():
-        cap = entry["capture_ratio"]
-        d, ci = _cells(entry, "difference_from_managed_constant")
-        c = "--" if cap["ratio"] is None else f"{cap['ratio']:.2f}"
-        ub = entry.get("uncertain_backchannel_share")
-        ub = "--" if ub is None else f"{100 * ub:.1f} \\%"
-        rows.append(f"{label} (pooled) & {entry['mean_return']:.3f} & {d} & {ci} & {c} & {ub} & {_joined(entry).replace('–', '--')} \\\\")
+    rows = [r"\begin{tabular}{llrrrrr}", r"\hline",
+            r"condition & policy & return & $\Delta$ vs constant & 95\% CI & $\Delta$ vs rule & 95\% CI \\",
+            r"\hline"]
+    for condition, table in result["conditions"].items():
+        entries = list(table["policies"].items()) + [(f"{n} (pooled)", e) for n, e in table["pooled"].items()]
+        for name, entry in entries:
+            d, ci = _cells(entry, "difference_from_best_constant")
+            r, cr = _cells(entry, "difference_from_best_rule")
+            label = name.replace("_", "\\_").replace("%", r"\%")
+            rows.append(f"{condition} & {label} & {entry['mean_return']:.3f} & {d} & {ci} & {r} & {cr} \\\\")
     rows += [r"\hline", r"\end{tabular}"]
     return "\n".join(rows) + "\n"
 
@@ -540,23 +583,29 @@ def _figure(result: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    key = "difference_from_managed_constant"
-    entries = [(n, e) for n, e in result["policies"].items() if key in e]
-    entries += [(f"{n} (pooled)", e) for n, e in (result.get("pooled") or {}).items()]
-    names = [n for n, _ in entries]
-    means = [e[key]["mean"] for _, e in entries]
-    ci = [e[key]["ci95"] for _, e in entries]
-    fig, ax = plt.subplots(figsize=(7.2, 0.32 * len(names) + 1.6))
+    key = "difference_from_best_constant"
+    conditions = list(result["conditions"])
+    first = result["conditions"][conditions[0]]
+    names = list(first["policies"]) + [f"{n} (pooled)" for n in first["pooled"]]
+    fig, axes = plt.subplots(1, len(conditions), figsize=(4.2 * len(conditions) + 2.6, 0.32 * len(names) + 1.6),
+                             sharey=True, squeeze=False)
     y = np.arange(len(names))[::-1]
-    colours = ["tab:red" if n.endswith("(pooled)") else "tab:grey" if n in ("oracle", "reference", REFERENCE_MANAGED)
-               or "constant" in n
-               or "CEM (5-D)" in n else "tab:blue" for n in names]
-    for yi, m, c, colour in zip(y, means, ci, colours):
-        ax.errorbar([m], [yi], xerr=[[m - c[0]], [c[1] - m]], fmt="o", capsize=3, color=colour)
-    ax.axvline(0.0, color="grey", lw=1)
-    ax.set_yticks(y, names, fontsize=7)
-    ax.set_xlabel("return minus the best constant's behind the turn manager\n(95 % interval, clustered by patient)")
-    ax.set_title(f"{result['episodes']} held-out episodes, {result['patients']} patients")
+    for ax, condition in zip(axes[0], conditions):
+        table = result["conditions"][condition]
+        entries = {**table["policies"], **{f"{n} (pooled)": e for n, e in table["pooled"].items()}}
+        for yi, name in zip(y, names):
+            e = entries.get(name)
+            if e is None:
+                continue
+            m, c = e[key]["mean"], e[key]["ci95"]
+            colour = "tab:red" if name.endswith("(pooled)") else "tab:grey" if name in RULES or "constant" in name \
+                or "CEM (5-D)" in name or name == PRIVILEGED else "tab:blue"
+            ax.errorbar([m], [yi], xerr=[[m - c[0]], [c[1] - m]], fmt="o", capsize=3, color=colour)
+        ax.axvline(0.0, color="grey", lw=1)
+        ax.set_title(f"condition {condition}", fontsize=9)
+        ax.set_xlabel("return minus the best constant's\n(95 % interval, clustered by patient)", fontsize=8)
+    axes[0][0].set_yticks(y, names, fontsize=7)
+    fig.suptitle(f"{result['episodes']} held-out episodes, {result['patients']} patients", fontsize=9)
     fig.tight_layout()
     tmp = path.with_name(path.name + ".tmp.png")
     fig.savefig(tmp, dpi=120)

@@ -685,6 +685,16 @@ class InterviewCore:
                                   self.h_share[rows]], 1)
         return np.clip(history, 0.0, 1.0).astype(np.float32)
 
+    # -- what only the simulator knows ----------------------------------------------------------
+
+    def best_immediacy(self) -> np.ndarray:
+        """Per sub-environment, the immediacy (0..1) that suits its patient now, from the true
+        response law: the most for a patient who returns immediacy, the preference (moved by
+        rapport) for one who compensates. For privileged baselines and fits on training patients;
+        no policy sees it."""
+        now = np.clip(self.preferred + pm.PREFERENCE_RAPPORT_GAIN * (self.rapport - self.P["baseline"]), 0.0, 1.0)
+        return np.where(self.P["reaction_slope"] < 0, 1.0, now)
+
     # -- screening outcome ------------------------------------------------------------------------
 
     def _screening(self) -> dict:

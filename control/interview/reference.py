@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
+from contextlib import contextmanager
 from functools import lru_cache
 from pathlib import Path
 
@@ -71,9 +72,25 @@ def _read_params(path: str) -> dict:
     return data
 
 
+_OVERRIDES: list[dict] = []
+
+
 def rule_params(rule: str, path: Path | str = RULE_PARAMS_PATH) -> dict:
     """The fitted parameters of ``rule`` ("reference", "reactive" or "model_based")."""
+    for override in reversed(_OVERRIDES):
+        if rule in override:
+            return dict(override[rule])
     return dict(_read_params(str(path))[rule])
+
+
+@contextmanager
+def override_params(params: dict):
+    """Within the block, ``rule_params`` returns these rules' parameters (for fitting)."""
+    _OVERRIDES.append(params)
+    try:
+        yield
+    finally:
+        _OVERRIDES.pop()
 
 
 def immediacy_gain(offered):

@@ -11,6 +11,7 @@ from dialogue.cohort import (
     AU_NAMES,
     BOUND_FEATURES,
     EFFECTS,
+    REACTION_RANGES,
     TRAIT_NAMES,
     Cohort,
     CohortFormatError,
@@ -147,7 +148,8 @@ def test_items_in_range_and_scorable(cohort):
         assert all(0.0 <= v <= 5.0 for v in p.profile.au_mean.values())
         assert 0.0 <= p.profile.gaze_aversion <= 1.0 and p.profile.head_motion_energy > 0
         assert set(TRAIT_NAMES) <= set(p.traits)
-        assert all(0.0 <= p.traits[k] <= 1.0 for k in TRAIT_NAMES if k != "verbosity")
+        assert all(0.0 <= p.traits[k] <= 1.0 for k in TRAIT_NAMES if k != "verbosity" and k not in REACTION_RANGES)
+        assert all(REACTION_RANGES[k][0] <= p.traits[k] <= REACTION_RANGES[k][1] for k in REACTION_RANGES)
         assert 0.0 <= p.traits["verbosity"] <= 2.0
 
 
@@ -220,3 +222,52 @@ def test_generate_cohort_rejects_bad_arguments():
         generate_cohort(n=0)
     with pytest.raises(ValueError, match="heldout_fraction"):
         generate_cohort(heldout_fraction=1.5)
+
+
+def test_patients_differ_in_how_they_respond_to_immediacy():
+    """Some patients reciprocate the robot's immediacy, most compensate, fewer reciprocate the warier
+    they are; the reaction lags by a patient's own amount and only reciprocators' preferences drift."""
+    cohort = generate_cohort(2000, seed=5)
+    slope = np.array([p.traits["reaction_slope"] for p in cohort.patients])
+    wary = np.array([max(p.traits["gaze_avoidant"], p.traits["vigilance"]) for p in cohort.patients])
+    carry = np.array([p.traits["reaction_carryover"] for p in cohort.patients])
+    drift = np.array([p.traits["preference_drift"] for p in cohort.patients])
+    assert 0.15 < (slope < 0).mean() < 0.45 and (slope > 0).mean() > 0.5
+    assert (slope[wary > 0.7] < 0).mean() < (slope[wary < 0.3] < 0).mean()
+    assert 0.18 < np.median(np.abs(slope)) < 0.32 and np.ptp(carry) > 0.5
+    assert np.all(drift[slope > 0] == 0.0) and np.all(drift[slope < 0] > 0.0)
+
+
+def _write_cohort(tmp_path, edit):
+    import json
+
+    data = generate_cohort(6, seed=1).to_json()
+    edit(data["patients"][2])
+    path = tmp_path / "cohort.json"
+    path.write_text(json.dumps(data, allow_nan=True))
+    return path
+
+
+@pytest.mark.parametrize("field, value, says", [
+    ("reaction_slope", 0.9, "outside its documented range -0.6..0.6"),
+    ("reaction_carryover", -0.1, "outside its documented range 0.0..0.8"),
+    ("preference_drift", float("nan"), "must be a finite number"),
+    ("reaction_slope", float("inf"), "must be a finite number"),
+    ("reaction_slope", "0.2", "must be a finite number"),
+])
+def test_a_cohort_file_with_a_bad_reaction_parameter_is_refused_naming_file_patient_field(tmp_path, field, value, says):
+    def edit(patient):
+        patient["traits"][field] = value
+
+    path = _write_cohort(tmp_path, edit)
+    with pytest.raises(CohortFormatError) as error:
+        read_cohort(path)
+    message = str(error.value)
+    assert str(path) in message and "'S002'" in message and f"traits.{field}" in message and says in message
+    assert "\n" not in message
+
+
+def test_a_cohort_file_without_the_response_law_is_refused(tmp_path):
+    path = _write_cohort(tmp_path, lambda patient: patient["traits"].pop("reaction_carryover"))
+    with pytest.raises(CohortFormatError, match=r"'S002': missing field traits.reaction_carryover"):
+        read_cohort(path)
