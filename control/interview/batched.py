@@ -114,11 +114,12 @@ def check_hardware_weight(value):
         raise ValueError(f"hardware_weight must be in [0, 1) (the share of the preference given to wear), "
                          f"got {value!r}")
     return value
-TRAINABLE_PERCEPTION = ("A", "B-noise", "B'-noise")
+TRAINABLE_PERCEPTION = ("A", "B-perfect", "B-noise", "B'-noise")
 
 
 def check_perception(value: str) -> str:
-    """A renderer condition an environment can train under: "A" (synthesised features) or the
+    """A renderer condition an environment can train under: "A" (a perfect reader of the frame
+    states), "B-perfect" (the same reader through the rendered conditions' hook: equal to A) or the
     perception-error model of B / B′ (rendering every frame is for evaluation only)."""
     if value not in TRAINABLE_PERCEPTION:
         raise ValueError(f"perception must be one of {', '.join(TRAINABLE_PERCEPTION)}, got {value!r} (the rendered "

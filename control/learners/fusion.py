@@ -58,7 +58,8 @@ FUSIONS = ("transformer", "concat")
 _MODALITY_NAMES = tuple(MODALITIES)
 _WINDOWS = tuple(WINDOW_OF[name] for name in _MODALITY_NAMES)  # ("speech", "face", "pose")
 _SPEECH_FLAG = DICT_SHAPES["speech"][1] - 1  # last speech column: 1 for a heard unit, 0 for padding
-_REACTION = HISTORY_NAMES.index("share_change")  # the history's reading of the current turn's face
+# the history's readings of the current turn's face: the share change (0.5 = none) and the share itself
+_CHANGE, _SHARE_NOW = HISTORY_NAMES.index("share_change"), HISTORY_NAMES.index("share_1")
 
 Obs = torch.Tensor | dict[str, torch.Tensor]
 
@@ -143,11 +144,13 @@ def channel_dropout(obs_tensors: Obs, p: float, generator: torch.Generator) -> O
     out["kappa"] = obs_tensors["kappa"] * keep
     for m, window in enumerate(_WINDOWS):
         out[window] = obs_tensors[window] * keep[..., m, None, None]
-    # the history's reading of this turn's face (the patient's reaction) goes with the face; its
-    # running means keep what earlier turns saw, as in the environment
+    # the history's readings of this turn's face go with the face, as in the environment; its running
+    # means and the response estimate keep what earlier turns saw
     face = list(MODALITIES).index("face")
     history = obs_tensors["history"].clone()
-    history[..., _REACTION] = history[..., _REACTION] * keep[..., face]
+    seen = keep[..., face]
+    history[..., _CHANGE] = history[..., _CHANGE] * seen + 0.5 * (1.0 - seen)
+    history[..., _SHARE_NOW] = history[..., _SHARE_NOW] * seen
     out["history"] = history
     return out
 
@@ -211,9 +214,9 @@ class _TransformerFusion(nn.Module):
         vector, kappa, speech = obs["vector"], obs["kappa"], obs["speech"]
         b = vector.shape[0]
         unit = speech[..., _SPEECH_FLAG] > 0.0  # (B, rows): heard units, the rest is padding
-        flat = [F.pad(vector, (0, self.width - VECTOR_DIM)), (speech * unit[..., None]).flatten(1),
-                *(obs[w].flatten(1) for w in _WINDOWS[1:]), F.pad(obs["history"], (0, self.width - HISTORY_DIM))]
-        # One matmul with a block-diagonal weight: token j sees only its own 24 inputs.
+        parts = [vector, (speech * unit[..., None]).flatten(1), *(obs[w].flatten(1) for w in _WINDOWS[1:]), obs["history"]]
+        flat = [F.pad(part, (0, self.width - part.shape[1])) for part in parts]
+        # One matmul with a block-diagonal weight: token j sees only its own inputs.
         weight = torch.block_diag(*self.embed_weight.unbind(0))  # (4·24, 4·d)
         x = torch.addmm(self.embed_bias.reshape(-1), torch.cat(flat, dim=1), weight).view(b, -1, self.d_model)
         scale, shift = self.film(kappa).view(b, 2, -1, self.d_model).unbind(1)

@@ -44,16 +44,72 @@ def test_a_window_read_out_gives_affect_motion_and_reliability():
     assert not none["face_found"].any() and not none["pose_found"].any() and np.all(none["kappa_pose"] == 0)
 
 
+def _truth(n, share, offered, speed=0.2, seed=0):
+    return {"au12": np.full((n, WINDOW), 1.0), "au04": np.full((n, WINDOW), 0.3), "share": share,
+            "speed": np.full((n, WINDOW, 3), speed), "offered": offered, "rest": np.zeros((n, 3)),
+            "posture": np.full(n, 0.1), "frame_u": np.random.default_rng(seed).random((n, WINDOW, pc.FRAME_DRAWS))}
+
+
 def test_frame_states_follow_the_truth():
     n = 64
-    truth = {"au12": np.full((n, WINDOW), 1.0), "au04": np.full((n, WINDOW), 0.3), "share": np.r_[np.zeros(32), np.ones(32)],
-             "speed": np.full((n, WINDOW, 3), 0.2), "offered": np.r_[np.zeros(32), np.ones(32)]}
-    rngs = [np.random.default_rng(i) for i in range(n)]
-    s = pc.frame_states(truth, rngs, [np.random.default_rng(100 + i) for i in range(n)])
+    s = pc.frame_states(_truth(n, np.r_[np.zeros(32), np.ones(32)], np.r_[np.zeros(32), np.ones(32)]))
     assert not s["averted"][:32].any() and s["averted"][32:].all()
     assert s["look"][32:].all() and 0.4 < s["look"][:32].mean() < 0.8  # the eye leaves the face at low immediacy
     steps = np.abs(np.diff(s["pose"][:32, :, 2], axis=1))  # head yaw moves at the window's speed
     assert np.allclose(steps[steps > 0], 0.2 * pc.FRAME_DT_S)
+
+
+def test_a_window_looks_away_in_one_episode_that_keeps_the_share_on_average():
+    n = 4000
+    s = pc.frame_states(_truth(n, np.full(n, 0.3), np.ones(n)))
+    assert abs(s["averted"].mean() - 0.3) < 0.01
+    runs = np.abs(np.diff(s["averted"].astype(int), axis=1)).sum(1)
+    assert runs.max() <= 2  # one look-away, in one piece
+    counts = s["averted"].sum(1)
+    assert set(np.unique(counts)) == {2, 3}  # round(0.3 x 8) randomly rounded
+
+
+def test_a_perfect_reader_finds_the_share_of_the_frames_it_sees():
+    n = 512
+    out = pc.perceive_perfectly(_truth(n, np.full(n, 0.5), np.ones(n)))
+    assert np.allclose(out["share"].mean(), 0.5, atol=0.02) and np.allclose(out["affect"], 0.7)
+    assert np.all(out["kappa_face"] == 1.0)
+
+
+def test_b_perfect_is_condition_a():
+    """A is a perfect reader of the very frames the rendered conditions show: played through the
+    renderer-condition hook, a perfect reader gives A's observations and returns, bit for bit."""
+    for observation in ("dict", "vector"):
+        a = BatchedInterviewEnv(64, observation=observation, split="heldout")
+        b = BatchedInterviewEnv(64, observation=observation, split="heldout", perception="B-perfect")
+        oa, _ = a.reset(seed=11)
+        ob, _ = b.reset(seed=11)
+        total_a, total_b = np.zeros(64), np.zeros(64)
+        for _ in range(30):  # past an episode boundary
+            for key in (oa if observation == "dict" else {"vector": None}):
+                va, vb = (oa[key], ob[key]) if observation == "dict" else (oa, ob)
+                np.testing.assert_array_equal(va, vb)
+            act = reactive_reference_action(oa) if observation == "dict" else np.tile([12.0, 6.0, 0.5, 0.4, 1.0], (64, 1))
+            oa, ra, *_ = a.step(act)
+            ob, rb, *_ = b.step(act)
+            total_a, total_b = total_a + ra, total_b + rb
+        assert np.array_equal(total_a, total_b)
+
+
+def test_under_a_the_gaze_feature_carries_the_patients_response():
+    """There is no clean reaction channel: A's gaze-aversion feature is the patient's total share,
+    so a compensating patient looks away more after an over-immediate exchange."""
+    env = BatchedInterviewEnv(2048, split="heldout")
+    shares = {}
+    for gain in (0.85, 1.15):
+        obs, _ = env.reset(seed=3)
+        for _ in range(4):
+            obs, *_ = env.step(np.tile([12.0, 6.0, 0.5, 0.4, gain], (2048, 1)))
+        shares[gain] = obs[:, 4]
+    compensates = env.core.P["reaction_slope"] > 0.2
+    reciprocates = env.core.P["reaction_slope"] < -0.2
+    assert (shares[1.15] - shares[0.85])[compensates].mean() > 0.05
+    assert (shares[1.15] - shares[0.85])[reciprocates].mean() < -0.02
 
 
 def _play(condition, n=6, seed=5, steps=4, perceive=None):
