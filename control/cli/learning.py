@@ -72,7 +72,7 @@ def _train(args: argparse.Namespace) -> int:
                         cf=not args.no_cf, ua=not args.no_turn_manager, tr=not args.no_rapport_reward,
                         xf=not args.late_fusion, pr=not args.no_prosody,
                         updates_per_transition=args.updates_per_transition, hardware_weight=args.hardware_weight,
-                        anchor=args.anchor, renderer=args.renderer)
+                        anchor=args.anchor, renderer=args.renderer, generations=args.generations)
     except ValueError as error:
         return fail(str(error))
     out = Path(args.out)
@@ -111,6 +111,8 @@ def _train(args: argparse.Namespace) -> int:
         lock.release()
     m = summary["metrics"]
     print(f"wall_s: {summary['wall_s']}")
+    if "generations" in summary:
+        print(f"generations: {summary['generations']} ({summary['episodes']} episodes)")
     for name in ("reward", "coverage", "rapport", "balance", "pace"):
         print(f"{name}_last_n: {m[name]['last_n']:.4f}  {name}_delta: {m[name]['delta']:+.4f}")
     print(f"summary: {Path(args.out) / 'summary.json'}")
@@ -133,11 +135,19 @@ GRID_ERRORS = (ValueError,)  # StudyError, FolderError, ExecutorError, a bad opt
 
 
 def _study(args: argparse.Namespace) -> int:
-    from control.experiments.studies import study
+    from control.experiments.studies import TRAIN_RENDERERS, study
 
+    renderers = tuple(args.train_renderer)
+    unknown = [r for r in renderers if r not in TRAIN_RENDERERS]
+    if unknown:
+        return fail(f"--train-renderer: unknown renderer {unknown[0]!r}; use {', '.join(TRAIN_RENDERERS)} (the "
+                    "rendered conditions B and B' are evaluated by `ameca-sim robustness --renderer swap`)")
+    if len(set(renderers)) != len(renderers):
+        return fail(f"--train-renderer: repeated renderer in {' '.join(renderers)}")
     try:
         result = study(args.out, preset=args.preset, algos=args.algos or ALGOS, seeds=args.seeds,
-                       episodes=args.episodes, **_grid(args, "study"))
+                       episodes=args.episodes, cem_generations=args.cem_generations, train_renderers=renderers,
+                       **_grid(args, "study"))
     except GRID_ERRORS as error:
         return fail(str(error))
     print_tables(result["key_outcomes"], result["decision_quality"])
@@ -234,7 +244,8 @@ def _compare(args: argparse.Namespace) -> int:
     except FolderError as error:
         return fail(str(error))
     try:
-        result = compare(policies, args.episodes, args.seed, args.constant_episodes, progress=print)
+        result = compare(policies, args.episodes, args.seed, args.constant_episodes, progress=print,
+                         conditions=tuple(dict.fromkeys(args.conditions)))
         write(result, out)
     finally:
         lock.release()
@@ -255,9 +266,12 @@ def _grid_options(cmd, what: str = "runs") -> None:
 
 def add_commands(sub) -> None:
     cmp = sub.add_parser("compare", help="paired comparison on held-out patients: policies against the best "
-                                         "constant, the reference and an oracle, intervals clustered by patient")
+                                         "constant, the refit hand rules, a model-based estimator and the "
+                                         "privileged reference, intervals clustered by patient")
     cmp.add_argument("--policy", action="append", metavar="reference|rule|CKPT",
-                     help="a policy to compare (repeat; the reference and the oracle are always in)")
+                     help="a policy to compare (repeat; the baselines are always in)")
+    cmp.add_argument("--conditions", nargs="+", default=["A"], choices=["A", "B-perfect", "B-noise", "B'-noise"],
+                     help="renderer conditions to compare under (default A; e.g. --conditions A B-noise)")
     cmp.add_argument("--episodes", type=positive_int, default=2048, help="held-out episodes (default 2048)")
     cmp.add_argument("--constant-episodes", type=positive_int, default=256,
                      help="training episodes scoring each constant candidate (default 256)")
@@ -269,6 +283,9 @@ def add_commands(sub) -> None:
     train = sub.add_parser("train", help="train a timing policy (TD3, PPO or CEM) on the batched interview")
     train.add_argument("--algo", choices=ALGOS, default="td3", help="learner (default td3)")
     train.add_argument("--episodes", type=positive_int, default=3000, help="training episodes (default 3000)")
+    train.add_argument("--generations", type=positive_int, default=None,
+                       help="CEM only: the budget in generations (episodes = generations x population x episodes "
+                            "per candidate; replaces --episodes)")
     train.add_argument("--seed", type=non_negative_int, default=0, help="seed of the run (default 0)")
     train.add_argument("--out", required=True,
                        help="output folder (an existing one needs --resume or --overwrite; one folder, one run)")
@@ -315,6 +332,13 @@ def add_commands(sub) -> None:
         cmd.add_argument("--episodes", type=positive_int, default=None, help="override the preset's episodes")
         if name == "study":
             cmd.add_argument("--algos", type=_algos, default=None, help="subset of td3,ppo,cem (default all)")
+            cmd.add_argument("--cem-generations", type=positive_int, default=None,
+                             help="override the preset's CEM budget in generations (quick 4, paper 40; one "
+                                  "generation: 64 candidates x 16 common episodes); --episodes is TD3's and PPO's")
+            cmd.add_argument("--train-renderer", nargs="+", default=["A"], metavar="RENDERER",
+                             help="train every learner x seed under each of these face and pose features: A "
+                                  "(synthesised, default), B-noise, B'-noise (the perception-error model); runs "
+                                  "under B-noise are named e.g. td3_bnoise_s0 and grouped as 'TD3 (B-noise)'")
             cmd.set_defaults(func=_study)
         else:
             cmd.add_argument("--algo", choices=("td3", "ppo"), default="td3", help="learner (default td3)")

@@ -32,13 +32,19 @@ from control.experiments.train import ALGOS, DECISION_QUALITY, SUMMARY_METRICS, 
 from twin.atomic import atomic_save_figure, atomic_write_text
 
 PRESETS = {
-    # a few minutes on 2 cores: 3 learners x 2 seeds x 150 episodes
+    # a few minutes on 2 cores: 3 learners x 2 seeds x 150 episodes (CEM: 4 generations)
     "quick": {"episodes": 150, "seeds": (0, 1), "eval_every": 25, "paired_episodes": 256, "constant_episodes": 32,
-              "heldout_episodes": 512},
-    # the paper's scale: 3 learners x 5 seeds x 3000 episodes
+              "heldout_episodes": 512, "cem_generations": 4},
+    # the paper's scale: 3 learners x 5 seeds x 3000 episodes; CEM 40 generations
     "paper": {"episodes": 3000, "seeds": (0, 1, 2, 3, 4), "eval_every": 100, "paired_episodes": 2048,
-              "constant_episodes": 256, "heldout_episodes": 512},
+              "constant_episodes": 256, "heldout_episodes": 512, "cem_generations": 40},
 }
+# CEM's budget is in generations ("cem_generations"; None: the preset's episodes, as TD3/PPO). One
+# generation is population 64 x 16 common episodes per candidate (from the reference prior) =
+# 1024 batched episodes, about 1 s on one core, so 3000 episodes would be 3 generations: no search.
+# 40 generations are 40 960 episodes (about 30 s a run, evaluations included), within the 100 over
+# which the extra noise decays; the episodes of TD3 and PPO are unchanged.
+
 ABLATIONS = {"CF": {"cf": False}, "UA": {"ua": False}, "TR": {"tr": False}, "XF": {"xf": False}, "PR": {"pr": False}}
 LABELS = {"reward": "Reward", "coverage": "Coverage", "rapport": "Rapport", "balance": "Balance (severity accuracy)", "pace": "Pace",
           "wasted_wait_s": "Wasted wait (s)", "overlap_s": "Overlap (s)", "clarification_rate": "Clarifications",
@@ -101,6 +107,47 @@ def run_task(cfg_dict: dict, root: str, name: str) -> dict:
 
 def run_name(cfg: RunConfig, variant: str = "") -> str:
     return f"{cfg.algo}{'_' + variant if variant else ''}_s{cfg.seed}"
+
+
+# The face and pose features a study's learners can be trained under (RunConfig.renderer) and
+# the tag their runs carry (A: none, so a study of A alone keeps its run names: td3_s0, ...).
+TRAIN_RENDERERS = {"A": "", "B-noise": "bnoise", "B'-noise": "bpnoise"}
+
+
+def check_train_renderers(renderers) -> tuple[str, ...]:
+    """The renderers a study trains under, checked (StudyError: unknown, repeated or none)."""
+    renderers = (renderers,) if isinstance(renderers, str) else tuple(renderers)
+    unknown = [r for r in renderers if r not in TRAIN_RENDERERS]
+    if unknown:
+        raise StudyError(f"unknown training renderer {unknown[0]!r}; use {', '.join(TRAIN_RENDERERS)} (the rendered "
+                         "conditions B and B' are evaluated by `ameca-sim robustness --renderer swap`)")
+    if not renderers or len(set(renderers)) != len(renderers):
+        raise StudyError(f"training renderers must be one or more of {', '.join(TRAIN_RENDERERS)} without repeats, "
+                         f"got {list(renderers)}")
+    return renderers
+
+
+def study_label(algo: str, renderer: str, labelled: bool) -> str:
+    """A study group's label: the learner ("PPO"), with its training renderer ("PPO (B-noise)")
+    when the study names renderers (any but A alone)."""
+    return f"{algo.upper()} ({renderer})" if labelled else algo.upper()
+
+
+def study_runs(p: dict, algos=ALGOS, train_renderers=("A",)) -> dict[str, tuple[str, RunConfig]]:
+    """The runs of a study with preset values ``p``: name -> (group label, RunConfig); every
+    learner x seed under each training renderer, CEM budgeted in ``p["cem_generations"]``."""
+    renderers = check_train_renderers(train_renderers)
+    labelled = renderers != ("A",)
+    common = {"episodes": int(p["episodes"]), "eval_every": int(p["eval_every"])}
+    generations = p.get("cem_generations")
+    runs = {}
+    for renderer in renderers:
+        for algo in algos:
+            for s in p["seeds"]:
+                cfg = RunConfig(algo=algo, seed=int(s), renderer=renderer, **common,
+                                generations=int(generations) if algo == "cem" and generations is not None else None)
+                runs[run_name(cfg, TRAIN_RENDERERS[renderer])] = (study_label(algo, renderer, labelled), cfg)
+    return runs
 
 
 def config_differences(run_dir: Path, cfg: RunConfig) -> list[str] | None:
@@ -379,14 +426,28 @@ def figures(groups: dict[str, list[Path]], summaries: dict[str, list[dict]], out
     import matplotlib.pyplot as plt
 
     written = []
+    curves = {group: {column: _curves(dirs, column) for column in ("episode_return", "coverage", "rapport", "balance",
+                                                                   "pace")} for group, dirs in groups.items()}
+    # budgets far apart (CEM counts generations of 1 024 episodes): a symmetric log axis, linear
+    # up to the first evaluation, so the shorter runs' curves are not squeezed against the origin
+    ends = [c["episode_return"][0][-1] for c in curves.values() if c["episode_return"][0].size]
+    firsts = [x[x > 0].min() for x in (c["episode_return"][0] for c in curves.values()) if (x > 0).any()]
+    log_x = bool(ends) and bool(firsts) and min(ends) > 0 and max(ends) > 3 * min(ends)
+    xlabel = "training episodes (symmetric log scale)" if log_x else "training episodes"
+
+    def scale(ax) -> None:
+        if log_x:
+            ax.set_xscale("symlog", linthresh=float(min(firsts)))
+
     fig, ax = plt.subplots(figsize=(6.4, 4))
-    for group, dirs in groups.items():
-        x, m, h = _curves(dirs, "episode_return")
+    for group in groups:
+        x, m, h = curves[group]["episode_return"]
         ax.plot(x, m, label=group)
         ax.fill_between(x, m - h, m + h, alpha=0.2)
     for k, (name, value) in enumerate((baselines or {}).items()):
         ax.axhline(value, color="0.3", ls=("--", ":", "-.")[k % 3], lw=1, label=name)
-    ax.set(xlabel="training episodes", ylabel="evaluation return (25 steps)", title="Learning curves (mean ± 95 % CI)")
+    scale(ax)
+    ax.set(xlabel=xlabel, ylabel="evaluation return (25 steps)", title="Learning curves (mean ± 95 % CI)")
     ax.legend()
     fig.tight_layout()
     atomic_save_figure(fig, out / f"{prefix}learning_curves.png")
@@ -394,11 +455,12 @@ def figures(groups: dict[str, list[Path]], summaries: dict[str, list[dict]], out
 
     fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=True)
     for ax, metric in zip(axes.flat, ("coverage", "rapport", "balance", "pace")):
-        for group, dirs in groups.items():
-            x, m, h = _curves(dirs, metric)
+        for group in groups:
+            x, m, h = curves[group][metric]
             ax.plot(x, m, label=group)
             ax.fill_between(x, m - h, m + h, alpha=0.2)
-        ax.set(title=LABELS[metric], xlabel="training episodes")
+        scale(ax)
+        ax.set(title=LABELS[metric], xlabel=xlabel)
     axes.flat[0].legend(fontsize=8)
     fig.tight_layout()
     atomic_save_figure(fig, out / f"{prefix}core_metrics.png")
@@ -438,22 +500,43 @@ def _base(preset: str, **overrides) -> tuple[dict, dict]:
 def study(out: str | Path, preset: str = "quick", jobs: int = 2, resume: bool = False, algos=ALGOS,
           seeds=None, episodes: int | None = None, log: Callable[[str], None] | None = None,
           overwrite: bool = False, executor: str = "local", scheduler: str | None = None,
-          progress: Callable[[int, int, str], None] | None = None) -> dict:
-    """The three learners over the preset's seeds; writes the tables and figures into ``out``."""
+          progress: Callable[[int, int, str], None] | None = None, train_renderers=("A",),
+          cem_generations: int | None = None) -> dict:
+    """The three learners over the preset's seeds; writes the tables and figures into ``out``.
+
+    ``episodes`` overrides the preset's episodes (TD3, PPO), ``cem_generations`` its CEM
+    generations. ``train_renderers``: every learner x seed is trained under each of these face and
+    pose feature conditions (A; B-noise, B'-noise: the perception-error model); runs under A keep
+    their names (``td3_s0``), the others carry the renderer (``td3_bnoise_s0``), and with any but
+    A alone the tables and the paired comparison label each group with its training renderer
+    ("PPO (B-noise)", "PPO (B-noise) seed 0"). The held-out tables evaluate every run under the
+    features it was trained under; the paired comparison plays every policy on the same episodes
+    under A and under each other training renderer (one table per condition)."""
     out = Path(out)
-    p, common = _base(preset, episodes=episodes, seeds=seeds)
+    if cem_generations is not None and (isinstance(cem_generations, bool) or int(cem_generations) != cem_generations
+                                        or cem_generations < 1):
+        raise StudyError(f"cem_generations must be a whole number >= 1, got {cem_generations!r}")
+    p, common = _base(preset, episodes=episodes, seeds=seeds, cem_generations=cem_generations)
     for algo in algos:
         if algo not in ALGOS:
             raise StudyError(f"unknown learner {algo!r}; use {ALGOS}")
-    runs = {run_name(cfg): cfg for cfg in (RunConfig(algo=a, seed=int(s), **common) for a in algos
-                                           for s in p["seeds"])}
+    renderers = check_train_renderers(train_renderers)
+    grid = study_runs(p, algos, renderers)
+    runs = {name: cfg for name, (_, cfg) in grid.items()}
+    label_of = {name: label for name, (label, _) in grid.items()}
+    labels = list(dict.fromkeys(label_of.values()))  # renderer-major, then learner: the grid's order
+    conditions = tuple(dict.fromkeys(("A", *renderers)))  # the paired comparison's feature conditions
     check_executor(executor, scheduler)
     with owned(out, resume, overwrite, "study", log):
         summaries = run_all(runs, out, jobs, resume, log, executor, scheduler, progress)
-        atomic_write_text(out / "study.json", json.dumps({"preset": preset, "runs": sorted(runs), **common,
-                                                       "seeds": list(p["seeds"])}, indent=2))
-        by_algo = {a.upper(): [summaries[n] for n, c in runs.items() if c.algo == a] for a in algos}
-        dirs = {a.upper(): [out / "runs" / n for n, c in runs.items() if c.algo == a] for a in algos}
+        cem = [c for c in runs.values() if c.algo == "cem"]
+        atomic_write_text(out / "study.json", json.dumps(
+            {"preset": preset, "runs": sorted(runs), **common, "seeds": list(p["seeds"]),
+             "train_renderers": list(renderers), "groups": {g: [n for n in runs if label_of[n] == g] for g in labels},
+             **({"cem_generations": cem[0].generations, "cem_episodes": cem[0].episodes} if cem else {}),
+             "paired_conditions": list(conditions)}, indent=2))
+        by_algo = {g: [summaries[n] for n in runs if label_of[n] == g] for g in labels}
+        dirs = {g: [out / "runs" / n for n in runs if label_of[n] == g] for g in labels}
         key, quality = outcome_tables(by_algo)
         key.title = "Learning curves (evaluation rounds on training patients): " + key.title
         quality.title = "Learning curves (evaluation rounds on training patients): " + quality.title
@@ -467,15 +550,13 @@ def study(out: str | Path, preset: str = "quick", jobs: int = 2, resume: bool = 
         from control.closed_loop.session import policy_from
         from control.experiments import paired
 
-        policies = {f"{c.algo.upper()} seed {c.seed}": policy_from(str(out / "runs" / n / "final.pt"))
-                    for n, c in runs.items()}
-        seeds_of = {a.upper(): [f"{c.algo.upper()} seed {c.seed}" for c in runs.values() if c.algo == a] for a in algos}
+        policy_name = {n: f"{label_of[n]} seed {c.seed}" for n, c in runs.items()}
+        policies = {policy_name[n]: policy_from(str(out / "runs" / n / "final.pt")) for n in runs}
+        seeds_of = {g: [policy_name[n] for n in runs if label_of[n] == g] for g in labels}
         comparison = paired.compare(policies, int(p["paired_episodes"]), 0, int(p["constant_episodes"]),
-                                    progress=log, groups=seeds_of)
+                                    progress=log, groups=seeds_of, conditions=conditions)
         paired.write(comparison, out)
-        groups: dict[str, list] = {}
-        for c in runs.values():
-            groups.setdefault(c.algo.upper(), []).append(policies[f"{c.algo.upper()} seed {c.seed}"])
+        groups = {g: [policies[name] for name in names] for g, names in seeds_of.items()}
         effects = paired.rule_effects(groups, int(p["paired_episodes"]), 0, progress=log)
         if effects:
             atomic_write_text(out / "turn_manager_effects.json", json.dumps(effects, indent=1, allow_nan=False) + "\n")
@@ -658,9 +739,23 @@ def robustness(study_dir: str | Path, out: str | Path | None = None, episodes: i
         except TaskFailed as error:
             raise StudyError(f"robustness: {error}") from None
         results: dict[str, dict[str, list]] = {}
+        # a study's runs (<algo>_s<k>, or <algo>_<renderer tag>_s<k> when trained under another
+        # renderer) are grouped by learner and training renderer, as the study labels them
+        trained = {}
+        for run_dir in run_dirs:
+            run = json.loads((run_dir / "config.json").read_text())["run"]
+            renderer = run.get("renderer") or "A"
+            tag = TRAIN_RENDERERS.get(renderer)
+            if tag is not None and run_dir.name == f"{run['algo']}{'_' + tag if tag else ''}_s{run.get('seed')}":
+                trained[run_dir] = (run["algo"], renderer)
+        labelled = any(renderer != "A" for _, renderer in trained.values())
         for run_dir in run_dirs:  # in the runs' order, whichever finished first
-            saved = json.loads((run_dir / "config.json").read_text())
-            group = saved["run"]["algo"].upper() if run_dir.name.count("_") == 1 else run_dir.name.rsplit("_s", 1)[0]
+            if run_dir in trained:
+                group = study_label(*trained[run_dir], labelled)
+            elif run_dir.name.count("_") == 1:
+                group = json.loads((run_dir / "config.json").read_text())["run"]["algo"].upper()
+            else:
+                group = run_dir.name.rsplit("_s", 1)[0]
             r = results.setdefault(group, {})
             for key, values in finished[run_dir.name].items():
                 r.setdefault(key, []).extend(values)

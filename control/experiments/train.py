@@ -2,8 +2,8 @@
 
 Writes into ``out``:
 
-* ``config.json``: the run's options (algorithm, seed, episodes, learner config, environment
-  options, ablation switches), written first;
+* ``config.json``: the run's options (algorithm, seed, episodes, CEM's generations when it is
+  budgeted in generations, learner config, environment options, ablation switches), written first;
 * ``train.csv``: one row per learner report (episodes done, mean training return, losses, wall s);
 * ``eval.csv``: the evaluation steps. Every ``eval_every`` training episodes (and before the
   first) the deterministic policy plays one batched episode of ``eval_envs`` patients with fixed
@@ -13,7 +13,8 @@ Writes into ``out``:
 * ``checkpoint.pt``: the learner after the latest evaluation (atomic), ``final.pt`` at the end;
 * ``summary.json``: LastN (mean of the final 120 evaluation steps) and Δ (last 35-step window
   minus the first) of Reward, Coverage, Rapport, Balance, Pace and the decision-quality
-  figures, wall time, episodes; ``curve.png``: the learning curve.
+  figures, wall time, episodes (CEM: and the generations it performed); ``curve.png``: the
+  learning curve.
 
 Ablation switches (DESIGN.md): ``cf`` (counterfactual loss, TD3), ``ua`` (the turn manager),
 ``tr`` (rapport in the reward), ``xf`` (transformer fusion; off = late concatenation), ``pr``
@@ -80,6 +81,10 @@ class RunConfig:
     # error model fitted to renders (control.interview.perceived), in training and evaluation.
     renderer: str = "A"
     learner: dict = field(default_factory=dict)  # extra learner config fields by name
+    # CEM only: a budget in generations rather than episodes. Set, it fixes ``episodes`` to
+    # generations · population · episodes_per_candidate (whatever ``episodes`` was given), so the
+    # run performs exactly this many generations; None: ``episodes`` is the budget, as for TD3/PPO.
+    generations: int | None = None
 
     def __post_init__(self):
         if self.algo not in ALGOS:
@@ -105,6 +110,14 @@ class RunConfig:
                 raise ValueError(f"anchor must be 5 finite actions inside the box {ACTION_LOW.tolist()} .. "
                                  f"{ACTION_HIGH.tolist()}, got {self.anchor!r}")
             object.__setattr__(self, "anchor", tuple(float(v) for v in a))
+        if self.generations is not None:
+            if isinstance(self.generations, bool) or not isinstance(self.generations, (int, np.integer)) \
+                    or self.generations < 1:
+                raise ValueError(f"generations must be a whole number >= 1 (or None), got {self.generations!r}")
+            if self.algo != "cem":
+                raise ValueError(f"generations is a CEM budget; {self.algo} counts episodes")
+            object.__setattr__(self, "generations", int(self.generations))
+            object.__setattr__(self, "episodes", self.generations * cem_batch(self))
 
 
 def _csv_text(rows: list[dict]) -> str:
@@ -208,7 +221,8 @@ def make_learner(cfg: RunConfig, observation_space, low, high, anchor=None):
 def cem_options(cfg: RunConfig, anchor01=None) -> dict:
     """CEMConfig fields of a run: common episodes (2 per candidate) and, from an anchor, linear
     weights that start small (σ 0.05: logits within ~±0.3 of the anchor's). From the reference
-    prior: 16 episodes per candidate and a bias σ of 0.1."""
+    prior: 16 episodes per candidate and a bias σ of 0.1 (2 in a short episode-budget run; a run
+    budgeted in generations always gets 16)."""
     options = {"observation": cfg.observation, "common_episodes": True, "episodes_per_candidate": 2}
     if anchor01 is not None or cfg.anchor is not None:
         options.update(anchor=anchor01, initial_weight_std=0.05)
@@ -217,9 +231,18 @@ def cem_options(cfg: RunConfig, anchor01=None) -> dict:
         # reference behind the turn manager): 2 episodes per candidate let the elite follow the
         # few patients a generation met and lost 0.15-0.25 to the rule; 8 lost 0.03, 16 0.014
         # (a short run, a smoke test, keeps 2: one generation would outlast it)
-        options.update(anchor="reference", episodes_per_candidate=16 if cfg.episodes >= SHORT_RUN else 2,
-                       initial_std=0.1)
+        full = cfg.generations is not None or cfg.episodes >= SHORT_RUN
+        options.update(anchor="reference", episodes_per_candidate=16 if full else 2, initial_std=0.1)
     return {**options, **cfg.learner}
+
+
+def cem_batch(cfg: RunConfig) -> int:
+    """Episodes of one CEM generation of this run (population · episodes_per_candidate): its
+    training env's size."""
+    from control.learners.cem import CEMConfig
+
+    c = CEMConfig(**{k: v for k, v in cem_options(cfg).items() if k != "anchor"})
+    return c.population * c.episodes_per_candidate
 
 
 def play_first_episodes(env, act, seed: int, manager=None, uncertainty=None):
@@ -334,10 +357,7 @@ def run(cfg: RunConfig, out: str | Path, progress: Callable[[float, float], None
     out.mkdir(parents=True, exist_ok=True)
     n_train = cfg.envs
     if cfg.algo == "cem":  # one generation = one batched episode of the whole population
-        from control.learners.cem import CEMConfig
-
-        c = CEMConfig(**{k: v for k, v in cem_options(cfg).items() if k != "anchor"})
-        n_train = c.population * c.episodes_per_candidate
+        n_train = cem_batch(cfg)
     options = env_options(cfg)
     env = BatchedInterviewEnv(n_train, **options)
     eval_env = BatchedInterviewEnv(cfg.eval_envs, split=cfg.eval_split, **options)
@@ -405,11 +425,14 @@ def run(cfg: RunConfig, out: str | Path, progress: Callable[[float, float], None
         learner.learn(train_env, cfg.episodes, callback)
     if not eval_rows or eval_rows[-1]["episodes_done"] < cfg.episodes:
         evaluate(cfg.episodes)
+    if cfg.generations is not None and learner.generations != cfg.generations:
+        raise RuntimeError(f"CEM ran {learner.generations} generations, {cfg.generations} were asked")
     learner.save(out / "final.pt")
     if board is not None:
         board.close()
     wall = time.perf_counter() - start
     summary = {"algo": cfg.algo, "seed": cfg.seed, "episodes": cfg.episodes, "wall_s": round(wall, 1),
+               **({"generations": learner.generations} if cfg.algo == "cem" else {}),
                "evaluation_steps": len(eval_rows), "metrics": summarise(eval_rows),
                "final_evaluation_return": eval_rows[-1].get("episode_return"),
                "first_evaluation_return": next((r["episode_return"] for r in eval_rows if "episode_return" in r), None)}

@@ -10,7 +10,9 @@ def reduced_study():
 
     from control.experiments import paired, studies
 
-    small = {**studies.PRESETS["quick"], "paired_episodes": 32, "constant_episodes": 8, "heldout_episodes": 32}
+    # CEM budgeted by the episodes asked (not the preset's generations of 1 024 episodes each)
+    small = {**studies.PRESETS["quick"], "paired_episodes": 32, "constant_episodes": 8, "heldout_episodes": 32,
+             "cem_generations": None}
     stack = ExitStack()
     stack.enter_context(mock.patch.dict(studies.PRESETS, {"quick": small}))
     stack.enter_context(mock.patch.object(paired, "best_constant",
