@@ -94,7 +94,8 @@ def test_modality_dropout_blanks_features_windows_and_kappa():
     for key in ("speech", "face", "pose"):
         assert np.all(obs[key] == 0.0)
     kept = BatchedInterviewEnv(32, observation="dict").reset(seed=0)[0]
-    assert np.all(kept["kappa"] == 1.0) and kept["face"].any()
+    # audio is present or not; face and pose read as the share of frames the eye saw the face
+    assert np.all(kept["kappa"][:, 0] == 1.0) and np.all(kept["kappa"][:, 1:] > 0.0) and kept["face"].any()
 
 
 def test_bad_actions_and_options_fail_clearly():

@@ -133,15 +133,15 @@ def test_modality_dropout_zeroes_masked_features():
             if info["kappa"][name] == 0.0:
                 seen[name] += 1
                 assert np.all(obs[list(index)] == 0.0)
-            else:
-                assert info["kappa"][name] == 1.0
+            else:  # audio present or not; face and pose: the share of frames the eye saw the face
+                assert info["kappa"][name] == 1.0 if name == "audio" else 0.0 < info["kappa"][name] <= 1.0
         obs, _, _, _, info = env.step(MID)
     assert all(count > 0 for count in seen.values())
     obs, info = AmecaInterviewEnv(modality_dropout=1.0).reset(seed=0)
     assert all(k == 0.0 for k in info["kappa"].values())
     assert np.all(obs[[0, 1, 2, 3, 4, 5, 6, 8]] == 0.0)
     obs, info = AmecaInterviewEnv().reset(seed=0)
-    assert all(k == 1.0 for k in info["kappa"].values())
+    assert info["kappa"]["audio"] == 1.0 and all(0.0 < k <= 1.0 for k in info["kappa"].values())
 
 
 def test_long_wait_and_low_tolerance_interrupt_a_slow_pauser_less():

@@ -1,5 +1,5 @@
-"""Paired comparisons on held-out patients: the clustered interval, pairing, the oracle and the
-command's files."""
+"""Paired comparisons on held-out patients: the clustered interval, pairing, the privileged
+reference, the baselines, the conditions and the command's files."""
 
 from __future__ import annotations
 
@@ -36,28 +36,32 @@ def test_bad_shapes_are_refused():
 
 
 def test_every_policy_meets_the_same_episodes():
+    from control.experiments.paired import PRIVILEGED
+
     returns, patients = paired_returns({"a": reference_action, "b": reference_action}, 64, seed=3)
     np.testing.assert_array_equal(returns["a"], returns["b"])
     diff = clustered_difference(returns["a"], returns["b"], patients)
     assert diff["mean"] == 0.0 and diff["ci95"] == [0.0, 0.0]
-    assert "oracle" in returns and len(np.unique(patients)) > 10
+    assert PRIVILEGED in returns and len(np.unique(patients)) > 10
 
 
-def test_the_oracle_told_the_true_preference_beats_the_reference():
-    returns, patients = paired_returns({"reference": reference_action}, 512, seed=7)
-    diff = clustered_difference(returns["oracle"], returns["reference"], patients)
+def test_the_privileged_reference_told_the_response_law_beats_the_refit_rule():
+    from control.experiments.paired import PRIVILEGED, _Managed
+    from control.learners.turn_manager import TurnManager
+
+    rule = _Managed(reference_action, TurnManager())
+    returns, patients = paired_returns({"rule": rule}, 512, seed=7)
+    diff = clustered_difference(returns[PRIVILEGED], returns["rule"], patients)
     assert diff["ci95"][0] > 0.0, diff
 
 
-def test_reading_the_reaction_beats_the_vector_reference_and_stays_below_the_oracle():
-    from control.experiments.paired import _Managed
-    from control.interview.reference import reactive_reference_action
-
-    reactive = _Managed(reactive_reference_action, None, "dict")
-    returns, patients = paired_returns({"reference": reference_action, "reactive": reactive}, 512, seed=7)
-    gain = clustered_difference(returns["reactive"], returns["reference"], patients)
-    rest = clustered_difference(returns["oracle"], returns["reactive"], patients)
-    assert gain["ci95"][0] > 0.0 and rest["ci95"][0] > 0.0, (gain, rest)
+def test_the_same_episodes_under_b_noise_differ_only_in_what_is_perceived():
+    a, patients_a = paired_returns({"rule": reference_action}, 64, seed=3, privileged=False)
+    b, patients_b = paired_returns({"rule": reference_action}, 64, seed=3, privileged=False, condition="B-noise")
+    np.testing.assert_array_equal(patients_a, patients_b)
+    assert not np.array_equal(a["rule"], b["rule"])
+    again, _ = paired_returns({"rule": reference_action}, 64, seed=3, privileged=False, condition="B-noise")
+    np.testing.assert_array_equal(b["rule"], again["rule"])
 
 
 def test_the_reactive_reference_needs_the_history():
@@ -77,33 +81,58 @@ def test_capture_ratio_is_one_for_the_oracle_and_zero_for_the_constant():
     assert capture_ratio(oracle, constant, constant, clusters, rng)["ratio"] is None
 
 
-def test_compare_writes_its_table_and_never_overwrites(tmp_path, capsys):
+BASELINES = {"best constant alone", "best constant + turn manager", "static CEM (5-D) + turn manager",
+             "reference rule + turn manager", "reactive rule + turn manager", "model-based estimator + turn manager",
+             "privileged reference + turn manager"}
+
+
+def test_compare_writes_its_tables_per_condition_and_never_overwrites(tmp_path, capsys):
     out = tmp_path / "cmp"
-    args = ["compare", "--policy", "rule", "--episodes", "48", "--constant-episodes", "16", "--out", str(out)]
+    args = ["compare", "--policy", "rule", "--episodes", "48", "--constant-episodes", "16", "--conditions", "A",
+            "B-noise", "--out", str(out)]
     assert main(args) == 0
     result = json.loads((out / "paired.json").read_text())
-    assert set(result["policies"]) == {"best constant", "best constant + turn manager",
-                                       "static CEM (5-D) + turn manager", "reference", "reactive reference + turn manager",
-                                       "rule", "oracle"}
-    rule = result["policies"]["rule"]
-    # what a compared policy adds to the reference behind the same manager, on the same episodes
-    assert rule["difference_from_managed_reference"]["episodes"] == 48
-    assert "difference_from_managed_reference" not in result["policies"]["reference"]
-    assert rule["difference_from_best_constant"]["episodes"] == 48 and "capture_ratio" in rule
-    assert rule["difference_from_managed_constant"]["episodes"] == 48
-    managed = result["policies"]["best constant + turn manager"]
-    assert set(managed["turn_manager_rule_shares"]) == {"min_dwell", "max_dwell", "backchannel", "overlap"}
-    assert "turn_manager_rule_shares" not in rule  # the rule policy acts alone
+    assert set(result["conditions"]) == {"A", "B-noise"}
+    assert result["best_constant"] in ("best constant alone", "best constant + turn manager")
+    assert result["best_rule"] in ("reference rule + turn manager", "reactive rule + turn manager",
+                                   "model-based estimator + turn manager")
+    # three searches of each kind, chosen among on other training episodes
+    assert result["search_seeds"] == 3 and len(result["selection"]["candidates"]) == 6
+    assert result["selection"]["split"] == "train" and result["selection"]["seed"] != result["seed"] + 10_000
+    for condition, table in result["conditions"].items():
+        assert set(table["policies"]) == BASELINES | {"rule"}
+        rule = table["policies"]["rule"]
+        assert rule["difference_from_best_constant"]["episodes"] == 48 and "capture_ratio" in rule
+        assert rule["difference_from_best_rule"]["episodes"] == 48
+        assert isinstance(rule["beats_constant"], bool) and isinstance(rule["beats_rule"], bool)
+        base = table["policies"][result["best_constant"]]["difference_from_best_constant"]
+        assert base["mean"] == 0.0
+        managed = table["policies"]["best constant + turn manager"]
+        assert set(managed["turn_manager_rule_shares"]) == {"min_dwell", "max_dwell", "backchannel", "overlap"}
+        assert "turn_manager_rule_shares" not in rule  # the rule policy acts alone
+    a, b = (result["conditions"][c]["policies"] for c in ("A", "B-noise"))
+    assert a["rule"]["mean_return"] == b["rule"]["mean_return"]  # a constant reads nothing: perception cannot move it
+    assert a["reference rule + turn manager"]["mean_return"] != b["reference rule + turn manager"]["mean_return"]
     for name in ("paired.md", "paired.csv", "paired.png"):
         assert (out / name).stat().st_size > 0
-    assert "NaN" not in (out / "paired.json").read_text() and "| rule |" in (out / "paired.md").read_text()
+    text = (out / "paired.md").read_text()
+    assert "NaN" not in (out / "paired.json").read_text() and "| rule |" in text
+    assert "### Condition A" in text and "### Condition B-noise" in text and "no upper bound" in text
     room = result["headroom"]
-    assert -1.0 <= room["r2_oracle_gain_from_observation"] <= 1.0 and room["steps_scored"] > 0
-    assert room["oracle_gap"] == result["policies"]["oracle"]["difference_from_managed_constant"]["mean"]
+    assert -1.0 <= room["r2_privileged_immediacy_from_observation"] <= 1.0 and room["steps_scored"] > 0
     assert "static CEM (5-D) + turn manager" in (out / "paired.tex").read_text()
     assert main(args) == 2
     err = capsys.readouterr().err
     assert "never written over" in err and "--overwrite" in err and "--resume" not in err
+
+
+def test_compare_refuses_a_rendered_condition(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        main(["compare", "--conditions", "B", "--out", str(tmp_path / "o")])
+    from control.experiments.paired import compare
+
+    with pytest.raises(ValueError, match="renderer swap"):
+        compare({}, 8, conditions=("B",))
 
 
 def test_a_dict_observation_learner_is_compared_behind_its_turn_manager(tmp_path, capsys):
@@ -115,18 +144,18 @@ def test_a_dict_observation_learner_is_compared_behind_its_turn_manager(tmp_path
     assert main(["compare", "--policy", checkpoint, "--episodes", "32", "--constant-episodes", "8",
                  "--out", str(out)]) == 0
     result = json.loads((out / "paired.json").read_text())
-    row = result["policies"][checkpoint]
+    row = result["conditions"]["A"]["policies"][checkpoint]
     assert row["difference_from_best_constant"]["episodes"] == 32
     assert 0.0 <= row["turn_manager_rule_shares"]["backchannel"] <= 1.0  # measured, not assumed
 
 
-def test_the_history_carries_the_reaction_headroom():
+def test_the_history_carries_what_the_privileged_reference_knows():
     from control.experiments.paired import headroom
 
-    room = headroom(128, 0)
-    # the dict observation's history explains more of the oracle's input than the vector alone,
-    # and the patient's reaction to the robot's immediacy is what adds most of it
-    assert room["r2_with_history"] > room["r2_with_history_no_reaction"] > room["r2_oracle_gain_from_observation"]
+    room = headroom(256, 0)
+    # the dict observation's history explains more of the privileged immediacy than the vector alone
+    assert room["r2_with_history"] > room["r2_privileged_immediacy_from_observation"]
+    assert room["r2_with_history"] >= room["r2_with_history_no_response"] - 0.01
 
 
 def test_a_bad_checkpoint_is_one_clear_line(tmp_path, capsys):
@@ -160,14 +189,15 @@ def test_a_learners_seeds_are_pooled_with_patient_clusters(tmp_path):
 
     rule = RULE_ACTION.to_array()
     result = compare({"rule a": lambda obs: rule, "rule b": lambda obs: rule}, episodes=32, constant_episodes=16,
-                     groups={"RULE": ["rule a", "rule b"]})
-    pooled = result["pooled"]["RULE"]
-    single = result["policies"]["rule a"]["difference_from_managed_constant"]
-    both = pooled["difference_from_managed_constant"]
+                     groups={"RULE": ["rule a", "rule b"]}, search_seeds=1)
+    pooled = result["conditions"]["A"]["pooled"]["RULE"]
+    single = result["conditions"]["A"]["policies"]["rule a"]["difference_from_best_constant"]
+    both = pooled["difference_from_best_constant"]
+    assert pooled["beats_constant"] == (both["ci95"][0] > 0.0)
     # the same policy twice: the same mean, twice the episodes, the same patients as clusters
     assert both["episodes"] == 64 and both["patients"] == single["patients"]
     assert both["mean"] == pytest.approx(single["mean"])
     assert "| RULE | 2 |" in markdown(result)
     write(result, tmp_path)
-    assert '"RULE (pooled)"' in (tmp_path / "paired.csv").read_text()
+    assert 'A,"RULE",true,' in (tmp_path / "paired.csv").read_text()
     assert "RULE (pooled)" in (tmp_path / "paired.tex").read_text()
