@@ -137,12 +137,12 @@ GRID_ERRORS = (ValueError,)  # StudyError, FolderError, ExecutorError, a bad opt
 def _study(args: argparse.Namespace) -> int:
     from control.experiments.studies import TRAIN_RENDERERS, study
 
-    renderers = tuple(args.train_renderer)
-    unknown = [r for r in renderers if r not in TRAIN_RENDERERS]
+    renderers = None if args.train_renderer is None else tuple(args.train_renderer)
+    unknown = [r for r in renderers or () if r not in TRAIN_RENDERERS]
     if unknown:
         return fail(f"--train-renderer: unknown renderer {unknown[0]!r}; use {', '.join(TRAIN_RENDERERS)} (the "
                     "rendered conditions B and B' are evaluated by `ameca-sim robustness --renderer swap`)")
-    if len(set(renderers)) != len(renderers):
+    if renderers is not None and len(set(renderers)) != len(renderers):
         return fail(f"--train-renderer: repeated renderer in {' '.join(renderers)}")
     try:
         result = study(args.out, preset=args.preset, algos=args.algos or ALGOS, seeds=args.seeds,
@@ -335,9 +335,10 @@ def add_commands(sub) -> None:
             cmd.add_argument("--cem-generations", type=positive_int, default=None,
                              help="override the preset's CEM budget in generations (quick 4, paper 40; one "
                                   "generation: 64 candidates x 16 common episodes); --episodes is TD3's and PPO's")
-            cmd.add_argument("--train-renderer", nargs="+", default=["A"], metavar="RENDERER",
+            cmd.add_argument("--train-renderer", nargs="+", default=None, metavar="RENDERER",
                              help="train every learner x seed under each of these face and pose features: A "
-                                  "(synthesised, default), B-noise, B'-noise (the perception-error model); runs "
+                                  "(a perfect reader of the frames), B-noise, B'-noise (the perception-error model; "
+                                  "default: the preset's, quick A, paper A B-noise); runs "
                                   "under B-noise are named e.g. td3_bnoise_s0 and grouped as 'TD3 (B-noise)'")
             cmd.set_defaults(func=_study)
         else:

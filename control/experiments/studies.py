@@ -37,7 +37,8 @@ PRESETS = {
               "heldout_episodes": 512, "cem_generations": 4},
     # the paper's scale: 3 learners x 5 seeds x 3000 episodes; CEM 40 generations
     "paper": {"episodes": 3000, "seeds": (0, 1, 2, 3, 4), "eval_every": 100, "paired_episodes": 2048,
-              "constant_episodes": 256, "heldout_episodes": 512, "cem_generations": 40},
+              "constant_episodes": 256, "heldout_episodes": 512, "cem_generations": 40,
+              "train_renderers": ("A", "B-noise")},
 }
 # CEM's budget is in generations ("cem_generations"; None: the preset's episodes, as TD3/PPO). One
 # generation is population 64 x 16 common episodes per candidate (from the reference prior) =
@@ -500,18 +501,19 @@ def _base(preset: str, **overrides) -> tuple[dict, dict]:
 def study(out: str | Path, preset: str = "quick", jobs: int = 2, resume: bool = False, algos=ALGOS,
           seeds=None, episodes: int | None = None, log: Callable[[str], None] | None = None,
           overwrite: bool = False, executor: str = "local", scheduler: str | None = None,
-          progress: Callable[[int, int, str], None] | None = None, train_renderers=("A",),
+          progress: Callable[[int, int, str], None] | None = None, train_renderers=None,
           cem_generations: int | None = None) -> dict:
     """The three learners over the preset's seeds; writes the tables and figures into ``out``.
 
     ``episodes`` overrides the preset's episodes (TD3, PPO), ``cem_generations`` its CEM
-    generations. ``train_renderers``: every learner x seed is trained under each of these face and
-    pose feature conditions (A; B-noise, B'-noise: the perception-error model); runs under A keep
+    generations. ``train_renderers`` (None: the preset's, quick A, paper A and B-noise): every
+    learner x seed is trained under each of these face and pose feature conditions (A; B-noise,
+    B'-noise: the perception-error model); runs under A keep
     their names (``td3_s0``), the others carry the renderer (``td3_bnoise_s0``), and with any but
     A alone the tables and the paired comparison label each group with its training renderer
     ("PPO (B-noise)", "PPO (B-noise) seed 0"). The held-out tables evaluate every run under the
     features it was trained under; the paired comparison plays every policy on the same episodes
-    under A and under each other training renderer (one table per condition)."""
+    under A, under B-noise and under each other training renderer (one table per condition)."""
     out = Path(out)
     if cem_generations is not None and (isinstance(cem_generations, bool) or int(cem_generations) != cem_generations
                                         or cem_generations < 1):
@@ -520,12 +522,14 @@ def study(out: str | Path, preset: str = "quick", jobs: int = 2, resume: bool = 
     for algo in algos:
         if algo not in ALGOS:
             raise StudyError(f"unknown learner {algo!r}; use {ALGOS}")
-    renderers = check_train_renderers(train_renderers)
+    renderers = check_train_renderers(p.get("train_renderers", ("A",)) if train_renderers is None else train_renderers)
     grid = study_runs(p, algos, renderers)
     runs = {name: cfg for name, (_, cfg) in grid.items()}
     label_of = {name: label for name, (label, _) in grid.items()}
     labels = list(dict.fromkeys(label_of.values()))  # renderer-major, then learner: the grid's order
-    conditions = tuple(dict.fromkeys(("A", *renderers)))  # the paired comparison's feature conditions
+    # the paired comparison's feature conditions: always A and the perception-error model, and any other
+    # a learner was trained under
+    conditions = tuple(dict.fromkeys(("A", "B-noise", *renderers)))
     check_executor(executor, scheduler)
     with owned(out, resume, overwrite, "study", log):
         summaries = run_all(runs, out, jobs, resume, log, executor, scheduler, progress)

@@ -18,4 +18,9 @@ def reduced_study():
     stack.enter_context(mock.patch.object(paired, "best_constant",
                                           partial(paired.best_constant, candidates=12, refine_rounds=1)))
     stack.enter_context(mock.patch.object(paired, "static_cem", partial(paired.static_cem, generations=3, population=16)))
+    # the baselines searched once each and chosen on 64 training episodes
+    select = paired._selection_returns
+    stack.enter_context(mock.patch.object(paired, "compare", partial(paired.compare, search_seeds=1)))
+    stack.enter_context(mock.patch.object(paired, "_selection_returns",
+                                          lambda rows, episodes, seed: select(rows, 64, seed)))
     return stack

@@ -42,7 +42,11 @@ def test_study_writes_every_table_and_figure_and_refuses_to_overwrite(tmp_path, 
     assert "| PPO | 2 |" in key and "| CEM | 2 |" in key and "±" in key
     assert r"\begin{tabular}" in (out / "key_outcomes.tex").read_text()
     paired = json.loads((out / "paired.json").read_text())
-    assert {"PPO seed 0", "CEM seed 1", "best constant", "reference", "oracle"} <= set(paired["policies"])
+    assert set(paired["conditions"]) == {"A", "B-noise"}
+    for table in paired["conditions"].values():
+        assert {"PPO seed 0", "CEM seed 1", "best constant alone", "reference rule + turn manager",
+                "privileged reference + turn manager"} <= set(table["policies"])
+        assert all(isinstance(entry["beats_rule"], bool) for entry in table["pooled"].values())
     assert r"\begin{tabular}" in (out / "paired.tex").read_text() and "PPO seed 0" in (out / "paired.md").read_text()
     assert main(["study", "--out", str(out), *SMALL]) == 2  # exists, no --resume
     assert "--resume" in capsys.readouterr().err
