@@ -99,7 +99,7 @@ def test_compare_writes_its_tables_per_condition_and_never_overwrites(tmp_path, 
     # three searches of each kind, chosen among on other training episodes
     assert result["search_seeds"] == 3 and len(result["selection"]["candidates"]) == 6
     assert result["selection"]["split"] == "train" and result["selection"]["seed"] != result["seed"] + 10_000
-    for condition, table in result["conditions"].items():
+    for table in result["conditions"].values():
         assert set(table["policies"]) == BASELINES | {"rule"}
         rule = table["policies"]["rule"]
         assert rule["difference_from_best_constant"]["episodes"] == 48 and "capture_ratio" in rule
