@@ -324,11 +324,15 @@ def check_traits(traits: dict, patient_id: str) -> dict[str, float]:
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise CohortFormatError(f"cohort patient {patient_id!r}: field traits.{name} must be a finite number, "
                                     f"got {value!r}")
-        lo, hi = REACTION_RANGES.get(name, (0.0, 2.0))
+        lo, hi = REACTION_RANGES.get(name, (0.0, 2.0 if name == "verbosity" else 1.0))
         if not lo <= value <= hi:
             raise CohortFormatError(f"cohort patient {patient_id!r}: field traits.{name} = {value!r} is outside "
                                     f"its documented range {lo}..{hi}")
         out[name] = float(value)
+    if out["reaction_slope"] > 0 and out["preference_drift"] != 0.0:
+        raise CohortFormatError(f"cohort patient {patient_id!r}: field traits.preference_drift must be 0 for a patient "
+                                f"who compensates (reaction_slope > 0): only a reciprocating patient's preference "
+                                f"moves toward what is offered")
     return out
 
 
@@ -372,6 +376,8 @@ class Patient:
 
     @staticmethod
     def from_json(data: dict) -> Patient:
+        if not isinstance(data, dict):
+            raise CohortFormatError(f"a cohort patient must be a JSON object, got {type(data).__name__}")
         try:
             prof = dict(data["profile"])
             for key, value in [("depression", data["depression"]), ("ptsd", data["ptsd"])] + [
@@ -423,12 +429,16 @@ class Cohort:
 
     @staticmethod
     def from_json(data: dict) -> Cohort:
+        if not isinstance(data, dict):
+            raise CohortFormatError(f"not a cohort document: a JSON {type(data).__name__}, expected an object")
         if data.get("format") != COHORT_FORMAT or data.get("version") != COHORT_VERSION:
             raise CohortFormatError(f"not a cohort document: format {data.get('format')!r} version "
                                     f"{data.get('version')!r}, expected {COHORT_FORMAT!r} {COHORT_VERSION}")
         for key in ("seed", "source", "patients"):
             if key not in data:
                 raise CohortFormatError(f"cohort document: missing field {key!r}")
+        if not isinstance(data["patients"], list):
+            raise CohortFormatError("cohort document: field patients must be a list of patients")
         return Cohort(tuple(Patient.from_json(p) for p in data["patients"]), int(data["seed"]), data["source"])
 
 

@@ -41,7 +41,7 @@ BOUNDS = {"t0": (0.0, 0.7), "t1": (0.0, 0.7), "m0": (3.0, 9.0), "m1": (0.0, 8.0)
           "g0": (-0.5, 0.5), "g1": (0.0, 1.5)}
 REACTIVE_GRID = {"probe": (0.0, 0.1, 0.2, 0.3), "probe_turns": (2, 4, 6), "follow": (0.0, 0.5, 1.0, 2.0, 4.0)}
 MODEL_GRID = {"high": (0.7, 0.85, 1.0), "follow": (0.0, 0.5, 1.0, 2.0)}
-_OFFERED, _SHARE = HISTORY_NAMES.index("offered_1"), HISTORY_NAMES.index("share_1")
+_OFFERED, _SHARE, _SEEN = (HISTORY_NAMES.index(f"{name}_1") for name in ("offered", "share", "seen"))
 
 
 def play(policy, env: BatchedInterviewEnv, seed: int, record=None) -> float:
@@ -64,13 +64,15 @@ def fit_immediacy_map(env, seed: int, reference: dict) -> tuple[list[float], lis
     xs, ys = [], []
 
     def record(obs, env, active):
-        xs.append(obs["vector"][active][:, ref.IMMEDIACY_FEATURES].astype(float))
+        xs.append(obs["vector"][active].astype(float))
         ys.append(env.core.best_immediacy()[active])
 
     play(lambda obs: ref.reference_action(obs, reference), env, seed, record)
     x, y = np.concatenate(xs), np.concatenate(ys)
-    means = [float(np.mean(column[column != 0.0])) if np.any(column != 0.0) else 0.0 for column in x.T]
-    filled = np.where(x == 0.0, means, x)
+    present = ~np.isnan(ref.immediacy_inputs(x, np.full(len(ref.IMMEDIACY_FEATURES), np.nan)))
+    feats = x[:, ref.IMMEDIACY_FEATURES]
+    means = [float(column[ok].mean()) if ok.any() else 0.0 for column, ok in zip(feats.T, present.T)]
+    filled = ref.immediacy_inputs(x, means)
     design = np.concatenate([np.ones((len(filled), 1)), filled], 1)
     coef = np.linalg.solve(design.T @ design + 1e-6 * np.eye(design.shape[1]), design.T @ y)
     return [round(float(c), 5) for c in coef], [round(m, 4) for m in means]
@@ -107,7 +109,7 @@ def fit_response_prior(env, seed: int, probing: dict) -> dict:
 
     def record(obs, env, active):
         history = obs["history"]
-        for i in np.flatnonzero(active & (history[:, _SHARE] > 0)):
+        for i in np.flatnonzero(active & (history[:, _SEEN] > 0.5)):
             pairs[i].append((float(history[i, _OFFERED]), float(history[i, _SHARE])))
 
     play(lambda obs: ref.reactive_reference_action(obs, {**probing, "follow": 0.0}), env, seed, record)
@@ -125,6 +127,9 @@ def fit_response_prior(env, seed: int, probing: dict) -> dict:
         slopes.append(b)
         sampling.append(var / sxx)
         residual.append(var)
+    if len(slopes) < 8:
+        raise ValueError(f"fit_rules: only {len(slopes)} probed interviews had 4 or more seen turns; "
+                         "use more --episodes")
     slopes = np.array(slopes)
     spread = max(float(slopes.var(ddof=1) - np.mean(sampling)), 1e-4)
     return {"prior_mean": round(float(slopes.mean()), 5), "prior_sd": round(float(np.sqrt(spread)), 5),

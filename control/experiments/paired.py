@@ -124,9 +124,13 @@ def privileged_policy(env: BatchedInterviewEnv) -> Callable:
     return act
 
 
+HEADROOM_PROBING = {"probe": 0.2, "probe_turns": 6, "follow": 0.0}
+
+
 def _privileged_gains(episodes: int, seed: int, split: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(vector, history, the privileged immediacy) at every step of ``episodes`` episodes played by
-    the reactive rule (which probes, so the history holds responses to read)."""
+    the reactive rule probing (±0.2 on the first 6 turns, so the history holds responses to read;
+    the fitted rule itself need not probe)."""
     env = BatchedInterviewEnv(episodes, observation="dict")
     obs, _ = env.reset(seed=seed, options={"split": split})
     xs, hs, ys, active = [], [], [], np.ones(episodes, bool)
@@ -134,14 +138,14 @@ def _privileged_gains(episodes: int, seed: int, split: str) -> tuple[np.ndarray,
         xs.append(obs["vector"][active])
         hs.append(obs["history"][active])
         ys.append(env.core.best_immediacy()[active])
-        obs, _, terminated, _, _ = env.step(reactive_reference_action(obs))
+        obs, _, terminated, _, _ = env.step(reactive_reference_action(obs, HEADROOM_PROBING))
         active &= ~np.asarray(terminated, bool)
     return (np.concatenate(xs).astype(float), np.concatenate(hs).astype(float), np.concatenate(ys).astype(float))
 
 
 def _is_response(name: str) -> bool:
     """A history entry that shows how the patient's gaze followed the robot's immediacy."""
-    return name in ("reaction_estimate", "share_change") or name.startswith(("offered_", "share_"))
+    return name in ("reaction_estimate", "share_change") or name.startswith(("offered_", "share_", "seen_"))
 
 
 def headroom(episodes: int = 512, seed: int = 0) -> dict:
@@ -407,6 +411,8 @@ def compare(policies: dict, episodes: int = 2048, seed: int = 0, constant_episod
     from control.interview.perceived import CONDITIONS as KNOWN
     from control.learners.turn_manager import TurnManager
 
+    if not conditions:
+        raise ValueError("compare: give at least one condition (A, B-perfect, B-noise, B'-noise)")
     for condition in conditions:
         if condition not in KNOWN or condition in ("B", "B'"):
             raise ValueError(f"compare: condition {condition!r} is not one a comparison can run (use A, B-perfect, "
@@ -520,7 +526,8 @@ def markdown(result: dict) -> str:
         lines += [f"Headroom: a linear read-out (fitted on training patients) explains, on held-out patients, R² = "
                   f"{room['r2_privileged_immediacy_from_observation']:.2f} of the privileged immediacy from the 20-D "
                   f"vector, {room['r2_with_history_no_response']:.2f} with the history without its gaze-response "
-                  f"entries, and {room['r2_with_history']:.2f} with them (observations of reactive-rule interviews)."]
+                  f"entries, and {room['r2_with_history']:.2f} with them (observations of interviews whose "
+                  "immediacy was varied on the first 6 turns)."]
     ranges = result.get("metric_ranges")
     if ranges:
         inert = [name for name, r in ranges.items() if r["inert"]]

@@ -128,9 +128,6 @@ def check_perception(value: str) -> str:
     return value
 
 
-# Window assumptions (dict observation only): per-sample spread of the gaze-aversion share, and
-# the head-speed split over yaw, pitch, roll (dialogue.patient.HEAD_AXIS_SHARE).
-GAZE_SAMPLE_SD = 0.25
 # PR ablation (assumption): without prosody the robot judges turn ends from lexical and syntactic
 # completion alone, which keeps 40 % of the cue's contrast and adds noise of SD 0.15.
 NO_PROSODY_CONTRAST, NO_PROSODY_NOISE_SD = 0.4, 0.15
@@ -309,7 +306,7 @@ class InterviewCore:
             self.h_pairs = np.zeros((n, 5))  # n, Σ offered, Σ share, Σ offered², Σ offered·share
             self.h_shares = np.zeros((n, 2))  # Σ share, n over every window with a face
             self.h_offered, self.h_share = np.zeros((n, HISTORY_TURNS)), np.zeros((n, HISTORY_TURNS))
-            self.h_prev_offered = np.zeros(n)
+            self.h_seen = np.zeros((n, HISTORY_TURNS))
         m = rows.size
         # Three generator calls per sub-environment and episode (a block of uniforms, one of normals,
         # the crisis uniforms) keep resets cheap; the layout is fixed, so every draw has its place.
@@ -658,7 +655,7 @@ class InterviewCore:
         share = x[:, 4]
         if turn is None:
             for array in (self.h_last, self.h_sum, self.h_count, self.h_pairs, self.h_shares, self.h_offered,
-                          self.h_share):
+                          self.h_share, self.h_seen):
                 array[rows] = 0.0
             values = np.concatenate([x[:, :9], np.zeros((n, 2))], 1)
             counted = np.concatenate([present, np.zeros((n, 2), bool)], 1)
@@ -676,6 +673,7 @@ class InterviewCore:
                               0.5 + share - before[:, 0] / np.maximum(before[:, 1], 1.0), 0.5)
             self.h_offered[rows] = np.concatenate([offered[:, None], self.h_offered[rows, :-1]], 1)
             self.h_share[rows] = np.concatenate([np.where(face, share, 0.0)[:, None], self.h_share[rows, :-1]], 1)
+            self.h_seen[rows] = np.concatenate([face.astype(float)[:, None], self.h_seen[rows, :-1]], 1)
         self.h_shares[rows] += np.stack([np.where(face, share, 0.0), face.astype(float)], 1)
         self.h_sum[rows] += np.where(counted, values, 0.0)
         self.h_count[rows] += counted
@@ -683,7 +681,7 @@ class InterviewCore:
         means = np.where(count > 0, self.h_sum[rows] / np.maximum(count, 1.0), 0.0)
         history = np.concatenate([self.h_last[rows], (0.5 + reaction_slope(self.h_pairs[rows]))[:, None],
                                   change[:, None], means[:, :9], means[:, 10:11], self.h_offered[rows],
-                                  self.h_share[rows]], 1)
+                                  self.h_share[rows], self.h_seen[rows]], 1)
         return np.clip(history, 0.0, 1.0).astype(np.float32)
 
     # -- what only the simulator knows ----------------------------------------------------------

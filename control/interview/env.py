@@ -22,6 +22,7 @@ from gymnasium import spaces
 
 from control import ENV_ID
 from control.interview.batched import InterviewCore, check_hardware_weight, crisis_sentence
+from control.interview.perceived import FRAME_DRAWS, features_from, patient_pose, perceive_perfectly
 from control.interview.problem import (
     GREETING_RATE_SD,
     GREETING_TIMING_SD,
@@ -36,11 +37,11 @@ from control.interview.problem import (
     screening,
     turn_features,
 )
-from control.interview.spaces import FEATURE_NAMES, METRIC_NAMES, MODALITIES, observation_space  # noqa: F401
+from control.interview.spaces import FEATURE_NAMES, METRIC_NAMES, MODALITIES, WINDOW, observation_space  # noqa: F401
 from dialogue.cohort import Cohort
 from dialogue.instruments import PCLC, PCLC_CUTPOINT, PHQ8, PHQ8_CUTPOINT, Item
 from dialogue.interpreter import interpret
-from dialogue.patient import Answer, PatientAgent, count_syllables
+from dialogue.patient import HEAD_AXIS_SHARE, RAPPORT_SMILE_GAIN, Answer, PatientAgent, count_syllables
 from dialogue.protocol import CLARIFY_S, needs_clarification
 from dialogue.safety import most_severe
 from dialogue.turns import (
@@ -216,6 +217,7 @@ class AmecaInterviewEnv(gym.Env):
             self.patient = pool[int(self.np_random.integers(len(pool)))]
         patient_rng, self._turn_rng, self._obs_rng, self._drop_rng = self.np_random.spawn(4)
         self.agent = PatientAgent(self.patient, patient_rng)
+        self._offered = 0.5  # no immediacy offered before the first item (the batched core's greeting)
         if isinstance(self._preference, str):
             self.w = (np.full(10, 0.1) if self._preference == "fixed"
                       else self.np_random.dirichlet(np.ones(10)))
@@ -341,6 +343,7 @@ class AmecaInterviewEnv(gym.Env):
         turn = simulate_turn(answer.pauses_s, answer.pause_cues, answer.end_cue, durations,
                              answer.onset_latency_s, rule, self._turn_rng)
         self.agent.react_to_turn(turn, rule.immediacy_gain)
+        self._offered = float(np.clip((rule.immediacy_gain - ACTION_LOW[4]) / (ACTION_HIGH[4] - ACTION_LOW[4]), 0, 1))
         heard_units = answer.units[:turn.units_heard]
         heard = " ".join(u.text for u in heard_units)
         reading = _read(heard, item.instrument, item)
@@ -371,14 +374,36 @@ class AmecaInterviewEnv(gym.Env):
                                 prof.head_motion_energy, prof.pitch_variability_st, np.array([agent.rapport]),
                                 rng.standard_normal((1, 5)))
         x = x[0]
+        seen = self._perceive(rng)
+        for column, value in features_from(seen).items():
+            x[column] = value[0]
+        found = {"audio": True, "face": bool(seen["face_found"][0]), "pose": bool(seen["pose_found"][0])}
+        reliability = {"audio": 1.0, "face": float(seen["kappa_face"][0]), "pose": float(seen["kappa_pose"][0])}
         drops = self._drop_rng.random(len(MODALITIES)) < self._p_drop
         kappa = {}
         for dropped, (name, index) in zip(drops, MODALITIES.items()):
-            kappa[name] = 0.0 if dropped else 1.0
-            if dropped:
+            kappa[name] = 0.0 if dropped or not found[name] else reliability[name]
+            if kappa[name] == 0.0:
                 x[list(index)] = 0.0
         obs = np.concatenate([x, self.w]).astype(np.float32)
         return np.clip(obs, 0.0, 1.0), kappa
+
+    def _perceive(self, rng: np.random.Generator) -> dict:
+        """The window's face and pose features as condition A reads them: a perfect reader of the
+        frame states (``control.interview.perceived``, the batched core's definition), the
+        patient's gaze-aversion share its response to the robot's immediacy included."""
+        prof, agent = self.patient.profile, self.agent
+        shift = agent.rapport - agent.baseline_rapport
+        z = rng.standard_normal((WINDOW, 5))
+        rest, posture = patient_pose(self.cohort.patients.index(self.patient))
+        truth = {"au12": (prof.au_mean["AU12"] + RAPPORT_SMILE_GAIN * shift + prof.au_sd["AU12"] * z[:, 0])[None],
+                 "au04": (prof.au_mean["AU04"] + prof.au_sd["AU04"] * z[:, 1])[None],
+                 "share": np.array([agent.gaze_aversion_share]),
+                 "speed": (np.sqrt(max(prof.head_motion_energy, 0.0)) * np.sqrt(np.array(HEAD_AXIS_SHARE))
+                           * np.abs(z[:, 2:5]))[None],
+                 "offered": np.array([self._offered]), "rest": rest[None], "posture": np.array([posture]),
+                 "frame_u": rng.random((1, WINDOW, FRAME_DRAWS))}
+        return perceive_perfectly(truth)
 
     # -- screening outcome ------------------------------------------------------------------------
 

@@ -51,6 +51,19 @@ IMMEDIACY_FEATURES = [0, 1, 2, 3, 4, 5, 6, 8]  # the vector features the immedia
 GAIN_LOW, GAIN_SPAN = 0.85, 0.30
 
 
+# Every field of a rule-parameter file: (number of values, 1 for a scalar; whether it must be > 0).
+SCHEMA = {"reference": {"t0": (1, False), "t1": (1, False), "m0": (1, False), "m1": (1, False), "l1": (1, False),
+                        "g0": (1, False), "g1": (1, False), "immediacy_fit": (1 + len(IMMEDIACY_FEATURES), False),
+                        "feature_means": (len(IMMEDIACY_FEATURES), False)},
+          "reactive": {"probe": (1, False), "probe_turns": (1, False), "follow": (1, False)},
+          "model_based": {"prior_mean": (1, False), "prior_sd": (1, True), "noise_sd": (1, True), "high": (1, False),
+                          "probe": (1, False), "probe_turns": (1, False), "follow": (1, False)}}
+
+
+def _number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and bool(np.isfinite(value))
+
+
 @lru_cache(maxsize=4)
 def _read_params(path: str) -> dict:
     try:
@@ -61,14 +74,22 @@ def _read_params(path: str) -> dict:
         raise ValueError(f"{path} is not a readable rule-parameter file ({type(error).__name__})") from None
     if not isinstance(data, dict) or data.get("format") != RULE_PARAMS_FORMAT:
         raise ValueError(f"{path}: format is not {RULE_PARAMS_FORMAT}")
-    for rule in ("reference", "reactive", "model_based"):
+    for rule, fields in SCHEMA.items():
         values = data.get(rule)
         if not isinstance(values, dict):
             raise ValueError(f"{path}: field {rule} is missing")
-        for key, value in values.items():
-            flat = np.asarray(value, float).reshape(-1)
-            if not np.all(np.isfinite(flat)):
-                raise ValueError(f"{path}: field {rule}.{key} must be finite numbers")
+        for key, (size, positive) in fields.items():
+            value = values.get(key)
+            flat = value if isinstance(value, list) else [value]
+            if key not in values or len(flat) != size or (size > 1) != isinstance(value, list) \
+                    or not all(_number(v) for v in flat):
+                what = f"{size} finite numbers" if size > 1 else "a finite number"
+                raise ValueError(f"{path}: field {rule}.{key} must be {what}, got {value!r}")
+            if positive and not value > 0:
+                raise ValueError(f"{path}: field {rule}.{key} must be > 0, got {value!r}")
+        unknown = set(values) - set(fields)
+        if unknown:
+            raise ValueError(f"{path}: unknown field {rule}.{sorted(unknown)[0]}")
     return data
 
 
@@ -114,6 +135,18 @@ def _decode(obs: np.ndarray) -> dict:
             "gaze": np.where(face, obs[:, 4], DEFAULT_GAZE)}
 
 
+def immediacy_inputs(x: np.ndarray, means) -> np.ndarray:
+    """The immediacy map's inputs (``IMMEDIACY_FEATURES`` of the vectors ``x``), the features of a
+    dropped modality (all of its features 0) replaced by their training means."""
+    feats = x[:, IMMEDIACY_FEATURES].astype(float)
+    means = np.asarray(means, float)
+    for index in MODALITIES.values():
+        columns = [IMMEDIACY_FEATURES.index(j) for j in index if j in IMMEDIACY_FEATURES]
+        dropped = np.all(x[:, list(index)] == 0.0, axis=1)
+        feats[:, columns] = np.where(dropped[:, None], means[columns], feats[:, columns])
+    return feats
+
+
 def reference_action(obs, params: dict | None = None) -> np.ndarray:
     """The hand-written timing rule for the patient the observation shows (see module docstring).
 
@@ -130,9 +163,8 @@ def reference_action(obs, params: dict | None = None) -> np.ndarray:
     max_wait = p["m0"] + p["m1"] * slow
     latency_ds = 10.0 + p["l1"] * np.maximum(0.0, f["onset"] - 1.0)
     rate = np.full(len(x), 0.40)
-    feats = x[:, IMMEDIACY_FEATURES]
     fit = np.asarray(p["immediacy_fit"], float)
-    best = fit[0] + np.where(feats == 0.0, np.asarray(p["feature_means"], float), feats) @ fit[1:]
+    best = fit[0] + immediacy_inputs(x, p["feature_means"]) @ fit[1:]
     offered = np.clip(0.5 + p["g1"] * (best - p["g0"] - 0.5), 0.0, 1.0)
     action = np.clip(np.stack([latency_ds, max_wait, rate, tolerance, immediacy_gain(offered)], axis=1),
                      ACTION_LOW, ACTION_HIGH).astype(np.float32)
@@ -142,6 +174,7 @@ def reference_action(obs, params: dict | None = None) -> np.ndarray:
 _ESTIMATE = HISTORY_NAMES.index("reaction_estimate")
 _OFFERED_K = [HISTORY_NAMES.index(f"offered_{k}") for k in range(1, HISTORY_TURNS + 1)]
 _SHARE_K = [HISTORY_NAMES.index(f"share_{k}") for k in range(1, HISTORY_TURNS + 1)]
+_SEEN_K = [HISTORY_NAMES.index(f"seen_{k}") for k in range(1, HISTORY_TURNS + 1)]
 
 
 def _dict_rows(obs) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -179,7 +212,7 @@ def response_posterior(history: np.ndarray, p: dict) -> tuple[np.ndarray, np.nda
     from the history's last turns: Bayesian linear regression with a flat intercept, the prior
     N(prior_mean, prior_sd²) and noise SD ``noise_sd`` fitted on training patients."""
     offered, share = history[:, _OFFERED_K], history[:, _SHARE_K]
-    seen = share > 0.0
+    seen = history[:, _SEEN_K] > 0.5
     count = seen.sum(1)
     mean_o = np.where(count > 0, (offered * seen).sum(1) / np.maximum(count, 1), 0.0)
     mean_s = np.where(count > 0, (share * seen).sum(1) / np.maximum(count, 1), 0.0)

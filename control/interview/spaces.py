@@ -13,7 +13,7 @@ the per-modality reliability κ (1 = channel present, 0 = dropped), for the fusi
   (0 looking at the robot, 1 looking away).
 * ``pose`` ``(WINDOW, 3)``: 8 samples of head angular speed (yaw, pitch, roll) / 1 rad/s.
 * ``kappa`` ``(3,)``: reliability of audio, face, pose (``MODALITIES`` order).
-* ``history`` ``(37,)`` (``HISTORY_NAMES``): what an attentive interviewer knows of how the
+* ``history`` ``(45,)`` (``HISTORY_NAMES``): what an attentive interviewer knows of how the
   interview has gone: the robot's last executed action (normalised onto the box), what that turn
   did (interrupted, wasted wait / 9 s, backchannel precision, clarification asked); how the
   patient's perceived gaze aversion has followed the immediacy offered, read by one estimator
@@ -22,8 +22,9 @@ the per-modality reliability κ (1 = channel present, 0 = dropped), for the fusi
   the whole interview so far; ``share_change``: 0.5 + this turn's share minus the mean of the
   earlier ones); the running means of the first nine turn features over the turns where their
   modality was present and the mean immediacy offered; and, per turn for the last
-  ``HISTORY_TURNS`` turns (most recent first), the immediacy offered and the aversion share
-  perceived after it (0 where there is none yet or the face was not seen). All zeros at the
+  ``HISTORY_TURNS`` turns (most recent first), the immediacy offered, the aversion share
+  perceived after it (0 where there is none yet or the face was not seen) and whether the face
+  was seen then (1 / 0: a share of 0 is a patient who never looked away). All zeros at the
   greeting except the means (the greeting's own features) and 0.5 for the two estimates.
 
 A dropped modality is all zeros in its window and in its vector features (``MODALITIES``), and its
@@ -57,7 +58,8 @@ HISTORY_NAMES = (("last_latency", "last_max_wait", "last_backchannel_rate", "las
                   "reaction_estimate", "share_change")
                  + tuple(f"mean_{name}" for name in FEATURE_NAMES[:9]) + ("mean_immediacy",)
                  + tuple(f"offered_{k}" for k in range(1, HISTORY_TURNS + 1))
-                 + tuple(f"share_{k}" for k in range(1, HISTORY_TURNS + 1)))
+                 + tuple(f"share_{k}" for k in range(1, HISTORY_TURNS + 1))
+                 + tuple(f"seen_{k}" for k in range(1, HISTORY_TURNS + 1)))
 HISTORY_DIM = len(HISTORY_NAMES)
 WASTED_WAIT_MAX_S = 9.0  # the box's longest maximum wait
 DICT_SHAPES = {"vector": (VECTOR_DIM,), "speech": (SPEECH_UNITS, 4), "face": (WINDOW, 3), "pose": (WINDOW, 3),

@@ -59,7 +59,7 @@ _MODALITY_NAMES = tuple(MODALITIES)
 _WINDOWS = tuple(WINDOW_OF[name] for name in _MODALITY_NAMES)  # ("speech", "face", "pose")
 _SPEECH_FLAG = DICT_SHAPES["speech"][1] - 1  # last speech column: 1 for a heard unit, 0 for padding
 # the history's readings of the current turn's face: the share change (0.5 = none) and the share itself
-_CHANGE, _SHARE_NOW = HISTORY_NAMES.index("share_change"), HISTORY_NAMES.index("share_1")
+_CHANGE, _SHARE_NOW, _SEEN_NOW = (HISTORY_NAMES.index(name) for name in ("share_change", "share_1", "seen_1"))
 
 Obs = torch.Tensor | dict[str, torch.Tensor]
 
@@ -145,12 +145,14 @@ def channel_dropout(obs_tensors: Obs, p: float, generator: torch.Generator) -> O
     for m, window in enumerate(_WINDOWS):
         out[window] = obs_tensors[window] * keep[..., m, None, None]
     # the history's readings of this turn's face go with the face, as in the environment; its running
-    # means and the response estimate keep what earlier turns saw
+    # means and the response estimate keep this turn's reading (the environment would have left it
+    # out: an approximation of the augmentation, not of the environment)
     face = list(MODALITIES).index("face")
     history = obs_tensors["history"].clone()
     seen = keep[..., face]
     history[..., _CHANGE] = history[..., _CHANGE] * seen + 0.5 * (1.0 - seen)
     history[..., _SHARE_NOW] = history[..., _SHARE_NOW] * seen
+    history[..., _SEEN_NOW] = history[..., _SEEN_NOW] * seen
     out["history"] = history
     return out
 

@@ -94,9 +94,10 @@ def test_channel_dropout_semantics():
     # as the environment: the history's reading of this turn's face goes, its running means stay
     from control.interview.spaces import HISTORY_NAMES
 
-    change, share = HISTORY_NAMES.index("share_change"), HISTORY_NAMES.index("share_1")
+    change, share, seen = (HISTORY_NAMES.index(n) for n in ("share_change", "share_1", "seen_1"))
     assert (all_dropped["history"][:, change] == 0.5).all() and (all_dropped["history"][:, share] == 0).all()
-    others = [i for i in range(len(HISTORY_NAMES)) if i not in (change, share)]
+    assert (all_dropped["history"][:, seen] == 0).all()
+    others = [i for i in range(len(HISTORY_NAMES)) if i not in (change, share, seen)]
     assert torch.equal(all_dropped["history"][:, others], obs["history"][:, others])
 
     half = channel_dropout(obs, 0.5, torch.Generator().manual_seed(1))

@@ -51,6 +51,7 @@ def test_the_per_turn_record_holds_what_was_offered_and_the_share_perceived_afte
     np.testing.assert_allclose(h[:, [COL[f"offered_{k}"] for k in (1, 2, 3)]], np.tile(offered, (len(h), 1)), atol=1e-6)
     seen = obs["kappa"][going, 1] > 0
     np.testing.assert_allclose(h[seen, COL["share_1"]], shares[-1][going][seen], atol=1e-6)
+    np.testing.assert_array_equal(h[:, COL["seen_1"]], seen.astype(np.float32))  # a share of 0 can be a real reading
     assert np.all(h[:, COL[f"offered_{HISTORY_TURNS}"]] == 0.0)
 
 
@@ -81,6 +82,7 @@ def test_the_response_readings_are_face_readings():
     h = obs["history"]
     assert np.all(h[:, COL["reaction_estimate"]] == 0.5) and np.all(h[:, COL["share_change"]] == 0.5)
     assert np.all(h[:, [COL[f"share_{k}"] for k in range(1, HISTORY_TURNS + 1)]] == 0.0)
+    assert np.all(h[:, [COL[f"seen_{k}"] for k in range(1, HISTORY_TURNS + 1)]] == 0.0)
 
 
 def test_the_ridge_slope_needs_two_pairs_and_shrinks_toward_zero():

@@ -64,15 +64,36 @@ def test_the_rules_follow_their_parameter_file(tmp_path):
     np.testing.assert_array_equal(ref.reference_action(obs), before)
 
 
-@pytest.mark.parametrize("text, says", [("{", "not a readable rule-parameter file"),
-                                        ('{"format": "other"}', "format is not"),
-                                        ('{"format": "ameca-sim/rule-params/1", "reference": {}, "reactive": {}}',
-                                         "field model_based is missing")])
+def _edited(edit) -> str:
+    data = json.loads(ref.RULE_PARAMS_PATH.read_text())
+    edit(data)
+    return json.dumps(data)
+
+
+def _set(rule, key, value):
+    def edit(data):
+        data[rule][key] = value
+    return edit
+
+
+@pytest.mark.parametrize("text, says", [
+    ("{", "not a readable rule-parameter file"),
+    ('{"format": "other"}', "format is not"),
+    (_edited(lambda d: d.pop("model_based")), "field model_based is missing"),
+    (_edited(lambda d: d["reference"].pop("t0")), "field reference.t0 must be a finite number, got None"),
+    (_edited(_set("reference", "m0", "abc")), "field reference.m0 must be a finite number"),
+    (_edited(_set("reference", "g1", True)), "field reference.g1 must be a finite number"),
+    (_edited(_set("reference", "immediacy_fit", [0.1, 0.2])), "reference.immediacy_fit must be 9 finite numbers"),
+    (_edited(_set("model_based", "prior_sd", 0.0)), "field model_based.prior_sd must be > 0"),
+    (_edited(_set("model_based", "noise_sd", float("nan"))), "model_based.noise_sd must be a finite number"),
+    (_edited(_set("reactive", "speed", 1.0)), "unknown field reactive.speed"),
+])
 def test_a_bad_parameter_file_is_refused_in_one_line(tmp_path, text, says):
     path = tmp_path / "rules.json"
     path.write_text(text)
-    with pytest.raises(ValueError, match=says):
+    with pytest.raises(ValueError, match=says) as error:
         ref.rule_params("reference", path)
+    assert str(path) in str(error.value) and "\n" not in str(error.value)
 
 
 def test_the_fit_writes_a_parameter_file_the_rules_read(tmp_path):

@@ -271,3 +271,34 @@ def test_a_cohort_file_without_the_response_law_is_refused(tmp_path):
     path = _write_cohort(tmp_path, lambda patient: patient["traits"].pop("reaction_carryover"))
     with pytest.raises(CohortFormatError, match=r"'S002': missing field traits.reaction_carryover"):
         read_cohort(path)
+
+
+@pytest.mark.parametrize("document, says", [
+    ([], "a JSON list, expected an object"),
+    ({"format": "ameca-sim/cohort", "version": 2, "seed": 0, "source": "synthetic", "patients": 5},
+     "field patients must be a list"),
+    ({"format": "ameca-sim/cohort", "version": 2, "seed": 0, "source": "synthetic", "patients": ["S000"]},
+     "a cohort patient must be a JSON object"),
+])
+def test_a_malformed_cohort_document_is_one_line(tmp_path, document, says):
+    import json
+
+    path = tmp_path / "cohort.json"
+    path.write_text(json.dumps(document))
+    with pytest.raises(CohortFormatError, match=says) as error:
+        read_cohort(path)
+    assert str(path) in str(error.value)
+
+
+def test_other_traits_and_a_compensators_drift_are_checked(tmp_path):
+    def too_much(patient):
+        patient["traits"]["preferred_immediacy"] = 1.9
+
+    with pytest.raises(CohortFormatError, match=r"traits.preferred_immediacy = 1.9 is outside its documented range"):
+        read_cohort(_write_cohort(tmp_path, too_much))
+
+    def drifting(patient):
+        patient["traits"].update(reaction_slope=0.3, preference_drift=0.2)
+
+    with pytest.raises(CohortFormatError, match=r"traits.preference_drift must be 0 for a patient who compensates"):
+        read_cohort(_write_cohort(tmp_path, drifting))

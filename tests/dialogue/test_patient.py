@@ -443,3 +443,45 @@ def test_backchannels_too_close_or_too_many_are_bad():
     assert out.good_backchannels <= 1  # each follows the previous within 1.5 s
     spaced = simulate_turn([0.8] * 5, [0.2] * 5, 0.9, [2.0] * 6, 0.5, rule, np.random.default_rng(1))
     assert spaced.good_backchannels <= MAX_BACKCHANNELS_PER_ANSWER
+
+
+def test_compensators_and_reciprocators_respond_to_immediacy_as_their_law_says():
+    from dialogue.patient import immediacy_response
+
+    law = dict(rapport=0.7, baseline=0.7, preferred=0.5, shown=0.0, carryover=0.0, wary=0.0)
+    for gain, sign in ((1.15, 1.0), (0.85, -1.0)):
+        step, preferred, shown = immediacy_response(gain, slope=0.3, drift=0.0, **law)
+        assert np.sign(shown) == sign and preferred == 0.5  # withdraws from more, seeks less
+        assert step < 0.0  # a mismatch either way costs rapport
+        r_step, r_preferred, r_shown = immediacy_response(gain, slope=-0.3, drift=0.2, **law)
+        assert np.sign(r_shown) == -sign  # returns immediacy: looks at the robot more the more it offers
+        assert (r_step > 0.0) == (gain > 1.0)  # more than expected is welcome, too little is not
+        assert np.sign(r_preferred - 0.5) == sign  # the preference moves toward what is offered
+    # the response lags: a share carryover of the last one is still shown
+    _, _, shown = immediacy_response(1.0, slope=0.3, drift=0.0, **{**law, "shown": 0.2, "carryover": 0.5})
+    assert shown == pytest.approx(0.5 * 0.2 + 0.5 * 0.3 * ((1.0 - 0.85) / 0.3 - 0.5))
+    # over-immediacy is amplified for a wary compensator
+    wary = immediacy_response(1.15, slope=0.3, drift=0.0, **{**law, "wary": 1.0})
+    calm = immediacy_response(1.15, slope=0.3, drift=0.0, **law)
+    assert wary[2] > calm[2] and wary[0] <= calm[0]
+
+
+def test_the_text_patient_applies_the_batched_law():
+    """PatientAgent.react_to_turn and the vectorised rule give the same rapport and state."""
+    from types import SimpleNamespace
+
+    from dialogue.patient import react_to_turn
+
+    cohort = generate_cohort(60, seed=2)
+    for patient in cohort.patients[:30]:
+        agent = PatientAgent(patient, np.random.default_rng(0))
+        rapport, state = np.array([agent.rapport]), {k: np.array([v]) for k, v in agent.immediacy_state.items()}
+        law = {k: np.array([v]) for k, v in agent.law.items()}
+        for k, gain in enumerate((1.15, 0.85, 1.0, 1.15)):
+            turn = SimpleNamespace(interrupted=k == 2, response_gap_s=2.5 * (k == 1), good_backchannels=1,
+                                   backchannels=2)
+            agent.react_to_turn(turn, gain)
+            rapport, state = react_to_turn(rapport, [turn.interrupted], [turn.response_gap_s], [1], [2], gain, state, law)
+            assert agent.rapport == pytest.approx(float(rapport[0]))
+            assert agent.immediacy_state["shown"] == pytest.approx(float(state["shown"][0]))
+            assert agent.immediacy_state["preferred"] == pytest.approx(float(state["preferred"][0]))
