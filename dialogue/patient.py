@@ -342,7 +342,7 @@ def prosody(pitch_variability_st, depression):
 # traits reaction_slope, reaction_carryover, preference_drift; dialogue.cohort.reaction_law).
 # Compensators (slope > 0; Argyle & Dean 1965, equilibrium theory) withdraw their gaze when the
 # robot is more immediate than they prefer and seek it when less, an over-immediate robot amplified
-# for wary patients as in immediacy_step, and a mismatch either way costs rapport. Reciprocators
+# for wary patients, and a mismatch either way costs rapport. Reciprocators
 # (slope < 0; Patterson 1982, immediacy from a partner labelled positively is returned; Burgoon &
 # Hale 1988) look at the robot more the more immediate it is, welcome more than they expected
 # (only too little costs rapport) and their preference moves toward what is offered. Either way

@@ -301,7 +301,7 @@ def add_commands(sub) -> None:
     train.add_argument("--modality-dropout", type=unit_interval, default=0.0,
                        help="probability in [0, 1] that each modality drops per step (default 0)")
     train.add_argument("--renderer", default="A",
-                       help="face and pose features: A (synthesised, default), B-noise or B'-noise (the perception-"
+                       help="face and pose features: A (a perfect reader of the frames, default), B-noise or B'-noise (the perception-"
                             "error model of the rendered head: train under perception noise without rendering)")
     train.add_argument("--updates-per-transition", type=positive_float, default=0.25, help="TD3 only (default 0.25)")
     train.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1)")
@@ -369,9 +369,9 @@ def add_commands(sub) -> None:
     robust.add_argument("--seed", type=int, default=7, help="seed of the evaluation episodes (default 7)")
     robust.add_argument("--renderer", choices=("none", "swap"), default="none",
                         help="swap: evaluate the policies with face and pose features perceived from rendered "
-                             "frames (B, B') beside the synthesised ones (A), instead of the dropout table")
+                             "frames (B, B') beside a perfect reader of the same frames (A), instead of the dropout table")
     robust.add_argument("--conditions", nargs="+", default=None, metavar="RENDERER",
-                        help="with --renderer swap: renderers to compare (A B B' B-noise B'-noise; default A B B')")
+                        help="with --renderer swap: renderers to compare (A B-perfect B B' B-noise B'-noise; default A B B')")
     robust.add_argument("--seeds", type=positive_int, default=None,
                         help="with --renderer swap: runs per learner, seeds 0..N-1 (default 1)")
     robust.add_argument("--policy", action="append", default=None, metavar="NAME=RUN_DIR",

@@ -1,5 +1,5 @@
-"""The renderer swap: a finished study's policies, trained on synthesised face and pose features
-(renderer A), evaluated on the same held-out episodes with those features perceived from frames
+"""The renderer swap: a finished study's policies, trained on condition A (a perfect reader of the
+patient's frames), evaluated on the same held-out episodes with those features perceived from frames
 rendered from the robot's eye (B: the extractor's training appearances; B′: appearances and a
 dimmer room it never saw), and optionally from the perception-error model (B-noise, B′-noise:
 no rendering). ``control.interview.perceived`` says what a frame shows and what is read from it.

@@ -550,7 +550,8 @@ def study(out: str | Path, preset: str = "quick", jobs: int = 2, resume: bool = 
         held_key.write(out, "heldout_outcomes")
         held_quality.write(out, "heldout_decision_quality")
         written = figures(dirs, by_algo, out)
-        # every final policy on the same held-out episodes, beside the best constant, reference and oracle
+        # every final policy on the same held-out episodes, beside the best constant, the refit rules and
+        # the privileged reference
         from control.closed_loop.session import policy_from
         from control.experiments import paired
 

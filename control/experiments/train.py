@@ -77,8 +77,8 @@ class RunConfig:
     # network learning a residual on it (control.learners.common.PRIORS); 5 actions in the box's
     # units start it at that action; None: the paper's init.
     anchor: str | tuple | None = "reference"
-    # Face and pose features: "A" synthesised; "B-noise" / "B'-noise" drawn through the perception-
-    # error model fitted to renders (control.interview.perceived), in training and evaluation.
+    # Face and pose features: "A" a perfect reader of the frames; "B-noise" / "B'-noise" drawn through
+    # the perception-error model fitted to renders (control.interview.perceived), in training and evaluation.
     renderer: str = "A"
     learner: dict = field(default_factory=dict)  # extra learner config fields by name
     # CEM only: a budget in generations rather than episodes. Set, it fixes ``episodes`` to

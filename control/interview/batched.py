@@ -712,9 +712,10 @@ class BatchedInterviewEnv(VectorEnv):
     ``infos["wear_cost"]``, 0.5 for a typical item) as the 11th metric, and the reward becomes
     ``(1 - w_hw) <w, m_10> + w_hw m_hw``; w_hw is fixed per environment and not observed (a
     policy is trained for one trade-off; ``ameca-sim tradeoff`` sweeps it). ``perception``
-    ("A", "B-noise" or "B'-noise"; ``control.interview.perceived``) draws the face and pose
-    features through the perception-error model of the rendered head instead of synthesising
-    them (dict observation). ``reset(seed=s)``
+    ("A", "B-perfect", "B-noise" or "B'-noise"; ``control.interview.perceived``): how the face
+    and pose features are read from the window's frames: A a perfect reader (B-perfect the same
+    reader through the rendered conditions' hook), B-noise / B'-noise the perception-error model
+    of the rendered head. ``reset(seed=s)``
     seeds sub-env i with ``s + i``; ``reset`` options: ``split``, ``modality_dropout``.
 
     ``infos`` holds arrays over sub-environments: every metric by name (and

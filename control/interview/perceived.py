@@ -1,13 +1,15 @@
 """Renderer conditions: what the robot perceives of the patient's face and head.
 
-The batched interview (``control.interview.batched``) synthesises its face and pose features from
-the patient's state (renderer **A**). A ``Perceiver`` set on the core (``core.perceive``) replaces
-them, at every observation, with features computed from per-frame readings of a window of
-``WINDOW`` frames:
+Every observation of the batched interview (``control.interview.batched``) reads its face and
+pose features from a window of ``WINDOW`` frame states (``frame_states``: the patient's
+behaviour at that moment). Condition **A** is a perfect reader of those states
+(``perceive_perfectly``). A ``Perceiver`` set on the core (``core.perceive``) reads the same
+states otherwise:
 
-* **B**: each frame rendered from the robot's left eye (``twin.perception.Rig``) with the
-  patient's state of that moment on one of the extractor's training appearances, under the
-  training lights, and read by the face extractor (``twin.perception.Extractor``);
+* **B-perfect**: the same perfect reader through this hook (equal to A: one definition);
+* **B**: each frame rendered from the robot's left eye (``twin.perception.Rig``) on one of the
+  extractor's training appearances, under the training lights, and read by the face extractor
+  (``twin.perception.Extractor``);
 * **B′** (``"B'"``): the same on appearances never used in fitting, in a dimmer room;
 * **B-noise**, **B′-noise**: the per-frame readings drawn from the perception-error model
   (``PerceptionNoise``, fitted to B / B′ renders by ``python -m control.experiments.fit_perception``)
@@ -15,23 +17,25 @@ them, at every observation, with features computed from per-frame readings of a 
 
 What a frame shows (each an assumption of this module, stated beside its constant): the AU12 /
 AU04 intensities of the face window's samples, the jaw moving with speech and an occasional
-blink; the head on a random walk whose per-axis speeds are the pose window's; gaze averted on
-the share of frames the patient's gaze-aversion share (moved by rapport and by the reaction to
-the robot's immediacy) gives, as a combined eye-head turn; the robot's eye on the patient's face
-on a share of frames that grows with the immediacy it offers, off it otherwise (no face).
+blink; the head on a random walk whose per-axis speeds are the pose window's; the patient
+looking away in one episode per window whose length keeps the patient's gaze-aversion share
+(moved by rapport and by the response to the robot's immediacy) on average, as a combined
+eye-head turn; the robot's eye on the patient's face on a share of frames that grows with the
+immediacy it offers, off it otherwise (no face).
 
 What the robot gets from the readings: affect = mean(AU12 − AU04) over frames with a face; gaze
-aversion = the share of those frames judged averted (a logistic read-out of head yaw / pitch
-about the window's median and eye-in-head yaw and pitch read from the right eye's gaze
-fovea, fitted to B renders); head-motion energy = the
-mean squared frame-to-frame head speed between frames judged in the same gaze state (an
-aversion's head turn counts as gaze, not head motion); the face and pose windows from the same readings; the
-immediacy reaction as the change of the perceived aversion share since the first window with a
-face (the greeting's, as a rule); κ_face = the mean of the extractor's per-frame reliability,
-κ_pose = the share of frame pairs usable for head motion. AU intensities are drawn as the
-synthesised window's samples clipped at 0 (an intensity cannot be negative), so a perfect
-reader's affect sits slightly below A's where the samples reach below 0. A window without any face found counts as a dropped face and pose channel. The rapport
-proxy stays synthesised (no extractor reads rapport), and the audio channel is untouched here.
+aversion = the share of those frames judged averted (a perfect reader knows; otherwise a logistic
+read-out of head yaw / pitch about the window's median and eye-in-head yaw and pitch read from
+the right eye's gaze fovea, fitted to B renders); head-motion energy = the mean squared
+frame-to-frame head speed between frames judged in the same gaze state (an aversion's head turn
+counts as gaze, not head motion); the face and pose windows from the same readings; κ_face =
+the mean of the per-frame reliability (for a perfect reader the share of frames with the face
+in view), κ_pose = the share of frame pairs usable for head motion. AU intensities are the
+window's samples clipped at 0 (an intensity cannot be negative). A window without any face found
+counts as a dropped face and pose channel. How the gaze share follows the robot's immediacy is
+read from these features by the history (``batched.InterviewCore._history``), the same in every
+condition. The rapport proxy stays synthesised (no extractor reads rapport), and the audio
+channel is untouched here.
 """
 
 from __future__ import annotations
@@ -390,9 +394,9 @@ def load_avert(path: Path = NOISE_PATH) -> list[float]:
 
 class Perceiver:
     """The hook ``InterviewCore.perceive``: the face and pose features of each observation, from
-    ``readings`` (``RenderedReadings`` or ``PerceptionNoise``). Only each sub-environment's first
-    episode is perceived (later ones keep the synthesised features: evaluation plays first
-    episodes), unless ``first_only`` is False. ``record`` keeps every window's states and
+    ``readings`` (``PerfectReadings``, ``RenderedReadings`` or ``PerceptionNoise``). Only each
+    sub-environment's first episode is perceived (later ones keep condition A's features:
+    evaluation plays first episodes), unless ``first_only`` is False. ``record`` keeps every window's states and
     readings (for fitting the error model)."""
 
     def __init__(self, readings, avert_coef, first_only: bool = True, record: bool = False):

@@ -44,8 +44,8 @@ def uncertainty_reference(raw, quantile: float = UNCERTAINTY_QUANTILE) -> float 
 
 
 # A state-dependent anchor: "reference" starts the policy at the hand-written reference rule's
-# action for each observation (control.interview.reference: on the dict layout the reactive rule,
-# which also reads the patient's reaction from the history; on the vector layout the 20-D rule),
+# action for each observation (control.interview.reference: on the dict layout the refit reactive
+# rule, which may follow the gaze response the history shows; on the vector layout the 20-D rule),
 # and the network learns the residual (residual policy learning, Silver et al. 2018; Johannink et
 # al. 2019).
 PRIORS = ("reference",)
