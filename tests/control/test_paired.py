@@ -71,14 +71,14 @@ def test_the_reactive_reference_needs_the_history():
         reactive_reference_action(np.zeros(20))
 
 
-def test_capture_ratio_is_one_for_the_oracle_and_zero_for_the_constant():
+def test_capture_ratio_is_one_for_the_privileged_reference_and_zero_for_the_constant():
     rng = np.random.default_rng(0)
     constant = rng.normal(size=40)
-    oracle = constant + 1.0
+    privileged = constant + 1.0
     clusters = np.repeat(np.arange(10), 4)
-    assert capture_ratio(oracle, constant, oracle, clusters, rng)["ratio"] == pytest.approx(1.0)
-    assert capture_ratio(constant, constant, oracle, clusters, rng)["ratio"] == pytest.approx(0.0)
-    assert capture_ratio(oracle, constant, constant, clusters, rng)["ratio"] is None
+    assert capture_ratio(privileged, constant, privileged, clusters, rng)["ratio"] == pytest.approx(1.0)
+    assert capture_ratio(constant, constant, privileged, clusters, rng)["ratio"] == pytest.approx(0.0)
+    assert capture_ratio(privileged, constant, constant, clusters, rng)["ratio"] is None
 
 
 BASELINES = {"best constant alone", "best constant + turn manager", "static CEM (5-D) + turn manager",
