@@ -40,7 +40,6 @@ channel is untouched here.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -364,15 +363,7 @@ class PerceptionNoise:
 
 
 def _read_model(path: Path) -> dict:
-    try:
-        data = json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise ValueError(f"{path}: no perception-error model (python -m control.experiments.fit_perception)") from None
-    except (OSError, ValueError) as error:
-        raise ValueError(f"{path} is not a readable perception-error model ({type(error).__name__})") from None
-    if not isinstance(data, dict) or data.get("format") != NOISE_FORMAT:
-        raise ValueError(f"{path}: format is not {NOISE_FORMAT}")
-    return data
+    return pr.read_fitted(path, NOISE_FORMAT, "perception-error model", "python -m control.experiments.fit_perception")
 
 
 def load_noise(condition: str, path: Path = NOISE_PATH) -> PerceptionNoise:

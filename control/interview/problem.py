@@ -40,6 +40,23 @@ def default_cohort(n: int = 276, seed: int = 0) -> Cohort:
     return generate_cohort(n, seed)
 
 
+def read_fitted(path, fmt: str, what: str, command: str) -> dict:
+    """A fitted-parameter JSON file of format ``fmt`` (the perception-error model, the rule
+    parameters); ValueError in one line naming the file (and ``command``, which writes it)."""
+    import json
+    from pathlib import Path
+
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no {what} ({command})") from None
+    except (OSError, ValueError) as error:
+        raise ValueError(f"{path} is not a readable {what} ({type(error).__name__})") from None
+    if not isinstance(data, dict) or data.get("format") != fmt:
+        raise ValueError(f"{path}: format is not {fmt}")
+    return data
+
+
 def check_split(split: str) -> str:
     if split not in ("train", "heldout"):
         raise ValueError(f"split must be 'train' or 'heldout', got {split!r}")

@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 from scipy.special import ndtr
 
-from control.interview.problem import N_STEPS, ONSET_MAX_S, PAUSE_MAX_S, PITCH_VAR_MAX_ST
+from control.interview.problem import N_STEPS, ONSET_MAX_S, PAUSE_MAX_S, PITCH_VAR_MAX_ST, read_fitted
 from control.interview.spaces import HISTORY_NAMES, HISTORY_TURNS, MODALITIES
 from dialogue.turns import ACTION_HIGH, ACTION_LOW, RULE_ACTION
 
@@ -66,14 +66,7 @@ def _number(value) -> bool:
 
 @lru_cache(maxsize=4)
 def _read_params(path: str) -> dict:
-    try:
-        data = json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise ValueError(f"{path}: no fitted rule parameters (python -m control.experiments.fit_rules)") from None
-    except (OSError, ValueError) as error:
-        raise ValueError(f"{path} is not a readable rule-parameter file ({type(error).__name__})") from None
-    if not isinstance(data, dict) or data.get("format") != RULE_PARAMS_FORMAT:
-        raise ValueError(f"{path}: format is not {RULE_PARAMS_FORMAT}")
+    data = read_fitted(path, RULE_PARAMS_FORMAT, "rule-parameter file", "python -m control.experiments.fit_rules")
     for rule, fields in SCHEMA.items():
         values = data.get(rule)
         if not isinstance(values, dict):
