@@ -81,7 +81,8 @@ Z_CUE = slice(17, 22)
 Z_END_CUE = 22
 Z_NO_PROSODY = slice(23, 29)  # pause cues then the end cue, heard without prosody
 N_Z = 29
-O_AFFECT, O_GAZE, O_HEAD, O_PITCH, O_PROXY, O_G_ONSET, O_G_PAUSE, O_G_RATE = range(8)
+# (0-2: normals the synthesised face features once drew, kept so every other draw of a seed stays put)
+O_PITCH, O_PROXY, O_G_ONSET, O_G_PAUSE, O_G_RATE = range(3, 8)
 O_FACE = slice(8, 8 + 3 * WINDOW)
 O_POSE = slice(8 + 3 * WINDOW, 8 + 6 * WINDOW)
 N_O = 8 + 6 * WINDOW
@@ -304,7 +305,6 @@ class InterviewCore:
             self.h_last = np.zeros((n, 9))
             self.h_sum, self.h_count = np.zeros((n, 11)), np.zeros((n, 11))
             self.h_pairs = np.zeros((n, 5))  # n, Σ offered, Σ share, Σ offered², Σ offered·share
-            self.h_shares = np.zeros((n, 2))  # Σ share, n over every window with a face
             self.h_offered, self.h_share = np.zeros((n, HISTORY_TURNS)), np.zeros((n, HISTORY_TURNS))
             self.h_seen = np.zeros((n, HISTORY_TURNS))
         m = rows.size
@@ -575,13 +575,11 @@ class InterviewCore:
         t, n = self.t[rows], rows.size
         o = self.O[rows, t]
         rapport = self.rapport[rows]
-        shift = rapport - P["baseline"]
         self.last_pause[rows] = np.where(np.isnan(heard["pause"]), self.last_pause[rows], heard["pause"])
         last_pause = self.last_pause[rows]
         rate = np.where(np.isnan(heard["rate"]), P["rate"], heard["rate"])
-        x, _, _ = pr.turn_features(heard["onset"], last_pause, rate, heard["confidence"], t / N_STEPS,
-                                   P["au12"] - P["au04"], shift, P["gaze"], P["head"], P["pitch_var"], rapport,
-                                   o[:, [O_AFFECT, O_GAZE, O_HEAD, O_PITCH, O_PROXY]])
+        x = pr.turn_features(heard["onset"], last_pause, rate, heard["confidence"], t / N_STEPS, P["pitch_var"],
+                             rapport, o[:, [O_PITCH, O_PROXY]])
         if not self.prosody:
             x[:, 6] = 0.0  # pitch variability is prosody
         dropped = self.D[rows, t] < self.p_episode
@@ -654,8 +652,8 @@ class InterviewCore:
         face = ~dropped[:, list(MODALITIES).index("face")]
         share = x[:, 4]
         if turn is None:
-            for array in (self.h_last, self.h_sum, self.h_count, self.h_pairs, self.h_shares, self.h_offered,
-                          self.h_share, self.h_seen):
+            for array in (self.h_last, self.h_sum, self.h_count, self.h_pairs, self.h_offered, self.h_share,
+                          self.h_seen):
                 array[rows] = 0.0
             values = np.concatenate([x[:, :9], np.zeros((n, 2))], 1)
             counted = np.concatenate([present, np.zeros((n, 2), bool)], 1)
@@ -668,13 +666,11 @@ class InterviewCore:
             counted = np.concatenate([present, np.zeros((n, 1), bool), np.ones((n, 1), bool)], 1)
             seen = face.astype(float)
             self.h_pairs[rows] += seen[:, None] * np.stack([np.ones(n), offered, share, offered ** 2, offered * share], 1)
-            before = self.h_shares[rows]
-            change = np.where(face & (before[:, 1] > 0),
-                              0.5 + share - before[:, 0] / np.maximum(before[:, 1], 1.0), 0.5)
+            earlier_sum, earlier_count = self.h_sum[rows, 4], self.h_count[rows, 4]  # the earlier windows' shares
+            change = np.where(face & (earlier_count > 0), 0.5 + share - earlier_sum / np.maximum(earlier_count, 1.0), 0.5)
             self.h_offered[rows] = np.concatenate([offered[:, None], self.h_offered[rows, :-1]], 1)
             self.h_share[rows] = np.concatenate([np.where(face, share, 0.0)[:, None], self.h_share[rows, :-1]], 1)
             self.h_seen[rows] = np.concatenate([face.astype(float)[:, None], self.h_seen[rows, :-1]], 1)
-        self.h_shares[rows] += np.stack([np.where(face, share, 0.0), face.astype(float)], 1)
         self.h_sum[rows] += np.where(counted, values, 0.0)
         self.h_count[rows] += counted
         count = self.h_count[rows]

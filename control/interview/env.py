@@ -365,14 +365,12 @@ class AmecaInterviewEnv(gym.Env):
 
     def _observe(self, heard: dict) -> tuple[np.ndarray, dict]:
         prof, agent, rng = self.patient.profile, self.agent, self._obs_rng
-        shift = agent.rapport - agent.baseline_rapport
         if heard["pause"] is not None:
             self._last_pause = heard["pause"]
         rate = heard["rate"] if heard["rate"] is not None else prof.speech_rate_sps
-        x, _, _ = turn_features(heard["onset"], self._last_pause, rate, heard["confidence"], self.t / N_STEPS,
-                                prof.au_mean["AU12"] - prof.au_mean["AU04"], shift, prof.gaze_aversion,
-                                prof.head_motion_energy, prof.pitch_variability_st, np.array([agent.rapport]),
-                                rng.standard_normal((1, 5)))
+        z = rng.standard_normal((1, 5))  # affect, gaze, head (now read from frames), pitch, proxy: the stream's layout
+        x = turn_features(heard["onset"], self._last_pause, rate, heard["confidence"], self.t / N_STEPS,
+                          prof.pitch_variability_st, np.array([agent.rapport]), z[:, 3:])
         x = x[0]
         seen = self._perceive(rng)
         for column, value in features_from(seen).items():

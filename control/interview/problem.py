@@ -21,10 +21,9 @@ N_STEPS = N_ITEMS  # one item per step: 8 PHQ-8 + 17 PCL-C
 COMFORTABLE_GAP_S = 1.0  # pace target: the full answer plus a comfortable 1 s gap
 LATENCY_FLOOR_S = 0.2  # shortest gap humans produce between turns (~0.2 s)
 LATENCY_SCALE_S = 0.75  # alignment falls to 1/e at this mismatch from the patient's own latency
-# Feature noise: what a perception stack gets wrong after one turn.
-AFFECT_NOISE_SD = 0.15  # AU units
-GAZE_NOISE_SD = 0.05  # share of time
-LOG_NOISE_SD = 0.15  # multiplicative (lognormal sigma) noise on head-motion energy, pitch variability
+# Feature noise: what a perception stack gets wrong after one turn (the face and pose features'
+# error comes from reading the window's frames, control.interview.perceived).
+LOG_NOISE_SD = 0.15  # multiplicative (lognormal sigma) noise on pitch variability
 RAPPORT_PROXY_SD = 0.08
 # Normalisation ranges, mapping each feature onto [0, 1] (clipped).
 ONSET_MAX_S, PAUSE_MAX_S = 3.0, 2.0
@@ -157,24 +156,17 @@ def to_unit(x, lo, hi):
     return np.clip((np.asarray(x, float) - lo) / (hi - lo), 0.0, 1.0)
 
 
-def turn_features(onset_s, last_pause_s, rate_sps, confidence, progress, smile_minus_brow, rapport_shift,
-                  gaze_share, head_energy, pitch_variability_st, rapport, z):
+def turn_features(onset_s, last_pause_s, rate_sps, confidence, progress, pitch_variability_st, rapport, z):
     """The 10 turn features ``x_t`` (``spaces.FEATURE_NAMES``), rows over patients, each mapped onto
-    [0, 1]: what a perception stack reads after a turn from the patient's profile (AU12 - AU04,
-    gaze-aversion share, head-motion energy, pitch variability), moved by rapport and perturbed by
-    the standard normals ``z`` (n, 5: affect, gaze, head, pitch, rapport proxy). Returns
-    (x (n, 10), the perceived gaze share, the perceived head energy)."""
-    from dialogue.patient import RAPPORT_GAZE_GAIN, RAPPORT_SMILE_GAIN
-
+    [0, 1]: the audio, text and progress features and the rapport proxy, the pitch variability and
+    the proxy perturbed by the standard normals ``z`` (n, 2: pitch, rapport proxy). The face and
+    pose features (affect, gaze aversion, head motion; columns 3-5) are 0 here: they are read from
+    the window's frames (``control.interview.perceived``)."""
     z = np.asarray(z, float)
-    affect = smile_minus_brow + RAPPORT_SMILE_GAIN * rapport_shift + AFFECT_NOISE_SD * z[:, 0]
-    gaze = gaze_share - RAPPORT_GAZE_GAIN * rapport_shift + GAZE_NOISE_SD * z[:, 1]
-    head = np.maximum(head_energy, 1e-6) * np.exp(LOG_NOISE_SD * z[:, 2])
-    pitch = pitch_variability_st * np.exp(LOG_NOISE_SD * z[:, 3])
-    proxy = rapport + RAPPORT_PROXY_SD * z[:, 4]
+    pitch = pitch_variability_st * np.exp(LOG_NOISE_SD * z[:, 0])
+    proxy = rapport + RAPPORT_PROXY_SD * z[:, 1]
+    none = np.zeros(np.shape(proxy))
     columns = (to_unit(onset_s, 0.0, ONSET_MAX_S), to_unit(last_pause_s, 0.0, PAUSE_MAX_S),
-               to_unit(rate_sps, *RATE_RANGE_SPS), to_unit(affect, *AFFECT_RANGE), to_unit(gaze, 0.0, 1.0),
-               to_unit(np.log10(head), *LOG10_HEAD_RANGE), to_unit(pitch, 0.0, PITCH_VAR_MAX_ST),
+               to_unit(rate_sps, *RATE_RANGE_SPS), none, none, none, to_unit(pitch, 0.0, PITCH_VAR_MAX_ST),
                np.clip(np.asarray(confidence, float), 0.0, 1.0), to_unit(proxy, 0.0, 1.0), np.asarray(progress, float))
-    x = np.stack(np.broadcast_arrays(*columns), axis=1)
-    return x, gaze, head
+    return np.stack(np.broadcast_arrays(*columns), axis=1)
