@@ -408,15 +408,13 @@ def compare(policies: dict, episodes: int = 2048, seed: int = 0, constant_episod
     ({label: [policy names]}, e.g. a learner's seeds) adds a pooled row per group: its policies'
     episodes together, intervals still clustered by patient, with ``beats_constant`` and
     ``beats_rule`` (the pooled 95 % interval above 0)."""
-    from control.interview.perceived import CONDITIONS as KNOWN
+    from control.interview.batched import TRAINABLE_PERCEPTION, check_perception
     from control.learners.turn_manager import TurnManager
 
     if not conditions:
-        raise ValueError("compare: give at least one condition (A, B-perfect, B-noise, B'-noise)")
+        raise ValueError(f"compare: give at least one condition ({', '.join(TRAINABLE_PERCEPTION)})")
     for condition in conditions:
-        if condition not in KNOWN or condition in ("B", "B'"):
-            raise ValueError(f"compare: condition {condition!r} is not one a comparison can run (use A, B-perfect, "
-                             "B-noise or B'-noise; rendered B and B' are the renderer swap's)")
+        check_perception(condition)  # the rendered B and B' are the renderer swap's
     say = progress or (lambda message: None)
     base = baselines(seed, constant_episodes, search_seeds, say)
     rows = {CONSTANT_ALONE: lambda obs: base["constant_alone"],
