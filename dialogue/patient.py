@@ -511,9 +511,10 @@ class PatientAgent:
         if not math.isfinite(magnitude) or magnitude < 0:
             raise ValueError(f"magnitude must be finite and >= 0, got {magnitude!r}")
         if event == "immediacy":
-            step, preferred, shown = immediacy_response(magnitude, self.rapport, self.baseline_rapport,
-                                                        self.immediacy_state["preferred"],
-                                                        self.immediacy_state["shown"], *self._law_values())
+            law = self.law
+            step, preferred, shown = immediacy_response(magnitude, self.rapport, law["baseline"],
+                                                        self.immediacy_state["preferred"], self.immediacy_state["shown"],
+                                                        *(law[k] for k in RESPONSE_LAW), law["wary"])
             self.immediacy_state = {"preferred": float(preferred), "shown": float(shown)}
         elif event == "awkward_wait":
             step = awkward_wait_step(magnitude)
@@ -534,9 +535,6 @@ class PatientAgent:
         """The patient's immediacy response law, as ``react_to_turn`` reads it."""
         return {"baseline": self.baseline_rapport, **{k: float(self.patient.traits[k]) for k in RESPONSE_LAW},
                 "wary": self.wary}
-
-    def _law_values(self) -> tuple[float, ...]:
-        return tuple(float(self.patient.traits[k]) for k in RESPONSE_LAW) + (self.wary,)
 
     @property
     def gaze_aversion_share(self) -> float:

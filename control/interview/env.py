@@ -41,7 +41,14 @@ from control.interview.spaces import FEATURE_NAMES, METRIC_NAMES, MODALITIES, WI
 from dialogue.cohort import Cohort
 from dialogue.instruments import PCLC, PCLC_CUTPOINT, PHQ8, PHQ8_CUTPOINT, Item
 from dialogue.interpreter import interpret
-from dialogue.patient import HEAD_AXIS_SHARE, RAPPORT_SMILE_GAIN, Answer, PatientAgent, count_syllables
+from dialogue.patient import (
+    HEAD_AXIS_SHARE,
+    RAPPORT_SMILE_GAIN,
+    Answer,
+    PatientAgent,
+    count_syllables,
+    offered_immediacy,
+)
 from dialogue.protocol import CLARIFY_S, needs_clarification
 from dialogue.safety import most_severe
 from dialogue.turns import (
@@ -343,7 +350,7 @@ class AmecaInterviewEnv(gym.Env):
         turn = simulate_turn(answer.pauses_s, answer.pause_cues, answer.end_cue, durations,
                              answer.onset_latency_s, rule, self._turn_rng)
         self.agent.react_to_turn(turn, rule.immediacy_gain)
-        self._offered = float(np.clip((rule.immediacy_gain - ACTION_LOW[4]) / (ACTION_HIGH[4] - ACTION_LOW[4]), 0, 1))
+        self._offered = float(offered_immediacy(rule.immediacy_gain))
         heard_units = answer.units[:turn.units_heard]
         heard = " ".join(u.text for u in heard_units)
         reading = _read(heard, item.instrument, item)
