@@ -178,6 +178,10 @@ class PatientFace:
         self._normal_slot = self._facenormal.ravel()
         self._normal_vertex = faces_c.ravel()
         self.v0 = compiled  # the compiled rest vertices, exactly as compiled
+        self._v0_base = compiled
+        self._to_compiled = lambda d: (d * scale) @ rot  # a file-frame offset into the compiled frame
+        self._v0_file = v0_file[self.index]  # file vertices in the compiled order
+        self.shape = "oval"
         # deltas into the compiled frame and order
         self._deltas = ((deltas[:, self.index, :] * scale) @ rot).reshape(len(names), -1)
         self._name_index = {n: k for k, n in enumerate(names)}
@@ -216,6 +220,17 @@ class PatientFace:
         verts = self.v0 if len(active) == 0 else self.v0 + (w[active] @ self._deltas[active]).reshape(-1, 3)
         self._write(verts)
         self.weights = {n: float(w[k]) for n, k in self._name_index.items()}
+
+    def set_shape(self, name: str) -> None:
+        """Reshape the rest face (``FACE_SHAPES``); the blendshapes act on the new rest face and the
+        current weights are written again."""
+        if name not in FACE_SHAPES:
+            raise ValueError(f"unknown face shape {name!r}; choose from {', '.join(FACE_SHAPES)}")
+        if name == self.shape:
+            return
+        self.shape = name
+        self.v0 = self._v0_base + self._to_compiled(shape_offset(self._v0_file, name))
+        self.set_weights(self.weights)
 
     def _write(self, verts: np.ndarray) -> None:
         m = self.model
@@ -279,6 +294,45 @@ def _canonical_tris(f: np.ndarray) -> np.ndarray:
     return rolled[order]
 
 
+# --- face shapes ------------------------------------------------------------------------------
+# Three rest faces on one topology (so every blendshape applies): the generated head ("oval"), a
+# broad, full-cheeked, short-chinned younger face ("broad"), and a narrow, longer older face with
+# hollow cheeks and jowls at the jaw line ("narrow_older"). The offsets leave the eye band, the
+# crown under the hair and the neck where they are, so the eyeballs, hair and torso still fit;
+# the proportions are artistic choices within adult face-shape variation (assumption).
+FACE_SHAPES: tuple[str, ...] = ("oval", "broad", "narrow_older")
+_SHAPE = {  # lower-face width scale, lower-face length scale, cheek fullness (m, forward), jowl drop (m)
+    "oval": (1.0, 1.0, 0.0, 0.0),
+    "broad": (1.14, 0.94, 0.0045, 0.0),
+    "narrow_older": (0.88, 1.08, -0.0040, 0.0035),
+}
+
+
+def _ramp(x: np.ndarray, a: float, b: float) -> np.ndarray:
+    """0 below ``a``, 1 above ``b``, smooth in between."""
+    t = np.clip((x - a) / (b - a), 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def shape_offset(v: np.ndarray, name: str) -> np.ndarray:
+    """Per-vertex offset (m, head frame: −x forward, +z up, origin between the eyes) that turns the
+    generated head into face shape ``name``."""
+    width, length, cheek, jowl = _SHAPE[name]
+    x, y, z = v[:, 0], v[:, 1], v[:, 2]
+    below = _ramp(-z, 0.015, 0.04) * (1.0 - _ramp(-z, 0.13, 0.17))  # below the eyes, above the neck
+    front = 1.0 - _ramp(x, 0.03, 0.07)  # the face, not the back of the skull
+    w = below * front
+    out = np.zeros_like(v)
+    out[:, 1] = (width - 1.0) * y * w
+    out[:, 2] = (length - 1.0) * (z + 0.015) * w
+    cheeks = np.exp(-(((np.abs(y) - 0.038) / 0.016) ** 2 + ((z + 0.045) / 0.022) ** 2)) * w
+    out[:, 0] -= cheek * cheeks
+    jaw = np.exp(-(((np.abs(y) - 0.045) / 0.018) ** 2 + ((z + 0.085) / 0.02) ** 2)) * w
+    out[:, 2] -= jowl * jaw
+    out[:, 1] += np.sign(y) * 0.6 * jowl * jaw
+    return out
+
+
 # --- appearance -------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Appearance:
@@ -286,16 +340,18 @@ class Appearance:
     hair: bool = True
     hair_rgb: tuple[float, float, float] = (0.24, 0.16, 0.10)
     iris_rgb: tuple[float, float, float] = (0.33, 0.22, 0.12)
+    shape: str = "oval"  # FACE_SHAPES; set on the mesh by PatientFace.set_shape
 
 
-# Skin tones are loosely spaced along the Fitzpatrick I..VI range; all artistic choices.
+# Skin tones are loosely spaced along the Fitzpatrick I..VI range; all artistic choices. The face
+# shapes: fitted appearances on "oval" and "broad", the never-fitted ones on "narrow_older".
 APPEARANCES: dict[str, Appearance] = {
     "fair_blond": Appearance((0.95, 0.80, 0.72), True, (0.78, 0.62, 0.36), (0.30, 0.46, 0.62)),
-    "light_brown": Appearance((0.89, 0.72, 0.61), True, (0.33, 0.22, 0.13), (0.38, 0.30, 0.18)),
-    "olive_black": Appearance((0.76, 0.58, 0.43), True, (0.08, 0.07, 0.06), (0.25, 0.17, 0.09)),
+    "light_brown": Appearance((0.89, 0.72, 0.61), True, (0.33, 0.22, 0.13), (0.38, 0.30, 0.18), "broad"),
+    "olive_black": Appearance((0.76, 0.58, 0.43), True, (0.08, 0.07, 0.06), (0.25, 0.17, 0.09), "narrow_older"),
     "brown_grey": Appearance((0.56, 0.39, 0.27), True, (0.55, 0.54, 0.52), (0.22, 0.14, 0.08)),
-    "dark_bald": Appearance((0.36, 0.24, 0.17), False, (0.05, 0.04, 0.04), (0.16, 0.10, 0.06)),
-    "deep_black": Appearance((0.27, 0.18, 0.13), True, (0.04, 0.035, 0.03), (0.14, 0.09, 0.05)),
+    "dark_bald": Appearance((0.36, 0.24, 0.17), False, (0.05, 0.04, 0.04), (0.16, 0.10, 0.06), "narrow_older"),
+    "deep_black": Appearance((0.27, 0.18, 0.13), True, (0.04, 0.035, 0.03), (0.14, 0.09, 0.05), "broad"),
 }
 
 
@@ -309,6 +365,8 @@ def _check_rgb(name: str, rgb) -> np.ndarray:
 def apply_appearance(model: mujoco.MjModel, appearance: Appearance, prefix: str = "") -> None:
     """Recolour a compiled patient model: skin, hair (hidden with alpha 0 when ``hair`` is False)
     and irises."""
+    if appearance.shape not in FACE_SHAPES:
+        raise ValueError(f"unknown face shape {appearance.shape!r}; choose from {', '.join(FACE_SHAPES)}")
     skin = _check_rgb("skin_rgb", appearance.skin_rgb)
     hair = _check_rgb("hair_rgb", appearance.hair_rgb)
     iris = _check_rgb("iris_rgb", appearance.iris_rgb)

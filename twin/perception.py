@@ -40,7 +40,9 @@ import numpy as np
 FRAME = 96  # pixels, square (see the module docstring)
 CAMERA = "eye_fovea"
 GAZE_CAMERA = "eye_gaze"  # the right eye's 6° fovea on the patient's eyes
-FIXATION_SD = 0.004  # rad, how closely the fovea holds the patient's eyes (assumption)
+FACE_FOV_DEG, GAZE_FOV_DEG = 20.0, 6.0  # the two views' fields of view (models/scene.xml)
+HIDDEN_GROUP = 5  # a geom group the default visual options do not draw
+FIXATION_SD = 0.004  # rad, the fovea's fixation without a camera model (the measured one: twin.camera)
 GAZE_WEIGHTS_PATH = Path(__file__).resolve().parent / "data" / "gaze_reader.pt"
 GAZE_FORMAT = "ameca-sim/gaze-reader/1"
 # Action units the extractor reads (OpenFace names; twin.face.AU_TO_BLENDSHAPES drives the mesh):
@@ -55,6 +57,7 @@ POSE_RANGE = {"gaze_yaw": (-0.45, 0.45), "gaze_pitch": (-0.3, 0.3), "head_yaw": 
 TRAIN_APPEARANCES = ("fair_blond", "light_brown", "brown_grey", "deep_black")
 HELDOUT_APPEARANCES = ("olive_black", "dark_bald")
 NO_FACE_SHARE = 0.15  # frames in which the robot looks away from the patient
+AIM_JITTER = 0.025  # rad, the face camera's aim about the face in fitting (wider than the twin's error)
 TRAIN_LIGHT = (0.7, 1.3)  # scale of every light's diffuse term in fitting
 HELDOUT_LIGHT = (0.45, 0.6)  # a dimmer room, outside the fitted range
 # A mirrored frame shows the mirrored pose: yaw and roll (head and gaze) change sign.
@@ -63,6 +66,9 @@ MIRROR = np.array([-1.0, 1.0, -1.0, 1.0, -1.0, 1.0])
 # median fresh render, half at the 90th percentile (r50 and s measured on fresh renders after
 # fitting, stored with the weights; these defaults are for weights without them).
 RESIDUAL_MEDIAN, RESIDUAL_SCALE = 0.1, 0.1
+# The jaw and the lids are what a 96-px face shows best and what the swap reads most (speech,
+# blinks): their share of the AU loss is doubled.
+AU_LOSS_WEIGHT = {"AU26": 2.0, "AU45": 2.0}
 WEIGHTS_PATH = Path(__file__).resolve().parent / "data" / "face_extractor.pt"
 WEIGHTS_FORMAT = "ameca-sim/face-extractor/1"
 
@@ -70,31 +76,76 @@ WEIGHTS_FORMAT = "ameca-sim/face-extractor/1"
 @dataclass
 class Truth:
     """What a set of frames shows: (n, 6) AU intensities 0..5, (n, 6) pose (``POSE``, rad), (n,)
-    face in view, and the appearance and light scale of each frame."""
+    face in view, the appearance and light scale of each frame, and optionally the camera's
+    state per frame (``camera``: ``aim`` and ``fixation`` (n, 2) rad, the face camera's and the
+    gaze fovea's offsets from their targets; ``speed`` (n,) deg/s, the eye camera's angular speed; ``exposure`` (n,) stops and ``jpeg``
+    (n,) quality; frames without it are recorded by a perfect camera aimed with the fitting's
+    jitter)."""
 
     aus: np.ndarray
     pose: np.ndarray
     face: np.ndarray
     appearance: list
     light: np.ndarray
+    camera: dict | None = None
 
     def rows(self, index: slice) -> Truth:
-        return Truth(self.aus[index], self.pose[index], self.face[index], self.appearance[index], self.light[index])
+        camera = None if self.camera is None else {k: v[index] for k, v in self.camera.items()}
+        return Truth(self.aus[index], self.pose[index], self.face[index], self.appearance[index], self.light[index],
+                     camera)
+
+
+def draw_camera(n: int, rng: np.random.Generator, window: int | None = None, motion=None) -> dict:
+    """The camera's state for ``n`` frames (``Truth.camera``). With ``window``, frames come in
+    windows of that many that share one exposure error and JPEG quality and follow one measured
+    stretch of the twin's eye motion (``twin.camera.Motion``); without, every frame draws its own
+    (fitting: the measured speeds, and the fitting's aim jitter instead of the fixation error)."""
+    from twin.camera import CameraFlaws, Motion
+
+    flaws = CameraFlaws()
+    motion = motion or Motion()
+    if window is None:
+        offset, speed = motion.draw(rng, n, consecutive=False)
+        aim = rng.normal(0.0, AIM_JITTER, (n, 2))
+        exposure = rng.normal(0.0, flaws.exposure_sd_stops, n)
+        jpeg = rng.integers(flaws.jpeg_quality[0], flaws.jpeg_quality[1] + 1, n)
+    else:
+        parts = [motion.draw(rng, window) for _ in range(-(-n // window))]
+        offset = np.concatenate([p[0] for p in parts])[:n]
+        aim = offset
+        speed = np.concatenate([p[1] for p in parts])[:n]
+        exposure = np.repeat(rng.normal(0.0, flaws.exposure_sd_stops, len(parts)), window)[:n]
+        jpeg = np.repeat(rng.integers(flaws.jpeg_quality[0], flaws.jpeg_quality[1] + 1, len(parts)), window)[:n]
+    return {"aim": aim, "fixation": offset, "speed": speed, "exposure": exposure, "jpeg": jpeg.astype(float)}
 
 
 INTERVIEW_SHARE = 0.5  # draws shaped like an interview (below), the rest uniform over the ranges
 INTERVIEW_AU_MAX = 2.0  # an interviewee's AU intensities are mostly below 2 (assumption)
 INTERVIEW_HEAD_SD = 0.12  # rad, head pose about frontal (assumption)
+# An interviewee's jaw and lids (control.interview.perceived drives them the same way): talking on
+# a share of frames, the jaw open at a syllable up to SPEECH_JAW_MAX, resting below REST_JAW_MAX
+# in a pause; a frame caught in a blink shows the lid's phase, up to BLINK_AU45 (assumptions).
+SPEECH_JAW_MAX, REST_JAW_MAX, TALKING_SHARE = 1.5, 0.3, 0.75
+BLINK_AU45, BLINK_FRAME_SHARE = 5.0, 0.1
 INTERVIEW_AVERT = (0.35, -0.1)  # eye yaw (either side) and pitch of an averted gaze (rad)
 
 
-def draw_truth(n: int, rng: np.random.Generator, appearances=TRAIN_APPEARANCES, light=TRAIN_LIGHT) -> Truth:
-    """``n`` random patient states. A share ``INTERVIEW_SHARE`` is shaped like an interview (AUs
-    0..2, the head near frontal, gaze on the robot or averted to one side); the rest is uniform
-    over ``POSE_RANGE`` with AUs 0..5. Each AU is off with probability 0.4."""
-    interview = rng.random(n) < INTERVIEW_SHARE
+def draw_truth(n: int, rng: np.random.Generator, appearances=TRAIN_APPEARANCES, light=TRAIN_LIGHT,
+               camera: bool = True, interview_share: float = INTERVIEW_SHARE, window: int | None = None) -> Truth:
+    """``n`` random patient states. A share ``interview_share`` is shaped like an interview (AUs
+    0..2, the jaw talking or resting and the lids blinking as an interviewee's do, the head near
+    frontal, gaze on the robot or averted to one side); the rest is uniform
+    over ``POSE_RANGE`` with AUs 0..5. Each AU is off with probability 0.4. ``camera``: the
+    camera's flaws (``draw_camera``; in windows of ``window`` frames sharing one light when
+    given)."""
+    interview = rng.random(n) < interview_share
     top = np.where(interview, INTERVIEW_AU_MAX, 5.0)[:, None]
     aus = np.where(rng.random((n, len(AUS))) < 0.4, 0.0, rng.random((n, len(AUS))) * top)
+    u = rng.random((n, 4))
+    jaw = np.where(u[:, 0] < TALKING_SHARE, SPEECH_JAW_MAX * np.abs(np.sin(np.pi * u[:, 1])), REST_JAW_MAX * u[:, 1])
+    blink = np.where(u[:, 2] < BLINK_FRAME_SHARE, BLINK_AU45 * np.sin(np.pi * u[:, 3]), 0.0)
+    aus[interview, AUS.index("AU26")] = jaw[interview]
+    aus[interview, AUS.index("AU45")] = blink[interview]
     lo = np.array([POSE_RANGE[k][0] for k in POSE])
     hi = np.array([POSE_RANGE[k][1] for k in POSE])
     pose = lo + (hi - lo) * rng.random((n, len(POSE)))
@@ -106,8 +157,14 @@ def draw_truth(n: int, rng: np.random.Generator, appearances=TRAIN_APPEARANCES, 
     pose[interview, 0:2] = gaze[interview]
     pose[interview, 2:5] = near[interview]
     face = rng.random(n) >= NO_FACE_SHARE
-    names = [appearances[int(i)] for i in rng.integers(len(appearances), size=n)]
-    return Truth(aus, pose, face, names, rng.uniform(*light, n))
+    if window is None:
+        names = [appearances[int(i)] for i in rng.integers(len(appearances), size=n)]
+        lights = rng.uniform(*light, n)
+    else:
+        k = -(-n // window)
+        names = [appearances[int(i)] for i in np.repeat(rng.integers(len(appearances), size=k), window)[:n]]
+        lights = np.repeat(rng.uniform(*light, k), window)[:n]
+    return Truth(aus, pose, face, names, lights, draw_camera(n, rng, window) if camera else None)
 
 
 class Rig:
@@ -128,6 +185,11 @@ class Rig:
         m.vis.quality.offsamples = 0
         self.face = PatientFace(m)
         self.scene.before_render.append(self.face.upload)
+        # The robot's own geoms are never in its eyes' views (the frames are the same pixel for
+        # pixel without them): moved to a geom group the renderer leaves out, 3 ms a frame less.
+        robot = [g for g in range(m.ngeom) if m.geom_bodyid[g] != 0
+                 and not m.body(m.geom_bodyid[g]).name.startswith("patient")]
+        m.geom_group[robot] = HIDDEN_GROUP
         self.base_diffuse = m.light_diffuse.copy()
         self.base_headlight = m.vis.headlight.diffuse.copy()
         # The eye's aim at the patient's face: the eye's centre does not move with its own
@@ -162,39 +224,56 @@ class Rig:
 
     def render(self, truth: Truth, rng: np.random.Generator, fovea: bool = False,
                fovea_rng: np.random.Generator | None = None):
-        """(n, FRAME, FRAME, 3) uint8 frames of ``truth``; the robot's gaze jitters by a few
-        degrees around the face, or looks 15-30° away where ``truth.face`` is False. With
-        ``fovea``, also the gaze fovea's frames (``GAZE_CAMERA``, the same size), fixating the
-        patient's eyes within ``FIXATION_SD`` (drawn from ``fovea_rng`` when given, so the face
-        frames are those of the same call without the fovea): returns (frames, fovea frames)."""
+        """(n, FRAME, FRAME, 3) uint8 frames of ``truth``; the robot's gaze is off the face by
+        ``truth.camera["aim"]`` (without a camera state: a few degrees of jitter), or looks 15-30°
+        away where ``truth.face`` is False. With ``fovea``, also the gaze fovea's frames
+        (``GAZE_CAMERA``, the same size), fixating the patient's eyes off by
+        ``truth.camera["fixation"]`` (without: within ``FIXATION_SD``, drawn from ``fovea_rng``
+        when given, so the face frames are those of the same call without the fovea): returns
+        (frames, fovea frames). With a camera state, every frame goes through the camera's flaws
+        (``twin.camera.CameraFlaws``: blur from the eye's speed, exposure, noise, JPEG)."""
         import mujoco
 
+        from twin.camera import CameraFlaws
         from twin.face import APPEARANCES, apply_appearance, weights_from_aus
 
         m = self.scene.model
+        cam = truth.camera
+        flaws = CameraFlaws()
         out = np.empty((len(truth.face), FRAME, FRAME, 3), np.uint8)
         eyes = np.empty_like(out) if fovea else None
         for i in range(len(truth.face)):
-            apply_appearance(m, APPEARANCES[truth.appearance[i]])
+            appearance = APPEARANCES[truth.appearance[i]]
+            apply_appearance(m, appearance)
+            self.face.set_shape(appearance.shape)
             m.light_diffuse[:] = self.base_diffuse * truth.light[i]
             m.vis.headlight.diffuse[:] = self.base_headlight * truth.light[i]
             self.face.set_weights(weights_from_aus(dict(zip(AUS, truth.aus[i]))))
             pose = dict(zip(POSE, truth.pose[i]))
             self.face.set_pose(self.scene.data, **pose)
-            if truth.face[i]:
-                jitter = rng.normal(0.0, 0.025, 2)
-            else:
+            if not truth.face[i]:
                 jitter = rng.choice([-1.0, 1.0], 2) * rng.uniform(0.26, 0.5, 2)
+            elif cam is not None:
+                jitter = cam["aim"][i]
+            else:
+                jitter = rng.normal(0.0, AIM_JITTER, 2)
             self._look(*jitter)
             self.scene.forward()
             renderer = self.scene.renderer(FRAME, FRAME)
             renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
             out[i] = self.scene.render(CAMERA, FRAME, FRAME)
+            state = None
+            if cam is not None:
+                state = flaws.state(cam["exposure"][i], cam["jpeg"][i], truth.light[i])
+                out[i] = flaws.apply(out[i], state, cam["speed"][i], rng, FACE_FOV_DEG)
             if fovea:
-                self._fixate(*(fovea_rng or rng).normal(0.0, FIXATION_SD, 2))
+                offset = cam["fixation"][i] if cam is not None else (fovea_rng or rng).normal(0.0, FIXATION_SD, 2)
+                self._fixate(*offset)
                 mujoco.mj_kinematics(m, self.scene.data)  # the eye moved; the mesh did not
                 mujoco.mj_camlight(m, self.scene.data)
                 eyes[i] = self.scene.render(GAZE_CAMERA, FRAME, FRAME)
+                if state is not None:
+                    eyes[i] = flaws.apply(eyes[i], state, cam["speed"][i], fovea_rng or rng, GAZE_FOV_DEG)
         return (out, eyes) if fovea else out
 
     def close(self) -> None:
@@ -232,7 +311,9 @@ def _inputs(frames: np.ndarray):
     import torch
 
     x = torch.as_tensor(np.ascontiguousarray(frames), dtype=torch.float32).permute(0, 3, 1, 2) / 255.0
-    return x - x.mean(dim=(1, 2, 3), keepdim=True)  # the room's brightness is not a feature
+    # the room's brightness and contrast are not features (a dark face is a low-contrast one)
+    x = x - x.mean(dim=(1, 2, 3), keepdim=True)
+    return x / (x.std(dim=(1, 2, 3), keepdim=True) + 0.02)
 
 
 def _targets(truth: Truth):
@@ -251,11 +332,15 @@ class Extractor:
 
     def __call__(self, frames: np.ndarray) -> dict[str, np.ndarray]:
         """Per frame: ``face_confidence`` (0..1: the face-found probability), ``aus`` (n, 6)
-        intensities 0..5, ``pose`` (n, 6) in rad (``POSE``), ``residual`` (rad: how far the
-        reading of the mirrored frame is from the mirrored reading, the extractor's own
-        consistency) and ``reliability`` (the face channel's κ: confidence × exp(−max(0,
-        residual − r50) / s), with r50 and s from the fit's calibration renders)."""
+        intensities 0..5, ``pose`` (n, 6) in rad (``POSE``), ``residual`` / ``au_residual`` (how
+        far the reading of the mirrored frame is from the mirrored reading: pose in rad, AUs / 5;
+        the extractor's own consistency), ``kappa_face`` / ``kappa_pose`` (each channel's κ,
+        ``twin.kappa``: P(face) · P(error within tolerance) from the frame's diagnostics, as
+        calibrated by ``calibrate_kappa``; weights without that calibration fall back to the
+        face probability × exp(−max(0, residual − r50) / s)) and ``reliability`` (= κ_face)."""
         import torch
+
+        from twin.kappa import KappaModel, diagnostics
 
         frames = np.asarray(frames)
         if frames.ndim != 4 or frames.shape[1:] != (FRAME, FRAME, 3):
@@ -266,9 +351,18 @@ class Extractor:
         y, mirrored = both[:len(frames)], both[len(frames):]
         pose, pose_m = y[:, 1 + len(AUS):], mirrored[:, 1 + len(AUS):] * MIRROR
         residual = np.abs(pose - pose_m).mean(axis=1)
+        au_residual = np.abs(y[:, 1:1 + len(AUS)] - mirrored[:, 1:1 + len(AUS)]).mean(axis=1)
         confidence = 1.0 / (1.0 + np.exp(-y[:, 0]))
-        return {"face_confidence": confidence, "aus": np.clip(5.0 * y[:, 1:1 + len(AUS)], 0.0, 5.0), "pose": pose,
-                "residual": residual, "reliability": confidence * self.residual_factor(residual)}
+        out = {"face_confidence": confidence, "aus": np.clip(5.0 * y[:, 1:1 + len(AUS)], 0.0, 5.0), "pose": pose,
+               "residual": residual, "au_residual": au_residual}
+        model = KappaModel.from_meta(self.meta.get("kappa"))
+        if model is None:
+            out["kappa_face"] = out["kappa_pose"] = confidence * self.residual_factor(residual)
+        else:
+            kappa = model.kappa(diagnostics(frames, out), confidence)
+            out["kappa_face"], out["kappa_pose"] = kappa["face"], kappa["pose"]
+        out["reliability"] = out["kappa_face"]
+        return out
 
     def residual_factor(self, residual: np.ndarray) -> np.ndarray:
         r50 = float(self.meta.get("residual_median", RESIDUAL_MEDIAN))
@@ -286,17 +380,19 @@ class Extractor:
             progress=None) -> list[float]:
         """Adam on the face logit (binary cross-entropy) and, on frames with a face, the AUs and
         pose (squared error); returns the loss of each epoch."""
+        import torch
         import torch.nn.functional as F
 
         x = np.asarray(frames)  # uint8; each batch is converted on its own (8 000 frames are 0.9 GB as floats)
         face, aus, pose = _targets(truth)
+        au_weight = torch.as_tensor([AU_LOSS_WEIGHT.get(a, 1.0) for a in AUS])
 
         def batch_loss(idx):
             y = self.net(_inputs(x[idx.numpy()]))
             seen = face[idx]
             loss = F.binary_cross_entropy_with_logits(y[:, 0], seen)
             w = seen[:, None]
-            loss = loss + 8.0 * ((y[:, 1:1 + len(AUS)] - aus[idx]).pow(2) * w).sum() / w.sum().clamp(min=1.0)
+            loss = loss + 8.0 * ((y[:, 1:1 + len(AUS)] - aus[idx]).pow(2) * w * au_weight).sum() / w.sum().clamp(min=1.0)
             return loss + 4.0 * ((y[:, 1 + len(AUS):] - pose[idx]).pow(2) * w).sum() / w.sum().clamp(min=1.0)
 
         return _fit_loop(self.net, len(x), batch_loss, epochs, seed, progress)
@@ -425,11 +521,17 @@ def _load_weights(net, fmt: str, path: Path, what: str, command: str) -> dict:
 # --- Accuracy -------------------------------------------------------------------------------------
 
 
-def accuracy(extractor: Extractor, frames: np.ndarray, truth: Truth, gaze: np.ndarray | None = None) -> dict:
+def accuracy(extractor: Extractor, frames: np.ndarray, truth: Truth, gaze: np.ndarray | None = None,
+             window: int | None = None, out: dict | None = None) -> dict:
     """Head-pose and gaze error (degrees, mean absolute per angle, frames with a face), each AU's
-    correlation with the truth, face detection accuracy, and the face confidence's spread; with
-    ``gaze`` (the gaze reader's yaw and pitch from the fovea), its error and correlation too."""
-    out = extractor(frames)
+    correlation with the truth (over all frames and per appearance), face detection accuracy, and
+    how well each channel's κ predicts its error (``twin.kappa.predicts``: per frame with a face
+    found and, with ``window``, per window of that many frames: the window's mean κ and mean
+    error over its frames with a face found); with ``gaze`` (the gaze reader's yaw and pitch from
+    the fovea), its error and correlation too."""
+    from twin.kappa import CHANNELS, TOLERANCE, calibration, frame_errors, predicts
+
+    out = extractor(frames) if out is None else out
     seen = truth.face
     err = np.degrees(np.abs(out["pose"][seen] - truth.pose[seen]))
     result = {"frames": int(len(seen)), "frames_with_face": int(seen.sum()),
@@ -437,20 +539,41 @@ def accuracy(extractor: Extractor, frames: np.ndarray, truth: Truth, gaze: np.nd
     for k, name in enumerate(POSE):
         result[f"{name}_error_deg"] = float(err[:, k].mean())
     for k, name in enumerate(AUS):
-        a, b = out["aus"][seen, k], truth.aus[seen, k]
-        result[f"{name}_r"] = float(np.corrcoef(a, b)[0, 1]) if a.std() > 0 and b.std() > 0 else 0.0
-    kappa = out["reliability"][seen]
-    result["kappa_mean"] = float(kappa.mean())
-    result["kappa_p10"] = float(np.quantile(kappa, 0.1))
-    result["kappa_without_face_mean"] = float(out["reliability"][~seen].mean()) if (~seen).any() else 0.0
+        result[f"{name}_r"] = _r(out["aus"][seen, k], truth.aus[seen, k])
+    names = np.asarray(truth.appearance)
+    result["au_r_by_appearance"] = {str(a): {name: _r(out["aus"][seen & (names == a), k], truth.aus[seen & (names == a), k])
+                                             for k, name in enumerate(AUS)}
+                                    for a in sorted(set(truth.appearance)) if (seen & (names == a)).sum() > 2}
+    found = seen & (out["face_confidence"] > 0.5)
+    errors = frame_errors(out["aus"], out["pose"], truth.aus, truth.pose)
+    result["look_share"] = float(seen.mean())
+    result["kappa"], result["calibration"] = {}, {}
+    for channel in CHANNELS:
+        kappa = out[f"kappa_{channel}"]
+        entry = {"frame": predicts(kappa[found], errors[channel][found]),
+                 "kappa_mean": float(kappa[found].mean()) if found.any() else 0.0,
+                 "error_mean": float(errors[channel][found].mean()) if found.any() else 0.0}
+        if window:
+            w = len(seen) // window
+            f = found[:w * window].reshape(w, window)
+            ok = f.any(1)
+            n = np.maximum(f.sum(1), 1)
+            k_w = (kappa[:w * window].reshape(w, window) * f).sum(1) / n
+            e_w = (errors[channel][:w * window].reshape(w, window) * f).sum(1) / n
+            entry["window"] = predicts(k_w[ok], e_w[ok])
+        result["kappa"][channel] = entry
+        result["calibration"][channel] = calibration(kappa[found], errors[channel][found] <= TOLERANCE[channel])
     if gaze is not None:
         for k, name in enumerate(("gaze_yaw", "gaze_pitch")):
-            result[f"fovea_{name}_error_deg"] = float(np.degrees(np.abs(gaze[:, k] - truth.pose[:, k])).mean())
-            result[f"fovea_{name}_r"] = float(np.corrcoef(gaze[:, k], truth.pose[:, k])[0, 1])
-    names = np.asarray(truth.appearance)
-    result["kappa_by_appearance"] = {str(a): float(out["reliability"][seen & (names == a)].mean())
-                                     for a in sorted(set(truth.appearance)) if (seen & (names == a)).any()}
+            result[f"fovea_{name}_error_deg"] = float(np.degrees(np.abs(gaze[seen, k] - truth.pose[seen, k])).mean())
+            result[f"fovea_{name}_r"] = _r(gaze[seen, k], truth.pose[seen, k])
+    result["kappa_by_appearance"] = {str(a): float(out["kappa_face"][found & (names == a)].mean())
+                                     for a in sorted(set(truth.appearance)) if (found & (names == a)).any()}
     return result
+
+
+def _r(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.corrcoef(a, b)[0, 1]) if len(a) > 2 and a.std() > 0 and b.std() > 0 else 0.0
 
 
 CALIBRATION_FRAMES = 400
@@ -475,11 +598,12 @@ def train(n_frames: int = 8000, epochs: int = 30, seed: int = 0, out: Path = WEI
     extractor.meta = {"frames": n_frames, "epochs": epochs, "seed": seed, "final_loss": round(losses[-1], 5),
                       "train_appearances": list(TRAIN_APPEARANCES), "fit_s": round(time.perf_counter() - start, 1)}
     rig = Rig()
-    try:  # κ's calibration on fresh renders of the training appearances
+    try:  # the fallback κ's residual calibration on fresh renders of the training appearances
         truth = draw_truth(CALIBRATION_FRAMES, rng)
         extractor.calibrate(rig.render(truth, rng), truth)
     finally:
         rig.close()
+    calibrate_kappa(extractor, min(KAPPA_CALIBRATION_FRAMES, max(128, n_frames // 5)), seed, log)
     extractor.save(out)
     log(f"fitted in {extractor.meta['fit_s']} s; wrote {out}")
     return extractor
@@ -509,9 +633,59 @@ def train_gaze(n_frames: int = 6000, epochs: int = 20, seed: int = 0, out: Path 
     return reader
 
 
-def evaluate(extractor: Extractor | None = None, n_frames: int = 600, seed: int = 1) -> dict:
-    """Accuracy on fresh renders: the training appearances under the training lighting, the
-    held-out appearances under it, and the training appearances in a dimmer room."""
+EVALUATION_WINDOW = 8  # frames per evaluation window: a turn's face window
+
+
+def interview_renders(rig: Rig, n_frames: int, rng: np.random.Generator, appearances, light,
+                      fovea: bool = True):
+    """Interview-shaped frames in windows of ``EVALUATION_WINDOW`` (one appearance, light,
+    exposure and stretch of the twin's measured eye motion per window), through the camera's
+    flaws: (truth, frames, fovea frames or None)."""
+    truth = draw_truth(n_frames, rng, appearances, light, camera=True, interview_share=1.0,
+                       window=EVALUATION_WINDOW)
+    rendered = rig.render(truth, rng, fovea=fovea)
+    return (truth, *rendered) if fovea else (truth, rendered, None)
+
+
+KAPPA_CALIBRATION_FRAMES = 1600
+
+
+def calibrate_kappa(extractor: Extractor, n_frames: int = KAPPA_CALIBRATION_FRAMES, seed: int = 0,
+                    log=print) -> dict | None:
+    """Fits each channel's κ (``twin.kappa.KappaModel``) to fresh interview-shaped renders of the
+    training appearances under the training lights, through the camera's flaws; stores it in the
+    extractor's meta and returns it."""
+    from twin.kappa import KappaModel, diagnostics, frame_errors
+
+    rng = np.random.default_rng([seed, 0xCA1B])
+    rig = Rig()
+    try:
+        truth, frames, _ = interview_renders(rig, n_frames, rng, TRAIN_APPEARANCES, TRAIN_LIGHT, fovea=False)
+    finally:
+        rig.close()
+    out = extractor(frames)
+    found = truth.face & (out["face_confidence"] > 0.5)
+    try:
+        model = KappaModel.fit(diagnostics(frames, out), frame_errors(out["aus"], out["pose"], truth.aus, truth.pose),
+                               found)
+    except ValueError as error:  # an extractor that finds too few faces keeps the fallback κ, and says so
+        extractor.meta.pop("kappa", None)
+        log(f"κ not calibrated: {error}")
+        return None
+    extractor.meta["kappa"] = model.params
+    extractor.meta["kappa_frames"] = int(n_frames)
+    log(f"κ calibrated on {int(found.sum())} frames with a face found")
+    return model.params
+
+
+def evaluate(extractor: Extractor | None = None, n_frames: int = 960, seed: int = 1, plot=None) -> dict:
+    """Accuracy and κ on fresh interview-shaped renders through the camera's flaws
+    (``interview_renders``): the training appearances under the training lighting, the held-out
+    appearances (skin tones, hair and a face shape never fitted) under it, and the training
+    appearances in a dimmer room. ``plot``: where the κ calibration plot goes."""
+    from twin.camera import Motion
+    from twin.kappa import calibration_plot
+
     extractor = extractor or Extractor.load()
     sets = {"train_appearances": (TRAIN_APPEARANCES, TRAIN_LIGHT),
             "heldout_appearances": (HELDOUT_APPEARANCES, TRAIN_LIGHT),
@@ -522,14 +696,16 @@ def evaluate(extractor: Extractor | None = None, n_frames: int = 600, seed: int 
         result = {}
         for k, (name, (appearances, light)) in enumerate(sets.items()):
             rng = np.random.default_rng([seed, 0xE7A1, k])
-            truth = draw_truth(n_frames, rng, appearances, light)
-            if reader is None:
-                result[name] = accuracy(extractor, rig.render(truth, rng), truth)
-            else:
-                frames, eyes = rig.render(truth, rng, fovea=True, fovea_rng=np.random.default_rng([seed, 0xF0, k]))
-                result[name] = accuracy(extractor, frames, truth, reader(eyes))
+            truth, frames, eyes = interview_renders(rig, n_frames, rng, appearances, light, fovea=reader is not None)
+            result[name] = accuracy(extractor, frames, truth, None if reader is None else reader(eyes),
+                                    window=EVALUATION_WINDOW)
     finally:
         rig.close()
+    motion = Motion()
+    for name in result:
+        result[name]["fixation_error_rms_deg"] = round(motion.fixation_rms_deg, 3)
+    if plot is not None:
+        calibration_plot({n: r["calibration"] for n, r in result.items()}, plot)
     return result
 
 
@@ -595,22 +771,60 @@ def bench(frames: int = 64, seed: int = 0) -> dict:
     return result
 
 
+def contact_sheet(path, seed: int = 0, frames: int = 6) -> Path:
+    """A PNG of what the robot's eyes record: per appearance (rows), ``frames`` interview-shaped
+    frames of one window through the camera's flaws, the face view above its gaze fovea, each
+    frame shown at 2x. For checking by eye that the frames look like a camera's."""
+    import cv2
+
+    from twin.atomic import atomic_write_bytes
+
+    rng = np.random.default_rng([seed, 0x5EE7])
+    rig = Rig()
+    rows = []
+    try:
+        for name in (*TRAIN_APPEARANCES, *HELDOUT_APPEARANCES):
+            light = HELDOUT_LIGHT if name in HELDOUT_APPEARANCES else TRAIN_LIGHT
+            truth = draw_truth(frames, rng, (name,), light, camera=True, interview_share=1.0, window=frames)
+            face, eyes = rig.render(truth, rng, fovea=True)
+            rows.append(np.concatenate([np.concatenate(list(face), 1), np.concatenate(list(eyes), 1)], 0))
+    finally:
+        rig.close()
+    sheet = np.concatenate(rows, 0)
+    sheet = cv2.resize(sheet, (sheet.shape[1] * 2, sheet.shape[0] * 2), interpolation=cv2.INTER_NEAREST)
+    ok, png = cv2.imencode(".png", cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
+    if not ok:
+        raise RuntimeError("could not encode the contact sheet")
+    atomic_write_bytes(path, png.tobytes())
+    return Path(path)
+
+
 def markdown(result: dict) -> str:
+    from twin.kappa import CHANNELS
+
     names = list(result)
     rows = ["| figure | " + " | ".join(n.replace("_", " ") for n in names) + " |",
             "|---|" + "---|" * len(names)]
-    keys = ["face_detection_accuracy", *[f"{p}_error_deg" for p in POSE], *[f"{a}_r" for a in AUS],
-            "kappa_mean", "kappa_p10", "kappa_without_face_mean"]
+    keys = ["face_detection_accuracy", *[f"{p}_error_deg" for p in POSE], *[f"{a}_r" for a in AUS]]
     keys += [k for k in ("fovea_gaze_yaw_error_deg", "fovea_gaze_pitch_error_deg", "fovea_gaze_yaw_r",
-                         "fovea_gaze_pitch_r") if k in result[names[0]]]
+                         "fovea_gaze_pitch_r", "fixation_error_rms_deg", "look_share") if k in result[names[0]]]
     for key in keys:
         label = key.replace("_error_deg", " error (°)").replace("_r", " r").replace("_", " ")
         rows.append(f"| {label} | " + " | ".join(f"{result[n][key]:.3f}" if "error" not in key
-                                                 else f"{result[n][key]:.1f}" for n in names) + " |")
+                                                 else f"{result[n][key]:.2f}" for n in names) + " |")
+    for channel in CHANNELS:
+        for level in ("frame", "window"):
+            for key, label in (("kappa_error_spearman", "Spearman ρ(κ, error)"),
+                               ("kappa_worst_quartile_auroc", "AUROC of low κ, worst quarter")):
+                if level in result[names[0]]["kappa"][channel]:
+                    rows.append(f"| κ_{channel} {label}, per {level} | "
+                                + " | ".join(f"{result[n]['kappa'][channel][level][key]:.3f}" for n in names) + " |")
     rows.append("")
+    rows.append("| appearance | " + " | ".join(f"{a} r" for a in AUS) + " |")
+    rows.append("|---|" + "---|" * len(AUS))
     for n in names:
-        by = result[n].get("kappa_by_appearance", {})
-        rows.append(f"κ by appearance, {n.replace('_', ' ')}: " + ", ".join(f"{a} {v:.2f}" for a, v in by.items()))
+        for a, by in result[n].get("au_r_by_appearance", {}).items():
+            rows.append(f"| {a} ({n.replace('_', ' ')}) | " + " | ".join(f"{by[u]:.2f}" for u in AUS) + " |")
     return "\n".join(rows) + "\n"
 
 
@@ -618,14 +832,22 @@ def main(argv=None) -> int:
     import argparse
     import json
 
+    from twin.atomic import finite_json as finite
     from twin.render import RenderUnavailable, check_gl
 
     parser = argparse.ArgumentParser(prog="python -m twin.perception", description=__doc__.split("\n")[0])
-    parser.add_argument("command", choices=("train", "train-gaze", "evaluate"))
-    parser.add_argument("--frames", type=int, default=None, help="frames to render (train 8000, evaluate 600 per set)")
+    parser.add_argument("command", choices=("train", "train-gaze", "calibrate", "evaluate", "measure-camera", "sheet"),
+                        help="train / train-gaze: refit the face extractor / gaze reader; calibrate: refit the face "
+                             "extractor's κ; evaluate: accuracy and κ on fresh renders; measure-camera: the twin's "
+                             "fixation error and eye motion (twin/data/camera_motion.json); sheet: a PNG of the eyes' "
+                             "frames per appearance (--out, default perception_views.png)")
+    parser.add_argument("--frames", type=int, default=None,
+                        help="frames to render (train 8000, train-gaze 6000, calibrate 1600, evaluate 960 per set)")
     parser.add_argument("--epochs", type=int, default=None, help="train 30, train-gaze 20")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", action="store_true", help="evaluate: print JSON")
+    parser.add_argument("--plot", default="kappa_calibration.png",
+                        help="evaluate: where the κ calibration plot (PNG) goes (default: kappa_calibration.png)")
     parser.add_argument("--out", default=str(WEIGHTS_PATH),
                         help="train / train-gaze: where the weights go (default: the shipped file)")
     args = parser.parse_args(argv)
@@ -644,12 +866,37 @@ def main(argv=None) -> int:
     if args.command == "train":
         train(args.frames or 8000, args.epochs or 30, args.seed, Path(args.out))
         return 0
+    if args.command == "measure-camera":
+        from twin.camera import MOTION_PATH, write_measurement
+
+        out = Path(args.out) if args.out != str(WEIGHTS_PATH) else MOTION_PATH
+        result = write_measurement(out, seed=args.seed)
+        print(f"{len(result['pairs'])} ticks; gaze error RMS {result['gaze_error_deg_rms']}°, "
+              f"median {result['gaze_error_deg_median']}°; wrote {out}")
+        return 0
+    if args.command == "sheet":
+        out = Path(args.out) if args.out != str(WEIGHTS_PATH) else Path("perception_views.png")
+        print(f"wrote {contact_sheet(out, args.seed)}")
+        return 0
+    if args.command == "calibrate":
+        extractor = Extractor.load(Path(args.out))
+        calibrate_kappa(extractor, args.frames or KAPPA_CALIBRATION_FRAMES, args.seed)
+        extractor.save(Path(args.out))
+        print(f"wrote {args.out}")
+        return 0
     if args.command == "train-gaze":
         out = Path(args.out) if args.out != str(WEIGHTS_PATH) else GAZE_WEIGHTS_PATH
         train_gaze(args.frames or 6000, args.epochs or 20, args.seed, out)
         return 0
-    result = evaluate(None, args.frames or 600, args.seed + 1)
-    print(json.dumps(result, indent=1) if args.json else markdown(result), end="")
+    try:
+        result = evaluate(None, args.frames or 960, args.seed + 1, args.plot)
+    except ValueError as error:
+        print(error)
+        return 2
+    print(json.dumps(finite(result), indent=1) if args.json else markdown(result), end="")
+    import sys
+
+    print(f"κ calibration plot: {args.plot}", file=sys.stderr if args.json else sys.stdout)
     return 0
 
 

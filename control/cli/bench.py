@@ -40,6 +40,9 @@ def _dialogue(args: argparse.Namespace) -> int:
 
 def _perception(args: argparse.Namespace) -> int:
     from twin.perception import bench
+
+    if args.loop_turns < 0:
+        return fail(f"--loop-turns must be 0 or more, got {args.loop_turns}")
     from twin.render import RenderUnavailable, check_gl
 
     try:
@@ -47,9 +50,14 @@ def _perception(args: argparse.Namespace) -> int:
     except RenderUnavailable as error:
         return fail(f"bench perception needs off-screen rendering: {error}")
     try:
-        return _print(bench(frames=args.frames, seed=args.seed))
+        result = bench(frames=args.frames, seed=args.seed)
     except ValueError as error:
         return fail(str(error))
+    if args.loop_turns and "audio" not in result:  # espeak-ng is there: the loop as the swap pays it
+        from control.experiments.bench import bench_perceived_loop
+
+        result.update(bench_perceived_loop(episodes=2, steps=max(1, args.loop_turns // 2), seed=args.seed))
+    return _print(result)
 
 
 def _render(args: argparse.Namespace) -> int:
@@ -110,6 +118,8 @@ def add_commands(sub) -> None:
                                                      "render and face extractor")
     perception.add_argument("--frames", type=positive_int, default=64, help="frames timed (default 64)")
     perception.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    perception.add_argument("--loop-turns", type=int, default=12,
+                            help="turns of two interviews played under B, perception timed in the loop (default 12; 0: skip)")
     perception.set_defaults(func=_perception)
     env = bench.add_parser("env", help="batched vs single environments; reference vs best constant action")
     env.add_argument("--batch", type=positive_int, default=256, help="sub-environments of the batched env (default 256)")

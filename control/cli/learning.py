@@ -210,7 +210,7 @@ def _renderer_swap(args: argparse.Namespace) -> int:
         extra[name.strip()] = path.strip()
     try:
         summary = renderer_swap(args.study, args.out, episodes=args.episodes or 64, seed=args.seed, extra=extra,
-                                conditions=args.conditions or DEFAULT_CONDITIONS, seeds=args.seeds or 1,
+                                conditions=args.conditions or DEFAULT_CONDITIONS, seeds=args.seeds or 3,
                                 **_evaluation(args))
     except GRID_ERRORS as error:
         return fail(str(error))
@@ -371,9 +371,9 @@ def add_commands(sub) -> None:
                         help="swap: evaluate the policies with face and pose features perceived from rendered "
                              "frames (B, B') beside a perfect reader of the same frames (A), instead of the dropout table")
     robust.add_argument("--conditions", nargs="+", default=None, metavar="RENDERER",
-                        help="with --renderer swap: renderers to compare (A B-perfect B B' B-noise B'-noise; default A B B')")
+                        help="with --renderer swap: renderers to compare (A B-perfect B B' B-noise B'-noise; default A B-perfect B B' B-noise)")
     robust.add_argument("--seeds", type=positive_int, default=None,
-                        help="with --renderer swap: runs per learner, seeds 0..N-1 (default 1)")
+                        help="with --renderer swap: runs per learner, seeds 0..N-1 (default 3)")
     robust.add_argument("--policy", action="append", default=None, metavar="NAME=RUN_DIR",
                         help="with --renderer swap: also a run folder of `ameca-sim train` (repeatable)")
     robust.add_argument("--jobs", type=positive_int, default=2,

@@ -195,3 +195,46 @@ def bench_help(repeats: int = 5) -> dict:
     cli, bare = timed(["-m", "control.cli", "--help"]), timed(["-c", "pass"])
     return {"help_wall_s_best": round(cli[0], 3), "help_wall_s_median": round(cli[len(cli) // 2], 3),
             "python_startup_s_best": round(bare[0], 3), "repeats": repeats}
+
+
+def bench_perceived_loop(episodes: int = 2, steps: int = 6, seed: int = 0, condition: str = "B") -> dict:
+    """Perception as the batched interview pays it under a rendered condition: ``episodes``
+    interviews played ``steps`` turns by the reactive rule, with the time spent in the frame hook
+    (render, camera flaws, extractor, gaze reader) and in the speech hook (espeak-ng voicing of
+    answers not met before, analysis) per perceived turn. A fresh process: the voicing cache
+    starts empty, so every answer in it is voiced once."""
+    import torch
+
+    from control.interview.perceived import hearer, perceiver
+    from control.interview.reference import reactive_reference_action
+
+    torch.set_num_threads(1)
+    env = BatchedInterviewEnv(episodes, observation="dict", split="heldout")
+    frames, ears = perceiver(condition), hearer(condition)
+    spent = {"video": 0.0, "audio": 0.0}
+
+    def timed(hook, key):
+        def call(*args):
+            start = time.perf_counter()
+            try:
+                return hook(*args)
+            finally:
+                spent[key] += time.perf_counter() - start
+        return call
+
+    env.core.perceive, env.core.hear = timed(frames, "video"), timed(ears, "audio")
+    obs, _ = env.reset(seed=seed)
+    frames_before = frames.readings.frames
+    spent.update(video=0.0, audio=0.0)  # the greeting's window builds the GL context: not timed
+    start = time.perf_counter()
+    for _ in range(steps):
+        obs, *_ = env.step(reactive_reference_action(obs))
+    wall = time.perf_counter() - start
+    frames.readings.close()
+    turns = episodes * steps
+    return {"condition": condition, "turns": turns, "frames": frames.readings.frames - frames_before,
+            "answers_heard": ears.answers, "units_voiced": ears.synthesised,
+            "loop_video_ms_per_turn": round(1000 * spent["video"] / turns, 1),
+            "loop_audio_ms_per_turn": round(1000 * spent["audio"] / turns, 1),
+            "loop_perception_ms_per_turn": round(1000 * (spent["video"] + spent["audio"]) / turns, 1),
+            "loop_wall_ms_per_turn": round(1000 * wall / turns, 1)}

@@ -301,8 +301,8 @@ def rule_effects_markdown(effects: dict, episodes: int) -> str:
 
 
 def clustered_difference(a: np.ndarray, b: np.ndarray, clusters: np.ndarray) -> dict:
-    """Mean of a - b, its standard error clustered by ``clusters`` (CR1), and the 95 % interval
-    (Student t with G - 1 degrees of freedom, G clusters)."""
+    """Mean of a - b, its standard error clustered by ``clusters`` (CR1), and the 95 % and 90 %
+    intervals (Student t with G - 1 degrees of freedom, G clusters)."""
     from scipy.stats import t as student
 
     a, b, clusters = np.asarray(a, float), np.asarray(b, float), np.asarray(clusters)
@@ -317,7 +317,9 @@ def clustered_difference(a: np.ndarray, b: np.ndarray, clusters: np.ndarray) -> 
     sums = np.array([(d[clusters == c] - mean).sum() for c in groups])
     se = float(np.sqrt(g / (g - 1) * (sums ** 2).sum()) / d.size)
     half = float(student.ppf(0.975, g - 1)) * se
-    return {"mean": mean, "se_clustered": se, "ci95": [mean - half, mean + half], "patients": int(g),
+    half90 = float(student.ppf(0.95, g - 1)) * se
+    return {"mean": mean, "se_clustered": se, "ci95": [mean - half, mean + half],
+            "ci90": [mean - half90, mean + half90], "patients": int(g),
             "episodes": int(d.size), "se_unclustered": float(d.std(ddof=1) / np.sqrt(d.size))}
 
 

@@ -22,35 +22,55 @@ import numpy as np
 
 from control.interview.perceived import CONDITIONS
 
-DEFAULT_CONDITIONS = ("A", "B", "B'")
+DEFAULT_CONDITIONS = ("A", "B-perfect", "B", "B'", "B-noise")
+# Equivalence margin on the mean return (docs/renderer_swap_protocol.md, fixed before the run):
+# "stable" only where the whole 90 % interval of Δ lies inside ±MARGIN.
+MARGIN = 0.15
+# Controls that are not learned, played with the turn manager on the same episodes.
+CONTROLS = {"reactive rule": "reactive", "reference rule (20-D)": "reference"}
+CONTROL_PREFIX = "rule:"
 QUALITY = ("wasted_wait_s", "overlap_s", "interruption_rate", "backchannel_precision", "clarification_rate",
            "phq8_correct", "kappa_face")
 
 
-def evaluate(run_dir: str, condition: str, episodes: int, seed: int) -> dict:
+def evaluate(run_dir: str, condition: str, episodes: int, seed: int, voicings: str | None = None) -> dict:
     """One policy on ``episodes`` held-out first episodes under ``condition``: per-episode return
-    and decision-quality figures (a grid task: one torch thread, off-screen GL)."""
+    and decision-quality figures (a grid task: one torch thread, off-screen GL). ``voicings``: a
+    folder the answers' espeak-ng voicings are cached in, shared by the tasks."""
     from control.experiments.executors import prepare_worker
 
     prepare_worker()
     from control.experiments.train import play_first_episodes
     from control.interview.batched import BatchedInterviewEnv
-    from control.interview.perceived import perceiver
+    from control.interview.perceived import hearer, perceiver
     from control.learners.common import load_learner
     from control.learners.turn_manager import TurnManager
 
     start = time.perf_counter()
-    run_dir = Path(run_dir)
-    saved = json.loads((run_dir / "config.json").read_text())
-    cfg, env_opts = saved["run"], saved["environment"]
-    learner = load_learner(run_dir / "final.pt")
-    env = BatchedInterviewEnv(episodes, observation=env_opts["observation"], split="heldout", prosody=cfg["pr"],
-                              drop_rapport_reward=not cfg["tr"])
+    if str(run_dir).startswith(CONTROL_PREFIX):  # a hand rule, not a trained run
+        from control.interview.reference import reactive_reference_action, reference_action
+
+        rule = str(run_dir)[len(CONTROL_PREFIX):]
+        act, observation = {"reactive": (reactive_reference_action, "dict"), "reference": (reference_action, "vector")}[rule]
+        env = BatchedInterviewEnv(episodes, observation=observation, split="heldout")
+        manager, uncertainty = TurnManager(), None
+    else:
+        run_dir = Path(run_dir)
+        saved = json.loads((run_dir / "config.json").read_text())
+        cfg, env_opts = saved["run"], saved["environment"]
+        learner = load_learner(run_dir / "final.pt")
+        env = BatchedInterviewEnv(episodes, observation=env_opts["observation"], split="heldout", prosody=cfg["pr"],
+                                  drop_rapport_reward=not cfg["tr"])
+
+        def act(obs):
+            return learner.act(obs, explore=False)
+
+        manager, uncertainty = TurnManager(enabled=cfg["ua"]), learner.uncertainty
     hook = perceiver(condition)
     env.core.perceive = hook
+    env.core.hear = hearer(condition, cache_dir=voicings)
     try:
-        total, steps, final, begin = play_first_episodes(env, lambda obs: learner.act(obs, explore=False), seed,
-                                                         TurnManager(enabled=cfg["ua"]), learner.uncertainty)
+        total, steps, final, begin = play_first_episodes(env, act, seed, manager, uncertainty)
     finally:
         if hook is not None and hasattr(hook.readings, "close"):
             hook.readings.close()
@@ -75,24 +95,29 @@ def evaluate(run_dir: str, condition: str, episodes: int, seed: int) -> dict:
            "backchannel_precision": np.where(bcs > 0, good / np.maximum(bcs, 1.0), np.nan),
            "phq8_correct": np.asarray(final["phq8_correct"], float), "kappa_face": sums["kappa_face"] / asked}
     frames = getattr(getattr(hook, "readings", None), "frames", 0)
+    answers = getattr(env.core.hear, "answers", 0)
     return {"arrays": {k: np.asarray(v).tolist() for k, v in out.items()}, "frames": int(frames),
+            "answers_heard": int(answers),
             "seconds": time.perf_counter() - start}
 
 
 def _policies(study_dir: Path, seeds: int) -> dict[str, Path]:
-    """Seeds 0..``seeds``-1 of each of the study's learners (runs ``td3_s0``, ``ppo_s0``, ...;
-    ablation runs such as ``td3_nocf_s0`` are not part of the swap)."""
-    runs = sorted(d for d in (study_dir / "runs").glob("*_s*") if (d / "final.pt").exists() and d.name.count("_") == 1)
+    """Seeds 0..``seeds``-1 of each of the study's learners, the runs trained under the
+    perception-error model (``td3_bnoise_s0``, ...) where the study has them, else those trained
+    under A (``td3_s0``); ablation runs such as ``td3_nocf_s0`` are not part of the swap."""
+    finished = [d for d in (study_dir / "runs").glob("*_s*") if (d / "final.pt").exists()]
+    noise = sorted(d for d in finished if d.name.count("_") == 2 and d.name.split("_")[1] == "bnoise")
+    runs = noise or sorted(d for d in finished if d.name.count("_") == 1)
     chosen: dict[str, Path] = {}
     for d in runs:
-        algo, s = d.name.split("_s")
+        algo, s = d.name.split("_")[0], d.name.rsplit("_s", 1)[1]
         if s.isdigit() and int(s) < seeds:
-            chosen[f"{algo.upper()} s{s}"] = d
+            chosen[f"{algo.upper()}{' (B-noise)' if noise else ''} s{s}"] = d
     return chosen
 
 
 def renderer_swap(study_dir: str | Path, out: str | Path | None = None, episodes: int = 64, seed: int = 7,
-                  conditions=DEFAULT_CONDITIONS, seeds: int = 1, jobs: int = 2, extra: dict | None = None,
+                  conditions=DEFAULT_CONDITIONS, seeds: int = 3, jobs: int = 2, extra: dict | None = None,
                   log: Callable[[str], None] | None = None, executor: str = "local", scheduler: str | None = None,
                   overwrite: bool = False, progress: Callable[[int, int, str], None] | None = None) -> dict:
     """The study's first ``seeds`` runs of each learner, and ``extra`` runs by name (a run folder
@@ -112,16 +137,19 @@ def renderer_swap(study_dir: str | Path, out: str | Path | None = None, episodes
         raise StudyError(f"episodes must be >= 2, got {episodes}")
     check_executor(executor, scheduler)
     policies = _policies(study_dir, seeds)
+    learned = len(policies)
+    for name, rule in CONTROLS.items():
+        policies[name] = f"{CONTROL_PREFIX}{rule}"
     for name, run_dir in (extra or {}).items():
         if name in policies:
             raise StudyError(f"--policy name {name!r} is already a study run's name")
         if not (Path(run_dir) / "final.pt").exists():
             raise StudyError(f"{run_dir}: no final.pt (a finished `ameca-sim train` folder)")
         policies[name] = Path(run_dir)
-    if not policies:
+    if not learned and not extra:
         raise StudyError(f"{study_dir} has no finished runs of seeds 0..{seeds - 1} (runs/<algo>_s<k>/final.pt); "
                          "run `ameca-sim study` first")
-    check_run_configs(policies.values())  # a run the swap cannot read fails here, not in a worker
+    check_run_configs([p for p in policies.values() if not str(p).startswith(CONTROL_PREFIX)])
     for c in conditions:  # so do a missing error model, extractor or GL context
         if c != "A":
             from control.interview.perceived import load_avert, load_noise
@@ -140,12 +168,13 @@ def renderer_swap(study_dir: str | Path, out: str | Path | None = None, episodes
                     raise StudyError(f"renderer {c} needs off-screen rendering: {error}") from None
     with owned_outputs(out, study_dir, "renderer_swap.json", ("renderer_swap", "renderer_swap_ranking"), overwrite,
                        log, inputs=tuple(policies.values())):
-        summary = _swap(policies, conditions, episodes, seed, jobs, executor, scheduler, log, progress)
+        summary = _swap(policies, conditions, episodes, seed, jobs, executor, scheduler, log, progress,
+                        str(out / ".voicings"))
         write(summary, out)
     return summary
 
 
-def _swap(policies, conditions, episodes, seed, jobs, executor, scheduler, log, progress) -> dict:
+def _swap(policies, conditions, episodes, seed, jobs, executor, scheduler, log, progress, voicings=None) -> dict:
     """Every policy under every condition on the executor, then the paired comparison."""
     from control.experiments.executors import Task, TaskFailed, run_tasks
     from control.experiments.paired import clustered_difference
@@ -174,7 +203,8 @@ def _swap(policies, conditions, episodes, seed, jobs, executor, scheduler, log, 
         if progress:
             progress(state["done"], len(jobs_list), "")
 
-    tasks = [Task(f"{name}\t{c}", evaluate, (str(policies[name]), c, episodes, seed)) for name, c in jobs_list]
+    tasks = [Task(f"{name}\t{c}", evaluate, (str(policies[name]), c, episodes, seed, voicings))
+             for name, c in jobs_list]
     try:  # one line, and the other jobs are not waited for
         run_tasks(tasks, executor, jobs, scheduler, on_done=done, log=log)
     except TaskFailed as error:
@@ -185,7 +215,8 @@ def _swap(policies, conditions, episodes, seed, jobs, executor, scheduler, log, 
         for c in conditions:
             if not np.array_equal(results[name][c]["patients"], patients):
                 raise StudyError(f"renderer swap: {name} under {c} met other patients than {names[0]} under A")
-    summary: dict = {"episodes": episodes, "seed": seed, "conditions": conditions, "policies": {}, "ranking": {}}
+    summary: dict = {"episodes": episodes, "seed": seed, "conditions": conditions, "margin": MARGIN,
+                     "controls": list(CONTROLS), "policies": {}, "ranking": {}}
     for name in names:
         entry = summary["policies"][name] = {}
         base = results[name]["A"]
@@ -196,7 +227,12 @@ def _swap(policies, conditions, episodes, seed, jobs, executor, scheduler, log, 
                 v = r[q][np.isfinite(r[q])]
                 e[q] = float(v.mean()) if v.size else None
             if c != "A":
-                e["difference_from_A"] = clustered_difference(r["return"], base["return"], patients)
+                e["difference_from_A"] = d = clustered_difference(r["return"], base["return"], patients)
+                e["verdict"] = verdict(d)
+                if c in ("B", "B'") and "B-perfect" in conditions:  # the perception effect
+                    e["perception_effect"] = p = clustered_difference(r["return"], results[name]["B-perfect"]["return"],
+                                                                      patients)
+                    e["perception_verdict"] = verdict(p)
                 per_patient = np.array([r["kappa_face"][patients == g].mean() for g in np.unique(patients)])
                 e["kappa_face_across_patients"] = {"sd": float(per_patient.std()), "min": float(per_patient.min()),
                                                    "max": float(per_patient.max())}
@@ -223,6 +259,24 @@ def _swap(policies, conditions, episodes, seed, jobs, executor, scheduler, log, 
     return summary
 
 
+def verdict(d: dict, margin: float = MARGIN) -> str:
+    """"stable" where the 90 % interval of Δ lies inside ±margin, "worse" / "better" where it lies
+    wholly beyond it, "undecided" otherwise."""
+    lo, hi = d["ci90"]
+    if -margin < lo and hi < margin:
+        return "stable"
+    if hi < -margin:
+        return "worse"
+    if lo > margin:
+        return "better"
+    return "undecided"
+
+
+def _ci90(d: dict) -> str:
+    lo, hi = d["ci90"]
+    return f"{d['mean']:+.3f} [{lo:+.3f}, {hi:+.3f}]"
+
+
 def _ci(d: dict) -> str:
     lo, hi = d["ci95"]
     return f"{d['mean']:+.3f} [{lo:+.3f}, {hi:+.3f}]"
@@ -232,7 +286,8 @@ def tables(summary: dict):
     from control.experiments.studies import Table
 
     conditions = summary["conditions"]
-    header = ["Policy", "Renderer", "Return", "Δ vs A [95 % CI]", "Wasted wait (s/item)", "Overlap (s/item)",
+    header = ["Policy", "Renderer", "Return", "Δ vs A [90 % CI]", f"±{summary.get('margin', MARGIN):g}",
+              "Δ vs B-perfect [90 % CI]", "Wasted wait (s/item)", "Overlap (s/item)",
               "Interruptions", "Backchannel precision", "Clarifications", "PHQ-8 ≥ 10 correct",
               "κ face (patients' range)"]
     rows = []
@@ -243,13 +298,18 @@ def tables(summary: dict):
             def f(key, digits=3, e=e):
                 return "n/a" if e[key] is None else f"{e[key]:.{digits}f}"
 
-            rows.append([name, c, f"{e['return']:.3f}", "—" if c == "A" else _ci(e["difference_from_A"]),
+            effect = e.get("perception_effect")
+            rows.append([name, c, f"{e['return']:.3f}", "—" if c == "A" else _ci90(e["difference_from_A"]),
+                         "—" if c == "A" else e.get("verdict", verdict(e["difference_from_A"])),
+                         "—" if effect is None else f"{_ci90(effect)} {e['perception_verdict']}",
                          f("wasted_wait_s", 2), f("overlap_s", 3), f("interruption_rate"),
                          f("backchannel_precision"), f("clarification_rate"), f("phq8_correct"),
                          f("kappa_face", 2) + ("" if c == "A" else " ({min:.2f}–{max:.2f})".format(
                              **e["kappa_face_across_patients"]))])
     main = Table(f"Renderer swap: {summary['episodes']} held-out episodes per policy and renderer (the same "
-                 "episodes everywhere); Δ vs A paired, 95 % interval clustered by patient", header, rows)
+                 "episodes everywhere); Δ paired, 90 % interval clustered by patient; stable only where the "
+                 f"interval lies inside ±{summary.get('margin', MARGIN):g} (docs/renderer_swap_protocol.md); "
+                 "Δ vs B-perfect is the perception effect", header, rows)
     rank_rows = []
     for c in conditions:
         r = summary["ranking"][c]

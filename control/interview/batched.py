@@ -31,7 +31,7 @@ from gymnasium.vector.utils import batch_space
 
 from control.interview import answer_bank
 from control.interview import problem as pr
-from control.interview.perceived import FRAME_DRAWS, patient_pose
+from control.interview.perceived import FRAME_DRAWS, patient_blink_rate, patient_pose
 from control.interview.problem import N_STEPS, check_p, check_preference, check_split, default_cohort
 from control.interview.spaces import (
     HISTORY_TURNS,
@@ -176,6 +176,7 @@ def _patient_table(cohort: Cohort) -> dict[str, np.ndarray]:
     t["pclc_total"] = np.array([p.pclc_total for p in ps])
     rest = [patient_pose(i) for i in range(len(ps))]
     t["rest_yaw"], t["rest_pitch"], t["rest_roll"] = (np.array([r[0][k] for r in rest]) for k in range(3))
+    t["blink"] = np.array([patient_blink_rate(i) for i in range(len(ps))])
     t["posture"] = np.array([r[1] for r in rest])
     t["index"] = {p.id: i for i, p in enumerate(ps)}
     _TABLES[id(cohort)] = (cohort, t)
@@ -266,6 +267,9 @@ class InterviewCore:
         # Optional hook (control.interview.perceived.Perceiver): the face and pose features of each
         # observation perceived from rendered frames, or from the perception-error model.
         self.perceive = None
+        # Optional hook (control.interview.heard.Hearer): the audio features of each answer heard
+        # from its espeak-ng voicing in the rendered conditions.
+        self.hear = None
         self.seeds = [0] * self.n
         self.episodes = np.zeros(self.n, np.int64)  # episodes started per sub-environment since seeding
 
@@ -402,7 +406,7 @@ class InterviewCore:
             reward = (1.0 - self.hardware_weight) * reward + self.hardware_weight * economy
         self.episode_return += reward
         last = {k: np.where(clar.reshape((-1,) + (1,) * (np.ndim(first[k]) - 1)), second[k], first[k])
-                for k in ("onset", "mean_pause", "rate", "speech")}
+                for k in ("onset", "mean_pause", "rate", "speech", "kappa_audio")}
         turn = {"action01": (a - ACTION_LOW) / (ACTION_HIGH - ACTION_LOW)}  # what the robot knows of its own turn
         if self.observation == "dict":
             turn.update({"interrupted": ((first["cut"] > 0) | (clar & (second["cut"] > 0))).astype(float),
@@ -410,7 +414,8 @@ class InterviewCore:
                          "clarification": c})
         self.t += 1
         obs, kappa = self._observe({"onset": last["onset"], "pause": last["mean_pause"], "rate": last["rate"],
-                                    "confidence": posterior.max(1), "speech": last["speech"], "turn": turn})
+                                    "confidence": posterior.max(1), "speech": last["speech"], "turn": turn,
+                                    "kappa_audio": last["kappa_audio"]})
         info = {name: metrics[:, k] for k, name in enumerate(METRIC_NAMES)}
         info.update({HARDWARE_METRIC: economy}, metrics=metrics, wasted_wait_s=wasted, overlap_s=overlap, clarification=clar,
                     interrupted=(first["cut"] > 0) | (clar & (second["cut"] > 0)),
@@ -549,7 +554,21 @@ class InterviewCore:
         out = {"posterior": posterior, "level": level, "cut": cut.astype(float), "overlap": overlap,
                "wasted": wasted, "gap": gap, "bc": bc, "good": good, "duration": duration,
                "natural": onset + dur.sum(1) + pauses.sum(1), "onset": onset, "mean_pause": mean_pause,
-               "rate": rate_heard}
+               "rate": rate_heard, "kappa_audio": np.ones(n)}
+        voiced = None
+        if self.hear is not None and mask.any():
+            sel = np.flatnonzero(mask)
+            voiced = self.hear(self, sel, {"cell": cell[sel], "entry": entry[sel], "units": K[sel],
+                                           "heard": heard[sel], "onset": onset[sel], "pauses": pauses[sel],
+                                           "syllables": syllables[sel], "patient_rate": P["rate"][sel],
+                                           "mean_pause_true": mean_pause[sel], "rate_true": rate_heard[sel],
+                                           "exchange": x})
+            if voiced is not None:  # what the robot's ears made of the voiced answer, where it has it
+                got = sel[voiced["keep"]]
+                for key in ("onset", "mean_pause", "rate"):
+                    value = voiced[key][voiced["keep"]]
+                    out[key][got] = np.where(np.isnan(value) & (key == "onset"), out[key][got], value)
+                out["kappa_audio"][got] = voiced["kappa"][voiced["keep"]]
         if self.observation == "dict":
             speech = np.zeros((n, SPEECH_UNITS, 4))
             speech[:, :, 0] = np.where(heard_units, dur / SPEECH_DURATION_MAX_S, 0.0)
@@ -560,6 +579,8 @@ class InterviewCore:
             speech[:, :, 1][rows, heard - 1] = 0.0
             speech[:, :, 2] = np.where(heard_units, cue_at, 0.0)
             speech[:, :, 3] = heard_units
+            if voiced is not None and voiced["speech"] is not None:
+                speech[sel[voiced["keep"]]] = voiced["speech"][voiced["keep"]]
             out["speech"] = np.clip(speech, 0.0, 1.0)
         else:
             out["speech"] = np.zeros((n, 1, 1))
@@ -586,6 +607,9 @@ class InterviewCore:
         for m, index in enumerate(MODALITIES.values()):
             x[:, list(index)] = np.where(dropped[:, m:m + 1], 0.0, x[:, list(index)])
         kappa = (~dropped).astype(np.float32)
+        if "kappa_audio" in heard:  # the audio channel's own κ where speech was heard from a signal
+            audio = list(MODALITIES).index("audio")
+            kappa[:, audio] = np.where(dropped[:, audio], 0.0, heard["kappa_audio"])
         turn = heard.get("turn")
         x, kappa, dropped, seen = self._perceived(rows, P, rapport, o, x, kappa, dropped, turn)
         vector = np.clip(np.concatenate([x, self.w[rows]], 1), 0.0, 1.0).astype(np.float32)
@@ -619,6 +643,7 @@ class InterviewCore:
                  * np.abs(o[:, O_POSE].reshape(n, WINDOW, 3)),
                  "offered": offered,
                  "rest": np.stack([P["rest_yaw"], P["rest_pitch"], P["rest_roll"]], 1), "posture": P["posture"],
+                 "rate": P["rate"], "pause": self.last_pause[rows], "blink": P["blink"],
                  "frame_u": self.F[rows, t]}
         out = perceive_perfectly(truth)
         other = None if self.perceive is None else self.perceive(self, rows, truth)
@@ -734,9 +759,10 @@ class BatchedInterviewEnv(VectorEnv):
                                   drop_rapport_reward, prosody)
         self.core.hardware_weight = check_hardware_weight(hardware_weight)
         if check_perception(perception) != "A":
-            from control.interview.perceived import perceiver
+            from control.interview.perceived import hearer, perceiver
 
             self.core.perceive = perceiver(perception, first_only=False)
+            self.core.hear = hearer(perception, first_only=False)
         self.num_envs = self.core.n
         self.single_observation_space = observation_space(observation)
         self.single_action_space = spaces.Box(ACTION_LOW.astype(np.float32), ACTION_HIGH.astype(np.float32),

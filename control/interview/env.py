@@ -22,7 +22,13 @@ from gymnasium import spaces
 
 from control import ENV_ID
 from control.interview.batched import InterviewCore, check_hardware_weight, crisis_sentence
-from control.interview.perceived import FRAME_DRAWS, features_from, patient_pose, perceive_perfectly
+from control.interview.perceived import (
+    FRAME_DRAWS,
+    features_from,
+    patient_blink_rate,
+    patient_pose,
+    perceive_perfectly,
+)
 from control.interview.problem import (
     GREETING_RATE_SD,
     GREETING_TIMING_SD,
@@ -400,14 +406,16 @@ class AmecaInterviewEnv(gym.Env):
         prof, agent = self.patient.profile, self.agent
         shift = agent.rapport - agent.baseline_rapport
         z = rng.standard_normal((WINDOW, 5))
-        rest, posture = patient_pose(self.cohort.patients.index(self.patient))
+        index = self.cohort.patients.index(self.patient)
+        rest, posture = patient_pose(index)
         truth = {"au12": (prof.au_mean["AU12"] + RAPPORT_SMILE_GAIN * shift + prof.au_sd["AU12"] * z[:, 0])[None],
                  "au04": (prof.au_mean["AU04"] + prof.au_sd["AU04"] * z[:, 1])[None],
                  "share": np.array([agent.gaze_aversion_share]),
                  "speed": (np.sqrt(max(prof.head_motion_energy, 0.0)) * np.sqrt(np.array(HEAD_AXIS_SHARE))
                            * np.abs(z[:, 2:5]))[None],
                  "offered": np.array([self._offered]), "rest": rest[None], "posture": np.array([posture]),
-                 "frame_u": rng.random((1, WINDOW, FRAME_DRAWS))}
+                 "rate": np.array([prof.speech_rate_sps]), "pause": np.array([self._last_pause]),
+                 "blink": np.array([patient_blink_rate(index)]), "frame_u": rng.random((1, WINDOW, FRAME_DRAWS))}
         return perceive_perfectly(truth)
 
     # -- screening outcome ------------------------------------------------------------------------

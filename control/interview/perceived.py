@@ -16,8 +16,8 @@ states otherwise:
   instead of rendered: renderer-B-like noise at training speed.
 
 What a frame shows (each an assumption of this module, stated beside its constant): the AU12 /
-AU04 intensities of the face window's samples, the jaw moving with speech and an occasional
-blink; the head on a random walk whose per-axis speeds are the pose window's; the patient
+AU04 intensities of the face window's samples, the jaw opening at the syllables of the patient's
+speech at its rate and resting in its pause, blinks at the patient's own rate; the head on a random walk whose per-axis speeds are the pose window's; the patient
 looking away in one episode per window whose length keeps the patient's gaze-aversion share
 (moved by rapport and by the response to the robot's immediacy) on average, as a combined
 eye-head turn; the robot's eye on the patient's face on a share of frames that grows with the
@@ -29,8 +29,10 @@ read-out of head yaw / pitch about the window's median and eye-in-head yaw and p
 the right eye's gaze fovea, fitted to B renders); head-motion energy = the mean squared
 frame-to-frame head speed between frames judged in the same gaze state (an aversion's head turn
 counts as gaze, not head motion); the face and pose windows from the same readings; κ_face =
-the mean of the per-frame reliability (for a perfect reader the share of frames with the face
-in view), κ_pose = the share of frame pairs usable for head motion. AU intensities are the
+the mean per-frame κ_face over the frames with a face found (off-face frames are the robot's
+look, not the reader's reliability: the look share is reported on its own), κ_pose = the mean
+κ_pose (the lower of the pair's two) over the frame pairs usable for head motion; a perfect
+reader's κ is 1 wherever it has a face. AU intensities are the
 window's samples clipped at 0 (an intensity cannot be negative). A window without any face found
 counts as a dropped face and pose channel. How the gaze share follows the robot's immediacy is
 read from these features by the history (``batched.InterviewCore._history``), the same in every
@@ -46,11 +48,12 @@ import numpy as np
 
 from control.interview import problem as pr
 from control.interview.spaces import AU_MAX, HEAD_SPEED_MAX_RAD_S, WINDOW
+from twin.perception import BLINK_AU45, REST_JAW_MAX, SPEECH_JAW_MAX
 
 CONDITIONS = ("A", "B-perfect", "B", "B'", "B-noise", "B'-noise")
 RENDERED = {"B": "train", "B'": "heldout"}
 NOISE_PATH = Path(__file__).with_name("data") / "perception_noise.json"
-NOISE_FORMAT = "ameca-sim/perception-noise/1"
+NOISE_FORMAT = "ameca-sim/perception-noise/2"
 STREAM = 0xFACE5  # entropy beside a sub-environment's seed for the frames' own draws
 FRAME_DT_S = 0.25  # spacing of the window's frames (4 Hz; assumption)
 LOOK_SHARE_AT_LOWEST = 0.6  # the robot's eye on the face at the lowest immediacy offered (assumption)
@@ -58,8 +61,15 @@ LOOK_SHARE_AT_LOWEST = 0.6  # the robot's eye on the face at the lowest immediac
 # (Freedman & Sparks 1997; the split is an assumption), with the eyes and head a little down.
 AVERT_EYE_YAW, AVERT_EYE_PITCH = 0.35, -0.10
 AVERT_HEAD_YAW, AVERT_HEAD_PITCH = 0.18, -0.08
-SPEECH_JAW_MAX = 1.5  # AU26 while talking, uniform 0..this (assumption)
-BLINK_SHARE, BLINK_AU45 = 0.1, 4.0  # frames caught mid-blink (assumption)
+# AU26 at a syllable's nucleus while talking (SPEECH_JAW_MAX) and of a relaxed jaw in a pause
+# (REST_JAW_MAX), a blink's deepest AU45 (BLINK_AU45): twin.perception's assumptions, whose
+# interview-shaped renders use the same.
+# Blinks: a Poisson process at the patient's own rate, each blink BLINK_S long; a frame caught
+# in one shows AU45 by the lid's phase, up to BLINK_AU45. Spontaneous rates in conversation are
+# roughly 10-30 a minute (Bentivoglio et al. 1997); the per-patient range is an assumption.
+BLINK_RATE_PER_MIN = (10.0, 30.0)
+BLINK_S = 0.3
+TALK_DEFAULTS = {"rate": 4.0, "pause": 0.5, "blink": 17.0}  # syllables/s, s, per minute, where a caller gives none
 HEAD_OFFSET_SD = 0.08  # rad, a patient's resting head pose about frontal (assumption)
 FOUND = 0.5  # face-found threshold on the extractor's probability
 N_AVERT_FEATURES = 4  # avert_features
@@ -70,7 +80,7 @@ def _rng(seed: int, episode: int, t: int) -> np.random.Generator:
 
 
 # Per frame, the uniforms a window's states are drawn from (``FRAME_DRAWS`` per frame; the last three
-# columns of a window's first frame are the window's own draws).
+# columns of a window's first two frames are the window's own draws: aversion, then speech).
 F_LOOK, F_JAW, F_BLINK = 0, 1, 2
 F_STEP = slice(3, 6)
 F_EYE = slice(6, 8)
@@ -89,6 +99,11 @@ def patient_pose(patient_index: int) -> tuple[np.ndarray, float]:
     return np.clip(g.normal(0.0, HEAD_OFFSET_SD, 3), 0.5 * lo, 0.5 * hi), float(g.uniform(0.0, 0.2))
 
 
+def patient_blink_rate(patient_index: int) -> float:
+    """A patient's spontaneous blink rate (per minute), the same in every window and condition."""
+    return float(np.random.default_rng([int(patient_index), STREAM, 0xB1]).uniform(*BLINK_RATE_PER_MIN))
+
+
 def frame_states(truth: dict) -> dict:
     """Per row and frame, what the frame shows (``twin.perception`` order), vectorised: ``aus``
     (n, W, 6), ``pose`` (n, W, 6: gaze yaw / pitch, head yaw / pitch / roll, posture), ``look``
@@ -96,9 +111,14 @@ def frame_states(truth: dict) -> dict:
 
     ``truth``: the window's AU12 / AU04 samples (n, W), the aversion ``share`` (n,), head
     ``speed`` (n, W, 3), the immediacy ``offered`` (n,), the patient's resting ``rest`` (n, 3) and
-    ``posture`` (n,), and the frame uniforms ``frame_u`` (n, W, FRAME_DRAWS). The patient looks
-    away in one episode per window lasting round(share · W) frames (randomly rounded, so the
-    share is kept on average) starting at a random frame."""
+    ``posture`` (n,), the frame uniforms ``frame_u`` (n, W, FRAME_DRAWS), and the patient's
+    speech ``rate`` (syllables/s), ``pause`` (s) and ``blink`` rate (per minute), each (n,)
+    (``TALK_DEFAULTS`` where absent). The patient looks away in one episode per window lasting
+    round(share · W) frames (randomly rounded, so the share is kept on average) starting at a
+    random frame. The jaw follows the speech: the window holds one pause of the turn's pause
+    length, and while talking the jaw opens at each syllable (AU26 = SPEECH_JAW_MAX · |sin(π ·
+    rate · t + φ)|, φ the window's own), closed to rest in the pause. Blinks come at the
+    patient's rate."""
     from scipy.special import ndtri
 
     from twin.perception import AUS, POSE_RANGE
@@ -109,8 +129,18 @@ def frame_states(truth: dict) -> dict:
     aus = np.zeros((n, WINDOW, len(AUS)))
     aus[:, :, AUS.index("AU12")] = np.clip(truth["au12"], 0.0, AU_MAX)
     aus[:, :, AUS.index("AU04")] = np.clip(truth["au04"], 0.0, AU_MAX)
-    aus[:, :, AUS.index("AU26")] = SPEECH_JAW_MAX * u[:, :, F_JAW]
-    aus[:, :, AUS.index("AU45")] = np.where(u[:, :, F_BLINK] < BLINK_SHARE, BLINK_AU45, 0.0)
+    def talk(key):
+        return np.broadcast_to(np.asarray(truth.get(key, TALK_DEFAULTS[key]), float), (n,))
+
+    seconds = frames * FRAME_DT_S
+    pause_frames = np.clip(np.round(talk("pause") / FRAME_DT_S), 0, WINDOW - 1)
+    pause_start = np.floor(u[:, 1, F_ROUND] * (WINDOW - pause_frames + 1))
+    paused = (frames >= pause_start[:, None]) & (frames < (pause_start + pause_frames)[:, None])
+    syllable = np.abs(np.sin(np.pi * (talk("rate")[:, None] * seconds + u[:, 1, F_START, None])))
+    aus[:, :, AUS.index("AU26")] = np.where(paused, REST_JAW_MAX * u[:, :, F_JAW], SPEECH_JAW_MAX * syllable)
+    p_blink = np.clip(talk("blink") / 60.0 * BLINK_S, 0.0, 1.0)[:, None]  # the share of time a lid is moving
+    phase = u[:, :, F_BLINK] / np.maximum(p_blink, 1e-9)
+    aus[:, :, AUS.index("AU45")] = np.where(phase < 1.0, BLINK_AU45 * np.sin(np.pi * np.clip(phase, 0.0, 1.0)), 0.0)
     lo = np.array([POSE_RANGE[k][0] for k in ("head_yaw", "head_pitch", "head_roll")])
     hi = np.array([POSE_RANGE[k][1] for k in ("head_yaw", "head_pitch", "head_roll")])
     share_look = LOOK_SHARE_AT_LOWEST + (1.0 - LOOK_SHARE_AT_LOWEST) * np.clip(truth["offered"], 0.0, 1.0)
@@ -171,7 +201,8 @@ def fit_avert(features: np.ndarray, averted: np.ndarray, iterations: int = 50) -
 
 def aggregate(readings: dict, coef) -> dict:
     """The face and pose features of each row's window from its per-frame readings
-    (``face_confidence``, ``reliability``, ``aus``, ``pose``; (n, W[, k]))."""
+    (``face_confidence``, ``reliability`` (κ_face), optionally ``kappa_pose``, ``aus``, ``pose``;
+    (n, W[, k]))."""
     from twin.perception import AUS
 
     conf, reliab = readings["face_confidence"], readings["reliability"]
@@ -202,9 +233,15 @@ def aggregate(readings: dict, coef) -> dict:
     fill = np.stack([found_mean(au12), found_mean(au04), share], 1)[:, None, :]
     face_window = np.where(found[:, :, None], np.stack([au12, au04, p_avert], 2), fill)
     face_window = face_window / np.array([AU_MAX, AU_MAX, 1.0])
+    # κ over the frames a channel used: an off-face frame is the robot's look, not the reader's
+    # reliability (the look share is its own number)
+    kappa_face = np.where(any_face, (reliab * found).sum(1) / np.maximum(n_found, 1), 0.0)
+    reliab_pose = readings.get("kappa_pose", reliab)
+    pair_kappa = np.minimum(reliab_pose[:, 1:], reliab_pose[:, :-1])
+    kappa_pose = np.where(n_pairs > 0, (pair_kappa * pairs).sum(1) / np.maximum(n_pairs, 1), 0.0)
     return {"affect": affect, "share": share, "energy": energy, "face": face_window, "pose": pose_window,
-            "kappa_face": reliab.mean(1), "kappa_pose": pairs.mean(1), "face_found": any_face,
-            "pose_found": n_pairs > 0, "frames_found": found.mean(1)}
+            "kappa_face": kappa_face, "kappa_pose": kappa_pose, "face_found": any_face,
+            "pose_found": n_pairs > 0, "frames_found": found.mean(1), "look_share": found.mean(1)}
 
 
 # --- the per-frame readings: perfect, rendered, or drawn from the error model ----------------------
@@ -217,7 +254,7 @@ class PerfectReadings:
 
     def __call__(self, states: dict, patients: np.ndarray, rngs) -> dict:
         look = states["look"].astype(float)
-        return {"face_confidence": look, "reliability": look, "aus": states["aus"].copy(),
+        return {"face_confidence": look, "reliability": look, "kappa_pose": look, "aus": states["aus"].copy(),
                 "pose": states["pose"].copy(), "averted": states["averted"] & states["look"]}
 
 
@@ -239,31 +276,40 @@ class RenderedReadings:
 
         self.appearances = TRAIN_APPEARANCES if appearances == "train" else HELDOUT_APPEARANCES
         self.light = TRAIN_LIGHT if appearances == "train" else HELDOUT_LIGHT
+        from twin.camera import Motion
+
         self.rig = Rig()
+        self.motion = Motion()
         self.extractor = Extractor.load()
         self.gaze = GazeReader.load()
         self.frames = 0
 
     def __call__(self, states: dict, patients: np.ndarray, rngs: list[np.random.Generator]) -> dict:
-        from twin.perception import Truth
+        from twin.perception import Truth, draw_camera
 
         n = len(patients)
-        names = [self.appearances[int(p) % len(self.appearances)] for p in patients for _ in range(WINDOW)]
-        light = np.repeat([g.uniform(*self.light) for g in rngs], WINDOW)
-        truth = Truth(states["aus"].reshape(n * WINDOW, -1), states["pose"].reshape(n * WINDOW, -1),
-                      states["look"].reshape(-1), names, light)
         if n == 0:
             return {"face_confidence": np.zeros((0, WINDOW)), "reliability": np.zeros((0, WINDOW)),
-                    "aus": np.zeros((0, WINDOW, 6)), "pose": np.zeros((0, WINDOW, 6))}
-        rendered = [self.rig.render(truth.rows(slice(i * WINDOW, (i + 1) * WINDOW)), g, fovea=True)
-                    for i, g in enumerate(rngs)]
-        frames = np.concatenate([f for f, _ in rendered])
-        eyes = np.concatenate([e for _, e in rendered])
+                    "kappa_pose": np.zeros((0, WINDOW)), "aus": np.zeros((0, WINDOW, 6)),
+                    "pose": np.zeros((0, WINDOW, 6))}
+        names = [self.appearances[int(p) % len(self.appearances)] for p in patients for _ in range(WINDOW)]
+        frames, eyes = [], []
+        for i, g in enumerate(rngs):
+            light = np.full(WINDOW, g.uniform(*self.light))
+            rows = slice(i * WINDOW, (i + 1) * WINDOW)
+            # the robot's eye as the twin moves it: a measured stretch of its fixation error and
+            # speed, one exposure and compression per window
+            truth = Truth(states["aus"][i], states["pose"][i], states["look"][i], names[rows], light,
+                          draw_camera(WINDOW, g, window=WINDOW, motion=self.motion))
+            f, e = self.rig.render(truth, g, fovea=True)
+            frames.append(f)
+            eyes.append(e)
+        frames, eyes = np.concatenate(frames), np.concatenate(eyes)
         self.frames += len(frames)
         out = self.extractor(frames)
         out["pose"][:, 0:2] = self.gaze(eyes)  # eye-in-head gaze from the fovea
         return {k: np.asarray(out[k]).reshape((n, WINDOW) + np.shape(out[k])[1:])
-                for k in ("face_confidence", "reliability", "aus", "pose")}
+                for k in ("face_confidence", "reliability", "kappa_pose", "aus", "pose")}
 
     def close(self) -> None:
         self.rig.close()
@@ -276,18 +322,31 @@ def _channel_at(name: str) -> tuple[str, int]:
     return ("aus", AUS.index(name)) if name in AUS else ("pose", POSE.index(name))
 
 
+MAX_NOISE_WINDOWS = 600  # recorded windows kept per condition (the file stays about 0.3 MB)
+
+
 class PerceptionNoise:
     """The perception-error model: per-frame readings drawn given the truth, fitted to rendered
-    windows (``fit``). Per channel: reading = a + b · truth + the patient's appearance's constant
-    error + a window-constant error + a per-frame error (normal, their SDs fitted); the face
-    probability and the reliability are drawn from their empirical quantiles, given whether the
-    robot's eye is on the face, with one uniform for both (the errors themselves do not depend
-    on them: the model's κ carries no information about a frame's error)."""
+    windows (``fit``). Per channel: reading = a + b · truth + a residual; the residuals are not
+    drawn from a parametric law but resampled, whole windows at a time, from rendered windows of
+    the same appearance, together with each frame's face probability, κ_face and κ_pose. So a
+    frame's κ and its errors come as the pair they were rendered as (κ predicts error here as it
+    does in the renders), and a window keeps its shared errors (light, exposure, appearance) and
+    its frame-to-frame ones. Frames where the robot's eye is off the face draw their face
+    probability and κ from the off-face quantiles."""
 
     CHANNELS = ("AU12", "AU04", "gaze_yaw", "gaze_pitch", "head_yaw", "head_pitch", "head_roll")
 
     def __init__(self, model: dict):
         self.model = model
+        windows = model["windows"]
+        self.group = np.array([w["appearance"] for w in windows], int)
+        # each window's look frames cycled to W slots: (K, W, 3 + channels)
+        packed = []
+        for w in windows:
+            rec = np.column_stack([w["face_confidence"], w["kappa_face"], w["kappa_pose"], np.asarray(w["residual"], float)])
+            packed.append(rec[np.arange(WINDOW) % len(rec)])
+        self.packed = np.asarray(packed, float)
 
     @staticmethod
     def channels(arrays: dict) -> dict[str, np.ndarray]:
@@ -296,70 +355,76 @@ class PerceptionNoise:
                 for kind, column in [_channel_at(name)]}
 
     @staticmethod
-    def fit(states: dict, readings: dict, appearances: int) -> dict:
-        """Per channel, on frames with a face: reading = a + b · truth by least squares, then the
-        residual split into a constant per appearance (``appearances`` of them, patient p shown
-        as appearance p mod ``appearances``), a per-window part and a per-frame part (method of
-        moments, unbiased for the windows' sizes)."""
+    def fit(states: dict, readings: dict, appearances: int, seed: int = 0) -> dict:
+        """Per channel, on frames with a face in view and found: reading = a + b · truth by least
+        squares; then each window's look frames are kept with their residuals, face probability
+        and κ (patient p shown as appearance p mod ``appearances``), at most
+        ``MAX_NOISE_WINDOWS`` of them."""
         look = states["look"]
         look_of = np.asarray(states["patient"]) % appearances
         truth, read = PerceptionNoise.channels(states), PerceptionNoise.channels(readings)
         found = (readings["face_confidence"] > FOUND) & look
-        m = found.sum(1)
-        windows = m >= 2
-        if windows.sum() < 2:
-            raise ValueError("too few windows with two or more faces to fit the perception-error model")
-        channels = {}
+        if found.sum() < 16:
+            raise ValueError("too few frames with a face found to fit the perception-error model")
+        channels, residual = {}, []
         for name in PerceptionNoise.CHANNELS:
             x, y = truth[name][found], read[name][found]
             b, a = np.polyfit(x, y, 1) if np.ptp(x) > 0 else (0.0, float(np.mean(y)))
-            resid = read[name] - (a + b * truth[name])
-            bias = [float(resid[found & (look_of[:, None] == k)].mean()) if (found & (look_of[:, None] == k)).any()
-                    else 0.0 for k in range(appearances)]
-            resid = resid - np.asarray(bias)[look_of][:, None]
-            r, f, mw = resid[windows], found[windows], m[windows]
-            mean_w = (r * f).sum(1) / mw
-            within2 = float((((r - mean_w[:, None]) ** 2) * f).sum() / (mw - 1).sum())
-            between2 = max(float(np.var(mean_w)) - within2 * float(np.mean(1.0 / mw)), 0.0)
-            channels[name] = {"a": float(a), "b": float(b), "sd_window": float(np.sqrt(between2)),
-                              "sd_frame": float(np.sqrt(within2)), "bias_by_appearance": bias,
+            residual.append(read[name] - (a + b * truth[name]))
+            channels[name] = {"a": float(a), "b": float(b), "sd": float(np.std(y - (a + b * x))),
                               "r": float(np.corrcoef(x, y)[0, 1]) if np.ptp(x) > 0 and np.ptp(y) > 0 else 0.0}
+        residual = np.stack(residual, 2)
+        kappa_pose = readings.get("kappa_pose", readings["reliability"])
+        usable = np.flatnonzero(look.any(1))
+        g = np.random.default_rng([seed, 0x5EED])
+        keep = np.sort(g.choice(usable, size=min(MAX_NOISE_WINDOWS, len(usable)), replace=False))
+        windows = []
+        for i in keep:
+            m = look[i]
+            windows.append({"appearance": int(look_of[i]),
+                            "face_confidence": np.round(readings["face_confidence"][i][m], 4).tolist(),
+                            "kappa_face": np.round(readings["reliability"][i][m], 4).tolist(),
+                            "kappa_pose": np.round(kappa_pose[i][m], 4).tolist(),
+                            "residual": np.round(residual[i][m], 4).tolist()})
         q = np.linspace(0.0, 1.0, 21)
         quantiles = {}
         for key in ("face_confidence", "reliability"):
-            for seen, label in ((True, "look"), (False, "away")):
-                v = readings[key][look == seen]
-                quantiles[f"{key}_{label}"] = np.quantile(v, q).tolist() if v.size else [0.0] * len(q)
+            v = readings[key][~look]
+            quantiles[f"{key}_away"] = np.quantile(v, q).tolist() if v.size else [0.0] * len(q)
         return {"format": NOISE_FORMAT, "channels": channels, "quantiles": quantiles, "appearances": appearances,
-                "frames": int(look.size), "frames_with_face": int(found.sum())}
+                "windows": windows, "frames": int(look.size), "frames_with_face": int(found.sum())}
 
     def __call__(self, states: dict, patients: np.ndarray, rngs: list[np.random.Generator]) -> dict:
         from twin.perception import AUS
 
         n = len(patients)
         q = np.linspace(0.0, 1.0, 21)
-        conf = np.zeros((n, WINDOW))
-        reliab = np.zeros((n, WINDOW))
+        look = states["look"]
+        n_look = int(self.model.get("appearances", 1))
+        pick = np.empty(n, int)
+        u = np.empty((n, WINDOW))
+        for i, g in enumerate(rngs):
+            group = int(patients[i]) % n_look
+            same = np.flatnonzero(self.group == group)
+            pool = same if same.size else np.arange(len(self.group))
+            pick[i] = pool[int(g.integers(pool.size))]
+            u[i] = g.random(WINDOW)
+        slot = np.cumsum(look, axis=1) - 1  # the k-th look frame takes the window's k-th record
+        rec = self.packed[pick[:, None], np.clip(slot, 0, WINDOW - 1)]  # (n, W, 3 + channels)
+        away = {key: np.interp(u, q, self.model["quantiles"][f"{key}_away"]) for key in ("face_confidence", "reliability")}
+        conf = np.where(look, rec[:, :, 0], away["face_confidence"])
+        kappa_face = np.where(look, rec[:, :, 1], away["reliability"])
+        kappa_pose = np.where(look, rec[:, :, 2], away["reliability"])
         aus = np.zeros((n, WINDOW, len(AUS)))
         pose = states["pose"].copy()
-        truth = self.channels(states)
         read = {"aus": aus, "pose": pose}
-        n_look = int(self.model.get("appearances", 1))
-        for i, g in enumerate(rngs):
-            u = g.random(WINDOW)  # one uniform for both: a confident frame is a reliable one (comonotone)
-            look = states["look"][i]
-            for key, out in (("face_confidence", conf), ("reliability", reliab)):
-                out[i] = np.where(look, np.interp(u, q, self.model["quantiles"][f"{key}_look"]),
-                                  np.interp(u, q, self.model["quantiles"][f"{key}_away"]))
-            for name in self.CHANNELS:
-                c = self.model["channels"][name]
-                bias = c.get("bias_by_appearance", [0.0])[int(patients[i]) % n_look]
-                value = c["a"] + c["b"] * truth[name][i] + bias + c["sd_window"] * g.standard_normal() \
-                    + c["sd_frame"] * g.standard_normal(WINDOW)
-                array, column = _channel_at(name)
-                read[array][i, :, column] = value
+        truth = self.channels(states)
+        for c, name in enumerate(self.CHANNELS):
+            p = self.model["channels"][name]
+            array, column = _channel_at(name)
+            read[array][:, :, column] = p["a"] + p["b"] * truth[name] + np.where(look, rec[:, :, 3 + c], 0.0)
         aus = np.clip(aus, 0.0, AU_MAX)
-        return {"face_confidence": conf, "reliability": reliab, "aus": aus, "pose": pose}
+        return {"face_confidence": conf, "reliability": kappa_face, "kappa_pose": kappa_pose, "aus": aus, "pose": pose}
 
 
 def _read_model(path: Path) -> dict:
@@ -370,10 +435,13 @@ def load_noise(condition: str, path: Path = NOISE_PATH) -> PerceptionNoise:
     data = _read_model(path)
     try:
         model = data["conditions"][condition]
-        _ = [model["channels"][c]["sd_frame"] for c in PerceptionNoise.CHANNELS], model["quantiles"]
-    except (KeyError, TypeError):
+        _ = [model["channels"][c]["b"] for c in PerceptionNoise.CHANNELS], model["quantiles"]
+        noise = PerceptionNoise(model)
+    except (KeyError, TypeError, ValueError, IndexError):
         raise ValueError(f"{path}: field conditions.{condition} is missing or incomplete") from None
-    return PerceptionNoise(model)
+    if not len(noise.packed) or not np.all(np.isfinite(noise.packed)):
+        raise ValueError(f"{path}: field conditions.{condition}.windows must hold finite recorded windows")
+    return noise
 
 
 def load_avert(path: Path = NOISE_PATH) -> list[float]:
@@ -444,3 +512,25 @@ def perceiver(condition: str, first_only: bool = True, record: bool = False, noi
     if condition in RENDERED:
         return Perceiver(RenderedReadings(RENDERED[condition]), coef, first_only, record)
     return Perceiver(load_noise(condition.split("-")[0], noise_path), coef, first_only, record)
+
+
+def hearer(condition: str, first_only: bool = True, cache_dir=None, noise_path: Path = NOISE_PATH):
+    """The speech hook of a renderer condition (``control.interview.heard``): B hears the answers
+    voiced in the voices the audio analysis was tuned on, B′ in held-out voices; B-noise and
+    B′-noise draw the audio errors B and B′ heard (the error model's ``audio`` part); None for A
+    and B-perfect (the patient model's audio features)."""
+    if condition not in CONDITIONS:
+        raise ValueError(f"unknown renderer condition {condition!r}; use {', '.join(CONDITIONS)}")
+    from control.interview.heard import Hearer, NoiseHearer
+
+    if condition in RENDERED:
+        return Hearer(RENDERED[condition], first_only=first_only, cache_dir=cache_dir)
+    if condition.endswith("-noise"):
+        base = condition.split("-")[0]
+        model = _read_model(noise_path).get("conditions", {}).get(base, {}).get("audio")
+        try:
+            return NoiseHearer(model, first_only)
+        except (KeyError, TypeError, ValueError):
+            raise ValueError(f"{noise_path}: field conditions.{base}.audio is missing or incomplete "
+                             "(python -m control.experiments.fit_perception)") from None
+    return None

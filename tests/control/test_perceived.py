@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from control.experiments import renderer_swap as swap
 from control.interview import perceived as pc
 from control.interview.batched import BatchedInterviewEnv
 from control.interview.reference import reactive_reference_action
@@ -31,7 +32,7 @@ def test_a_window_read_out_gives_affect_motion_and_reliability():
     coef = [-4.0, 30.0, 10.0, 8.0, -5.0]
     still = pc.aggregate(_readings(), coef)
     assert np.allclose(still["affect"], 1.5) and np.all(still["face_found"])
-    assert np.allclose(still["kappa_face"], 0.54) and np.allclose(still["kappa_pose"], 1.0)
+    assert np.allclose(still["kappa_face"], 0.54) and np.allclose(still["kappa_pose"], 0.54)
     assert np.all(still["energy"] == 0.0)
     # a head turning 0.05 rad a frame moves at 0.2 rad/s: energy 0.04 rad^2/s^2
     ramp = np.zeros((3, WINDOW, 3))
@@ -67,6 +68,69 @@ def test_a_window_looks_away_in_one_episode_that_keeps_the_share_on_average():
     assert runs.max() <= 2  # one look-away, in one piece
     counts = s["averted"].sum(1)
     assert set(np.unique(counts)) == {2, 3}  # round(0.3 x 8) randomly rounded
+
+
+def test_kappa_leaves_off_face_frames_out_and_the_look_share_is_its_own():
+    r = _readings(n=2)
+    r["face_confidence"][:, 4:] = 0.1  # the robot's eye off the face on half the frames
+    r["reliability"][:, 4:] = 0.05
+    out = pc.aggregate(r, [-4.0, 30.0, 10.0, 8.0, -5.0])
+    assert np.allclose(out["kappa_face"], 0.54) and np.allclose(out["look_share"], 0.5)
+    r["reliability"][0, :4] = [0.9, 0.9, 0.1, 0.1]  # one poor frame pair lowers κ_pose
+    r["kappa_pose"] = r["reliability"].copy()
+    out = pc.aggregate(r, [-4.0, 30.0, 10.0, 8.0, -5.0])
+    assert out["kappa_pose"][0] < out["kappa_pose"][1] and np.isclose(out["kappa_face"][0], 0.5)
+
+
+def test_the_jaw_follows_the_speech_and_blinks_come_at_the_patients_rate():
+    from twin.perception import AUS
+
+    n = 4000
+    truth = _truth(n, np.zeros(n), np.ones(n))
+    truth["pause"], truth["rate"] = np.full(n, 0.5), np.full(n, 4.0)  # a two-frame pause
+    truth["blink"] = np.r_[np.full(n // 2, 10.0), np.full(n // 2, 30.0)]
+    s = pc.frame_states(truth)
+    jaw = s["aus"][:, :, AUS.index("AU26")]
+    rest = jaw <= pc.REST_JAW_MAX
+    assert np.all(rest.sum(1) >= 2) and jaw.max() <= pc.SPEECH_JAW_MAX
+    # while talking, the jaw opens and closes with the syllables (4 a second sampled at 4 Hz: one
+    # phase per window); across windows it covers the range
+    assert jaw[~rest].std() > 0.3
+    blink = s["aus"][:, :, AUS.index("AU45")] > 0
+    slow, fast = blink[: n // 2].mean(), blink[n // 2:].mean()
+    assert slow == pytest.approx(10 / 60 * pc.BLINK_S, rel=0.15) and fast == pytest.approx(30 / 60 * pc.BLINK_S, rel=0.1)
+    # condition A's features do not read the jaw or the lids: unchanged by them
+    a = pc.perceive_perfectly(truth)
+    truth["blink"] = np.full(n, 20.0)
+    b = pc.perceive_perfectly(truth)
+    for k in ("affect", "share", "energy", "kappa_face", "kappa_pose"):
+        assert np.array_equal(a[k], b[k]), k
+
+
+def test_the_error_model_draws_kappa_and_error_as_rendered_pairs():
+    """Fitted to windows where a low κ comes with a large error, the drawn readings keep it."""
+    from twin.perception import AUS
+
+    g = np.random.default_rng(0)
+    n = 400
+    states = pc.frame_states(_truth(n, np.full(n, 0.2), np.ones(n), seed=1))
+    states["patient"] = np.arange(n)
+    kappa = g.uniform(0.05, 1.0, (n, WINDOW))
+    readings = {"face_confidence": np.where(states["look"], 0.95, 0.05), "reliability": kappa, "kappa_pose": kappa,
+                "aus": states["aus"] + g.normal(size=states["aus"].shape) * (1.2 - kappa)[:, :, None],
+                "pose": states["pose"].copy()}
+    model = pc.PerceptionNoise.fit(states, readings, appearances=2)
+    noise = pc.PerceptionNoise(model)
+    fresh = pc.frame_states(_truth(n, np.full(n, 0.2), np.ones(n), seed=2))
+    drawn = noise(fresh, np.arange(n), [np.random.default_rng([7, i]) for i in range(n)])
+    again = noise(fresh, np.arange(n), [np.random.default_rng([7, i]) for i in range(n)])
+    assert all(np.array_equal(drawn[k], again[k]) for k in drawn)
+    look = fresh["look"]
+    error = np.abs(drawn["aus"][:, :, AUS.index("AU12")] - fresh["aus"][:, :, AUS.index("AU12")])[look]
+    from twin.kappa import spearman
+
+    assert spearman(drawn["reliability"][look], error) < -0.2
+    assert np.all(drawn["face_confidence"][~look] < 0.5)
 
 
 def test_a_perfect_reader_finds_the_share_of_the_frames_it_sees():
@@ -180,9 +244,18 @@ def test_fitted_error_model_is_shipped_and_sane():
         model = data["conditions"][c]
         for name in pc.PerceptionNoise.CHANNELS:
             ch = model["channels"][name]
-            assert ch["sd_frame"] > 0 and np.isfinite(ch["a"]) and np.isfinite(ch["b"])
+            assert ch["sd"] > 0 and np.isfinite(ch["a"]) and np.isfinite(ch["b"])
         # the extractor finds faces where the eye is on one, and seldom where it is not
-        assert model["quantiles"]["face_confidence_look"][10] > 0.5 > model["quantiles"]["face_confidence_away"][10]
+        windows = model["windows"]
+        assert len(windows) >= 100 and np.median([np.mean(w["face_confidence"]) for w in windows]) > 0.5
+        assert model["quantiles"]["face_confidence_away"][10] < 0.5
+
+
+def test_stable_needs_the_whole_interval_inside_the_margin():
+    assert swap.verdict({"ci90": [-0.1, 0.12]}) == "stable"
+    assert swap.verdict({"ci90": [-0.16, 0.0]}) == "undecided"
+    assert swap.verdict({"ci90": [-0.4, -0.2]}) == "worse"
+    assert swap.verdict({"ci90": [0.2, 0.3]}) == "better"
 
 
 def test_renderer_swap_command_writes_tables_and_never_overwrites(tmp_path, capsys):
@@ -199,9 +272,13 @@ def test_renderer_swap_command_writes_tables_and_never_overwrites(tmp_path, caps
     import json
 
     summary = json.loads((study / "renderer_swap.json").read_text())
-    assert set(summary["policies"]) == {"PPO s0", "CEM s0"} and summary["conditions"] == ["A", "B-noise"]
-    d = summary["policies"]["PPO s0"]["B-noise"]["difference_from_A"]
-    assert d["episodes"] == 6 and d["ci95"][0] <= d["mean"] <= d["ci95"][1]
+    assert set(summary["policies"]) == {"PPO s0", "CEM s0", "reactive rule", "reference rule (20-D)"}
+    assert summary["conditions"] == ["A", "B-noise"] and summary["margin"] == 0.15
+    for name in summary["policies"]:
+        e = summary["policies"][name]["B-noise"]
+        d = e["difference_from_A"]
+        assert d["episodes"] == 6 and d["ci95"][0] <= d["ci90"][0] <= d["mean"] <= d["ci90"][1] <= d["ci95"][1]
+        assert e["verdict"] == swap.verdict(d)
     for name in ("renderer_swap.md", "renderer_swap.csv", "renderer_swap.tex", "renderer_swap_ranking.md",
                  "renderer_swap.png"):
         assert (study / name).stat().st_size > 0, name

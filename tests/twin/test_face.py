@@ -433,3 +433,47 @@ def test_unknown_mesh_raises():
     model = mujoco.MjModel.from_xml_string("<mujoco><worldbody><geom size='1'/></worldbody></mujoco>")
     with pytest.raises(ValueError):
         face.PatientFace(model)
+
+
+# --- face shapes ----------------------------------------------------------------------------
+
+def test_face_shapes_reshape_the_lower_face_and_keep_the_eyes_hair_and_neck():
+    model = _spec().compile()
+    pf = face.PatientFace(model)
+    v_file = pf._v0_file
+    oval = pf.current_vertices()
+    shapes = {}
+    for name in face.FACE_SHAPES[1:]:
+        pf.set_shape(name)
+        shapes[name] = pf.current_vertices()
+        moved = np.linalg.norm(shapes[name] - oval, axis=1)
+        assert moved.max() > 0.004, name  # millimetres of difference: another face
+        eye_band = np.abs(v_file[:, 2]) < 0.012
+        crown = v_file[:, 2] > 0.03
+        neck = v_file[:, 2] < -0.18
+        assert moved[eye_band | crown | neck].max() < 1e-9, name
+    # broad is wider across the cheeks than narrow_older
+    cheeks = (v_file[:, 2] > -0.07) & (v_file[:, 2] < -0.03) & (v_file[:, 0] < 0.02)  # the face, not the ears
+
+    def width(v):
+        return np.ptp(v[cheeks] @ pf._to_compiled(np.array([[0.0, 1.0, 0.0]]))[0])
+
+    assert width(shapes["broad"]) > width(oval) > width(shapes["narrow_older"])
+    # the blendshapes act on the new face; back to oval restores the rest face exactly
+    pf.set_weights({"jawOpen": 1.0})
+    pf.set_shape("oval")
+    pf.set_weights({})
+    assert np.array_equal(pf.current_vertices(), oval)
+    with pytest.raises(ValueError, match="unknown face shape 'round'"):
+        pf.set_shape("round")
+
+
+def test_every_appearance_names_a_shape_and_the_never_fitted_ones_a_shape_of_their_own():
+    from twin.perception import HELDOUT_APPEARANCES, TRAIN_APPEARANCES
+
+    assert all(a.shape in face.FACE_SHAPES for a in face.APPEARANCES.values())
+    fitted = {face.APPEARANCES[a].shape for a in TRAIN_APPEARANCES}
+    assert len(fitted) >= 2 and not fitted & {face.APPEARANCES[a].shape for a in HELDOUT_APPEARANCES}
+    model = _spec().compile()
+    with pytest.raises(ValueError, match="unknown face shape"):
+        face.apply_appearance(model, face.Appearance((0.5, 0.4, 0.3), shape="round"))
