@@ -268,6 +268,8 @@ class Rig:
                 out[i] = flaws.apply(out[i], state, cam["speed"][i], rng, FACE_FOV_DEG)
             if fovea:
                 offset = cam["fixation"][i] if cam is not None else (fovea_rng or rng).normal(0.0, FIXATION_SD, 2)
+                if not truth.face[i]:  # both eyes turn away together: the fovea leaves the eyes too
+                    offset = jitter
                 self._fixate(*offset)
                 mujoco.mj_kinematics(m, self.scene.data)  # the eye moved; the mesh did not
                 mujoco.mj_camlight(m, self.scene.data)
@@ -624,7 +626,8 @@ def train_gaze(n_frames: int = 6000, epochs: int = 20, seed: int = 0, out: Path 
         rig.close()
     reader = GazeReader(seed)
     start = time.perf_counter()
-    losses = reader.fit(eyes, truth.pose[:, :2], epochs, seed,
+    seen = truth.face  # frames where the robot looks away show no eyes: nothing to fit
+    losses = reader.fit(eyes[seen], truth.pose[seen, :2], epochs, seed,
                         progress=lambda e, loss: log(f"epoch {e}/{epochs}: loss {loss:.5f}") if e % 5 == 0 else None)
     reader.meta = {"frames": n_frames, "epochs": epochs, "seed": seed, "final_loss": round(losses[-1], 6),
                    "train_appearances": list(TRAIN_APPEARANCES), "fit_s": round(time.perf_counter() - start, 1)}
@@ -771,10 +774,10 @@ def bench(frames: int = 64, seed: int = 0) -> dict:
     return result
 
 
-def contact_sheet(path, seed: int = 0, frames: int = 6) -> Path:
+def contact_sheet(path, seed: int = 0, frames: int = 4, scale: int = 1) -> Path:
     """A PNG of what the robot's eyes record: per appearance (rows), ``frames`` interview-shaped
     frames of one window through the camera's flaws, the face view above its gaze fovea, each
-    frame shown at 2x. For checking by eye that the frames look like a camera's."""
+    frame at ``scale`` x its pixels. For checking by eye that the frames look like a camera's."""
     import cv2
 
     from twin.atomic import atomic_write_bytes
@@ -791,7 +794,8 @@ def contact_sheet(path, seed: int = 0, frames: int = 6) -> Path:
     finally:
         rig.close()
     sheet = np.concatenate(rows, 0)
-    sheet = cv2.resize(sheet, (sheet.shape[1] * 2, sheet.shape[0] * 2), interpolation=cv2.INTER_NEAREST)
+    if scale > 1:
+        sheet = cv2.resize(sheet, (sheet.shape[1] * scale, sheet.shape[0] * scale), interpolation=cv2.INTER_NEAREST)
     ok, png = cv2.imencode(".png", cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
     if not ok:
         raise RuntimeError("could not encode the contact sheet")

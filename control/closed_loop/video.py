@@ -307,6 +307,7 @@ def render_interview(patient_id: str, out: str | os.PathLike[str], *, seconds: f
     if key not in face_module.APPEARANCES:
         raise ValueError(f"unknown appearance {key!r}; choose from {sorted(face_module.APPEARANCES)}")
     face_module.apply_appearance(scene.model, face_module.APPEARANCES[key])
+    face.set_shape(face_module.APPEARANCES[key].shape)
     scene.before_render.append(face.upload)
 
     audio_path = None

@@ -200,7 +200,7 @@ def main(argv=None) -> int:
 
     torch.set_num_threads(1)
     result = fit_all(args.episodes, args.seed, log=lambda m: print(m, file=sys.stderr, flush=True))
-    atomic_write_json(args.out, result)
+    atomic_write_json(args.out, result, indent=None)  # 0.8 MB of recorded windows: no indentation
     print(markdown(result))
     print(f"wrote {args.out}")
     return 0
