@@ -182,6 +182,7 @@ class PatientFace:
         self._to_compiled = lambda d: (d * scale) @ rot  # a file-frame offset into the compiled frame
         self._v0_file = v0_file[self.index]  # file vertices in the compiled order
         self.shape = "oval"
+        self._shaped = {"oval": compiled}
         # deltas into the compiled frame and order
         self._deltas = ((deltas[:, self.index, :] * scale) @ rot).reshape(len(names), -1)
         self._name_index = {n: k for k, n in enumerate(names)}
@@ -221,16 +222,19 @@ class PatientFace:
         self._write(verts)
         self.weights = {n: float(w[k]) for n, k in self._name_index.items()}
 
-    def set_shape(self, name: str) -> None:
+    def set_shape(self, name: str, write: bool = True) -> None:
         """Reshape the rest face (``FACE_SHAPES``); the blendshapes act on the new rest face and the
-        current weights are written again."""
+        current weights are written again (``write`` False: left to the next ``set_weights``)."""
         if name not in FACE_SHAPES:
             raise ValueError(f"unknown face shape {name!r}; choose from {', '.join(FACE_SHAPES)}")
         if name == self.shape:
             return
         self.shape = name
-        self.v0 = self._v0_base + self._to_compiled(shape_offset(self._v0_file, name))
-        self.set_weights(self.weights)
+        if name not in self._shaped:
+            self._shaped[name] = self._v0_base + self._to_compiled(shape_offset(self._v0_file, name))
+        self.v0 = self._shaped[name]
+        if write:
+            self.set_weights(self.weights)
 
     def _write(self, verts: np.ndarray) -> None:
         m = self.model

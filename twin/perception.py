@@ -245,7 +245,7 @@ class Rig:
         for i in range(len(truth.face)):
             appearance = APPEARANCES[truth.appearance[i]]
             apply_appearance(m, appearance)
-            self.face.set_shape(appearance.shape)
+            self.face.set_shape(appearance.shape, write=False)  # set_weights below writes the mesh
             m.light_diffuse[:] = self.base_diffuse * truth.light[i]
             m.vis.headlight.diffuse[:] = self.base_headlight * truth.light[i]
             self.face.set_weights(weights_from_aus(dict(zip(AUS, truth.aus[i]))))
@@ -732,13 +732,19 @@ def bench(frames: int = 64, seed: int = 0) -> dict:
     rig = Rig()
     try:
         truth = draw_truth(frames, rng)
-        rig.render(draw_truth(2, rng), rng)  # the GL context and buffers exist before timing
-        start = time.perf_counter()
-        images = rig.render(truth, rng)
-        render_s = (time.perf_counter() - start) / frames
-        start = time.perf_counter()
-        _, eyes = rig.render(truth, rng, fovea=True)
-        fovea_s = (time.perf_counter() - start) / frames - render_s  # the fovea's own render
+        rig.render(draw_truth(2, rng), rng, fovea=True)  # the GL context and buffers exist before timing
+
+        def timed(**kw):  # the faster of two runs of the same frames
+            best, out = math.inf, None
+            for _ in range(2):
+                start = time.perf_counter()
+                out = rig.render(truth, np.random.default_rng(seed), **kw)
+                best = min(best, (time.perf_counter() - start) / frames)
+            return best, out
+
+        render_s, images = timed()
+        both_s, (_, eyes) = timed(fovea=True)
+        fovea_s = both_s - render_s  # the fovea's own render
     finally:
         rig.close()
     n_timed = frames // TURN_FRAMES * TURN_FRAMES

@@ -201,15 +201,15 @@ def bench_perceived_loop(episodes: int = 2, steps: int = 6, seed: int = 0, condi
     """Perception as the batched interview pays it under a rendered condition: ``episodes``
     interviews played ``steps`` turns by the reactive rule, with the time spent in the frame hook
     (render, camera flaws, extractor, gaze reader) and in the speech hook (espeak-ng voicing of
-    answers not met before, analysis) per perceived turn. A fresh process: the voicing cache
-    starts empty, so every answer in it is voiced once."""
+    answers not met before, analysis) per perceived turn. Played twice: cold (every answer voiced
+    for the first time: one policy's run) and warm (the voicings cached: the swap's later
+    policies meet the same answers)."""
     import torch
 
     from control.interview.perceived import hearer, perceiver
     from control.interview.reference import reactive_reference_action
 
     torch.set_num_threads(1)
-    env = BatchedInterviewEnv(episodes, observation="dict", split="heldout")
     frames, ears = perceiver(condition), hearer(condition)
     spent = {"video": 0.0, "audio": 0.0}
 
@@ -222,19 +222,22 @@ def bench_perceived_loop(episodes: int = 2, steps: int = 6, seed: int = 0, condi
                 spent[key] += time.perf_counter() - start
         return call
 
-    env.core.perceive, env.core.hear = timed(frames, "video"), timed(ears, "audio")
-    obs, _ = env.reset(seed=seed)
-    frames_before = frames.readings.frames
-    spent.update(video=0.0, audio=0.0)  # the greeting's window builds the GL context: not timed
-    start = time.perf_counter()
-    for _ in range(steps):
-        obs, *_ = env.step(reactive_reference_action(obs))
-    wall = time.perf_counter() - start
-    frames.readings.close()
-    turns = episodes * steps
-    return {"condition": condition, "turns": turns, "frames": frames.readings.frames - frames_before,
-            "answers_heard": ears.answers, "units_voiced": ears.synthesised,
-            "loop_video_ms_per_turn": round(1000 * spent["video"] / turns, 1),
-            "loop_audio_ms_per_turn": round(1000 * spent["audio"] / turns, 1),
-            "loop_perception_ms_per_turn": round(1000 * (spent["video"] + spent["audio"]) / turns, 1),
-            "loop_wall_ms_per_turn": round(1000 * wall / turns, 1)}
+    result = {"condition": condition, "turns": episodes * steps}
+    try:
+        for label in ("cold", "warm"):
+            env = BatchedInterviewEnv(episodes, observation="dict", split="heldout")
+            env.core.perceive, env.core.hear = timed(frames, "video"), timed(ears, "audio")
+            obs, _ = env.reset(seed=seed)
+            spent.update(video=0.0, audio=0.0)  # the greeting's window builds the GL context: not timed
+            voiced = ears.synthesised
+            for _ in range(steps):
+                obs, *_ = env.step(reactive_reference_action(obs))
+            turns = episodes * steps
+            result.update({f"loop_{label}_units_voiced": ears.synthesised - voiced,
+                           f"loop_{label}_video_ms_per_turn": round(1000 * spent["video"] / turns, 1),
+                           f"loop_{label}_audio_ms_per_turn": round(1000 * spent["audio"] / turns, 1),
+                           f"loop_{label}_perception_ms_per_turn": round(1000 * (spent["video"] + spent["audio"])
+                                                                         / turns, 1)})
+    finally:
+        frames.readings.close()
+    return result
