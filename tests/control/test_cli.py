@@ -204,15 +204,18 @@ def test_bench_render_prints_the_ratio(capsys):
 
 def test_bench_perception_prints_the_per_turn_cost(capsys):
     _skip_without_gl()
-    assert main(["bench", "perception", "--frames", "8"]) == 0
+    assert main(["bench", "perception", "--frames", "8", "--loop-turns", "2"]) == 0
     values = dict(line.split(": ", 1) for line in capsys.readouterr().out.strip().splitlines())
     assert float(values["video_ms_per_turn"]) > 0 and 0 < float(values["extract_share_of_video"]) < 1
-    if shutil.which("espeak-ng"):  # speech is timed too, and the whole turn's cost printed
+    if shutil.which("espeak-ng"):  # speech is timed too, the whole turn's cost printed, and the loop's
         assert float(values["audio_ms_per_turn"]) > 0
         assert float(values["perception_ms_per_turn"]) >= float(values["video_ms_per_turn"])
+        assert int(values["loop_cold_units_voiced"]) > 0 and int(values["loop_warm_units_voiced"]) == 0
+        assert float(values["loop_warm_perception_ms_per_turn"]) > float(values["loop_warm_video_ms_per_turn"]) > 0
     else:
         assert "espeak-ng is not installed" in values["audio"]
     assert main(["bench", "perception", "--frames", "4"]) == 2  # fewer than one turn's frames
+    assert main(["bench", "perception", "--loop-turns", "-1"]) == 2
 
 
 def test_every_option_has_a_help_text():

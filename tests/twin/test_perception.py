@@ -77,9 +77,9 @@ def test_the_fovea_does_not_change_the_face_frames(rig):
     assert np.array_equal(alone, frames) and eyes.shape == frames.shape and not np.array_equal(eyes, frames)
 
 
-# The jaw and blinks are read (r ≈ 0.75 on fresh renders); the smile (AU12, r ≈ 0.25) and the
-# brows are not read reliably enough to rank three levels, so they are not claimed here (the
-# README reports their correlations).
+# The jaw over its whole range and blinks are read (at an interviewee's speaking range the jaw
+# only at r ≈ 0.56, blinks at 0.89: docs/perception.md); the smile and the brows are not read
+# reliably enough to rank three levels, so they are not claimed here.
 @pytest.mark.parametrize("au", ["AU26", "AU45"])
 def test_perceived_action_units_move_with_the_blendshapes(rig, extractor, au):
     out = _perceive(rig, extractor, _truth(3, **{au: np.array([0.0, 2.5, 5.0])}))
@@ -128,3 +128,37 @@ def test_one_seed_refits_the_same_weights(rig, tmp_path):
     for (name, x), y in zip(a.net.state_dict().items(), b.net.state_dict().values()):
         assert x.equal(y), name
     assert a.meta == {**b.meta, "fit_s": a.meta["fit_s"]}  # everything but the wall time
+
+
+def test_evaluate_reports_kappa_per_channel_and_writes_its_plot(rig, tmp_path, capsys):
+    import json
+
+    plot = tmp_path / "k.png"
+    assert pc.main(["evaluate", "--frames", "32", "--json", "--plot", str(plot)]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert set(result) == {"train_appearances", "heldout_appearances", "heldout_lighting"}
+    for entry in result.values():
+        for channel in ("face", "pose"):
+            for level in ("frame", "window"):
+                figures = entry["kappa"][channel][level]
+                assert -1.0 <= figures["kappa_error_spearman"] <= 1.0
+                assert 0.0 <= figures["kappa_worst_quartile_auroc"] <= 1.0
+        assert entry["fixation_error_rms_deg"] > 0 and entry["au_r_by_appearance"]
+    assert plot.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_the_shipped_extractor_carries_its_kappa_calibration():
+    from twin.kappa import CHANNELS, KappaModel
+
+    meta = pc.Extractor.load().meta
+    model = KappaModel.from_meta(meta.get("kappa"))
+    assert model is not None and all(model.params["channels"][c]["frames"] >= 500 for c in CHANNELS)
+
+
+def test_the_contact_sheet_shows_every_appearance(rig, tmp_path):
+    import cv2
+
+    path = pc.contact_sheet(tmp_path / "s.png", frames=2)
+    sheet = cv2.imread(str(path))
+    n = len(pc.TRAIN_APPEARANCES) + len(pc.HELDOUT_APPEARANCES)
+    assert sheet.shape[:2] == (2 * n * pc.FRAME, 2 * pc.FRAME)
