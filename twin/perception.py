@@ -889,7 +889,11 @@ def main(argv=None) -> int:
         print(f"wrote {contact_sheet(out, args.seed)}")
         return 0
     if args.command == "calibrate":
-        extractor = Extractor.load(Path(args.out))
+        try:
+            extractor = Extractor.load(Path(args.out))
+        except ValueError as error:
+            print(error)
+            return 2
         calibrate_kappa(extractor, args.frames or KAPPA_CALIBRATION_FRAMES, args.seed)
         extractor.save(Path(args.out))
         print(f"wrote {args.out}")

@@ -161,11 +161,22 @@ def renderer_swap(study_dir: str | Path, out: str | Path | None = None, episodes
                 from twin.perception import Extractor
                 from twin.render import RenderUnavailable, check_gl
 
+                from twin.camera import Motion
+                from twin.video import espeak_exe
+
                 Extractor.load()
+                Motion()
+                if espeak_exe() is None:
+                    raise StudyError(f"renderer {c} hears the answers voiced: it needs espeak-ng "
+                                     "(e.g. apt-get install espeak-ng)")
                 try:
                     check_gl()
                 except RenderUnavailable as error:
                     raise StudyError(f"renderer {c} needs off-screen rendering: {error}") from None
+            if c.endswith("-noise"):
+                from control.interview.perceived import hearer
+
+                hearer(c)  # the audio part of the error model is there
     with owned_outputs(out, study_dir, "renderer_swap.json", ("renderer_swap", "renderer_swap_ranking"), overwrite,
                        log, inputs=tuple(policies.values())):
         summary = _swap(policies, conditions, episodes, seed, jobs, executor, scheduler, log, progress,
@@ -354,14 +365,19 @@ def _figure(summary: dict, path: Path) -> None:
             for xi, n in zip(x, names):
                 d = summary["policies"][n][c]["difference_from_A"]
                 base = summary["policies"][n]["A"]["return"]
-                ax.errorbar(xi, base + d["mean"], yerr=[[d["mean"] - d["ci95"][0]], [d["ci95"][1] - d["mean"]]],
-                            color="k", capsize=3, lw=1)
+                lo, hi = d.get("ci90", d["ci95"])
+                ax.errorbar(xi, base + d["mean"], yerr=[[d["mean"] - lo], [hi - d["mean"]]], color="k", capsize=3, lw=1)
+    margin = summary.get("margin", MARGIN)
+    for i, n in enumerate(names):  # the equivalence band around each policy's A return
+        base = summary["policies"][n]["A"]["return"]
+        ax.fill_between([i - 0.45, i + 0.45], base - margin, base + margin, color="0.85", zorder=0, lw=0)
     ax.set_xticks(np.arange(len(names)), names)
-    lo = min(summary["policies"][n][c]["return"] for n in names for c in conditions)
-    hi = max(summary["policies"][n][c]["return"] for n in names for c in conditions)
+    lo = min(summary["policies"][n][c]["return"] for n in names for c in conditions) - summary.get("margin", MARGIN)
+    hi = max(summary["policies"][n][c]["return"] for n in names for c in conditions) + summary.get("margin", MARGIN)
     ax.set_ylim(lo - 0.3 * (hi - lo + 0.1), hi + 0.3 * (hi - lo + 0.1))
     ax.set_ylabel("return on held-out episodes")
-    ax.set_title("Renderer swap (bars: mean; whiskers: A + paired Δ, 95 % CI)", fontsize=9)
+    ax.set_title(f"Renderer swap (bars: mean; whiskers: A + paired Δ, 90 % CI; grey: A ± {margin:g}, the "
+                 "equivalence margin)", fontsize=9)
     ax.legend(fontsize=8, ncol=len(conditions), loc="upper center", bbox_to_anchor=(0.5, -0.1), frameon=False)
     fig.tight_layout()
     atomic_save_figure(fig, path, dpi=120)

@@ -81,13 +81,16 @@ class Hearer:
             path = self.cache_dir / f"{name}.npz"
             try:
                 with np.load(path) as z:
-                    self._units[key] = [z[f"u{k}"] for k in range(int(z["n"]))]
+                    self._units[key] = [_from_pcm(z[f"u{k}"]) for k in range(int(z["n"]))]
                 return self._units[key]
             except (OSError, KeyError, ValueError):
                 pass  # absent or unreadable: voiced again (and rewritten)
         texts = unit_texts(cell, entry, n_units)
         samples, truth = synthesize_answer(texts, [0.0] * (len(texts) - 1), voice, HEARING_RATE)
-        units = [samples[int(round(a * HEARING_RATE)):int(round(b * HEARING_RATE))] for a, b in truth.segments]
+        # 16-bit PCM, as a sound card gives it, whether voiced now or read from the cache: the
+        # same readings either way
+        pcm = [_to_pcm(samples[int(round(a * HEARING_RATE)):int(round(b * HEARING_RATE))]) for a, b in truth.segments]
+        units = [_from_pcm(u) for u in pcm]
         self._units[key] = units
         self.synthesised += len(texts)
         if path is not None:
@@ -96,7 +99,7 @@ class Hearer:
             from twin.atomic import atomic_write_bytes
 
             buffer = io.BytesIO()
-            np.savez(buffer, n=len(units), **{f"u{k}": u for k, u in enumerate(units)})
+            np.savez_compressed(buffer, n=len(pcm), **{f"u{k}": u for k, u in enumerate(pcm)})
             atomic_write_bytes(path, buffer.getvalue())
         return units
 
@@ -156,6 +159,14 @@ class Hearer:
                                      float(exchange["mean_pause_true"][j]), float(exchange["rate_true"][j]),
                                      r["onset"], r["mean_pause"], r["rate"], r["kappa"]))
         return out
+
+
+def _to_pcm(x: np.ndarray) -> np.ndarray:
+    return np.round(np.clip(x, -1.0, 1.0) * 32767.0).astype(np.int16)
+
+
+def _from_pcm(x: np.ndarray) -> np.ndarray:
+    return (np.asarray(x, np.int16).astype(np.float32) / 32767.0).astype(np.float32)
 
 
 AUDIO_FORMAT = "ameca-sim/hearing-noise/1"

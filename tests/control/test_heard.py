@@ -108,3 +108,17 @@ def test_the_audio_error_model_moves_the_features_as_heard_and_keeps_kappa_with_
     assert spearman(out["kappa"], error) < -0.2 and np.allclose(out["onset"], 0.52)
     with pytest.raises(ValueError, match="too few"):
         fit_hearing_noise(records[:5])
+
+
+@needs_espeak
+def test_a_cached_voicing_hears_exactly_as_a_fresh_one(tmp_path):
+    from control.interview.heard import Hearer
+
+    fresh, cached, again = Hearer("train", cache_dir=tmp_path), Hearer("train", cache_dir=tmp_path), Hearer("train")
+    voice = fresh.voice(5, 4.2)
+    a = fresh._unit_audio(2000, 1, 2, voice)  # voiced, written to the cache
+    b = cached._unit_audio(2000, 1, 2, voice)  # read from it
+    c = again._unit_audio(2000, 1, 2, voice)  # voiced again, no cache
+    assert cached.synthesised == 0 and fresh.synthesised == again.synthesised == 2
+    assert all(np.array_equal(x, y) and np.array_equal(x, z) for x, y, z in zip(a, b, c))
+    assert list(tmp_path.glob("*.npz"))
