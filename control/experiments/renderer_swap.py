@@ -158,10 +158,9 @@ def renderer_swap(study_dir: str | Path, out: str | Path | None = None, episodes
             if c.endswith("-noise"):
                 load_noise(c.split("-")[0])
             else:
+                from twin.camera import Motion
                 from twin.perception import Extractor
                 from twin.render import RenderUnavailable, check_gl
-
-                from twin.camera import Motion
                 from twin.video import espeak_exe
 
                 Extractor.load()
