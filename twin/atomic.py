@@ -75,3 +75,19 @@ def atomic_write_json(path: str | os.PathLike[str], value, indent: int | None = 
     import json
 
     return atomic_write_text(path, json.dumps(finite_json(value), indent=indent, allow_nan=False) + "\n")
+
+
+def read_format_json(path, fmt: str, what: str, command: str) -> dict:
+    """A JSON object file tagged ``"format": fmt`` (a fitted model, a measurement); ValueError in
+    one line naming the file (and ``command``, which writes it)."""
+    import json
+
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no {what} ({command})") from None
+    except (OSError, ValueError) as error:
+        raise ValueError(f"{path} is not a readable {what} ({type(error).__name__})") from None
+    if not isinstance(data, dict) or data.get("format") != fmt:
+        raise ValueError(f"{path}: format is not {fmt}")
+    return data

@@ -158,14 +158,10 @@ class Motion:
     """The measured (fixation error, camera speed) pairs, drawn jointly (``draw``)."""
 
     def __init__(self, path: Path = MOTION_PATH):
-        try:
-            data = json.loads(Path(path).read_text())
-        except FileNotFoundError:
-            raise ValueError(f"{path}: no camera-motion measurement (python -m twin.perception measure-camera)") from None
-        except (OSError, ValueError) as error:
-            raise ValueError(f"{path} is not readable JSON ({type(error).__name__})") from None
-        if not isinstance(data, dict) or data.get("format") != MOTION_FORMAT:
-            raise ValueError(f"{path}: format is not {MOTION_FORMAT}")
+        from twin.atomic import read_format_json
+
+        data = read_format_json(path, MOTION_FORMAT, "camera-motion measurement",
+                                "python -m twin.perception measure-camera")
         try:
             pairs = np.asarray(data["pairs"], float)
         except (KeyError, TypeError, ValueError):

@@ -42,18 +42,9 @@ def default_cohort(n: int = 276, seed: int = 0) -> Cohort:
 def read_fitted(path, fmt: str, what: str, command: str) -> dict:
     """A fitted-parameter JSON file of format ``fmt`` (the perception-error model, the rule
     parameters); ValueError in one line naming the file (and ``command``, which writes it)."""
-    import json
-    from pathlib import Path
+    from twin.atomic import read_format_json
 
-    try:
-        data = json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise ValueError(f"{path}: no {what} ({command})") from None
-    except (OSError, ValueError) as error:
-        raise ValueError(f"{path} is not a readable {what} ({type(error).__name__})") from None
-    if not isinstance(data, dict) or data.get("format") != fmt:
-        raise ValueError(f"{path}: format is not {fmt}")
-    return data
+    return read_format_json(path, fmt, what, command)
 
 
 def check_split(split: str) -> str:

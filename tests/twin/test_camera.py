@@ -75,7 +75,7 @@ def test_a_fresh_measurement_reproduces(tmp_path):
 
 
 @pytest.mark.parametrize("content, message", [
-    ("{nope", "not readable JSON"),
+    ("{nope", "not a readable camera-motion measurement"),
     ('{"format": "other"}', "format is not"),
     ('{"format": "ameca-sim/camera-motion/1", "pairs": "x"}', "field pairs"),
     ('{"format": "ameca-sim/camera-motion/1", "pairs": [[0.1, 1.0]]}', "field pairs"),
