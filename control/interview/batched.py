@@ -406,14 +406,14 @@ class InterviewCore:
             reward = (1.0 - self.hardware_weight) * reward + self.hardware_weight * economy
         self.episode_return += reward
         last = {k: np.where(clar.reshape((-1,) + (1,) * (np.ndim(first[k]) - 1)), second[k], first[k])
-                for k in ("onset", "mean_pause", "rate", "speech", "kappa_audio")}
+                for k in ("obs_onset", "obs_mean_pause", "obs_rate", "speech", "kappa_audio")}
         turn = {"action01": (a - ACTION_LOW) / (ACTION_HIGH - ACTION_LOW)}  # what the robot knows of its own turn
         if self.observation == "dict":
             turn.update({"interrupted": ((first["cut"] > 0) | (clar & (second["cut"] > 0))).astype(float),
                          "wasted": wasted / ((1.0 + c) * WASTED_WAIT_MAX_S), "precision": metrics[:, 9],
                          "clarification": c})
         self.t += 1
-        obs, kappa = self._observe({"onset": last["onset"], "pause": last["mean_pause"], "rate": last["rate"],
+        obs, kappa = self._observe({"onset": last["obs_onset"], "pause": last["obs_mean_pause"], "rate": last["obs_rate"],
                                     "confidence": posterior.max(1), "speech": last["speech"], "turn": turn,
                                     "kappa_audio": last["kappa_audio"]})
         info = {name: metrics[:, k] for k, name in enumerate(METRIC_NAMES)}
@@ -555,6 +555,9 @@ class InterviewCore:
                "wasted": wasted, "gap": gap, "bc": bc, "good": good, "duration": duration,
                "natural": onset + dur.sum(1) + pauses.sum(1), "onset": onset, "mean_pause": mean_pause,
                "rate": rate_heard, "kappa_audio": np.ones(n)}
+        # What the observation reads of the answer's audio: the model's values, or what the robot's
+        # ears made of the voiced answer where it has it (never the reward's, which reads the truth).
+        out.update(obs_onset=onset.copy(), obs_mean_pause=mean_pause.copy(), obs_rate=rate_heard.copy())
         voiced = None
         if self.hear is not None and mask.any():
             sel = np.flatnonzero(mask)
@@ -567,7 +570,8 @@ class InterviewCore:
                 got = sel[voiced["keep"]]
                 for key in ("onset", "mean_pause", "rate"):
                     value = voiced[key][voiced["keep"]]
-                    out[key][got] = np.where(np.isnan(value) & (key == "onset"), out[key][got], value)
+                    seen = out[f"obs_{key}"]
+                    seen[got] = np.where(np.isnan(value) & (key == "onset"), seen[got], value)
                 out["kappa_audio"][got] = voiced["kappa"][voiced["keep"]]
         if self.observation == "dict":
             speech = np.zeros((n, SPEECH_UNITS, 4))

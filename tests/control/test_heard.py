@@ -122,3 +122,22 @@ def test_a_cached_voicing_hears_exactly_as_a_fresh_one(tmp_path):
     assert cached.synthesised == 0 and fresh.synthesised == again.synthesised == 2
     assert all(np.array_equal(x, y) and np.array_equal(x, z) for x, y, z in zip(a, b, c))
     assert list(tmp_path.glob("*.npz"))
+
+
+@needs_espeak
+def test_what_is_heard_moves_the_observation_never_the_reward():
+    """The latency-alignment metric reads the patient's true onset: a perceived onset must not
+    reach it (a constant policy's return is the same heard or not)."""
+    from control.interview.heard import Hearer
+
+    totals = []
+    for hear in (None, Hearer("train")):
+        env = BatchedInterviewEnv(4, observation="dict", split="heldout")
+        env.core.hear = hear
+        env.reset(seed=2)
+        total = np.zeros(4)
+        for _ in range(3):
+            _, reward, *_ = env.step(np.tile([12.0, 6.0, 0.5, 0.4, 1.0], (4, 1)))
+            total += reward
+        totals.append(total)
+    np.testing.assert_array_equal(*totals)
