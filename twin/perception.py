@@ -601,7 +601,7 @@ def train(n_frames: int = 8000, epochs: int = 30, seed: int = 0, out: Path = WEI
                       "train_appearances": list(TRAIN_APPEARANCES), "fit_s": round(time.perf_counter() - start, 1)}
     rig = Rig()
     try:  # the fallback κ's residual calibration on fresh renders of the training appearances
-        truth = draw_truth(CALIBRATION_FRAMES, rng)
+        truth = draw_truth(min(CALIBRATION_FRAMES, max(64, n_frames // 5)), rng)
         extractor.calibrate(rig.render(truth, rng), truth)
     finally:
         rig.close()
