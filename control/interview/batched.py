@@ -567,12 +567,13 @@ class InterviewCore:
                                            "mean_pause_true": mean_pause[sel], "rate_true": rate_heard[sel],
                                            "exchange": x})
             if voiced is not None:  # what the robot's ears made of the voiced answer, where it has it
-                got = sel[voiced["keep"]]
-                for key in ("onset", "mean_pause", "rate"):
-                    value = voiced[key][voiced["keep"]]
-                    seen = out[f"obs_{key}"]
-                    seen[got] = np.where(np.isnan(value) & (key == "onset"), seen[got], value)
-                out["kappa_audio"][got] = voiced["kappa"][voiced["keep"]]
+                keep = voiced["keep"]
+                got = sel[keep]
+                heard_onset = voiced["onset"][keep]  # no speech found: the model's onset stands
+                out["obs_onset"][got] = np.where(np.isnan(heard_onset), out["obs_onset"][got], heard_onset)
+                out["obs_mean_pause"][got] = voiced["mean_pause"][keep]
+                out["obs_rate"][got] = voiced["rate"][keep]
+                out["kappa_audio"][got] = voiced["kappa"][keep]
         if self.observation == "dict":
             speech = np.zeros((n, SPEECH_UNITS, 4))
             speech[:, :, 0] = np.where(heard_units, dur / SPEECH_DURATION_MAX_S, 0.0)

@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from control.interview import problem as pr
 from control.interview.spaces import SPEECH_DURATION_MAX_S, SPEECH_PAUSE_MAX_S, SPEECH_UNITS
 
 SNR_DB = 25.0  # room noise under the answer (a quiet consulting room; assumption)
@@ -135,7 +136,7 @@ class Hearer:
         """Per heard row: onset, mean pause, rate, κ and the speech window, from the voiced answer
         of ``exchange`` (the batched core's per-row arrays: cell, entry, K, heard, onset, pauses,
         syllables, rate)."""
-        keep = core.episodes[rows] == 1 if self.first_only else np.ones(len(rows), bool)
+        keep = pr.perceived_rows(core, rows, self.first_only)
         if not keep.any():
             return None
         out = {"keep": keep, "onset": np.full(len(rows), np.nan), "mean_pause": np.full(len(rows), np.nan),
@@ -207,7 +208,7 @@ class NoiseHearer:
         self.first_only = bool(first_only)
 
     def __call__(self, core, rows: np.ndarray, exchange: dict) -> dict | None:
-        keep = core.episodes[rows] == 1 if self.first_only else np.ones(len(rows), bool)
+        keep = pr.perceived_rows(core, rows, self.first_only)
         if not keep.any():
             return None
         pick = np.array([np.random.default_rng([int(core.seeds[i]), int(core.episodes[i]), int(core.t[i]),

@@ -465,10 +465,7 @@ class Perceiver:
         self.records: list[tuple[dict, dict]] | None = [] if record else None
 
     def __call__(self, core, rows: np.ndarray, truth: dict) -> dict | None:
-        if self.first_only:
-            keep = core.episodes[rows] == 1
-        else:
-            keep = np.ones(len(rows), bool)
+        keep = pr.perceived_rows(core, rows, self.first_only)
         if not keep.any():
             return None
         sel = rows[keep]

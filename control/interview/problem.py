@@ -47,6 +47,12 @@ def read_fitted(path, fmt: str, what: str, command: str) -> dict:
     return read_format_json(path, fmt, what, command)
 
 
+def perceived_rows(core, rows: np.ndarray, first_only: bool) -> np.ndarray:
+    """Which of ``rows`` a perception hook (frames or speech) reads: each sub-environment's first
+    episode only (evaluation plays first episodes), or every row."""
+    return core.episodes[rows] == 1 if first_only else np.ones(len(rows), bool)
+
+
 def check_split(split: str) -> str:
     if split not in ("train", "heldout"):
         raise ValueError(f"split must be 'train' or 'heldout', got {split!r}")
