@@ -245,7 +245,8 @@ def _compare(args: argparse.Namespace) -> int:
         return fail(str(error))
     try:
         result = compare(policies, args.episodes, args.seed, args.constant_episodes, progress=print,
-                         conditions=tuple(dict.fromkeys(args.conditions)))
+                         conditions=tuple(dict.fromkeys(args.conditions)),
+                         selection_episodes=args.selection_episodes)
         write(result, out)
     finally:
         lock.release()
@@ -275,6 +276,9 @@ def add_commands(sub) -> None:
     cmp.add_argument("--episodes", type=positive_int, default=2048, help="held-out episodes (default 2048)")
     cmp.add_argument("--constant-episodes", type=positive_int, default=256,
                      help="training episodes scoring each constant candidate (default 256)")
+    cmp.add_argument("--selection-episodes", type=positive_int, default=None,
+                     help="other training episodes the searched candidates and refit rules are chosen on "
+                          "(default 4 x --constant-episodes, at least 512)")
     cmp.add_argument("--seed", type=non_negative_int, default=0, help="seed (default 0)")
     cmp.add_argument("--out", required=True, help="output folder (an existing one needs --overwrite)")
     keep_options(cmp)

@@ -45,6 +45,8 @@ RULES = {"reference rule + turn manager": (reference_action, "vector"),
          "reactive rule + turn manager": (reactive_reference_action, "dict"),
          "model-based estimator + turn manager": (model_based_action, "dict")}
 SEARCH_SEEDS = 3  # constant searches per kind, each on its own training episodes
+SEARCH_ROWS = 4096  # episodes played side by side when scoring constant candidates
+MIN_SELECTION_EPISODES = 512  # the choice among searched candidates needs more episodes than one search
 CONDITIONS = ("A", "B-noise")
 
 
@@ -180,14 +182,27 @@ def best_constant(episodes: int = 256, seed: int = 0, candidates: int = 96, refi
     executed behind the turn manager (``control.learners.turn_manager``)."""
     from control.learners.turn_manager import ManagedEnv, TurnManager
 
-    env = BatchedInterviewEnv(episodes, **env_options)
-    if managed:
-        env = ManagedEnv(env, TurnManager(), None)
+    envs: dict[int, object] = {}
 
-    def score(a: np.ndarray) -> float:
-        return float(batched_returns(lambda obs: np.tile(a, (episodes, 1)), env, seed + 100, "train").mean())
+    def score_many(actions: np.ndarray) -> np.ndarray:
+        # candidates side by side, each on the same episodes (a row's episode depends only on its
+        # seed, so this is what scoring them one at a time gives, bit for bit)
+        out = []
+        per = max(1, SEARCH_ROWS // episodes)
+        for start in range(0, len(actions), per):
+            chunk = np.asarray(actions[start:start + per], float)
+            k = len(chunk)
+            if k not in envs:
+                env = BatchedInterviewEnv(episodes * k, **env_options)
+                envs[k] = ManagedEnv(env, TurnManager(), None) if managed else env
+            rows = np.repeat(chunk, episodes, axis=0)
+            seeds = [seed + 100 + i for i in range(episodes)] * k
+            returns = batched_returns(lambda obs: rows, envs[k], seeds, "train")
+            out.extend(float(r.mean()) for r in returns.reshape(k, episodes))  # as one at a time sums them
+        return np.asarray(out)
 
-    action, _ = search_constant(score, np.random.default_rng(seed), candidates, refine_rounds)
+    action, _ = search_constant(lambda a: float(score_many(np.asarray(a)[None])[0]), np.random.default_rng(seed),
+                                candidates, refine_rounds, score_many)
     return action
 
 
@@ -355,12 +370,25 @@ def _selection_returns(rows: dict, episodes: int, seed: int) -> dict[str, float]
     return {name: float(values.mean()) for name, values in returns.items()}
 
 
+def selection_size(constant_episodes: int, selection_episodes: int | None = None) -> int:
+    """Training episodes the searched candidates are chosen among on: four times a search's, at
+    least ``MIN_SELECTION_EPISODES``, unless given."""
+    if selection_episodes is not None:
+        if int(selection_episodes) < 1:
+            raise ValueError(f"selection_episodes must be at least 1, got {selection_episodes}")
+        return int(selection_episodes)
+    return max(int(constant_episodes) * 4, MIN_SELECTION_EPISODES)
+
+
 def baselines(seed: int = 0, constant_episodes: int = 256, search_seeds: int = SEARCH_SEEDS,
-              say: Callable[[str], None] = lambda message: None) -> dict:
+              say: Callable[[str], None] = lambda message: None, selection_episodes: int | None = None) -> dict:
     """The searched baselines of ``compare``: the best constant alone and behind the turn manager
     (``search_seeds`` searches each, the best of each kind and then the better kind chosen on
-    separate training episodes), the static 5-D CEM, the refit rules and the best of them."""
+    ``selection_size`` separate training episodes), the static 5-D CEM, the refit rules and the
+    best of them."""
     from control.learners.turn_manager import TurnManager
+
+    n_select = selection_size(constant_episodes, selection_episodes)
 
     say(f"searching the best constant ({search_seeds} search seeds, alone and behind the turn manager, "
         f"{constant_episodes} training episodes each)")
@@ -374,7 +402,7 @@ def baselines(seed: int = 0, constant_episodes: int = 256, search_seeds: int = S
             for name, (a, managed) in candidates.items()}
     for name, (act, kind) in RULES.items():
         rows[name] = _Managed(act, TurnManager(), kind)
-    selection = _selection_returns(rows, max(constant_episodes * 4, 512), seed + 5_000)
+    selection = _selection_returns(rows, n_select, seed + 5_000)
     say("choosing among them on separate training episodes: " + ", ".join(f"{n} {v:.3f}" for n, v in selection.items()))
     pick = {kind: max((n for n in candidates if n.startswith(kind)), key=selection.get) for kind in ("alone", "managed")}
     constant_name = CONSTANT_ALONE if selection[pick["alone"]] >= selection[pick["managed"]] else CONSTANT_MANAGED
@@ -383,7 +411,7 @@ def baselines(seed: int = 0, constant_episodes: int = 256, search_seeds: int = S
     cem_action = static_cem(max(constant_episodes // 16, 1), seed)
     return {"constant_alone": candidates[pick["alone"]][0], "constant_managed": candidates[pick["managed"]][0],
             "constant": constant_name, "rule": rule_name, "static_cem": cem_action,
-            "selection": {"episodes": max(constant_episodes * 4, 512), "seed": seed + 5_000, "split": "train",
+            "selection": {"episodes": n_select, "seed": seed + 5_000, "split": "train",
                           "returns": {n: round(v, 4) for n, v in selection.items()},
                           "candidates": {n: [round(float(x), 4) for x in a] for n, (a, _) in candidates.items()}}}
 
@@ -404,7 +432,7 @@ def _entry(values: np.ndarray, returns: dict, patients: np.ndarray, base: dict, 
 
 def compare(policies: dict, episodes: int = 2048, seed: int = 0, constant_episodes: int = 256,
             progress: Callable[[str], None] | None = None, groups: dict[str, list[str]] | None = None,
-            conditions=("A",), search_seeds: int = SEARCH_SEEDS) -> dict:
+            conditions=("A",), search_seeds: int = SEARCH_SEEDS, selection_episodes: int | None = None) -> dict:
     """The paired tables: every policy beside the baselines (module docstring) on the same
     ``episodes`` held-out episodes, under each renderer condition of ``conditions``. ``groups``
     ({label: [policy names]}, e.g. a learner's seeds) adds a pooled row per group: its policies'
@@ -418,7 +446,7 @@ def compare(policies: dict, episodes: int = 2048, seed: int = 0, constant_episod
     for condition in conditions:
         check_perception(condition)  # the rendered B and B' are the renderer swap's
     say = progress or (lambda message: None)
-    base = baselines(seed, constant_episodes, search_seeds, say)
+    base = baselines(seed, constant_episodes, search_seeds, say, selection_episodes)
     rows = {CONSTANT_ALONE: lambda obs: base["constant_alone"],
             CONSTANT_MANAGED: _Managed(lambda obs: base["constant_managed"], TurnManager()),
             "static CEM (5-D) + turn manager": _Managed(lambda obs: base["static_cem"], TurnManager()),

@@ -262,22 +262,45 @@ def constant(action) -> Callable:
 
 
 def search_constant(score: Callable[[np.ndarray], float], rng: np.random.Generator, n_candidates: int,
-                    refine_rounds: int) -> tuple[np.ndarray, float]:
+                    refine_rounds: int, score_many: Callable[[np.ndarray], np.ndarray] | None = None
+                    ) -> tuple[np.ndarray, float]:
     """Random search over the action box (``n_candidates`` actions, the centre and the interview's
     rule among them), then coordinate refinement around the best: steps of a quarter of each
-    range, halved each round. Returns (action, its score)."""
+    range, halved each round. Returns (action, its score). ``score_many`` ((k, 5) actions → k
+    scores, each what ``score`` gives) lets candidates be played together; the search and its
+    result are the same either way."""
+    many = score_many or (lambda actions: np.array([score(a) for a in actions], float))
+    memo: dict[bytes, float] = {}
+
+    def prefetch(actions) -> None:
+        todo = list({a.tobytes(): a for a in actions if a.tobytes() not in memo}.values())
+        if todo:
+            memo.update(zip((a.tobytes() for a in todo), np.asarray(many(np.asarray(todo)), float).tolist()))
+
+    def value(a: np.ndarray) -> float:
+        prefetch([a])
+        return memo[a.tobytes()]
+
     span = ACTION_HIGH - ACTION_LOW
     candidates = [0.5 * (ACTION_LOW + ACTION_HIGH), RULE_ACTION.to_array()]
     candidates += list(ACTION_LOW + rng.random((max(n_candidates - 2, 0), 5)) * span)
-    scores = [score(a) for a in candidates]
+    candidates = [np.asarray(c, float) for c in candidates]
+    prefetch(candidates)
+    scores = [value(a) for a in candidates]
     best, best_score = np.array(candidates[int(np.argmax(scores))]), float(np.max(scores))
     step = 0.25 * span
+
+    def moved(base: np.ndarray, d: int, sign: float) -> np.ndarray:
+        trial = base.copy()
+        trial[d] = np.clip(trial[d] + sign * step[d], ACTION_LOW[d], ACTION_HIGH[d])
+        return trial
+
     for _ in range(refine_rounds):
         for d in range(5):
+            prefetch([t for t in (moved(best, d, -1.0), moved(best, d, 1.0)) if not np.array_equal(t, best)])
             for sign in (-1.0, 1.0):
-                trial = best.copy()
-                trial[d] = np.clip(trial[d] + sign * step[d], ACTION_LOW[d], ACTION_HIGH[d])
-                if not np.array_equal(trial, best) and (s := score(trial)) > best_score:
+                trial = moved(best, d, sign)
+                if not np.array_equal(trial, best) and (s := value(trial)) > best_score:
                     best, best_score = trial, s
         step = step / 2
     return best, best_score
@@ -325,8 +348,9 @@ if __name__ == "__main__":  # python -m control.interview.reference
 
 
 def batched_returns(policy: Callable, env, seed: int, split: str) -> np.ndarray:
-    """One episode per sub-environment of ``env`` (a ``BatchedInterviewEnv``), seeds ``seed + i``:
-    the undiscounted return of each. ``policy`` maps a batch of observations to a batch of actions."""
+    """One episode per sub-environment of ``env`` (a ``BatchedInterviewEnv``), seeds ``seed + i``
+    (or the list ``seed``, one per sub-environment): the undiscounted return of each. ``policy``
+    maps a batch of observations to a batch of actions."""
     obs, _ = env.reset(seed=seed, options={"split": split})
     total, active = np.zeros(env.num_envs), np.ones(env.num_envs, bool)
     while active.any():  # 25 items, fewer where a crisis handed the interview over

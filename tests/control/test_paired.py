@@ -88,8 +88,8 @@ BASELINES = {"best constant alone", "best constant + turn manager", "static CEM 
 
 def test_compare_writes_its_tables_per_condition_and_never_overwrites(tmp_path, capsys):
     out = tmp_path / "cmp"
-    args = ["compare", "--policy", "rule", "--episodes", "48", "--constant-episodes", "16", "--conditions", "A",
-            "B-noise", "--out", str(out)]
+    args = ["compare", "--policy", "rule", "--episodes", "48", "--constant-episodes", "16",
+            "--selection-episodes", "96", "--conditions", "A", "B-noise", "--out", str(out)]
     assert main(args) == 0
     result = json.loads((out / "paired.json").read_text())
     assert set(result["conditions"]) == {"A", "B-noise"}
@@ -99,6 +99,7 @@ def test_compare_writes_its_tables_per_condition_and_never_overwrites(tmp_path, 
     # three searches of each kind, chosen among on other training episodes
     assert result["search_seeds"] == 3 and len(result["selection"]["candidates"]) == 6
     assert result["selection"]["split"] == "train" and result["selection"]["seed"] != result["seed"] + 10_000
+    assert result["selection"]["episodes"] == 96
     for table in result["conditions"].values():
         assert set(table["policies"]) == BASELINES | {"rule"}
         rule = table["policies"]["rule"]
@@ -142,7 +143,7 @@ def test_a_dict_observation_learner_is_compared_behind_its_turn_manager(tmp_path
     out = tmp_path / "cmp"
     checkpoint = str(tmp_path / "ppo" / "final.pt")
     assert main(["compare", "--policy", checkpoint, "--episodes", "32", "--constant-episodes", "8",
-                 "--out", str(out)]) == 0
+                 "--selection-episodes", "32", "--out", str(out)]) == 0
     result = json.loads((out / "paired.json").read_text())
     row = result["conditions"]["A"]["policies"][checkpoint]
     assert row["difference_from_best_constant"]["episodes"] == 32
@@ -189,7 +190,7 @@ def test_a_learners_seeds_are_pooled_with_patient_clusters(tmp_path):
 
     rule = RULE_ACTION.to_array()
     result = compare({"rule a": lambda obs: rule, "rule b": lambda obs: rule}, episodes=32, constant_episodes=16,
-                     groups={"RULE": ["rule a", "rule b"]}, search_seeds=1)
+                     groups={"RULE": ["rule a", "rule b"]}, search_seeds=1, selection_episodes=32)
     pooled = result["conditions"]["A"]["pooled"]["RULE"]
     single = result["conditions"]["A"]["policies"]["rule a"]["difference_from_best_constant"]
     both = pooled["difference_from_best_constant"]
@@ -201,3 +202,31 @@ def test_a_learners_seeds_are_pooled_with_patient_clusters(tmp_path):
     write(result, tmp_path)
     assert 'A,"RULE",true,' in (tmp_path / "paired.csv").read_text()
     assert "RULE (pooled)" in (tmp_path / "paired.tex").read_text()
+
+
+def test_constant_candidates_played_side_by_side_score_as_one_at_a_time():
+    from control.experiments.paired import best_constant
+    from control.interview.batched import BatchedInterviewEnv
+    from control.interview.reference import batched_returns, search_constant
+
+    # the search itself: the same path and result whether candidates are scored together or not
+    def score(a):
+        return -float(np.sum((np.asarray(a) - np.array([3.0, 1.0, 0.4, 0.6, 0.8])) ** 2))
+
+    calls = []
+
+    def many(actions):
+        calls.append(len(actions))
+        return np.array([score(a) for a in actions])
+
+    one = search_constant(score, np.random.default_rng(3), 24, 3)
+    both = search_constant(score, np.random.default_rng(3), 24, 3, many)
+    assert np.array_equal(one[0], both[0]) and one[1] == both[1] and max(calls) == 24
+    # a row's episode depends only on its seed: candidates side by side score as alone
+    action = best_constant(4, 0, candidates=6, refine_rounds=1)
+    env = BatchedInterviewEnv(4)
+    alone = batched_returns(lambda obs: np.tile(action, (4, 1)), env, 100, "train")
+    wide = BatchedInterviewEnv(12)
+    rows = np.repeat(np.stack([action, action * 0.9, action]), 4, axis=0)
+    side = batched_returns(lambda obs: rows, wide, [100 + i for i in range(4)] * 3, "train")
+    assert np.array_equal(alone, side[:4]) and np.array_equal(alone, side[8:])

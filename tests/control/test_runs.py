@@ -176,6 +176,6 @@ def test_local_workers_failing_end_in_one_line_and_dying_workers_are_retried_bou
 def test_overwrite_never_moves_the_commands_own_inputs_aside(tmp_path, capsys):
     run = tmp_path / "res" / "policy"
     assert main(["train", "--algo", "cem", "--episodes", "64", "--out", str(run)]) == 0
-    assert main(["compare", "--policy", str(run / "final.pt"), "--episodes", "8", "--constant-episodes", "8",
+    assert main(["compare", "--policy", str(run / "final.pt"), "--episodes", "8", "--constant-episodes", "8", "--selection-episodes", "16",
                  "--out", str(tmp_path / "res"), "--overwrite"]) == 2
     assert "holds this command's own input" in capsys.readouterr().err and (run / "final.pt").exists()
