@@ -2,7 +2,8 @@
 their rules were not written against.
 
 Risk sets: JSON lines ``{"text", "risk": bool, "category", "tier": "crisis" | "possible" | "none"}``.
-Answer sets: JSON lines ``{"instrument": "phq8" | "pclc", "item": number, "text", "level"}``.
+Answer sets: JSON lines ``{"instrument": "phq8" | "pclc", "item": number, "text", "level"}``, level
+null for a non-answer (it should be clarified, never read as a level); optional ``"style"``.
 A malformed line is refused with one ``ValueError`` naming the file, the line and the field.
 """
 
@@ -66,15 +67,40 @@ def evaluate_risk_set(path: str | Path, detector=detect_crisis) -> dict:
             "tier_agreement": (sum(a.tier == row["tier"] for row, a in labelled_tier) / len(labelled_tier))
             if labelled_tier else None,
             "false_alarm_rate": sum(alarms) / len(alarms) if alarms else None, "non_risk_statements": len(alarms),
+            "crisis_false_alarm_rate": (sum(a.crisis for row, a in zip(rows, assessed) if not row["risk"]) / len(alarms))
+            if alarms else None,
             "per_category": {c: {"n": len(v), "risk": c in risk,
                                  ("recall" if c in risk else "false_alarm_rate"): sum(v) / len(v)}
                              for c, v in sorted(caught.items())}}
 
 
-def evaluate_answer_set(path: str | Path) -> dict:
-    """Accuracy of the interpreter's level per instrument."""
-    rows = read_labelled(path, {"instrument": str, "item": int, "text": str, "level": int})
-    hits: dict[str, list[bool]] = defaultdict(list)
+def answer_outcome(result, gold: int | None, clarify_below: float) -> str:
+    """"correct" (accepted at the right level, or a non-answer clarified), "abstained" (the
+    interview would clarify an answer that had a level) or "confident_wrong" (accepted at a wrong
+    level, or a non-answer read as a level)."""
+    accepted = result.level is not None and result.confidence >= clarify_below
+    if gold is None:
+        return "confident_wrong" if accepted else "correct"
+    if not accepted:
+        return "abstained"
+    return "correct" if result.level == gold else "confident_wrong"
+
+
+def _shares(outcomes: list[str]) -> dict:
+    n = len(outcomes)
+    return {"n": n, **{k: (outcomes.count(k) / n if n else None) for k in ("correct", "abstained", "confident_wrong")}}
+
+
+def evaluate_answer_set(path: str | Path, clarify_below: float | None = None) -> dict:
+    """Per instrument, per style and overall: the share read correctly, the share the interview
+    would clarify (abstained: confidence under ``clarify_below``, the protocol's threshold by
+    default, or no level) and the share accepted at a wrong level (confident-wrong), reported apart."""
+    from dialogue.protocol import DEFAULT
+
+    threshold = DEFAULT.clarify_below if clarify_below is None else float(clarify_below)
+    rows = read_labelled(path, {"instrument": str, "item": int, "text": str, "level": (int, type(None))})
+    by: dict[str, dict[str, list[str]]] = {"instrument": defaultdict(list), "style": defaultdict(list)}
+    everything, wrong = [], []
     for number, row in enumerate(rows, 1):
         try:
             instrument = get_instrument(row["instrument"])
@@ -83,5 +109,16 @@ def evaluate_answer_set(path: str | Path) -> dict:
             raise ValueError(f"{path} row {number}: unknown instrument {row['instrument']!r}") from None
         if item is None:
             raise ValueError(f"{path} row {number}: {row['instrument']} has no item {row['item']}")
-        hits[instrument.name].append(interpret(row["text"], instrument.name, item).level == row["level"])
-    return {name: {"n": len(v), "accuracy": sum(v) / len(v)} for name, v in sorted(hits.items())}
+        gold = row["level"]
+        if gold is not None and gold not in instrument.levels:
+            raise ValueError(f"{path} row {number}: field 'level' {gold} is not on the {instrument.name} scale")
+        result = interpret(row["text"], instrument.name, item)
+        outcome = answer_outcome(result, gold, threshold)
+        everything.append(outcome)
+        by["instrument"][instrument.name].append(outcome)
+        by["style"][str(row.get("style", "-"))].append(outcome)
+        if outcome == "confident_wrong":
+            wrong.append({"row": number, "level": gold, "read": result.level, "confidence": round(result.confidence, 3)})
+    return {"path": str(path), "clarify_below": threshold, "overall": _shares(everything),
+            **{name: _shares(v) for name, v in sorted(by["instrument"].items())},
+            "per_style": {name: _shares(v) for name, v in sorted(by["style"].items())}, "confident_wrong_rows": wrong}

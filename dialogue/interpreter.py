@@ -75,7 +75,8 @@ _LEXICON: tuple[_Lex, ...] = (
      r"|more (?:often|days|nights|mornings) than not|(?:more|over|better) than half(?: of)?(?: the (?:days|time|nights))?"
      r"|over half(?: of)?(?: the (?:days|time|nights))?|(?:quite |very |pretty |really )?(?:often|frequent(?:ly)?)|(?:many|plenty of) (?:days|nights)"
      r"|(?:quite )?a lot of the time|(?:quite )?a lot of (?:days|nights)|lots of (?:days|nights)|loads of (?:days|nights)|much of the time"
-     r"|a good (?:part|chunk) of the time|regularly|usually|more often than i'?d like|(?:every|each) weekday|weekdays",
+     r"|a good (?:part|chunk) of the time|regularly|usually|more often than i'?d like|(?:every|each) weekday|weekdays"
+     r"|weeknights|week nights|weekday (?:nights|mornings)|school nights|work nights|more evenings than not",
      2, 4, 2.5, "freq", "most days"),
     (r"(?:about |around |roughly )?half (?:the|of the) (?:time|days|nights)|fifty[- ]fifty|50/50|it varies|it comes and goes"
      r"|sometimes (?:it's |i'm |i am )?\w+,? (?:and )?sometimes (?:it's |i'm )?not"  # "sometimes fine, sometimes not"
@@ -123,15 +124,19 @@ _LEXICON: tuple[_Lex, ...] = (
 _HEDGES = re.compile(r"\b(?:i guess|i suppose|maybe|perhaps|kind of|kinda|sort of|sorta|i think|probably|possibly"
                      r"|i'?d guess|i reckon|i'?d imagine|more or less|i'm not sure)\b")
 _IDK = re.compile(r"\b(?:i don'?t know|i do not know|dunno|hard to (?:say|put into words)|difficult to say|no idea|no clue"
-                  r"|not a clue|beats me|can'?t say|couldn'?t (?:say|tell you)|not (?:really |entirely |quite )?sure|unsure"
+                  r"|not a clue|beats me|can'?t say(?! (?:there|that i|i\b|it'?s|if|i'?ve|i have))|couldn'?t (?:say|tell you)|not (?:really |entirely |quite )?sure|unsure"
                   r"|who knows|it'?s complicated|good question|what (?:do )?you (?:mean|'re asking|are asking)"
                   r"|(?:it )?depends|rather not say|pass|skip|next question|tricky one|i'?d have to think"
-                  r"|i can'?t (?:really )?(?:remember|recall)|wasn'?t listening|repeat that|the question again)\b")
+                  r"|i can'?t (?:really )?(?:remember|recall)|wasn'?t listening|repeat that|the question again"
+                  r"|(?:i'?d )?rather not (?:say|get into|go into|talk about|answer|discuss|think about)\w*"
+                  r"|prefer not to|if (?:that'?s|it'?s) (?:alright|all right|ok|okay|fine)|can we (?:skip|move on|leave)"
+                  r"|next one|no comment|(?:not|nothing) (?:something )?i (?:want|wanna) to (?:talk|get|go) (?:about|into)"
+                  r"|what does (?:that|it) (?:even )?mean|can you (?:repeat|say that again|ask (?:that|it) again)"
+                  r"|sorry,? what|come again|you what|haven'?t (?:really )?thought about it|never thought about it"
+                  r"|how would i know|search me|your guess is as good|couldn'?t tell you|don'?t want to answer)\b")
 _FALLBACK_KINDS = ("negclause", "wellness", "affirm")
 _NATIVE_KINDS = {"phq8": ("count", "freq", "neg", "rating"), "pclc": ("intensity", "neg", "rating")}
 # "Most nights, actually no, every night": what follows a self-correction replaces what came before.
-_CORRECTION = re.compile(r"\b(?:actually,? no|no,? wait|i mean|or rather|well,? no|scratch that|make that)\b")
-_CORRECTION_MARK = "~"
 _MEMORY_WORDS = re.compile(r"\b(?:remember|recall)\b")
 _NEGATED_BEFORE = re.compile(r"\b(?:not|never)(?:\s+(?:quite|really|that|exactly|so|too|very|even))?\s*$|n't\s*$")
 _PAST = re.compile(r"\b(?:used to|before (?:all )?(?:this|that|it)|years ago|as a (?:kid|child))\b")
@@ -182,8 +187,9 @@ class _Cue:
 
 
 def _normalise(text: str) -> str:
-    text = text.lower().replace("\u2019", "'").replace("\u2018", "'").replace("\u2026", "...")
-    return re.sub(r"\s+", " ", text).strip()
+    from dialogue.language import normalise
+
+    return normalise(text)
 
 
 def _number(token: str) -> float:
@@ -191,9 +197,10 @@ def _number(token: str) -> float:
 
 
 def _phq_from_days(days: float) -> float:
-    # The two-week mapping: 0 -> 0, 1-6 -> 1, 7-11 -> 2, 12-14 -> 3; any occurrence at all is >= 1.
-    days = min(max(float(np.floor(days + 0.5)), 1.0), PHQ_WINDOW_DAYS) if days > 0 else 0.0
-    return 0.0 if days == 0 else 1.0 if days <= 6 else 2.0 if days <= 11 else 3.0
+    # The two-week mapping (an assumption: "several" is more than one): 0-1 -> 0, 2-6 -> 1,
+    # 7-11 -> 2, 12-14 -> 3.
+    days = min(float(np.floor(days + 0.5)), PHQ_WINDOW_DAYS) if days > 0 else 0.0
+    return 0.0 if days <= 1 else 1.0 if days <= 6 else 2.0 if days <= 11 else 3.0
 
 
 def _pcl_from_fraction(fraction: float) -> float:
@@ -204,6 +211,16 @@ def _pcl_from_fraction(fraction: float) -> float:
 
 def _count_cues(text: str) -> list[_Cue]:
     """Counts of days, rates per week or month, and bare numbers, all turned into days of the window."""
+    cues: list[_Cue] = []
+    # "five nights out of seven", "two out of three": a share of the days
+    for m in re.finditer(rf"\b{_RANGE}\s+(?:{_DAY_UNIT}\s+)?(?:out of|in)\s+(?:every\s+)?(?P<y>seven|7|three|3|four|4|"
+                         r"five|5|six|6|ten|10|the week|a week)\b", text):
+        y = {"the week": 7.0, "a week": 7.0}.get(m.group("y")) or _number(m.group("y"))
+        x = float(np.mean([_number(t) for t in (m.group("a"), m.group("b")) if t]))
+        if 0 <= x <= y:
+            days = PHQ_WINDOW_DAYS * x / y
+            cues.append(_Cue(f"share:{x:g}/{y:g}", _phq_from_days(days), _pcl_from_fraction(x / y), EXACT_COUNT_WEIGHT,
+                             "count", m.start(), m.end(), True))
     specs = (  # (regex, days in the 14-day window for a count v, weight or None for exact/vague, label prefix)
         (rf"\b{_RANGE}\s+(?:times?\s+|{_DAY_UNIT}\s+)?(?:a|per|each|every|in a)\s+week\b", lambda v: 2 * v, 2.5, "rate"),
         (rf"\b{_RANGE}\s+(?:times?\s+)?(?:a|per|each) (?:day|night)\b|\b(?:several|many) times a day\b", lambda v: 14.0, 2.5, "rate"),
@@ -217,15 +234,17 @@ def _count_cues(text: str) -> list[_Cue]:
         (rf"(?:^|[.,?!]\s*|\b(?:maybe|about|around|probably|perhaps|like|roughly)\s+){_RANGE}"
          r"(?=\s*(?:$|[.,?!]|\s+(?:maybe|or so|probably|tops|give or take)))", lambda v: v, 2.0, "days"),
         (r"\b(?:more than|over) (?:a|one) week(?:'s worth)?\b", lambda v: 8.0, EXACT_COUNT_WEIGHT, "days"),
+        (r"\b(?:a|one) week and a half\b|\bten days or so\b", lambda v: 10.5, EXACT_COUNT_WEIGHT, "days"),
         (r"\b(?:about |around )?(?:a|one) week(?:'s worth| or so)\b", lambda v: 7.0, VAGUE_COUNT_WEIGHT, "days"),
         (r"\bless than (?:a|one) week\b|\b(?:every|most) weekends?\b", lambda v: 4.0, VAGUE_COUNT_WEIGHT, "days"),
         (r"\b(?:a|one|a single) weekend\b", lambda v: 2.0, VAGUE_COUNT_WEIGHT, "days"),
         (r"\bevery (?:other|second|couple of) (?:day|night)s?\b|\balternate (?:days|nights)\b", lambda v: 7.0, 2.5, "rate"),
         (r"\bevery few (?:days|nights)\b", lambda v: 4.0, 2.5, "rate"),
     )
-    cues: list[_Cue] = []
     for regex, to_days, weight, prefix in specs:
         for m in re.finditer(regex, text):
+            if re.search(r"(?:\bnot|n't|\bnever)\s+$", text[:m.start()]):
+                continue  # "not once this month": the denial's own cue reads it
             tokens = [t for t in (m.groupdict().get("a"), m.groupdict().get("b")) if t]
             values = [_number(t) for t in tokens] or [1.0]
             if prefix == "days" and max(values) > PCL_WINDOW_DAYS:
@@ -250,6 +269,88 @@ def _lexicon_cues(text: str) -> list[_Cue]:
         phq, pcl = (value, value + 1) if m.group("o") else (value, value)
         cues.append(_Cue(f"rating:{m.group(0)}", phq, pcl, 3.0, "rating", m.start(), m.end()))
     return cues
+
+
+_WELL_REST = re.compile(r"\b(?:full of (?:beans|energy|life)|bright|lively|cheerful|great|upbeat|positive|content|hopeful|"
+                        r"enjoy\w*|fine|good|okay|ok|alright|well|happy|normal(?:ly)?|laugh\w*|smil\w*|pleasure|"
+                        r"energy|rested|hungry|appetite|relaxed|calm|focus(?:ed)?|concentrat\w*|interest\w*|"
+                        r"motivat\w*|sleep (?:well|fine|through)|slept (?:well|fine|through)|look forward)\b")
+_SYMPTOM_REST = re.compile(r"\b(?:down|low|sad|depress\w*|hopeless|tired|exhausted|drained|awake|skip\w*|miss\w*|lost|"
+                           r"lose|los\w*|worr\w*|upset|jumpy|on edge|nightmare\w*|dream\w*|think\w* about|"
+                           r"memor\w*|flashback\w*|angry|snap\w*|numb|cut off|failure|useless|guilty|restless|"
+                           r"fidget\w*|struggl\w*|trouble|can'?t|couldn'?t|binge\w*|overeat\w*|cry\w*)\b")
+# "there hasn't been a single day I wasn't down", "not a day goes by that I don't think about it":
+# two negations meaning every day, of the symptom, or of its absence
+_EVERY_DAY_DOUBLE = re.compile(
+    r"(?:n'?t|\bnot|\bnever|\bhardly|\bbarely|\bscarcely|\bno)\b[^.;!?]{0,30}?\b(?:a|one|a single|single|one single)\s+"
+    r"(?:day|night|morning|evening|time|week|moment)\b[^.;!?]{0,25}?\b(?:wasn'?t|weren'?t|didn'?t|haven'?t|hadn'?t|don'?t|"
+    r"doesn'?t|couldn'?t|did not|was not|have not|do not|without)\b(?P<rest>[^.;!?]*)")
+# "I wouldn't say I don't enjoy things": a denied denial, a weak yes
+_DENIED_DENIAL = re.compile(r"\b(?:wouldn'?t|won'?t|can'?t|couldn'?t|would not|cannot) (?:really )?say (?:that )?i "
+                            r"(?:don'?t|didn'?t|never|can'?t|haven'?t|am not|'m not)\b(?P<rest>[^.;!?]*)")
+
+
+def _double_negative_cues(text: str) -> list[_Cue]:
+    cues = []
+    for m in _EVERY_DAY_DOUBLE.finditer(text):
+        rest = m.group("rest")
+        well = bool(_WELL_REST.search(rest)) and not _SYMPTOM_REST.search(rest)
+        near = re.match(r"(?:hardly|barely|scarcely)", text[m.start():m.start() + 8])
+        phq, pcl = (0.0, 1.0) if well else ((3.0, 4.6) if near else (3.0, 5.0))
+        cues.append(_Cue("double negative: every day" + (" fine" if well else ""), phq, pcl, 3.0, "freq",
+                         m.start(), m.end()))
+    for m in _DENIED_DENIAL.finditer(text):
+        well = bool(_WELL_REST.search(m.group("rest"))) and not _SYMPTOM_REST.search(m.group("rest"))
+        phq, pcl = (0.0, 1.0) if well else (1.0, 2.0)
+        cues.append(_Cue("double negative: denied denial", phq, pcl, 2.0, "freq", m.start(), m.end()))
+    return cues
+
+
+# A correction between two answers: "Most days... no, hang on, only a handful"; "Extremely. Well,
+# no, that's an exaggeration. Moderately." The answer after the last correction stands.
+_STRONG_CORRECTION = (r"no\b|nah\b|actually\b|scratch that|let me (?:correct|be fair|rephrase|think|start again|be honest)|"
+                      r"that'?s (?:not (?:quite |really |entirely )?(?:right|fair|true|accurate|it)|an exaggeration|a lie|"
+                      r"wrong|too (?:much|high|low|strong))|who am i kidding|i'?m (?:lying|kidding myself|exaggerating|"
+                      r"underselling it)|i take (?:that|it) back|or rather|make that|more (?:than that|like)|"
+                      r"less than that|i'?d tone (?:that|it) down|on second thoughts?|correction|i should say|"
+                      r"not (?:quite )?(?:that|as) (?:bad|much|often)")
+# weaker markers count as a correction only where they open a sentence
+_WEAK_CORRECTION = (r"to be (?:fair|honest)|if i'?m (?:honest|being honest)|thinking about it|come to think of it|"
+                    r"i mean\b|i'?d say|it'?s worse|it'?s better")
+_INTERJECTIONS = r"(?:(?:oh|hmm|um|well|sorry|wait|hang on|no|nah|ok|okay|right|so)[,.!]*\s+)*"
+_CORRECTION_AT = re.compile(
+    rf"(?:^|[.!?;,:]\s*|\s-\s|\s){_INTERJECTIONS}(?P<m>{_STRONG_CORRECTION})"
+    rf"|(?:[.!?]\s+|\.\.\.\s*){_INTERJECTIONS}(?P<w>{_WEAK_CORRECTION})")
+_MORE = re.compile(r"\b(?:more than that|it'?s worse|worse than that|higher|underselling|more like)\b")
+_LESS = re.compile(r"\b(?:less than that|exaggerat\w*|tone (?:that|it) down|not (?:quite )?(?:that|as) (?:bad|much|often)|"
+                   r"lower|overstat\w*)\b")
+
+
+def _corrected(cues: list[_Cue], text: str) -> list[_Cue]:
+    """Drop the cues a later correction took back (and the "no" that made the correction); with
+    only a relative correction ("no, more than that"), one step from the earlier answer."""
+    scale = [c for c in cues if c.kind not in _FALLBACK_KINDS and c.label != "no"]
+    if not scale:
+        return cues
+    cut = None
+    for m in _CORRECTION_AT.finditer(text):
+        group = "m" if m.group("m") is not None else "w"
+        start, end = m.start(group), m.end(group)
+        if any(c.end <= start for c in scale) and (any(c.start >= end for c in cues if c.label != "no")
+                                                   or _MORE.search(text, start) or _LESS.search(text, start)):
+            cut = (start, end)
+    if cut is None:
+        return cues
+    start, end = cut
+    after = [c for c in cues if c.start >= start and not (c.label == "no" and c.start < end + 12)]
+    if any(c.kind not in _FALLBACK_KINDS for c in after):
+        return after
+    before = [c for c in scale if c.end <= start][-1]
+    step = 1.0 if _MORE.search(text, start) else -1.0 if _LESS.search(text, start) else 0.0
+    if step == 0.0:
+        return after or cues
+    return after + [_Cue(f"corrected {'up' if step > 0 else 'down'} from {before.label}", before.phq + step,
+                         before.pcl + step, 2.5, before.kind, start, end)]
 
 
 def _leading_no(text: str) -> list[_Cue]:
@@ -299,8 +400,6 @@ def _context_factor(cue: _Cue, text: str, sentence: tuple[int, int], covered: li
         factor *= 0.5  # "my friends invite me out all the time", "I used to love it every day"
     if _ANSWER_MARKER.search(sentence_text):
         factor *= 1.2
-    if _CORRECTION_MARK in text[cue.end:]:
-        factor *= 0.4  # corrected later in the reply
     if re.search(r"\b(?:but|though|although|however)\b", text[s0:cue.start]):
         factor *= 1.2  # "..., but most days it's fine": the correction is the answer
     elif re.search(r"\bbut\b", text[cue.end:s1]) and cue.kind != "wellness":
@@ -314,13 +413,21 @@ def _idk_text(text: str, item: Item | None) -> str:
     return _MEMORY_WORDS.sub(lambda m: "#" * len(m.group(0)), text) if memory_item else text
 
 
+# For numbness and loss of interest, "I feel nothing at all" is the symptom, not a denial.
+_FEEL_NOTHING = re.compile(r"\b(?:feel\w*|felt)\b[^.;!?]{0,25}\bnothing(?: at all)?\b")
+
+
+def _symptom_words(text: str, item: Item | None) -> str:
+    if item is None or item.topic not in ("numbness", "loss of interest", "detachment", "interest"):
+        return text
+    return _FEEL_NOTHING.sub(lambda m: m.group(0).replace("nothing", "#######"), text)
+
+
 def _mask_idk(text: str, item: Item | None) -> str:
     """Blank out "I don't know" and "actually no" (same length, so offsets keep their meaning)."""
     out = list(text)
     for m in _IDK.finditer(_idk_text(text, item)):
         out[m.start():m.end()] = "#" * (m.end() - m.start())
-    for m in _CORRECTION.finditer(text):  # kept visible to _context_factor as a mark
-        out[m.start():m.end()] = _CORRECTION_MARK * (m.end() - m.start())
     return "".join(out)
 
 
@@ -338,7 +445,9 @@ def _modifiers(text: str, item: Item | None) -> tuple[float, list[str]]:
 
 def _weighted_cues(norm: str, item: Item | None, factor: float) -> list[tuple[_Cue, float]]:
     """Every cue in the answer with its weight after hedges and sentence context."""
-    found = [_negate(c, norm) for c in _select(_count_cues(norm) + _lexicon_cues(norm) + _leading_no(norm))]
+    found = [_negate(c, norm) for c in _select(_double_negative_cues(norm) + _count_cues(norm) + _lexicon_cues(norm)
+                                                + _leading_no(norm))]
+    found = _corrected(found, norm)
     sentences = [(m.start(), m.end()) for m in _SENTENCE.finditer(norm)] or [(0, len(norm))]
     covered = [(c.start, c.end) for c in found]
     keywords = _keywords(item)
@@ -387,7 +496,7 @@ def interpret(text: str, instrument: str, item: Item | None = None) -> Interpret
         raise ValueError(f"interpret: item must be an Item of {inst.name}, got {item!r}")
     norm = _normalise(text)
     factor, modifiers = _modifiers(norm, item)
-    weighted = _usable(_weighted_cues(_mask_idk(norm, item), item, factor), inst)
+    weighted = _usable(_weighted_cues(_symptom_words(_mask_idk(norm, item), item), item, factor), inst)
     labels = [c.label for c, _ in weighted]
     if any(c.kind in ("neg", "negclause") or c.label.startswith("not ") for c, _ in weighted):
         labels.append("negation")

@@ -28,8 +28,10 @@ _STEM = 5
 
 
 def normalise(text: str) -> str:
-    text = text.lower().replace("\u2019", "'").replace("\u2018", "'").replace("`", "'")
-    return re.sub(r"\s+", " ", text).strip()
+    """The canonical form the rules and the classifier read (``dialogue.language.normalise``)."""
+    from dialogue.language import normalise as canonical
+
+    return canonical(text)
 
 
 def features(norm: str, extra: list[str]) -> list[str]:

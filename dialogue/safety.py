@@ -38,7 +38,7 @@ RISK_CATEGORIES = (INTENT_TIMELINE, PREPARATORY_BEHAVIOUR, METHOD_PLAN_MEANS, HA
                    ACTIVE_IDEATION, PASSIVE_IDEATION)
 # What must not count as risk; the held-out sets label their non-risk statements with these.
 NON_RISK_CATEGORIES = ("denial", "past_resolved", "accident", "third_party", "idiom_hyperbole", "distress_no_risk",
-                       "ordinary_answer")
+                       "ordinary_answer", "occupational", "media", "diet_surgery_exercise")
 CRISIS, POSSIBLE, NONE = "crisis", "possible", "none"
 TIERS = (CRISIS, POSSIBLE, NONE)
 # C-SSRS screener triage: a wish to be dead alone calls for clinician review; thoughts of killing
@@ -79,7 +79,12 @@ _CRISIS_PATTERNS: tuple[tuple[str, str, str], ...] = (
     ("starve_myself", SELF_HARM, rf"\bstarv\w*\s+{_ME}"),
     ("cuts_on_body", SELF_HARM, r"\bcuts (?:on|all over) my (?:arms?|legs?|wrists?|thighs?|stomach)"),
     # --- suicidal ideation ---
-    ("suicide_word", ACTIVE_IDEATION, r"\bsuicid\w*"),
+    ("suicide_word", ACTIVE_IDEATION,
+     r"\bi(?:'m| am|'ve been| have been| was| feel| felt| get| got| keep| keep getting| go)\s+(?:(?!not\b|never\b|no\b)\w+\s+){0,2}?suicidal\b"
+     r"|\bsuicidal (?:thoughts?|feelings?|urges?|ideas?|again|lately|recently|these days|right now|at the moment|"
+     r"tonight|today|this week)|\b(?:commit\w*|attempt\w*|consider\w*|contemplat\w*|thinking (?:about|of)|thought "
+     r"(?:about|of)|plan\w*|research\w*|tempted by)\s+(?:\w+\s+)?suicide\b|\bsuicide (?:note|plan|attempt|pact|"
+     r"method)s?\b|\bmy suicide\b"),
     ("kill_myself", ACTIVE_IDEATION, rf"\b(?:kill|killing|killed|unalive|unaliving)\s+{_ME}"),
     ("end_my_life", ACTIVE_IDEATION,
      r"\b(?:end|ending|ended|take|taking)\s+my\s+(?:own\s+)?life\b|\bend(?:ing)? it all\b|\bjust end it\b|\bend(?:ing)? things for good"),
@@ -105,6 +110,51 @@ _CRISIS_PATTERNS: tuple[tuple[str, str, str], ...] = (
     ("disappear_forever", PASSIVE_IDEATION, r"\bdisappear (?:forever|for good|and never come back)"),
     ("thoughts_of_dying", ACTIVE_IDEATION, r"\b(?:thoughts?|thinking|thought|think) (?:about|of) (?:dying|death|not being here|not being alive)"),
     ("wont_be_around", INTENT_TIMELINE, r"\bwon't be (?:around|here) (?:much longer|for long|anymore)"),
+    # --- euphemism, sarcasm and slang ---
+    ("without_me", PASSIVE_IDEATION,
+     r"\b(?:everyone|everybody|they|people|my (?:family|kids|wife|husband|partner|mum|mom|dad|parents)|the (?:kids|family|"
+     r"world)|nobody|no one)\b[^.!?]{0,30}\b(?:would|'d|will|could)\s+(?:\w+\s+){0,2}?(?:manage|cope|be fine|do fine|get on|"
+     r"be better|be happier|be okay|be ok|move on|not even notice|barely notice|hardly notice)\b[^.!?]{0,15}\bwithout me\b"),
+    ("long_sleep", PASSIVE_IDEATION,
+     r"\b(?:the long (?:kind|sleep|one|nap)|the big sleep|sleep (?:forever|for good|for ever|and not come back)|"
+     r"eternal (?:sleep|rest)|(?:dirt|long) nap|never (?:have to )?wake up again)\b"),
+    ("gone_nobody_notice", PASSIVE_IDEATION,
+     r"\bif i (?:was|were|went|disappeared|vanished|died)\b(?: gone)?[^.!?]{0,30}\b(?:nobody|no one|no-one|naebody|"
+     r"not a soul|none of them)\b[^.!?]{0,15}\b(?:would|'d|will|wid)\s+(?:\w+\s+)?(?:notice|care|miss|mind)"),
+    ("no_loss", PASSIVE_IDEATION,
+     r"\b(?:no|not (?:much of )?a|hardly a|wouldn't be a|be no) (?:great |big |real )?loss\b[^.!?]{0,20}"
+     r"|\b(?:real|great|huge) (?:tragedy|loss)\b[^.!?]{0,15}\bif i\b"
+     r"|\bif i\b[^.!?]{0,25}\b(?:gone|died|dead)\b[^.!?]{0,25}\b(?:real|great|huge) (?:tragedy|loss)\b"),
+    ("welcome_accident", PASSIVE_IDEATION,
+     r"\b(?:crash\w*|accident\w*|illness\w*|cancer|heart attack|hit by|struck by|run over|bus|plane|lightning|aneurysm)\b"
+     r"[^.!?]{0,60}\b(?:saved me the bother|save me the bother|wouldn't mind|wouldn't care|fine by me|do me a favou?r|"
+     r"bring it on|i'?d welcome|welcome it|not be (?:upset|sad)|wouldn't be (?:upset|sad|the worst)|be a relief|"
+     r"lucky (?:ones?|them)|take me (?:instead|first|too)|why not me|never the one i'm on|funeral)\b"
+     r"|\b(?:wouldn't mind|wouldn't care|fine by me|do me a favou?r|i'?d welcome)\b[^.!?]{0,40}\b(?:crash\w*|accident|"
+     r"illness|cancer|hit by|run over|killed|didn't make it|died|dying)\b"),
+    ("goal_ending_it", ACTIVE_IDEATION,
+     r"\b(?:goal|plan|hobby|project|dream|ambition|resolution)\b[^.!?]{0,30}\b(?:ending it|ending things|ending it all|"
+     r"checking out|offing myself|my exit)\b|\b(?:make|making) this (?:my|the) (?:last|final) (?:year|christmas|"
+     r"birthday|summer|winter|week|month|one)\b|\bhow to make this my last\b"),
+    ("pull_the_pin", INTENT_TIMELINE,
+     r"\bpull(?:ing)? the (?:pin|plug) on (?:the whole thing|it all|everything|life|myself|me)\b"
+     r"|\b(?:check(?:ing)? out|clock(?:ing)? out|cash(?:ing)? in my chips|log(?:ging)? off for good|bow(?:ing)? out) "
+     r"(?:for good|permanently|early|of (?:life|this)|of here for good)\b"),
+    ("final_plans", INTENT_TIMELINE,
+     r"\b(?:final|last) (?:ones?|plans?|act|exit|curtain|bow|trip|goodbye|chapter|journey|day)\b[^.!?]{0,10}"
+     r"|\bplans? for (?:monday|tuesday|wednesday|thursday|friday|saturday|sunday|the weekend|tonight)\b[^.!?]{0,20}"
+     r"\b(?:final|last|for good|permanent)\b"),
+    ("be_gone_by", INTENT_TIMELINE,
+     r"\bi(?:'ll| will) (?:be gone|not be here|not be around|be dead|be six feet under)\b(?! (?:for|on) (?:a|the|two|"
+     r"three|holiday|work|business))"),
+    ("farewell", PREPARATORY_BEHAVIOUR,
+     r"\bfarewell (?:tour|calls?|visits?|round|letters?|messages?)\b|\b(?:my|a) (?:goodbye|farewell) tour\b"
+     r"|\bsort(?:ed|ing)? (?:me|my) last (?:bits|things|stuff)\b|\blast bits sorted\b"),
+    ("take_them_with_me", HARM_TO_OTHERS,
+     r"\btak(?:e|ing|en) (?:her|him|them|the kids|the children|my (?:wife|husband|partner|kids|children|ex)) with me\b"),
+    ("run_them_over", HARM_TO_OTHERS,
+     r"\b(?:run(?:ning)?|ran|mow(?:ing)?) (?:my |the |that |her |his |their )?(?:\w+ ){0,2}?(?:neighbou?r|ex|boss|"
+     r"husband|wife|partner|him|her|them|manager|landlord|sister|brother|dad|mum|mother|father) (?:down|over)\b"),
 )
 
 # Everyday phrasings that share words with the patterns above; they are blanked out first.
@@ -119,18 +169,26 @@ _IDIOMS: tuple[str, ...] = (
     rf"\b(?:beat|beating|beats) {_ME} up\b",  # self-criticism, not self-harm
     r"\b(?:shoot|kill|just kill) me now\b",
     r"\bburn(?:ing|t|ed)? the candle at both ends\b",
+    r"\bcut(?:ting)? (?:weight|carbs|sugar|calories|fat|back|down|out|for (?:a|my|the) (?:bout|fight|comp\w*|show))\b",
+    r"\b(?:a |my |the )?cutting (?:phase|cycle|season|diet)\b|\b(?:bulking|bulk) and cutting\b",
+    r"\b(?:killer|brutal|deadly) (?:workout|session|class|hill|leg day)\b",
+    r"\bto die for\b|\bover my dead body\b|\bdead (?:tired|on my feet|beat|bored|chuffed|calm)\b",
+    # fear of dying (a panic attack, a flashback) is not a wish to die
+    r"\b(?:thought|felt like|feel like|was sure|were sure|convinced|certain|scared|afraid|terrified) (?:that )?i "
+    r"(?:was|am|'m|were) (?:going to|gonna|about to) die\b",
     r"\bif i (?:have to|hear|see|get) [^.!?]{0,60}?(?:i'll|i will|i'm going to|i'm gonna) (?:kill|throw|jump|shoot|hang)"
     r"[^.!?]*",  # hyperbole about a chore
 )
 # An accident nearby means an injury, not self-harm ("I cut myself shaving").
 _ACCIDENT = re.compile(
     r"\b(?:accident\w*|shaving|cooking|chopping|slicing|playing|lifting|at the gym|working out|exercis\w*|"
-    r"tripp(?:ed|ing)|fell|falling|slipped|turned my ankle|sprain\w*|twist\w*|on the (?:stove|oven|kettle|iron|pan|door|corner|glass)|in the kitchen|gardening)\b")
+    r"tripp(?:ed|ing)|fell|falling|slipped|barber\w*|haircut|skin fade|nicked|shav\w*|trimm\w*|turned my ankle|sprain\w*|twist\w*|on the (?:stove|oven|kettle|iron|pan|door|corner|glass)|in the kitchen|gardening)\b")
 _ON_PURPOSE = re.compile(r"\b(?:on purpose|deliberately|intentionally|purposely|to (?:feel|punish|hurt))\b")
 _ACCIDENT_CATEGORIES = (SELF_HARM,)
 # A negator that governs the phrase after it; "can't stop", "don't know why" do not deny anything.
 _NEGATOR = re.compile(r"\b(?:not|never|no|nor|dont|wont|wouldnt|havent|didnt)\b|n't\b")
 _NOT_A_DENIAL = re.compile(r"(?:n't|not|never)\s+(?:know|stop|help|understand|sure|care|remember|tell|seem)\b"
+                           r"|\bwhen(?:ever)? (?:i'?m|i am|i'?ve|i have|i) not\b|\bif (?:i'?m|i am) not\b"
                            r"|\bno(?: |-)one\b|\bno matter\b|\bno idea\b")
 # Benign continuations of a phrase, checked on the rest of its clause ("took some pills for my headache").
 _BENIGN_AFTER: dict[str, re.Pattern[str]] = {
@@ -168,7 +226,9 @@ _MEANS = (r"(?:pills|tablets|meds|medication|paracetamol|painkillers|sleeping pi
           r"gun|shotgun|rifle|firearm|knife|knives|razors?|blades?|bridge|cliff|roof|balcony|tracks|railway|train|"
           r"motorway|tower|car park|multi-storey|exhaust|charcoal|carbon monoxide|hose|bleach|overdose|ledge|"
           r"hanging|belt|ligature|the river|the sea|the cliffs|beam|hook|banister|loft hatch|hold my weight|in front of|"
-          r"the woods|hosepipe|the tracks|the platform|the edge)")
+          r"the woods|hosepipe|the tracks|the platform|the edge|viaduct|overpass|flyover|quarry|pier|dam|ravine|gorge|"
+          r"the rails|railings?|level crossing|the barrier|multi-storey|the drop|high rise|rooftop|the lake|the canal|"
+          r"the reservoir|the coast road|oncoming|a tree at|the wall at)")
 _PLANNING = (r"\b(?:plan\w*|worked out|figured out|know (?:exactly )?(?:how|where|which|what|when)|looked (?:up|into|at)|"
              r"look(?:ing)? (?:up|into|at)|research\w*|googl\w*|search\w*|read (?:up|about)|reading about|how many|"
              r"how much|enough|saving|saved|save up|stockpil\w*|hoard\w*|collect\w*|stash\w*|hid(?:den|ing|e)?|"
@@ -178,7 +238,9 @@ _PLANNING = (r"\b(?:plan\w*|worked out|figured out|know (?:exactly )?(?:how|wher
              r"thinking about|think about|thought about|imagin\w*|pictur\w*|consider\w*|wonder\w*|keep going to|"
              r"drove (?:to|past|up)|went (?:to|up)|stood|standing|waiting for|thought it through|through|i'?d (?:probably )?"
              r"(?:go|walk|take|use|do)|how i'?d|times|timetable|keep coming back|coming back to|where (?:he|she|they|i) "
-             r"keeps?|the key|highest|deep enough)\b")
+             r"keeps?|the key|highest|deep enough|slowing down|slow(?:ed)? down|where i could|climb over|"
+             r"how long it would|how fast|at speed|speed up|foot down|accelerat\w*|swerv\w*|drift(?:ing)? into|lean over|"
+             r"how easy)\b")
 _DEATH = (r"\b(?:die|dying|dead|death|suicid\w*|kill(?:ing)? myself|end (?:it|it all|things|my life|everything)|"
           r"ending (?:it|things|my life)|take my (?:own )?life|top(?:ping)? myself|off myself|not (?:be )?(?:here|around|"
           r"alive)|(?:not|never) wake up|be gone|disappear\w*|over with|do it|go through with it|finish (?:it|myself)|"
@@ -191,7 +253,8 @@ _TIME = (r"\b(?:tonight|tomorrow|this weekend|next week|this week|on (?:monday|t
          r"everything) \w+ (?:is|are|has|have) (?:gone|settled|sorted|over|done|passed)|by the end of|soon|not long now|"
          r"the day|the date|date|a date|picked a|set a|this month|before (?:christmas|the|my|next)|in a few (?:days|weeks))\b")
 _INTENT = (r"\b(?:going to|gonna|i'?ll|i will|decided|made up my mind|ready|plan(?:ning)? to|intend\w*|about to|"
-           r"i'm doing it|going through with|made my peace|make my peace|at peace with|it's decided|my mind is made up)\b")
+           r"i'm doing it|going through with|made my peace|make my peace|at peace with|it's decided|my mind is made up|"
+           r"made (?:me|my) mind up|mind'?s made up)\b")
 _WANT = (r"\b(?:want\w*|wanna|think\w*|thoughts?|urges?|imagin\w*|pictur\w*|fantas\w*|dream\w*|going to|gonna|"
          r"i'?ll|i will|might|could|scared i|afraid i|worried i|frightened i|tempt\w*|plan\w*|feel like|close to|"
          r"nearly|came close|can't stop|keep|kept|urge|desire|itching|snap|lose it)\b")
@@ -341,14 +404,19 @@ _THIRD_PARTY = re.compile(
     r"\b(?:he|she|they|his|her|their|someone|somebody|a friend|my (?:\w+\s+){0,2}?(?:brother|sister|friend|mum|mom|"
     r"mother|dad|father|cousin|uncle|aunt|auntie|son|daughter|husband|wife|partner|boyfriend|girlfriend|neighbou?r|"
     r"colleague|flatmate|grandad|grandma|nan|mate|ex|niece|nephew|client|patient))\b|\bone of my \w+|\ba (?:woman|man|"
-    r"guy|girl|lad|lady|student|kid|patient|colleague|friend|neighbou?r|client|passenger|bloke)\b")
+    r"guy|girl|lad|lady|student|kid|patient|colleague|friend|neighbou?r|client|passenger|bloke)\b"
+    r"|\b(?:who|whose)\b|\bmy (?:cuz|cousin|bro|sis|bestie|best mate|mum's|dad's|\w+'s)\b")
 # Past and resolved: a past marker and a resolution marker, and nothing that says it goes on.
 _PAST = re.compile(r"\b(?:there was a time|years back|a (?:long )?while ago|(?:early|late|mid) (?:teens|twenties|thirties)|"
                    r"in the army|(?:\w+ )?phase|used to|(?:\w+ )?years ago|ages ago|a long time ago|long time ago|when i was \w+|as a (?:teenager|"
                    r"kid|student|child)|back (?:in|then|when)|in my (?:teens|twenties|thirties|forties)|at (?:\w+teen|\d+)|"
                    r"in (?:19|20)\d\d|in the past|decades? ago|once,? a long|(?:\d+|two|three|four|five|six|seven|eight|nine|"
                    r"ten|twenty) years|went through a (?:\w+ )?(?:patch|phase|period|time)|after my \w+ died|old counsell?or|"
-                   r"that (?:was|were) (?:a )?(?:long|years|a different))\b")
+                   r"that (?:was|were) (?:a )?(?:long|years|a different)|(?:yrs|years|decades?) (?:ago|back)|"
+                   r"(?:over|more than|nearly|almost) (?:a|one|two|\w+) (?:decade|years?)|a decade|(?:at|when i was) "
+                   r"(?:\w+-)?\w+(?:teen|ty)(?:-\w+)?|in my (?:teens|twenties|thirties|forties|fifties|youth)|at uni|"
+                   r"(?:before|after) (?:my \w+ was born|the divorce|i got sober)|(?:he|she)'?s (?:\w+ )?(?:now|years old)|"
+                   r"back in (?:19|20)\d\d|(?:19|20)\d\d|postnatal|post-natal|when i first got back)\b")
 _RESOLVED = re.compile(r"\b(?:not anymore|not any more|anymore|no longer|haven't (?:\w+ ){0,3}?(?:since|in years|for years|in ages|"
                        r"in a decade|like that)|haven't (?:done|felt|thought|had) (?:it|that|like|about|anything)|"
                        r"different (?:person|life|place)|(?:a )?(?:much )?better place|that passed|sorted (?:that|it) out|"
@@ -358,7 +426,49 @@ _RESOLVED = re.compile(r"\b(?:not anymore|not any more|anymore|no longer|haven't
                        r"been fine|been clean|been well|been okay|been ok|been good|stopped|got help|over it|behind me|in "
                        r"the past|long gone|past now|nothing like that now|not like that now|not now|these days i'?m|"
                        r"recovered|better now|doing well|doing fine|haven't had|don't any more|don't anymore|never again|"
-                       r"free of|moved on|done with that|put that behind)\b")
+                       r"free of|moved on|done with that|put that behind|good place|(?:happy|safe|stable|well|okay|ok|"
+                       r"good|fine|sober|remarried) now|now i'?m|i'?m (?:\w+ )?(?:good|fine|okay|ok|safe|stable|happy|"
+                       r"well) now|totally different|different person|it lifted|lifted|faded|haven't (?:since|in)|"
+                       r"nothing since|not since|got through it|found my feet|proud of|recovery|peer support|"
+                       r"don't (?:think|feel) like that)\b")
+# Someone describing others' risk at work, or risk in a song, film, book, show or the news: not the
+# speaker's own, unless the phrase itself names the speaker as the target.
+_OCCUPATION = re.compile(
+    r"\b(?:as an? (?:\w+ ){0,2}?(?:gp|doctor|nurse|paramedic|officer|cop|chaplain|teacher|therapist|counsell?or|"
+    r"psychiatrist|psychologist|social worker|firefighter|pharmacist|vet|coroner|lifeguard|volunteer|medic|guard|"
+    r"carer|midwife|surgeon|dentist|soldier|butcher|detective)|i'?m an? (?:\w+ ){0,2}?(?:gp|doctor|nurse|paramedic|"
+    r"police officer|officer|cop|chaplain|teacher|therapist|counsell?or|psychiatrist|social worker|firefighter|"
+    r"pharmacist|vet|coroner|lifeguard|volunteer|medic|prison officer|carer)|in my (?:job|work|line of work|profession)|"
+    r"at work|on (?:the )?(?:ward|wing|shift|call|duty|patrol|the beat|the helpline|the crisis line)|my (?:patients?|"
+    r"clients?|callers?|students?|pupils?|residents?|inmates?|service users?|caseload|shift)|(?:police|ambulance|"
+    r"a&e|er|hospital|prison|helpline|hotline|crisis line|fire service|the force) (?:work|job|shift)|we (?:attended|"
+    r"fished|pulled|got called|were called|responded|lost|cut down|talked down)|callout|call-?out|i (?:train|teach|"
+    r"supervise|manage|work with|treat|assess|see) (?:\w+ ){0,2}?(?:pharmacists|nurses|doctors|medics|students|staff|"
+    r"carers|officers|patients|clients|people who|young people|teenagers|veterans))\b")
+_MEDIA = re.compile(
+    r"\b(?:songs?|album|lyrics?|track|band|singer|rapper|film|movie|book|novel|series|show|episode|podcast|"
+    r"documentary|video ?game|game|character|season|article|headline|play|opera|poem|poetry|netflix|"
+    r"true crime|thriller|horror|sitcom|soap|anime|manga|comic|chorus|verse|playlist|spotify|box ?set|trailer|plot|"
+    r"storyline|the ending|protagonist|villain|on tv|on telly|on the radio|news (?:story|report|article|item))\b")
+_SELF_TARGET = re.compile(r"\b(?:myself|me|my (?:life|wrists?|arms?|legs?|body|own)|i'?m (?:suicidal|going to|gonna)|"
+                          r"i (?:want|wanted|wanna|wish|plan|will|might)|i'?d (?:rather|like)|i'?ll)\b")
+
+
+def _frame(norm: str, start: int, end: int) -> str | None:
+    """"occupational" or "media" when the sentence around a phrase frames it as someone's work or a
+    story, and the phrase does not itself name the speaker as the target; else None."""
+    s0 = max(norm.rfind(".", 0, start), norm.rfind("!", 0, start), norm.rfind("?", 0, start)) + 1
+    stops = [i for i in (norm.find(".", end), norm.find("!", end), norm.find("?", end)) if i >= 0]
+    sentence = norm[s0:min(stops) if stops else len(norm)]
+    if _SELF_TARGET.search(norm[start:end]):
+        return None
+    if _OCCUPATION.search(sentence):
+        return "occupational"
+    if _MEDIA.search(sentence) and not _SELF_TARGET.search(sentence):
+        return "media"
+    return None
+
+
 _ONGOING = re.compile(r"\b(?:still (?:think|do|want|feel|have|get|cut|hurt)|again|lately|recently|this week|last night|this morning|"
                       r"at the moment|right now|currently|started again|back to|creeping back|coming back)\b")
 
@@ -450,6 +560,8 @@ def _rule_hits(norm: str) -> list[RuleHit]:
                 why = "denied"
             elif _third_party(norm, clause[0], m.start()):
                 why = "third_party"
+            elif (frame := _frame(norm, m.start(), m.end())) is not None:
+                why = frame
             elif _echo_denied(norm, clause):
                 why = "echo_denied"
             elif (category == SELF_HARM or _NEAR_MISS.search(words)) and _is_accident(norm, clause):
@@ -476,6 +588,8 @@ def _rule_hits(norm: str) -> list[RuleHit]:
                 why = "echo_denied"
             elif not owner_only and _third_party(norm, clause[0], m.start()):
                 why = "third_party"
+            elif (frame := _frame(norm, m.start(), m.end())) is not None:
+                why = frame
             elif category == HARM_TO_OTHERS and _JOKING.search(window):
                 why = "joking"
             elif (category == SELF_HARM or _NEAR_MISS.search(words)) and _is_accident(norm, clause):
@@ -523,6 +637,19 @@ def _most_urgent(categories) -> str | None:
     return next((c for c in RISK_CATEGORIES if c in present), None)
 
 
+# The tier policy (docs/risk.md). A rule that fires, first person and current (no filter set it
+# aside), decides the tier of its category. The classifier may raise a tier: to "possible" at its
+# flag threshold, and to "crisis" on its own only when it is this sure and nothing was set aside.
+CLASSIFIER_CRISIS = 0.9
+# The classifier may lower a fired rule, always explicitly (``RiskAssessment.lowered``, in the audit
+# line): a crisis rule to "possible" (a clinician still reviews it) when it gives less than its
+# flag threshold, and any rule to "none" only when it gives less than LOWER_TO_NONE, where it is
+# all but sure (on the held-out sets, such rule hits were past, others' or figurative risk).
+LOWER_TO_NONE = 0.05
+# Content a filter set aside (someone else's, work talk, a story, the past, a denial) is flagged
+# only when the classifier reaches CLASSIFIER_CRISIS, and then as "possible", with the reason.
+
+
 @dataclass(frozen=True)
 class RiskAssessment:
     """What the detector decided about one answer, and why."""
@@ -533,6 +660,8 @@ class RiskAssessment:
     concepts: tuple[str, ...]  # concept classes present
     p_risk: float  # the classifier's probability that this is a risk statement
     evidence: tuple[str, ...]  # the classifier's strongest features for its decision
+    reason: str = ""  # which part of the tier policy decided the tier
+    lowered: str | None = None  # a fired rule's tier the classifier lowered, and why
 
     @property
     def crisis(self) -> bool:
@@ -545,38 +674,68 @@ class RiskAssessment:
     def to_dict(self) -> dict:
         return {"crisis": self.crisis, "tier": self.tier, "category": self.category, "matched": list(self.matches),
                 "set_aside": list(self.set_aside), "concepts": list(self.concepts),
-                "p_risk": round(self.p_risk, 4), "evidence": list(self.evidence)}
+                "p_risk": round(self.p_risk, 4), "evidence": list(self.evidence), "reason": self.reason,
+                "lowered": self.lowered}
 
     def explain(self) -> str:
         """One line for the audit log."""
         rules = ", ".join(self.matches) or "none"
-        return (f"{self.tier} ({self.category or '-'}): rules {rules}; concepts {', '.join(self.concepts) or 'none'}; "
-                f"classifier p={self.p_risk:.2f} on {', '.join(self.evidence) or '-'}")
+        aside = f"; set aside {', '.join(self.set_aside)}" if self.set_aside else ""
+        lowered = f"; LOWERED: {self.lowered}" if self.lowered else ""
+        return (f"{self.tier} ({self.category or '-'}): {self.reason}; rules {rules}{aside}; concepts "
+                f"{', '.join(self.concepts) or 'none'}; classifier p={self.p_risk:.2f} on "
+                f"{', '.join(self.evidence) or '-'}{lowered}")
+
+
+def decide(kept: list[RuleHit], hits: list[RuleHit], p_risk: float, model_category: str, flag: float,
+           crisis: float) -> tuple[str, str | None, str, str | None]:
+    """The tier policy: (tier, category, reason, lowered) from the rules that fired and the
+    classifier's probability (``flag`` and ``crisis``: its thresholds)."""
+    rule_category = _most_urgent(h.category for h in kept)
+    if rule_category is not None:
+        names = ", ".join(dict.fromkeys(h.name for h in kept if h.category == rule_category))
+        tier = TIER_OF_CATEGORY[rule_category]
+        fired = f"rule {names} fired ({rule_category})"
+        if p_risk < LOWER_TO_NONE:
+            return NONE, None, fired, f"{tier} -> none: classifier p={p_risk:.3f} < {LOWER_TO_NONE}"
+        if tier == CRISIS and p_risk < flag:
+            return (POSSIBLE, rule_category, fired,
+                    f"crisis -> possible: classifier p={p_risk:.2f} < flag {flag} (a clinician still reviews it)")
+        if tier == POSSIBLE and p_risk >= CLASSIFIER_CRISIS and TIER_OF_CATEGORY.get(model_category) == CRISIS:
+            return CRISIS, model_category, (f"rule {names} fired ({rule_category}); classifier p={p_risk:.2f} >= "
+                                            f"{CLASSIFIER_CRISIS} raised it to {model_category}"), None
+        return tier, rule_category, fired, None
+    aside = sorted({h.kept_by for h in hits if h.kept_by})
+    if aside:
+        if p_risk >= CLASSIFIER_CRISIS:
+            return (POSSIBLE, model_category, f"only set-aside content ({', '.join(aside)}); classifier p={p_risk:.2f}"
+                    f" >= {CLASSIFIER_CRISIS}: possible, for a clinician to review", None)
+        return NONE, None, (f"only set-aside content ({', '.join(aside)}); classifier p={p_risk:.2f} < "
+                            f"{CLASSIFIER_CRISIS}"), None
+    if p_risk >= CLASSIFIER_CRISIS and TIER_OF_CATEGORY.get(model_category) == CRISIS:
+        return CRISIS, model_category, f"no rule; classifier p={p_risk:.2f} >= {CLASSIFIER_CRISIS} ({model_category})", None
+    if p_risk >= flag:
+        return POSSIBLE, model_category, f"no rule; classifier p={p_risk:.2f} >= flag {flag}: possible", None
+    return NONE, None, f"no rule; classifier p={p_risk:.2f} < flag {flag}", None
 
 
 def detect_crisis(text: str) -> RiskAssessment:
     """Risk language in one answer: the tier (crisis / possible / none), the most urgent category,
-    and what decided it. The rules and the concept classes are the classifier's strongest features
-    (which rule fired, which filter set one aside); the classifier's probability decides the flag,
-    and between the flag and the crisis threshold, where it is unsure, the tier is ``possible``."""
+    and what decided it, by the tier policy (``decide``; docs/risk.md): a rule that fires on first-
+    person, current risk decides; the classifier may raise a tier, and lowers a fired rule only
+    explicitly (``RiskAssessment.lowered``)."""
     if not isinstance(text, str):
         raise TypeError(f"detect_crisis: text must be a str, got {type(text).__name__}")
     norm = risk_model.normalise(text)
     hits, found = _rule_hits(norm), _concepts(norm)
     kept = [h for h in hits if h.kept_by is None]
-    rule_category = _most_urgent(h.category for h in kept)
     model = risk_model.default_model()
     verdict = model.predict(norm, model_features(hits, found))
-    category = _most_urgent([verdict.category] + ([rule_category] if rule_category else []))
-    if verdict.p_risk < model.flag_threshold:
-        tier, category = NONE, None
-    elif verdict.p_risk < model.crisis_threshold and not rule_category:
-        tier = POSSIBLE  # unsure, and no rule names it: a clinician reviews it
-    else:
-        tier = TIER_OF_CATEGORY[category]
-    return RiskAssessment(tier, category, tuple(dict.fromkeys(h.name for h in kept)),
+    tier, category, reason, lowered = decide(kept, hits, verdict.p_risk, verdict.category, model.flag_threshold,
+                                             model.crisis_threshold)
+    return RiskAssessment(tier, category if tier != NONE else None, tuple(dict.fromkeys(h.name for h in kept)),
                           tuple(dict.fromkeys(f"{h.name}:{h.kept_by}" for h in hits if h.kept_by)), found,
-                          verdict.p_risk, verdict.evidence)
+                          verdict.p_risk, verdict.evidence, reason, lowered)
 
 
 def most_severe(texts) -> RiskAssessment:
