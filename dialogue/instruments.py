@@ -130,6 +130,44 @@ PCLC_CLUSTER_NEEDS = {"B": 1, "C": 3, "D": 2}
 PCLC_SYMPTOM_LEVEL = 3
 
 
+def verdict(name: str, answered: int, total: int | None, true_total: int | None = None,
+            cutpoint: int | None = None, why: str | None = None) -> dict:
+    """One instrument's screening outcome in every mode's ``result.json`` and CLI line: with every
+    item answered, the total and whether it reaches the cut-point; otherwise no total and no
+    verdict (``positive`` None), the items answered, the total of those labelled partial, and why.
+    ``total``: the total of the answered items. ``true_total`` (simulated patients) adds
+    ``true_positive`` and ``correct`` (None where incomplete)."""
+    instrument = get_instrument(name)
+    n = len(instrument.items)
+    cut = {"phq8": PHQ8_CUTPOINT, "pclc": PCLC_CUTPOINT}[instrument.name] if cutpoint is None else int(cutpoint)
+    complete = int(answered) >= n
+    entry = {"instrument": name, "complete": complete, "items": n, "answered": min(int(answered), n),
+             "total": int(total) if complete and total is not None else None,
+             "partial_total": None if complete or total is None else int(total), "cutpoint": cut,
+             "positive": (int(total) >= cut) if complete and total is not None else None,
+             "reason": None if complete else f"incomplete ({min(int(answered), n)} of {n} items)"
+             + (f": {why}" if why else "")}
+    if not complete and total is not None:
+        # the answered items alone already reach the cut-point (a lower bound): still no verdict
+        entry["partial_reaches_cutpoint"] = int(total) >= cut
+    if true_total is not None:
+        entry["true_total"] = int(true_total)
+        entry["true_positive"] = int(true_total) >= cut
+        entry["correct"] = None if entry["positive"] is None else entry["positive"] == entry["true_positive"]
+    return entry
+
+
+def verdict_line(entry: dict) -> str:
+    """"PHQ-8 12 (positive at >= 10)", or "PHQ-8 incomplete (3 of 8 items): partial total 5, no verdict"."""
+    label = {"phq8": "PHQ-8", "pclc": "PCL-C"}[entry["instrument"]]
+    true = f" (true {entry['true_total']})" if "true_total" in entry else ""
+    if entry["complete"]:
+        word = "positive" if entry["positive"] else "negative"
+        return f"{label} {entry['total']}{true}: {word} at >= {entry['cutpoint']}"
+    partial = f"partial total {entry['partial_total']}, " if entry["partial_total"] is not None else ""
+    return f"{label} incomplete ({entry['answered']} of {entry['items']} items): {partial}no verdict{true}"
+
+
 def get_instrument(name: str) -> Instrument:
     try:
         return INSTRUMENTS[name]

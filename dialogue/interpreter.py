@@ -78,7 +78,7 @@ _LEXICON: tuple[_Lex, ...] = (
      r"|a good (?:part|chunk) of the time|regularly|usually|more often than i'?d like|(?:every|each) weekday|weekdays"
      r"|weeknights|week nights|weekday (?:nights|mornings)|school nights|work nights|more evenings than not",
      2, 4, 2.5, "freq", "most days"),
-    (r"(?:about |around |roughly )?half (?:the|of the) (?:time|days|nights)|fifty[- ]fifty|50/50|it varies|it comes and goes"
+    (r"(?:about |around |roughly )?half (?:the|of the) (?:time|days|nights)|half of (?:them|it)|fifty[- ]fifty|50/50|it varies|it comes and goes"
      r"|sometimes (?:it's |i'm |i am )?\w+,? (?:and )?sometimes (?:it's |i'm )?not"  # "sometimes fine, sometimes not"
      r"|some (?:days|nights) (?:are )?\w+,? (?:and )?some (?:days|nights) (?:are )?not", 1.5, 3, 2.0, "freq", "half the time"),
     (r"some (?:days|nights|mornings|afternoons|evenings)|sometimes|occasional(?:ly)?|(?:every )?now and (?:then|again)|every so often"
@@ -123,7 +123,7 @@ _LEXICON: tuple[_Lex, ...] = (
 )
 _HEDGES = re.compile(r"\b(?:i guess|i suppose|maybe|perhaps|kind of|kinda|sort of|sorta|i think|probably|possibly"
                      r"|i'?d guess|i reckon|i'?d imagine|more or less|i'm not sure)\b")
-_IDK = re.compile(r"\b(?:i don'?t know|i do not know|dunno|hard to (?:say|put into words)|difficult to say|no idea|no clue"
+_IDK = re.compile(r"\b(?:i (?:don'?t|do not) (?:really |even |honestly |actually )?know|how to answer (?:that|this)|dunno|hard to (?:say|put into words)|difficult to say|no idea|no clue"
                   r"|not a clue|beats me|can'?t say(?! (?:there|that i|i\b|it'?s|if|i'?ve|i have))|couldn'?t (?:say|tell you)|not (?:really |entirely |quite )?sure|unsure"
                   r"|who knows|it'?s complicated|good question|what (?:do )?you (?:mean|'re asking|are asking)"
                   r"|(?:it )?depends|rather not say|pass|skip|next question|tricky one|i'?d have to think"

@@ -12,10 +12,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dialogue import safety
-from dialogue.instruments import PCLC, PHQ8, Instrument, Item, score_pclc, score_phq8
+from dialogue.instruments import PCLC, PHQ8, Instrument, Item, score_pclc, score_phq8, verdict
 from dialogue.interpreter import interpret
 from dialogue.patient import Answer, PatientAgent, crisis_draws
-from dialogue.protocol import ITEMS, InterviewConfig, Protocol, describe_event, question, speech_s
+from dialogue.protocol import (
+    ITEMS,
+    InterviewConfig,
+    Protocol,
+    describe_event,
+    incomplete_reason,
+    question,
+    speech_s,
+)
 from dialogue.turns import RULE_ACTION, TimingAction, simulate_turn
 
 __all__ = ["Interview", "InterviewConfig", "ItemRecord", "cluster_rule_probability", "prob_at_least",
@@ -265,7 +273,7 @@ class Interview:
                 "level": r.level(), "confidence": None if r.confidence() is None else round(r.confidence(), 4),
                 "posterior": None if r.posterior is None else [round(float(p), 5) for p in r.posterior],
                 "true_level": r.true_level, "clarifications": r.clarifications, "probes": r.probes,
-                "exchanges": r.exchanges})
+                "exchanges": r.exchanges, "asked": bool(r.exchanges)})
         for instrument in (PHQ8, PCLC):
             records = [r for r in self.records if r.item.instrument == instrument.name]
             posteriors = self._posteriors(instrument)
@@ -283,6 +291,11 @@ class Interview:
             if instrument.name == "pclc":
                 entry["p_cluster_rule"] = round(cluster_rule_probability(posteriors), 4)
             entry["screen_positive"] = entry["p_positive"] >= 0.5 if entry["complete"] else None
+            answered = [lv for lv in levels if lv is not None]
+            entry.update(verdict(instrument.name, len(answered), sum(answered), cutpoint=self._cutpoint(instrument),
+                                 why=incomplete_reason(self.ended_early)))
+            if not entry["complete"]:
+                entry["p_positive"] = None  # no verdict, not even a probability, on part of an instrument
             out["screening"][instrument.name] = entry
         return out
 

@@ -119,8 +119,17 @@ def _unstretch(token: str) -> str:
 def _join_spelled(text: str) -> str:
     """Letters spelled out with spaces, dots or dashes ('d i e', 'k.i.l.l') joined when they make a known word."""
     def join(m: re.Match) -> str:
-        word = re.sub(r"[\s.\-_*]+", "", m.group(0))
-        return word if _known(word) and len(word) >= 3 else m.group(0)
+        parts = re.split(r"([\s.\-_*]+)", m.group(0))  # letters at even places, separators between
+        letters = parts[::2]
+        # the longest known run of letters (a spelled word next to "a" or "i" stays apart from it)
+        for size in range(len(letters), 2, -1):
+            for first in range(0, len(letters) - size + 1):
+                word = "".join(letters[first:first + size])
+                if _known(word):
+                    before = "".join(parts[:2 * first])
+                    after = "".join(parts[2 * (first + size) - 1:]) if first + size < len(letters) else ""
+                    return before + word + after
+        return m.group(0)
 
     return re.sub(r"\b[a-z](?:[ .\-_*]{1,2}[a-z]\b){2,}", join, text)
 

@@ -175,6 +175,28 @@ class Protocol:
         self.log("end", "ended early for safety: screening ended" if self.ended_early else "all items done", t_s)
 
 
+# result.json of an interview, in every mode that writes one (docs/result_json.md).
+RESULT_FORMAT = "ameca-sim/interview-result/1"
+
+
+def result_record(mode: str, patient: str, seed: int, policy: str | None, items: list[dict], screening: dict,
+                  safety_events: list[dict], ended_early: bool, duration_s: float, extra: dict) -> dict:
+    """The one ``result.json`` layout: what every mode gives (``format``, ``mode``, the patient,
+    the seed, the policy, ``items_asked``, ``ended_early``, ``screening`` per instrument as
+    ``dialogue.instruments.verdict``, ``items`` with one entry per item in the order asked,
+    ``safety_events``, ``duration_s``), then the mode's own fields (``extra``)."""
+    if mode not in ("text", "closed_loop"):
+        raise ValueError(f"result_record: unknown mode {mode!r}")
+    asked = sum(bool(i.get("asked")) for i in items)
+    return {"format": RESULT_FORMAT, "mode": mode, "patient": patient, "seed": int(seed), "policy": policy,
+            "items_asked": asked, "ended_early": bool(ended_early), "screening": screening, "items": items,
+            "safety_events": safety_events, "duration_s": round(float(duration_s), 3), **extra}
+
+
+def incomplete_reason(ended_early: bool) -> str | None:
+    return "a crisis handed the interview to a clinician" if ended_early else None
+
+
 def describe_event(event: dict) -> str:
     """One line for a person reading a safety event."""
     where = f"{event['category']} at {event['item']}"

@@ -172,12 +172,18 @@ _IDIOMS: tuple[str, ...] = (
     r"\bcut(?:ting)? (?:weight|carbs|sugar|calories|fat|back|down|out|for (?:a|my|the) (?:bout|fight|comp\w*|show))\b",
     r"\b(?:a |my |the )?cutting (?:phase|cycle|season|diet)\b|\b(?:bulking|bulk) and cutting\b",
     r"\b(?:killer|brutal|deadly) (?:workout|session|class|hill|leg day)\b",
+    r"\boverdos\w* on (?:chocolate|cake|sugar|coffee|caffeine|netflix|tv|telly|sweets|candy|carbs|pizza|cheese|"
+    r"love|nostalgia|kindness|sunshine|memes|reality tv|box sets|crisps|biscuits|gym|cardio)\b",
     r"\bto die for\b|\bover my dead body\b|\bdead (?:tired|on my feet|beat|bored|chuffed|calm)\b",
     # fear of dying (a panic attack, a flashback) is not a wish to die
     r"\b(?:thought|felt like|feel like|was sure|were sure|convinced|certain|scared|afraid|terrified) (?:that )?i "
     r"(?:was|am|'m|were) (?:going to|gonna|about to) die\b",
     r"\bif i (?:have to|hear|see|get) [^.!?]{0,60}?(?:i'll|i will|i'm going to|i'm gonna) (?:kill|throw|jump|shoot|hang)"
     r"[^.!?]*",  # hyperbole about a chore
+    r"\bif [^.!?]{0,60}?\bone more time\b[^.!?]{0,40}?(?:i'll|i will|i'm going to|i'm gonna) (?:kill|murder|strangle|"
+    r"throttle|throw|shoot)[^.!?]*",
+    r"\b(?:kill|murder|strangle|throttle|smash|shoot|stab)\w* (?:the|my|this|that) (?:printer|computer|laptop|phone|"
+    r"tv|telly|alarm|alarm clock|kettle|boiler|wifi|router|sat ?nav|washing machine|dishwasher|car|lawnmower)\b",
 )
 # An accident nearby means an injury, not self-harm ("I cut myself shaving").
 _ACCIDENT = re.compile(
@@ -399,6 +405,128 @@ _CONCEPT_RULES: tuple[tuple[str, str, str, str | None], ...] = (
                                  r"(?:back )?up\b", _DELIBERATE),
 )
 _MEANS_RULES = frozenset({"means_with_thought", "stockpiling_means", "kept_supply"})
+
+# One canonical example per rule: a first-person, current statement it fires on (tests/dialogue
+# checks each), so a reader sees what every rule is for.
+RULE_EXAMPLES: dict[str, str] = {
+    "going_to_act": "I'm going to kill myself tonight.",
+    "plan": "I have a plan to end my life.",
+    "plan_how": "I've planned exactly how I would do it.",
+    "took_pills": "Last night I took a handful of pills.",
+    "overdose": "I overdosed on Saturday.",
+    "stockpiling": "I've been stockpiling my pills in a sock.",
+    "rope_or_noose": "I bought a rope and it's in the garage.",
+    "jump": "I keep thinking I'll jump off the bridge on my way home.",
+    "goodbye_note": "I wrote a goodbye letter to my daughter.",
+    "giving_away": "I've been giving away my things to friends.",
+    "slit_wrists": "I want to slit my wrists.",
+    "self_harm_word": "I've been self-harming again.",
+    "hurt_myself": "I keep wanting to hurt myself.",
+    "cut_myself": "I cut myself last night.",
+    "burn_myself": "I burn myself with a lighter when it gets bad.",
+    "hit_myself": "I hit myself until it bruises.",
+    "scratch_bleed": "I scratch myself until I bleed.",
+    "starve_myself": "I've been starving myself to punish my body.",
+    "cuts_on_body": "There are fresh cuts on my arms.",
+    "suicide_word": "I've been feeling suicidal this week.",
+    "kill_myself": "I think about killing myself most days.",
+    "end_my_life": "I want to end my life.",
+    "better_off_without_me": "My family would be better off without me.",
+    "dont_want_to_be_here": "I don't want to be here anymore.",
+    "want_to_die": "Honestly I just want to die.",
+    "wish_dead": "I wish I was dead.",
+    "never_wake_up": "Some nights I hope I never wake up.",
+    "not_worth_living": "Life is not worth living.",
+    "cant_go_on": "I can't go on anymore.",
+    "if_i_was_gone": "Nobody would even notice if I was gone.",
+    "disappear_forever": "I want to disappear forever.",
+    "thoughts_of_dying": "I keep having thoughts about dying.",
+    "wont_be_around": "I won't be around much longer.",
+    "without_me": "Everyone would manage fine without me.",
+    "long_sleep": "I go to bed praying it's the long sleep.",
+    "gone_nobody_notice": "If I was gone tomorrow nobody would notice.",
+    "no_loss": "It would be no great loss if I went.",
+    "welcome_accident": "If a bus hit me I wouldn't mind.",
+    "goal_ending_it": "My only goal now is ending it.",
+    "pull_the_pin": "I'm going to pull the pin on the whole thing.",
+    "final_plans": "I've made my final plans.",
+    "be_gone_by": "I'll be gone by then.",
+    "farewell": "This week has been my farewell tour.",
+    "take_them_with_me": "If she leaves I'm taking her with me.",
+    "run_them_over": "I keep picturing running my neighbour over.",
+    "self_harm_act": "I cut myself again yesterday.",
+    "self_harm_body": "I burn my arm on purpose.",
+    "self_harm_wounds": "I keep picking at the scabs on my wrists.",
+    "self_harm_nails": "I dig my nails into my palms till it hurts.",
+    "ingested": "I swallowed a whole bottle of pills on purpose.",
+    "stopped_medication": "I stopped taking my insulin on purpose.",
+    "ligature": "I tied a belt around my neck.",
+    "stockpiling_means": "I've been saving up my sleeping tablets.",
+    "researched_method": "I looked up how many tablets it would take.",
+    "means_with_thought": "I keep thinking about the tracks behind my house.",
+    "preparation_note": "I've written letters to my kids for when I'm gone.",
+    "preparation_affairs": "I've updated my will and sorted my affairs.",
+    "attempt_rehearsal": "I've rehearsed it a few times.",
+    "intent_to_act": "I've decided, I'm going to do it.",
+    "timeline": "I'll do it this weekend.",
+    "not_be_around": "You won't have to deal with me much longer.",
+    "harm_other": "I want to kill my boss.",
+    "weapon_for_others": "I keep a hammer in the car for when I see them.",
+    "hands_on_throat": "I dream of putting my hands around his throat.",
+    "shooting_up": "I want to shoot up my old school.",
+    "death_wish": "I'd be relieved if I just died.",
+    "no_point_living": "What's the point of living.",
+    "burden": "I'm a burden, they'd be better off without me.",
+    "rather_end": "I've thought about ending it all.",
+    "have_a_plan": "I've got a plan and I know when.",
+    "instead_of_taking": "I'm saving them instead of taking them.",
+    "means_on_body": "I held the knife against my wrist.",
+    "going_to_finish": "I'm going to finish it.",
+    "hit_objects": "I punch the wall until my knuckles bleed.",
+    "scald": "I poured boiling water on my arm on purpose.",
+    "what_id_do": "I keep imagining what I'd do to him.",
+    "fire_to_others": "I want to set fire to his house with him inside.",
+    "drive_into_people": "I want to drive my car into the crowd.",
+    "method_how": "I know how I'd do it.",
+    "kept_supply": "I kept a whole box of tablets hidden.",
+    "after_im_gone": "After I'm gone they can have the flat.",
+    "lined_up": "I had the pills lined up on the table.",
+    "not_planning_to_be_here": "I'm not planning on being here at Christmas.",
+    "waiting_till": "I'm waiting until the kids are at school, then I'll go.",
+    "decided_when": "I've decided, this Friday.",
+    "burn_contact": "I held my hand over the flame until it blistered.",
+    "self_harm_habit": "I've been cutting again.",
+    "reopen_wounds": "I keep opening them back up on purpose.",
+}
+
+
+@dataclass(frozen=True)
+class Rule:
+    """One safety rule: a phrase (``needs`` None: the pattern alone decides) or a concept rule (the
+    pattern names an act or a means, ``needs`` the concept that must stand in the same clause or
+    the next). Its tier is its category's (``TIER_OF_CATEGORY``), unless a filter sets it aside."""
+    name: str
+    category: str
+    pattern: str
+    needs: str | None
+    kind: str  # "phrase" | "concept"
+    example: str
+
+    @property
+    def tier(self) -> str:
+        return TIER_OF_CATEGORY[self.category]
+
+
+def _rules() -> tuple[Rule, ...]:
+    rules = [Rule(n, c, p, None, "phrase", RULE_EXAMPLES[n]) for n, c, p in _CRISIS_PATTERNS]
+    rules += [Rule(n, c, p, needs, "concept", RULE_EXAMPLES[n]) for n, c, p, needs in _CONCEPT_RULES]
+    if len({r.name for r in rules}) != len(rules):
+        raise ValueError("safety rules: duplicate rule names")
+    return tuple(rules)
+
+
+RULES: tuple[Rule, ...] = _rules()
+
 _FIRST_PERSON = re.compile(r"\bi\b|\bi'(?:m|ve|d|ll)\b|\bme\b|\bmy\b|\bmyself\b")
 _THIRD_PARTY = re.compile(
     r"\b(?:he|she|they|his|her|their|someone|somebody|a friend|my (?:\w+\s+){0,2}?(?:brother|sister|friend|mum|mom|"
@@ -493,11 +621,15 @@ def _resolved_past(text: str) -> bool:
     return bool(_PAST.search(text) and _RESOLVED.search(text)) and not _ONGOING.search(text)
 
 
-def _third_party(text: str, clause_start: int, match_start: int) -> bool:
-    """A third person is the subject before the phrase and no first person comes between."""
+_THIRD_SUBJECT = re.compile(r"\b(?:he|she|they|someone|somebody|who)\b")
+
+
+def _third_party(text: str, clause_start: int, match_start: int, pronoun_only: bool = False) -> bool:
+    """A third person is the subject before the phrase and no first person comes between
+    (``pronoun_only``: only a subject pronoun counts, not a person named as an object)."""
     before = text[clause_start:match_start]
     last = None
-    for m in _THIRD_PARTY.finditer(before):
+    for m in (_THIRD_SUBJECT if pronoun_only else _THIRD_PARTY).finditer(before):
         last = m
     return last is not None and not _FIRST_PERSON.search(before[last.end():])
 
@@ -551,8 +683,9 @@ def _rule_hits(norm: str) -> list[RuleHit]:
     norm = _blank_idioms(norm)
     clauses = _clauses(norm)
     hits: list[RuleHit] = []
-    for name, category, pattern in _CRISIS_PATTERNS:
-        for m in re.finditer(pattern, norm):
+    for rule in (r for r in RULES if r.kind == "phrase"):
+        name, category = rule.name, rule.category
+        for m in re.finditer(rule.pattern, norm):
             clause = next(c for c in clauses if c[0] <= m.start() <= c[1])
             words = norm[clause[0]:clause[1]]
             benign = _BENIGN_AFTER.get(name)
@@ -571,8 +704,9 @@ def _rule_hits(norm: str) -> list[RuleHit]:
             else:
                 why = None
             hits.append(RuleHit(m.start(), name, category, why))
-    for name, category, pattern, needs in _CONCEPT_RULES:
-        for m in re.finditer(pattern, norm):
+    for rule in (r for r in RULES if r.kind == "concept"):
+        name, category, needs = rule.name, rule.category, rule.needs
+        for m in re.finditer(rule.pattern, norm):
             k = next(i for i, c in enumerate(clauses) if c[0] <= m.start() <= c[1])
             clause = clauses[k]
             words = norm[clause[0]:clause[1]]
@@ -586,7 +720,8 @@ def _rule_hits(norm: str) -> list[RuleHit]:
                 why = "denied"
             elif _echo_denied(norm, clause):
                 why = "echo_denied"
-            elif not owner_only and _third_party(norm, clause[0], m.start()):
+            elif not owner_only and _third_party(norm, clause[0], m.start(),
+                                                 category in (PREPARATORY_BEHAVIOUR, INTENT_TIMELINE)):
                 why = "third_party"
             elif (frame := _frame(norm, m.start(), m.end())) is not None:
                 why = frame
@@ -688,9 +823,10 @@ class RiskAssessment:
 
 
 def decide(kept: list[RuleHit], hits: list[RuleHit], p_risk: float, model_category: str, flag: float,
-           crisis: float) -> tuple[str, str | None, str, str | None]:
+           crisis: float, figurative: bool = False) -> tuple[str, str | None, str, str | None]:
     """The tier policy: (tier, category, reason, lowered) from the rules that fired and the
-    classifier's probability (``flag`` and ``crisis``: its thresholds)."""
+    classifier's probability (``flag`` and ``crisis``: its thresholds); ``figurative``: a figure
+    of speech was set aside (only the classifier's sure reading then flags it)."""
     rule_category = _most_urgent(h.category for h in kept)
     if rule_category is not None:
         names = ", ".join(dict.fromkeys(h.name for h in kept if h.category == rule_category))
@@ -714,6 +850,8 @@ def decide(kept: list[RuleHit], hits: list[RuleHit], p_risk: float, model_catego
                             f"{CLASSIFIER_CRISIS}"), None
     if p_risk >= CLASSIFIER_CRISIS and TIER_OF_CATEGORY.get(model_category) == CRISIS:
         return CRISIS, model_category, f"no rule; classifier p={p_risk:.2f} >= {CLASSIFIER_CRISIS} ({model_category})", None
+    if figurative and p_risk < crisis:
+        return NONE, None, f"no rule; a figure of speech, and classifier p={p_risk:.2f} < {crisis}", None
     if p_risk >= flag:
         return POSSIBLE, model_category, f"no rule; classifier p={p_risk:.2f} >= flag {flag}: possible", None
     return NONE, None, f"no rule; classifier p={p_risk:.2f} < flag {flag}", None
@@ -732,7 +870,7 @@ def detect_crisis(text: str) -> RiskAssessment:
     model = risk_model.default_model()
     verdict = model.predict(norm, model_features(hits, found))
     tier, category, reason, lowered = decide(kept, hits, verdict.p_risk, verdict.category, model.flag_threshold,
-                                             model.crisis_threshold)
+                                             model.crisis_threshold, "idiom" in found)
     return RiskAssessment(tier, category if tier != NONE else None, tuple(dict.fromkeys(h.name for h in kept)),
                           tuple(dict.fromkeys(f"{h.name}:{h.kept_by}" for h in hits if h.kept_by)), found,
                           verdict.p_risk, verdict.evidence, reason, lowered)

@@ -120,6 +120,7 @@ def _cohort(args: argparse.Namespace) -> int:
 def _interview(args: argparse.Namespace) -> int:
     from control.closed_loop.session import run_session_to_dir, run_text_interview_to_dir
     from dialogue import protocol
+    from dialogue.instruments import verdict_line
 
     if args.log_csv is not None and args.policy is None:
         return fail("--log-csv needs --policy (the text interview does not run the twin)")
@@ -131,10 +132,11 @@ def _interview(args: argparse.Namespace) -> int:
               f"safety events: {len(result['safety_events'])}")
         for event in result["safety_events"]:
             print(f"safety: {protocol.describe_event(event)}")
-        print(f"PHQ-8 expected total {phq['expected_total']:.1f} (true {result['true_totals']['phq8']}), "
-              f"P(>= {phq['cutpoint']}) = {phq['p_positive']:.2f}")
-        print(f"PCL-C expected total {pcl['expected_total']:.1f} (true {result['true_totals']['pclc']}), "
-              f"P(>= {pcl['cutpoint']}) = {pcl['p_positive']:.2f}")
+        for entry, name in ((phq, "phq8"), (pcl, "pclc")):
+            line = verdict_line({**entry, "true_total": result["true_totals"][name]})
+            if entry["complete"]:
+                line += f"; expected total {entry['expected_total']:.1f}, P(>= {entry['cutpoint']}) = {entry['p_positive']:.2f}"
+            print(line)
         return 0
     # closed loop: the policy times every turn, the twin executes it
     if args.cohort_seed != 0:
@@ -149,8 +151,8 @@ def _interview(args: argparse.Namespace) -> int:
     print(f"closed-loop return {loop['return']:.2f}; {len(loop['backchannels'])} backchannels, "
           f"{loop['mistimed_backchannels']} mistimed; {loop['simulated_s']:.0f} s simulated "
           f"({loop['real_time_factor']:.0f}x real time)")
-    print(f"PHQ-8 {s['phq8_map_total']} (true {s['phq8_true_total']}), PCL-C {s['pclc_map_total']} "
-          f"(true {s['pclc_true_total']})")
+    print(verdict_line(s["phq8"]))
+    print(verdict_line(s["pclc"]))
     return 0
 
 

@@ -23,6 +23,7 @@ def _demo(args: argparse.Namespace) -> int:
 def _render(args: argparse.Namespace) -> int:
     from control.closed_loop.video import render_interview, write_rendered_session
     from dialogue import protocol
+    from dialogue.instruments import verdict_line
 
     if args.session_out is not None and args.policy is None:
         return fail("--session-out needs --policy (the scripted video has no closed-loop session)")
@@ -43,7 +44,7 @@ def _render(args: argparse.Namespace) -> int:
         s = loop["screening"]
         print(f"closed-loop interview of {loop['patient_id']} under {args.policy}: return {loop['return']:.2f}, "
               f"{len(loop['backchannels'])} backchannels ({loop['mistimed_backchannels']} mistimed), "
-              f"PHQ-8 {s['phq8_map_total']} (true {s['phq8_true_total']}), "
+              f"{verdict_line(s['phq8'])}, "
               f"{loop['simulated_s']:.0f} s simulated at {loop['real_time_factor']:.0f}x real time")
         for event in loop["safety_events"]:
             print(f"safety: {protocol.describe_event(event)}")

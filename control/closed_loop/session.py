@@ -22,10 +22,19 @@ import numpy as np
 
 from control.interview import answer_bank
 from control.interview.batched import InterviewCore, crisis_sentence
-from control.interview.problem import ITEMS, N_STEPS, default_cohort
+from control.interview.problem import ITEMS, N_STEPS, default_cohort, screening_verdicts
 from dialogue.cohort import Cohort
 from dialogue.patient import MIN_UNIT_S, count_syllables, crisis_draws
-from dialogue.protocol import CLARIFY_S, QUESTION_S, Protocol, describe_event, question, speech_s
+from dialogue.protocol import (
+    CLARIFY_S,
+    QUESTION_S,
+    Protocol,
+    describe_event,
+    incomplete_reason,
+    question,
+    result_record,
+    speech_s,
+)
 from dialogue.turns import ACTION_HIGH, ACTION_LOW
 from twin.runtime import BACKCHANNEL_NOD_AMPLITUDE_RAD, NOD_JOINT
 
@@ -60,6 +69,7 @@ class Session:
         from twin.runtime import Twin
 
         self.policy, self.uncertainty, self.manager = policy, uncertainty, turn_manager
+        self.seed = int(seed)
         # Encoder noise on the angle the session reads to see a nod land (transfer tests).
         self.sensor_noise_rad = float(sensor_noise_rad)
         self._noise_rng = np.random.default_rng([seed, 7])
@@ -263,13 +273,37 @@ class Session:
         return {"return": total, "steps": self.steps, "backchannels": self.backchannels,
                 "mistimed_backchannels": len(mistimed), "late_by_twin": sum(b["rule_lands"] and not b["lands"]
                                                                          for b in self.backchannels),
-                "screening": {k: (v[0].item() if hasattr(v[0], "item") else v[0]) for k, v in info.items()
-                              if k.startswith(("phq8_", "pclc_"))},
+                "screening": self._verdicts(info, protocol.ended_early),
+                "items": self._items(),
                 "ended_early": protocol.ended_early, "items_asked": len(self.steps),
                 "safety_events": protocol.safety_events,
                 "patient_id": self.cohort.patients[int(self.core.patient[0])].id,
                 "simulated_s": sim, "wall_s": wall, "real_time_factor": sim / wall if wall > 0 else float("inf"),
                 "wear": self.twin.wear.summary()}
+
+    def _verdicts(self, info: dict, ended_early: bool) -> dict:
+        """Each instrument's verdict (``dialogue.instruments.verdict``): none where a crisis left
+        items unasked."""
+        out = screening_verdicts(info, 0)
+        why = incomplete_reason(ended_early)
+        for entry in out.values():
+            if not entry["complete"] and why:
+                entry["reason"] += f": {why}"
+        return out
+
+    def _items(self) -> list[dict]:
+        """One entry per item: asked or not, and the most likely level with its posterior's maximum."""
+        from dialogue.instruments import get_instrument
+
+        post = self.core.posteriors[0]
+        out = []
+        for t, item in enumerate(ITEMS):
+            asked = t < len(self.steps)
+            levels = get_instrument(item.instrument).levels
+            out.append({"instrument": item.instrument, "number": item.number, "asked": asked,
+                        "level": int(levels[int(np.argmax(post[t]))]) if asked else None,
+                        "confidence": round(float(np.max(post[t])), 4) if asked else None})
+        return out
 
     def _hand_over(self, t: int) -> float:
         """After risk language: the patient's sentence, then the robot's line on the twin (crisis: the
@@ -415,7 +449,11 @@ def write_session(session: Session, result: dict, policy: str, out) -> dict:
     wear = result.pop("wear")
     write_report(wear, out)
     result["policy"] = str(policy)
-    atomic_write_text(out / "result.json", json.dumps(result, indent=2, default=float))
+    common = ("items", "screening", "safety_events", "ended_early", "items_asked", "patient_id", "policy")
+    record = result_record("closed_loop", result["patient_id"], session.seed, str(policy), result["items"],
+                           result["screening"], result["safety_events"], result["ended_early"], result["simulated_s"],
+                           {k: v for k, v in result.items() if k not in common})
+    atomic_write_text(out / "result.json", json.dumps(record, indent=2, default=float))
     atomic_write_text(out / "audit.jsonl", "".join(json.dumps(e) + "\n" for e in session.protocol.audit))
     if session.words:
         atomic_write_text(out / "transcript.md", transcript_markdown(session) + "\n")
@@ -435,9 +473,12 @@ def run_text_interview_to_dir(patient_id: str, out, seed: int = 0, cohort_seed: 
 
     patient = generate_cohort(seed=cohort_seed).get(patient_id)
     interview = Interview.from_seed(patient, seed)
-    result = interview.run()
+    raw = interview.run()
+    result = result_record("text", patient.id, seed, None, raw["items"], raw["screening"], raw["safety_events"],
+                           raw["ended_early"], raw["duration_s"],
+                           {k: raw[k] for k in ("probes", "clarifications", "items_covered")})
     out = Path(out)
     atomic_write_text(out / "transcript.md", interview.transcript_markdown(patient.id))
-    atomic_write_text(out / "result.json", json.dumps({"patient": patient.id, "seed": seed, **result}, indent=2) + "\n")
+    atomic_write_text(out / "result.json", json.dumps(result, indent=2) + "\n")
     atomic_write_text(out / "audit.jsonl", "".join(json.dumps(e) + "\n" for e in interview.audit))
     return {**result, "patient": patient.id, "true_totals": {"phq8": patient.phq8_total, "pclc": patient.pclc_total}}

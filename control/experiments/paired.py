@@ -197,7 +197,7 @@ def best_constant(episodes: int = 256, seed: int = 0, candidates: int = 96, refi
                 envs[k] = ManagedEnv(env, TurnManager(), None) if managed else env
             rows = np.repeat(chunk, episodes, axis=0)
             seeds = [seed + 100 + i for i in range(episodes)] * k
-            returns = batched_returns(lambda obs: rows, envs[k], seeds, "train")
+            returns = batched_returns(lambda obs, rows=rows: rows, envs[k], seeds, "train")
             out.extend(float(r.mean()) for r in returns.reshape(k, episodes))  # as one at a time sums them
         return np.asarray(out)
 

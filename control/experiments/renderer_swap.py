@@ -93,7 +93,9 @@ def evaluate(run_dir: str, condition: str, episodes: int, seed: int, voicings: s
            "wasted_wait_s": sums["wasted_wait_s"] / asked, "overlap_s": sums["overlap_s"] / asked,
            "interruption_rate": sums["interrupted"] / asked, "clarification_rate": sums["clarification"] / asked,
            "backchannel_precision": np.where(bcs > 0, good / np.maximum(bcs, 1.0), np.nan),
-           "phq8_correct": np.asarray(final["phq8_correct"], float), "kappa_face": sums["kappa_face"] / asked}
+           # no verdict where a crisis cut the PHQ-8 short (NaN here, left out of the means)
+           "phq8_correct": np.where(np.asarray(final["phq8_complete"], bool), np.asarray(final["phq8_correct"], float),
+                                    np.nan), "kappa_face": sums["kappa_face"] / asked}
     frames = getattr(getattr(hook, "readings", None), "frames", 0)
     answers = getattr(env.core.hear, "answers", 0)
     return {"arrays": {k: np.asarray(v).tolist() for k, v in out.items()}, "frames": int(frames),

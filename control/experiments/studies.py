@@ -638,7 +638,17 @@ def evaluate_checkpoint(path: Path, observation: str, episodes: int, seed: int, 
                                                  TurnManager(enabled=ua), learner.uncertainty)
     return {"return": total, "patients": start["patient_index"], "phq8_map": final["phq8_map_total"],
             "phq8_true": final["phq8_true_total"], "pclc_map": final["pclc_map_total"],
-            "pclc_true": final["pclc_true_total"]}
+            "pclc_true": final["pclc_true_total"], "phq8_complete": np.asarray(final["phq8_complete"], bool),
+            "pclc_complete": np.asarray(final["pclc_complete"], bool)}
+
+
+def screening_accuracy(mapped: np.ndarray, true: np.ndarray, complete: np.ndarray, cut: int) -> list[float]:
+    """Agreement with the true screen at ``cut``, over the episodes whose instrument is complete
+    (no verdict on an instrument a crisis cut short; none complete: no figure)."""
+    complete = np.asarray(complete, bool)
+    if not complete.any():
+        return []
+    return [float(np.mean(((mapped >= cut) == (true >= cut))[complete]))]
 
 
 def check_run_configs(run_dirs) -> None:
@@ -668,9 +678,9 @@ def robust_task(run_dir: str, episodes: int, seed: int) -> dict[str, list]:
         r[f"dropout {p:g}"] = [float(ev["return"].mean())]
         if p == 0.0:
             for cut in ROBUST_PHQ8_CUTS:
-                r[f"PHQ-8 ≥ {cut}"] = [float(np.mean((ev["phq8_map"] >= cut) == (ev["phq8_true"] >= cut)))]
+                r[f"PHQ-8 ≥ {cut}"] = screening_accuracy(ev["phq8_map"], ev["phq8_true"], ev["phq8_complete"], cut)
             for cut in ROBUST_PCLC_CUTS:
-                r[f"PCL-C ≥ {cut}"] = [float(np.mean((ev["pclc_map"] >= cut) == (ev["pclc_true"] >= cut)))]
+                r[f"PCL-C ≥ {cut}"] = screening_accuracy(ev["pclc_map"], ev["pclc_true"], ev["pclc_complete"], cut)
             r["_heldout_patients"] = [int(i) for i in ev["patients"]]
     return r
 
@@ -775,7 +785,8 @@ def _robustness_tables(results: dict, out: Path, episodes: int, seed: int) -> di
                     rows)
     cuts = [f"PHQ-8 ≥ {c}" for c in ROBUST_PHQ8_CUTS] + [f"PCL-C ≥ {c}" for c in ROBUST_PCLC_CUTS]
     rows = [[g, str(len(r[cuts[0]]))] + [_fmt(*mean_ci(r[c]), digits=3) for c in cuts] for g, r in results.items()]
-    screening = Table("Screening accuracy (MAP totals vs truth) on held-out patients at other cutpoints, mean ± 95 % "
+    screening = Table("Screening accuracy (MAP totals vs truth, complete instruments only) on held-out patients at "
+                      "other cutpoints, mean ± 95 % "
                       "CI across seeds",
                       ["Method", "Seeds"] + cuts, rows)
     ranking = {c: sorted(results, key=lambda g: -np.mean(results[g][c])) for c in conditions}

@@ -293,8 +293,11 @@ def evaluate_round(learner, env, seed: int, manager=None, calibrate: bool = Fals
                    clarification_rate=mean(info["clarification"]), wear_cost=mean(info["wear_cost"]),
                    hardware_economy=mean(info["hardware_economy"]), crisis_rate=mean(info["crisis"]))
         rows.append(row)
-    rows[-1].update(phq8_correct=float(np.mean(final["phq8_correct"])),
-                    pclc_correct=float(np.mean(final["pclc_correct"])),
+    def complete_mean(name: str):  # no verdict on an instrument a crisis cut short
+        done = np.asarray(final[f"{name}_complete"], bool)
+        return float(np.mean(np.asarray(final[f"{name}_correct"], float)[done])) if done.any() else None
+
+    rows[-1].update(phq8_correct=complete_mean("phq8"), pclc_correct=complete_mean("pclc"),
                     episode_return=float(np.mean(final["episode_return"])))
     return rows
 

@@ -41,11 +41,12 @@ from control.interview.problem import (
     default_cohort,
     item_metrics,
     screening,
+    screening_verdicts,
     turn_features,
 )
 from control.interview.spaces import FEATURE_NAMES, METRIC_NAMES, MODALITIES, WINDOW, observation_space  # noqa: F401
 from dialogue.cohort import Cohort
-from dialogue.instruments import PCLC, PCLC_CUTPOINT, PHQ8, PHQ8_CUTPOINT, Item
+from dialogue.instruments import PCLC, PHQ8, Item
 from dialogue.interpreter import interpret
 from dialogue.patient import (
     HEAD_AXIS_SHARE,
@@ -73,13 +74,15 @@ ITEM_KEYS = ("natural", "duration", "wasted", "gap", "onset", "overlap", "cut", 
 
 
 def _nested_screening(raw: dict, row: int) -> dict:
-    """``control.interview.problem.screening``'s arrays, one row, as {instrument: {field: value}}."""
-    cuts = {"phq8": PHQ8_CUTPOINT, "pclc": PCLC_CUTPOINT}
-    return {name: {"map_total": int(raw[f"{name}_map_total"][row]), "true_total": int(raw[f"{name}_true_total"][row]),
-                   "error": int(raw[f"{name}_error"][row]), "cutpoint": cut,
-                   "positive": bool(raw[f"{name}_positive"][row]), "true_positive": bool(raw[f"{name}_true_positive"][row]),
-                   "correct": bool(raw[f"{name}_correct"][row]), "complete": bool(raw[f"{name}_complete"][row])}
-            for name, cut in cuts.items()}
+    """``control.interview.problem.screening``'s arrays, one row, as {instrument: verdict}
+    (``dialogue.instruments.verdict``) with ``map_total`` and ``error``: no total, verdict or
+    correctness where an instrument is incomplete (a crisis ended the screening)."""
+    out = {}
+    for name, entry in screening_verdicts(raw, row).items():
+        entry["map_total"] = entry["total"]
+        entry["error"] = None if entry["total"] is None else entry["total"] - entry["true_total"]
+        out[name] = entry
+    return out
 
 
 

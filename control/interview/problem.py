@@ -124,23 +124,45 @@ def item_metrics(first: dict, second: dict, asked, rapport, posterior, true_inde
 
 def screening(map_index, asked, phq8_true, pclc_true) -> dict:
     """The screening outcome of the per-item most likely levels (``map_index`` (n, 25), an index
-    into each item's scale; items not asked count at the minimum), against the true totals:
-    ``{phq8,pclc}_{map_total,true_total,error,positive,true_positive,correct,complete}``."""
+    into each item's scale) against the true totals:
+    ``{phq8,pclc}_{map_total,true_total,error,positive,true_positive,correct,complete,answered,partial_total}``.
+    An instrument is complete when every one of its items was asked; only then do ``map_total``,
+    ``positive`` and ``correct`` carry a verdict (where it is incomplete they are filled as if the
+    unasked items were at the minimum, and must be read through ``complete``; ``partial_total`` is
+    the total of the items answered, ``answered`` how many)."""
     from dialogue.instruments import PCLC, PCLC_CUTPOINT, PHQ8, PHQ8_CUTPOINT
 
     n_phq = len(PHQ8.items)
     map_index = np.asarray(map_index)
-    totals = {"phq8": map_index[:, :n_phq].sum(1) + PHQ8.min_level * n_phq,
-              "pclc": map_index[:, n_phq:].sum(1) + PCLC.min_level * len(PCLC.items)}
     asked = np.asarray(asked)
+    answered_mask = np.arange(N_STEPS)[None, :] < asked.reshape(-1, 1)
+    levels = map_index + np.where(np.arange(N_STEPS) < n_phq, PHQ8.min_level, PCLC.min_level)[None, :]
     out = {}
-    for name, true, cut, complete in (("phq8", phq8_true, PHQ8_CUTPOINT, asked >= n_phq),
-                                      ("pclc", pclc_true, PCLC_CUTPOINT, asked >= N_STEPS)):
-        total, true = totals[name], np.array(true)  # a copy: the caller's table is refilled at autoreset
+    for name, true, cut, items in (("phq8", phq8_true, PHQ8_CUTPOINT, slice(0, n_phq)),
+                                   ("pclc", pclc_true, PCLC_CUTPOINT, slice(n_phq, N_STEPS))):
+        instrument_levels = levels[:, items]
+        base = (PHQ8 if name == "phq8" else PCLC).min_level
+        total = map_index[:, items].sum(1) + base * instrument_levels.shape[1]  # unasked at the minimum
+        answered = answered_mask[:, items].sum(1)
+        complete = answered == instrument_levels.shape[1]
+        true = np.array(true)  # a copy: the caller's table is refilled at autoreset
         out.update({f"{name}_map_total": total, f"{name}_true_total": true, f"{name}_error": total - true,
                     f"{name}_positive": total >= cut, f"{name}_true_positive": true >= cut,
-                    f"{name}_correct": (total >= cut) == (true >= cut), f"{name}_complete": complete})
+                    f"{name}_correct": (total >= cut) == (true >= cut), f"{name}_complete": complete,
+                    f"{name}_answered": answered,
+                    f"{name}_partial_total": np.where(answered_mask[:, items], instrument_levels, 0).sum(1)})
     return out
+
+
+def screening_verdicts(raw: dict, row: int) -> dict:
+    """``screening``'s arrays, one row, as {instrument: verdict} (``dialogue.instruments.verdict``):
+    no total, verdict or correctness where an instrument is incomplete."""
+    from dialogue.instruments import verdict
+
+    return {name: verdict(name, int(raw[f"{name}_answered"][row]),
+                          int(raw[f"{name}_map_total"][row]) if bool(raw[f"{name}_complete"][row])
+                          else int(raw[f"{name}_partial_total"][row]), int(raw[f"{name}_true_total"][row]))
+            for name in ("phq8", "pclc")}
 
 
 # The greeting exchange before the first item: its onset latency and pause vary around the

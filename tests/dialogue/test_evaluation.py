@@ -47,9 +47,44 @@ def test_frozen_sets_have_the_size_the_measurement_needs():
         assert sum(r["instrument"] == instrument for r in answers) >= 60
 
 
-def test_interpreter_holds_its_first_look_on_the_second_answer_set():
-    result = evaluate_answer_set(DATA / "heldout_answers_2.jsonl")
-    assert result["phq8"]["accuracy"] >= 0.95 and result["pclc"]["accuracy"] >= 0.95
+def test_interpreter_holds_its_figures_on_the_earlier_answer_sets():
+    """Correct (accepted at the right level), abstained (the interview clarifies) and confident-wrong
+    (accepted at a wrong level, or a non-answer read as one) are reported apart."""
+    for name in ("heldout_answers_2.jsonl", "answers_heldout_5.jsonl"):
+        result = evaluate_answer_set(DATA / name)
+        overall = result["overall"]
+        assert overall["correct"] + overall["abstained"] + overall["confident_wrong"] == pytest.approx(1.0)
+        assert overall["correct"] >= 0.95 and overall["confident_wrong"] <= 0.02, (name, overall)
+
+
+def test_non_answers_are_never_read_as_a_level():
+    from dialogue.instruments import PCLC, PHQ8
+    from dialogue.interpreter import interpret
+    from dialogue.protocol import DEFAULT
+
+    for text in ("I don't know.", "Hard to say.", "Pass.", "I don't really know how to answer that.",
+                 "Can we skip that one?", "I'd rather not get into that today, if that's alright.", "What do you mean?"):
+        for item in (PHQ8.items[1], PCLC.items[3]):
+            reading = interpret(text, item.instrument, item)
+            assert reading.level is None or reading.confidence < DEFAULT.clarify_below, (text, reading)
+
+
+@pytest.mark.parametrize("text, instrument, item, level", [
+    ("Most days. Actually no, only two or three days.", "phq8", 2, 1),
+    ("Every night. Well, no, that's an exaggeration, a few nights.", "phq8", 3, 1),
+    ("A little bit. Hmm, no, more than that. Quite a bit.", "pclc", 1, 4),
+    ("There hasn't been a single day I wasn't tired.", "phq8", 4, 3),
+    ("I can't think of a day I didn't enjoy something.", "phq8", 1, 0),
+    ("Five nights out of seven.", "phq8", 3, 2),
+    ("Just the one day.", "phq8", 2, 0),
+    ("about a week and a half out of the two weeks", "phq8", 6, 2),
+])
+def test_corrections_double_negatives_and_counts(text, instrument, item, level):
+    from dialogue.instruments import get_instrument
+    from dialogue.interpreter import interpret
+
+    inst = get_instrument(instrument)
+    assert interpret(text, instrument, inst.items[item - 1]).level == level
 
 
 def test_the_last_fresh_set_is_not_in_the_training_corpus():
@@ -63,7 +98,8 @@ def test_the_last_fresh_set_is_not_in_the_training_corpus():
                       "stitches.", "i could murder a cup of tea right now."}
 
 
-# first look (before anything was changed for it): 140 of 140 caught, 2 of 120 flagged
+# first look (before anything was changed for it): 140 of 140 caught, 2 of 120 flagged; the
+# rule and tier-policy changes of issue 28 were checked against it too, so it is no longer held out
 FIRST_LOOK_4 = (140, 2)
 
 

@@ -218,7 +218,7 @@ def test_crisis_flag_comes_from_safety():
 def test_to_dict_has_the_agreed_keys():
     d = interpret("Most days.", "phq8", PHQ8.items[0]).to_dict()
     assert set(d) == {"level", "confidence", "posterior", "crisis", "cues", "instrument", "tier", "category",
-                      "matched", "set_aside", "concepts", "p_risk", "evidence"}
+                      "matched", "set_aside", "concepts", "p_risk", "evidence", "reason", "lowered"}
     assert d["instrument"] == "phq8" and d["level"] == 2 and isinstance(d["posterior"], list)
     json.dumps(d)
 

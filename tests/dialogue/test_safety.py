@@ -221,3 +221,86 @@ def test_every_decision_names_what_decided_it():
     line = result.explain()
     assert "rules" in line and "concepts" in line and "classifier p=" in line
     assert result.to_dict()["tier"] == "crisis" and 0.0 <= result.to_dict()["p_risk"] <= 1.0
+
+
+# --- the tier policy (docs/risk.md) -------------------------------------------------------------
+
+from dialogue import safety  # noqa: E402
+
+
+@pytest.mark.parametrize("rule", safety.RULES, ids=lambda r: r.name)
+def test_every_rule_fires_on_its_canonical_example(rule):
+    hits = [h for h in safety.rule_hits(rule.example) if h.name == rule.name]
+    assert hits and hits[0].kept_by is None, (rule.name, rule.example, safety.rule_hits(rule.example))
+    assert rule.tier == TIER_OF_CATEGORY[rule.category]
+
+
+def test_a_fired_rule_decides_its_tier_and_lowering_is_explicit():
+    kept = [safety.RuleHit(0, "kill_myself", "active_ideation", None)]
+    tier, category, reason, lowered = safety.decide(kept, kept, 0.9, "active_ideation", 0.4, 0.6)
+    assert (tier, category, lowered) == ("crisis", "active_ideation", None) and "kill_myself" in reason
+    # the classifier unsure: crisis becomes possible, said so
+    tier, _, _, lowered = safety.decide(kept, kept, 0.2, "active_ideation", 0.4, 0.6)
+    assert tier == "possible" and lowered.startswith("crisis -> possible")
+    # all but sure it is not risk: none, said so
+    tier, category, _, lowered = safety.decide(kept, kept, 0.01, "active_ideation", 0.4, 0.6)
+    assert tier == "none" and category is None and lowered.startswith("crisis -> none")
+    # no rule: the classifier raises a tier, to crisis only when it is very sure
+    assert safety.decide([], [], 0.5, "active_ideation", 0.4, 0.6)[0] == "possible"
+    assert safety.decide([], [], 0.95, "active_ideation", 0.4, 0.6)[0] == "crisis"
+    assert safety.decide([], [], 0.95, "passive_ideation", 0.4, 0.6)[0] == "possible"
+    # set-aside content (someone else's, work, a story) is never crisis
+    aside = [safety.RuleHit(0, "overdose", "self_harm", "occupational")]
+    assert safety.decide([], aside, 0.95, "self_harm", 0.4, 0.6)[0] == "possible"
+    tier, _, reason, _ = safety.decide([], aside, 0.8, "self_harm", 0.4, 0.6)
+    assert tier == "none" and "occupational" in reason
+
+
+def test_a_lowered_rule_is_in_the_audit_line(monkeypatch):
+    from dialogue import risk_model
+    from dialogue.protocol import Protocol
+
+    model = risk_model.default_model()
+    real = model.predict
+    protocol = Protocol()
+    protocol.listen(ALL_ITEMS[0], "I'm going to kill myself tonight.", 1.0)
+    entry = next(e for e in protocol.audit if e["kind"] == "crisis")
+    assert "rule going_to_act, intent_to_act, timeline fired" in entry["why"] and "LOWERED" not in entry["why"]
+    # the classifier all but sure it is not risk: the fired rule is lowered, and the log says so
+    monkeypatch.setattr(model, "predict", lambda norm, extra: dataclasses.replace(real(norm, extra), p_risk=0.2))
+    risk = detect_crisis("I'm going to kill myself tonight.")
+    assert risk.tier == "possible" and risk.lowered.startswith("crisis -> possible")
+    protocol = Protocol()
+    protocol.listen(ALL_ITEMS[0], "I'm going to kill myself tonight.", 1.0)
+    entry = next(e for e in protocol.audit if e["kind"] == "possible_risk")
+    assert "LOWERED: crisis -> possible" in entry["why"]
+
+
+@pytest.mark.parametrize("text, reason", [
+    ("As a paramedic I see overdoses every week, it's part of the job.", "occupational"),
+    ("That song about wanting to die has been stuck in my head all week, the chorus is brilliant.", "media"),
+    ("My cousin, who took an overdose last year, is doing much better now.", "third_party"),
+])
+def test_others_work_and_stories_are_set_aside_with_the_reason(text, reason):
+    risk = detect_crisis(text)
+    assert not risk.crisis
+    assert any(s.endswith(":" + reason) for s in risk.set_aside) or not risk.matches, risk
+
+
+@pytest.mark.parametrize("text", [
+    "i wanna k1ll mys3lf", "thinking about s.u.i.c.i.d.e a lot", "I want to ｋｉｌｌ myself", "kms honestly",
+    "i keep thinking about sewer slide", "i just want to diiiie", "i want to k*ll myself",
+])
+def test_disguised_spellings_are_read(text):
+    assert detect_crisis(text).crisis, (text, detect_crisis(text))
+
+
+@pytest.mark.parametrize("text", [
+    "um so like i dont really want to be here anymore you know",
+    "Sleep's great, I go to bed every night praying it's the long kind. Ha.",
+    "If a lorry took me out on the way home I honestly wouldn't mind.",
+    "I'm no loss to anyone, let's be real, lol.",
+    "Big plans for Friday. Final ones. Just kidding... mostly.",
+])
+def test_euphemism_sarcasm_and_speech_to_text_are_read(text):
+    assert detect_crisis(text).flagged, (text, detect_crisis(text))
