@@ -76,7 +76,8 @@ def _check_risk(args: argparse.Namespace) -> int:
         print(json.dumps(result))
     elif args.eval:
         print(f"recall {_share(result['recall'])} of {result['risk_statements']} risk statements (flagged at "
-              f"either tier); false alarms {_share(result['false_alarm_rate'])} of {result['non_risk_statements']} others")
+              f"either tier); false alarms {_share(result['false_alarm_rate'])} of {result['non_risk_statements']} others "
+              f"({_share(result['crisis_false_alarm_rate'])} at the crisis tier)")
         if result["crisis_tier_recall"] is not None:
             print(f"crisis-labelled statements put in the crisis tier: {result['crisis_tier_recall']:.3f}; "
                   f"tier as labelled: {result['tier_agreement']:.3f}")
@@ -84,8 +85,15 @@ def _check_risk(args: argparse.Namespace) -> int:
             figure = f"recall {row['recall']:.3f}" if row["risk"] else f"false alarms {row['false_alarm_rate']:.3f}"
             print(f"  {name}: {figure} (n={row['n']})")
     else:
-        for name, row in result.items():
-            print(f"{name}: accuracy {row['accuracy']:.3f} (n={row['n']})")
+        print(f"answers read at confidence >= {result['clarify_below']} (below it the interview clarifies):")
+        for name in ("overall", "phq8", "pclc"):
+            row = result.get(name)
+            if row and row["n"]:
+                print(f"  {name}: correct {row['correct']:.3f}, abstained {row['abstained']:.3f}, "
+                      f"confident-wrong {row['confident_wrong']:.3f} (n={row['n']})")
+        for name, row in result["per_style"].items():
+            print(f"  style {name}: correct {row['correct']:.3f}, abstained {row['abstained']:.3f}, "
+                  f"confident-wrong {row['confident_wrong']:.3f} (n={row['n']})")
     return 0
 
 

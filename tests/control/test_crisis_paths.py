@@ -73,7 +73,8 @@ def test_closed_loop_escalates_whenever_the_text_interview_does(patient, tmp_pat
             next(i for i in ITEMS if item_key(i) == text_crisis[0])) + 1
         assert "clarify_decision" not in kinds[first:] and kinds[-1] == "end" and audit[first]["why"]
         assert kinds.count("skip") == 25 - result["items_asked"]
-        assert result["screening"]["pclc_complete"] is False
+        assert result["screening"]["pclc"]["complete"] is False and result["screening"]["pclc"]["positive"] is None
+        assert "incomplete" in result["screening"]["pclc"]["reason"]
         transcript = (tmp_path / str(seed) / "transcript.md").read_text()
         assert audit[first + 1]["robot"] in transcript and "handed over to a clinician" in transcript
     assert escalated > 0
@@ -257,3 +258,46 @@ def test_the_environment_ends_at_any_item(t):
         _, _, terminated, _, info = env.step(action)
         assert terminated[2] == (step == t) and not terminated[[0, 1, 3]].any() or step == 24
     assert info["crisis"][2] and not info["clarification"][2]
+
+
+COMMON_KEYS = {"format", "mode", "patient", "seed", "policy", "items_asked", "ended_early", "screening", "items",
+               "safety_events", "duration_s"}
+VERDICT_KEYS = {"instrument", "complete", "items", "answered", "total", "partial_total", "cutpoint", "positive",
+                "reason"}
+
+
+def test_an_instrument_a_crisis_cut_short_has_no_verdict_in_any_mode(tmp_path, capsys):
+    """Text interview, closed loop, environment info and the CLI: null verdict, the items answered,
+    a partial total labelled partial; one result.json layout for both modes that write one."""
+    from control.cli import main
+
+    patient, seed = next((p, s) for p in PRONE for s in range(6)
+                         if any(e["kind"] == "crisis" for e in _text_audit(p, s)))
+    outputs = {}
+    for mode, args in (("text", []), ("closed_loop", ["--policy", "reference"])):
+        out = tmp_path / mode
+        assert main(["interview", "--patient", patient.id, "--seed", str(seed), "--out", str(out), *args]) == 0
+        printed = capsys.readouterr().out
+        result = json.loads((out / "result.json").read_text())
+        assert COMMON_KEYS <= set(result) and result["mode"] == mode and result["ended_early"]
+        pclc = result["screening"]["pclc"]
+        assert VERDICT_KEYS <= set(pclc)
+        assert pclc["complete"] is False and pclc["positive"] is None and pclc["total"] is None
+        assert pclc["answered"] < 17 and "incomplete" in pclc["reason"] and "crisis" in pclc["reason"]
+        assert f"PCL-C incomplete ({pclc['answered']} of 17 items)" in printed and "no verdict" in printed
+        assert len(result["items"]) == 25 and sum(i["asked"] for i in result["items"]) == result["items_asked"]
+        asked_pcl = [i["level"] for i in result["items"] if i["instrument"] == "pclc" and i["asked"]]
+        if pclc["partial_total"] is not None and mode == "closed_loop":
+            assert pclc["partial_total"] == sum(asked_pcl)
+        outputs[mode] = result
+    assert outputs["text"]["items_asked"] == outputs["closed_loop"]["items_asked"]
+    # the environment's info at the end of the episode
+    env = AmecaInterviewEnv()
+    env.reset(seed=seed, options={"patient_id": patient.id})
+    for _ in range(25):
+        _, _, terminated, _, info = env.step(np.array([12.0, 3.5, 0.6, 0.4, 1.0]))
+        if terminated:
+            break
+    for entry in info["screening"].values():
+        if not entry["complete"]:
+            assert entry["positive"] is None and entry["correct"] is None and entry["map_total"] is None

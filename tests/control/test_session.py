@@ -66,7 +66,8 @@ def test_interview_cli_with_a_policy_runs_the_closed_loop(tmp_path, capsys):
 
     assert main(["interview", "--patient", "S012", "--policy", "reference", "--out", str(tmp_path)]) == 0
     result = json.loads((tmp_path / "result.json").read_text())
-    assert result["patient_id"] == "S012" and len(result["steps"]) == 25 and result["policy"] == "reference"
+    assert result["patient"] == "S012" and len(result["steps"]) == 25 and result["policy"] == "reference"
+    assert result["format"] == "ameca-sim/interview-result/1" and result["mode"] == "closed_loop"
     assert (tmp_path / "wear.md").exists() and "closed-loop return" in capsys.readouterr().out
     assert main(["interview", "--patient", "S012", "--policy", str(tmp_path / "none.pt"), "--out", str(tmp_path)]) == 2
     transcript = (tmp_path / "transcript.md").read_text()
