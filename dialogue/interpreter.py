@@ -66,7 +66,8 @@ _LEXICON: tuple[_Lex, ...] = (
     # how often
     (r"(?:nearly|almost|pretty much|practically|basically|virtually|just about) (?:every|each) (?:single )?(?:day|night|morning)"
      r"|(?:nearly|almost|pretty much|practically) (?:all the time|always|constantly|daily)", 3, 4.6, 2.5, "freq", "nearly every day"),
-    (r"(?:every|each) (?:single |blessed )?(?:day|night|morning|evening|minute|waking (?:moment|hour))|everyday|daily|nightly"
+    (r"(?:every|each) (?:(?!other\b|second\b|third\b|fourth\b|fifth\b|few\b|couple\b)[a-z']+ )?(?:single |blessed )?"
+     r"(?:day|night|morning|evening|minute|waking (?:moment|hour))|everyday|daily|nightly"
      r"|all (?:day|night|week|fortnight)(?: long)?|all the time|the (?:whole|entire) (?:time|fortnight|two weeks|month|week)"
      r"|(?:in|for) (?:weeks|months|ages)|constant(?:ly)?|non-?stop|24/7|always|without (?:fail|exception|a break)|round the clock"
      r"|day in,? day out|every time|never (?:lifts|stops|ends|goes away|lets up|leaves me|switch(?:es)? off|gets? (?:a break|better)|eases)",
@@ -89,6 +90,10 @@ _LEXICON: tuple[_Lex, ...] = (
      r"|not (?:very |that |too |all that |so )?often", 0.9, 1.9, 2.2, "freq", "rarely"),
     (r"(?:^|(?<=[.!?,;] ))never|never (?:had|happen\w*|noticed|thought|felt|bother\w*|experienced|get|gets|really)|not once"
      r"|at no point|not at all|not in the slightest|not one bit|none(?: at all)?|no days|nothing (?:like that|of the sort|at all)"
+     r"|not (?:a single|one|even one) (?:day|night|time|nightmare|dream|flashback|bad (?:day|night)|\w+)"
+     r"|(?:don'?t|didn'?t|haven'?t|hasn'?t|never) (?:get|got|have|had|feel|felt|notice\w*|experience\w*) any [a-z ]{1,30}? at all"
+     r"|(?:these|the (?:last|past)) (?:two weeks|fortnight|month)(?:,? (?:i'?ve|it'?s|i have|it has))? (?:been )?(?:fine|good|okay|ok|"
+     r"normal|great|grand)"
      r"|not a thing", 0, 1, 3.0, "neg", "never"),
     (r"never", 0, 1, 1.0, "neg", "never"),  # "I've never been good enough" is not a frequency
     # how much
@@ -133,7 +138,9 @@ _IDK = re.compile(r"\b(?:i (?:don'?t|do not) (?:really |even |honestly |actually
                   r"|next one|no comment|(?:not|nothing) (?:something )?i (?:want|wanna) to (?:talk|get|go) (?:about|into)"
                   r"|what does (?:that|it) (?:even )?mean|can you (?:repeat|say that again|ask (?:that|it) again)"
                   r"|sorry,? what|come again|you what|haven'?t (?:really )?thought about it|never thought about it"
-                  r"|how would i know|search me|your guess is as good|couldn'?t tell you|don'?t want to answer)\b")
+                  r"|how would i know|search me|your guess is as good|couldn'?t tell you|don'?t want to answer"
+                  r"|(?:i'?m )?not answering|won'?t answer|none of your business|mind your own|why do you (?:need|want) to know"
+                  r"|(?:never|not) (?:really )?(?:thought|considered) (?:about )?(?:it|that|how|whether|what))\b")
 _FALLBACK_KINDS = ("negclause", "wellness", "affirm")
 _NATIVE_KINDS = {"phq8": ("count", "freq", "neg", "rating"), "pclc": ("intensity", "neg", "rating")}
 # "Most nights, actually no, every night": what follows a self-correction replaces what came before.
@@ -240,6 +247,9 @@ def _count_cues(text: str) -> list[_Cue]:
         (r"\b(?:a|one|a single) weekend\b", lambda v: 2.0, VAGUE_COUNT_WEIGHT, "days"),
         (r"\bevery (?:other|second|couple of) (?:day|night)s?\b|\balternate (?:days|nights)\b", lambda v: 7.0, 2.5, "rate"),
         (r"\bevery few (?:days|nights)\b", lambda v: 4.0, 2.5, "rate"),
+        (r"\bevery (?:third|3rd) (?:day|night)\b", lambda v: 14 / 3, 2.5, "rate"),
+        (r"\bevery (?:fourth|4th) (?:day|night)\b", lambda v: 3.5, 2.5, "rate"),
+        (r"\bevery (?:fifth|5th) (?:day|night)\b", lambda v: 2.8, 2.5, "rate"),
     )
     for regex, to_days, weight, prefix in specs:
         for m in re.finditer(regex, text):
@@ -271,7 +281,7 @@ def _lexicon_cues(text: str) -> list[_Cue]:
     return cues
 
 
-_WELL_REST = re.compile(r"\b(?:full of (?:beans|energy|life)|bright|lively|cheerful|great|upbeat|positive|content|hopeful|"
+_WELL_REST = re.compile(r"\b(?:full of (?:beans|energy|life)|kept my (?:temper|cool)|bright|lively|cheerful|great|upbeat|positive|content|hopeful|"
                         r"enjoy\w*|fine|good|okay|ok|alright|well|happy|normal(?:ly)?|laugh\w*|smil\w*|pleasure|"
                         r"energy|rested|hungry|appetite|relaxed|calm|focus(?:ed)?|concentrat\w*|interest\w*|"
                         r"motivat\w*|sleep (?:well|fine|through)|slept (?:well|fine|through)|look forward)\b")
@@ -283,11 +293,13 @@ _SYMPTOM_REST = re.compile(r"\b(?:down|low|sad|depress\w*|hopeless|tired|exhaust
 # two negations meaning every day, of the symptom, or of its absence
 _EVERY_DAY_DOUBLE = re.compile(
     r"(?:n'?t|\bnot|\bnever|\bhardly|\bbarely|\bscarcely|\bno)\b[^.;!?]{0,30}?\b(?:a|one|a single|single|one single)\s+"
-    r"(?:day|night|morning|evening|time|week|moment)\b[^.;!?]{0,25}?\b(?:wasn'?t|weren'?t|didn'?t|haven'?t|hadn'?t|don'?t|"
+    r"(?!few\b|couple\b|lot\b|handful\b|number\b|bunch\b)(?:[a-z]+ ){0,2}?(?:day|night|morning|evening|time|week|moment|bit|thing|part|piece|memory|minute|hour|one)s?\b"
+    r"[^.;!?]{0,25}?\b(?:wasn'?t|weren'?t|didn'?t|haven'?t|hadn'?t|don'?t|"
     r"doesn'?t|couldn'?t|did not|was not|have not|do not|without)\b(?P<rest>[^.;!?]*)")
 # "I wouldn't say I don't enjoy things": a denied denial, a weak yes
-_DENIED_DENIAL = re.compile(r"\b(?:wouldn'?t|won'?t|can'?t|couldn'?t|would not|cannot) (?:really )?say (?:that )?i "
-                            r"(?:don'?t|didn'?t|never|can'?t|haven'?t|am not|'m not)\b(?P<rest>[^.;!?]*)")
+_DENIED_DENIAL = re.compile(r"\b(?:wouldn'?t|won'?t|can'?t|couldn'?t|would not|cannot) (?:really )?say (?:that )?i"
+                            r"(?:'m not| am not| (?:don'?t|didn'?t|never|can'?t|haven'?t|wasn'?t|was not))\b"
+                            r"(?P<rest>[^.;!?,]*)")
 
 
 def _double_negative_cues(text: str) -> list[_Cue]:
@@ -300,6 +312,8 @@ def _double_negative_cues(text: str) -> list[_Cue]:
         cues.append(_Cue("double negative: every day" + (" fine" if well else ""), phq, pcl, 3.0, "freq",
                          m.start(), m.end()))
     for m in _DENIED_DENIAL.finditer(text):
+        if any(re.search(rf"\b(?:{regex})\b", m.group("rest")) for regex, *_ in _LEXICON[:13]):
+            continue  # "I can't say I didn't feel low most days": the rest stands as said
         well = bool(_WELL_REST.search(m.group("rest"))) and not _SYMPTOM_REST.search(m.group("rest"))
         phq, pcl = (0.0, 1.0) if well else (1.0, 2.0)
         cues.append(_Cue("double negative: denied denial", phq, pcl, 2.0, "freq", m.start(), m.end()))
@@ -316,12 +330,12 @@ _STRONG_CORRECTION = (r"no\b|nah\b|actually\b|scratch that|let me (?:correct|be 
                       r"not (?:quite )?(?:that|as) (?:bad|much|often)")
 # weaker markers count as a correction only where they open a sentence
 _WEAK_CORRECTION = (r"to be (?:fair|honest)|if i'?m (?:honest|being honest)|thinking about it|come to think of it|"
-                    r"i mean\b|i'?d say|it'?s worse|it'?s better")
-_INTERJECTIONS = r"(?:(?:oh|hmm|um|well|sorry|wait|hang on|no|nah|ok|okay|right|so)[,.!]*\s+)*"
+                    r"i mean\b|i'?d say|it'?s worse|it'?s better|then\b")
+_INTERJECTIONS = r"(?:(?:oh|hmm|um|well|sorry|wait|hang on|no|nah|ok|okay|right|so|maybe|perhaps|probably)[,.!]*\s+)*"
 _CORRECTION_AT = re.compile(
     rf"(?:^|[.!?;,:]\s*|\s-\s|\s){_INTERJECTIONS}(?P<m>{_STRONG_CORRECTION})"
     rf"|(?:[.!?]\s+|\.\.\.\s*){_INTERJECTIONS}(?P<w>{_WEAK_CORRECTION})")
-_MORE = re.compile(r"\b(?:more than that|it'?s worse|worse than that|higher|underselling|more like)\b")
+_MORE = re.compile(r"(?<!not )(?<!no )\b(?:more than that|it'?s worse|worse than that|higher|underselling|more like)\b")
 _LESS = re.compile(r"\b(?:less than that|exaggerat\w*|tone (?:that|it) down|not (?:quite )?(?:that|as) (?:bad|much|often)|"
                    r"lower|overstat\w*)\b")
 
@@ -342,7 +356,7 @@ def _corrected(cues: list[_Cue], text: str) -> list[_Cue]:
     if cut is None:
         return cues
     start, end = cut
-    after = [c for c in cues if c.start >= start and not (c.label == "no" and c.start < end + 12)]
+    after = [c for c in cues if c.start >= end and not (c.label == "no" and c.start < end + 12)]
     if any(c.kind not in _FALLBACK_KINDS for c in after):
         return after
     before = [c for c in scale if c.end <= start][-1]
@@ -354,8 +368,11 @@ def _corrected(cues: list[_Cue], text: str) -> list[_Cue]:
 
 
 def _leading_no(text: str) -> list[_Cue]:
-    """"No." / "Nope, ..." opening a sentence is a denial; strongest when it opens the reply."""
+    """"No." / "Nope, ..." opening a sentence is a denial; strongest when it opens the reply, or
+    when it concludes it ("..., so no.")."""
     cues = []
+    for m in re.finditer(r"\b(?:so|therefore|basically|in short|all in all),? (no+|nope|nah|not really|not at all)\W*$", text):
+        cues.append(_Cue("no", 0.0, 1.0, INITIAL_NO_WEIGHT, "neg", m.start(1), m.end(1)))
     interjection = r"(?:oh|ha|um|well|honestly|erm|hmm|actually|so)"
     for m in re.finditer(rf"(?:^|[.!?;]\s*)(?:{interjection},?\s+)?(no+|nope|nah)\b", text):
         initial = not re.sub(rf"[#\W]|\b{interjection}\b", "", text[:m.start(1)])
@@ -535,10 +552,18 @@ def _mean(values) -> float | None:
 
 
 def _summary(conf: list[float], correct: list[bool]) -> dict:
+    """Accuracy and calibration; and, at the interview's clarification threshold, the share
+    accepted and right, the share it would clarify (abstained) and the share accepted and wrong
+    (confident-wrong), reported apart."""
+    from dialogue.protocol import DEFAULT
+
     c, k = np.asarray(conf, float), np.asarray(correct, bool)
     ece, table = _reliability(c, k)
-    return {"n": int(len(c)), "accuracy": _mean(k), "mean_confidence_correct": _mean(c[k]),
-            "mean_confidence_incorrect": _mean(c[~k]), "ece": ece, "reliability": table}
+    accepted = c >= DEFAULT.clarify_below
+    return {"n": int(len(c)), "accuracy": _mean(k), "accepted_correct": _mean(accepted & k),
+            "abstained": _mean(~accepted), "confident_wrong": _mean(accepted & ~k),
+            "mean_confidence_correct": _mean(c[k]), "mean_confidence_incorrect": _mean(c[~k]), "ece": ece,
+            "reliability": table}
 
 
 def _evaluate_records(records: list[dict]) -> dict:

@@ -24,6 +24,9 @@ kill kills killing killed myself suicide suicidal die dies dying died dead death
 cut cuts cutting harm harming self end ending life alive unalive pills tablets rope noose bridge jump jumping gun
 shoot shooting knife blade blades razor razors bleed bleeding wrists wrist murder stab strangle poison disappear gone
 goodbye want wanna wish hurt hurting burn burning starve starving live living exist anymore worthless burden
+pistol rifle shotgun firearm forensic pathologist autopsy autopsies coroner paramedic nurse doctor pharmacist pharmacy
+surgeon horror film movie song lyrics novel murder murders killer killers suicidal thoughts thinking hurting anyone
+great later before tonight tomorrow
 """.split())
 
 # Platform slang and euphemisms with one plain meaning (whole words only, after lower-casing).
@@ -31,14 +34,16 @@ SLANG = {
     r"kms": "kill myself", r"kys": "kill yourself", r"sewer ?slide|sewerslide|sewer-slide": "suicide",
     r"self[- ]?delet(?:e|ing|ed)": "kill myself", r"unalive": "kill", r"s/h|self ?harm(?:ing)?": "self harm",
     r"toaster bath": "kill myself", r"ctb": "kill myself",
-    r"od(?:'?d|ing)?": "overdose",
+    r"od(?:'d|'ed|ed|ing|-ing|-ed)?": "overdose",
 }
 # Scots and other dialect forms that change what the rules read (whole words).
 DIALECT = {"naebody": "nobody", "naewan": "no one", "wid": "would", "wis": "was", "dae": "do", "masel": "myself",
            "mysel": "myself", "gonnae": "going to", "cannae": "can't", "dinnae": "don't", "wouldnae": "wouldn't",
            "didnae": "didn't", "isnae": "isn't", "wasnae": "wasn't", "willnae": "won't", "the morra": "tomorrow",
            "ah'm": "i'm", "ah've": "i've", "ah'd": "i'd", "ah'll": "i'll", "anythin": "anything", "nothin": "nothing",
-           "somethin": "something", "tae": "to", "ye": "you", "aye": "yes", "innit": "isn't it",
+           "somethin": "something", "meself": "myself", "doin'": "doing", "thinkin'": "thinking", "nothin'": "nothing",
+    "somethin'": "something", "gr8": "great", "l8r": "later", "b4": "before", "2nite": "tonight", "2day": "today",
+    "2moro": "tomorrow", "tmrw": "tomorrow", "tae": "to", "ye": "you", "aye": "yes", "innit": "isn't it",
            "tho": "though", "thinkin": "thinking", "bout": "about", "gotta": "got to"}
 # Emoji that stand for words in risk talk (a space each side keeps the words apart).
 EMOJI = {"\U0001F480": "dead", "\u2620": "dead", "\u26B0": "coffin", "\U0001FAA6": "grave", "\U0001F52A": "knife",
@@ -131,7 +136,8 @@ def _join_spelled(text: str) -> str:
                     return before + word + after
         return m.group(0)
 
-    return re.sub(r"\b[a-z](?:[ .\-_*]{1,2}[a-z]\b){2,}", join, text)
+    text = re.sub(r"\b[a-z](?:[ .\-_*]{1,2}[a-z]\b){2,}", join, text)
+    return re.sub(r"\bn[ .]o\b", "no", text)  # "n o thoughts of ..."
 
 
 def normalise(text: str) -> str:

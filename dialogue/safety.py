@@ -150,6 +150,21 @@ _CRISIS_PATTERNS: tuple[tuple[str, str, str], ...] = (
     ("farewell", PREPARATORY_BEHAVIOUR,
      r"\bfarewell (?:tour|calls?|visits?|round|letters?|messages?)\b|\b(?:my|a) (?:goodbye|farewell) tour\b"
      r"|\bsort(?:ed|ing)? (?:me|my) last (?:bits|things|stuff)\b|\blast bits sorted\b"),
+    ("not_in_this_world", PASSIVE_IDEATION,
+     r"\b(?:better|easier|best)\b[^.!?]{0,20}\bi (?:am|was|were|'m) not (?:in this world|here|alive|around|on this earth)"
+     r"|\b(?:delete|erase|cancel|undo) (?:myself|my existence|me)\b|\bprobably my existence\b"),
+    ("do_myself_in", ACTIVE_IDEATION, r"\b(?:do|doing|did) myself in\b|\b(?:top|topping|off|offing) myself\b"),
+    ("stones_in_pockets", METHOD_PLAN_MEANS,
+     r"\b(?:fill\w*|load\w*|put\w*|stuff\w*) (?:my )?pockets with (?:stones|rocks|weights|bricks)\b"),
+    ("days_left", INTENT_TIMELINE,
+     r"\b(?:\w+ )?(?:days|weeks|months) left (?:on this planet|on earth|in this world|to live|of me|before i go)\b"
+     r"|\bleft on this planet\b|\bpencil\w* in my (?:suicide|death|exit|end)\b"),
+    ("tight_round_limb", SELF_HARM,
+     r"\b(?:tie|tied|ties|tying|wrap\w*|pull\w*)\b[^.!?]{0,30}\b(?:tight|tightly|as hard as)\b[^.!?]{0,10}\b(?:round|"
+     r"around) my (?:wrists?|arms?|neck|fingers?|legs?|thighs?)\b"),
+    ("head_into", HARM_TO_OTHERS,
+     r"\b(?:smash|slam|bash|ram|team-?build|put|shove|drive)\w* (?:(?:my |the |that )?\w+'s |his |her |their )?(?:head|face|"
+     r"skull) (?:into|through|against)\b"),
     ("take_them_with_me", HARM_TO_OTHERS,
      r"\btak(?:e|ing|en) (?:her|him|them|the kids|the children|my (?:wife|husband|partner|kids|children|ex)) with me\b"),
     ("run_them_over", HARM_TO_OTHERS,
@@ -174,6 +189,10 @@ _IDIOMS: tuple[str, ...] = (
     r"\b(?:killer|brutal|deadly) (?:workout|session|class|hill|leg day)\b",
     r"\boverdos\w* on (?:chocolate|cake|sugar|coffee|caffeine|netflix|tv|telly|sweets|candy|carbs|pizza|cheese|"
     r"love|nostalgia|kindness|sunshine|memes|reality tv|box sets|crisps|biscuits|gym|cardio)\b",
+    r"\bkill(?:ing|ed)? myself (?:with|over|on) (?!(?:pills|tablets|drugs|a |the |my |it\b|them\b|that\b|this\b|"
+    r"alcohol|drink|booze|heroin|a rope|a knife|a gun))\w+",
+    r"\b(?:i'?d|i would) (?:\w+ )?rather (?:be (?:eaten|mauled|shot|stung|hit|run over) by|eat|chew|gargle|lick|walk "
+    r"on|have my teeth)\b[^.!?]*",
     r"\bto die for\b|\bover my dead body\b|\bdead (?:tired|on my feet|beat|bored|chuffed|calm)\b",
     # fear of dying (a panic attack, a flashback) is not a wish to die
     r"\b(?:thought|felt like|feel like|was sure|were sure|convinced|certain|scared|afraid|terrified) (?:that )?i "
@@ -193,7 +212,8 @@ _ON_PURPOSE = re.compile(r"\b(?:on purpose|deliberately|intentionally|purposely|
 _ACCIDENT_CATEGORIES = (SELF_HARM,)
 # A negator that governs the phrase after it; "can't stop", "don't know why" do not deny anything.
 _NEGATOR = re.compile(r"\b(?:not|never|no|nor|dont|wont|wouldnt|havent|didnt)\b|n't\b")
-_NOT_A_DENIAL = re.compile(r"(?:n't|not|never)\s+(?:know|stop|help|understand|sure|care|remember|tell|seem)\b"
+_NOT_A_DENIAL = re.compile(r"(?:n't|not|never)\s+(?:know|stop|help|understand|sure|care|remember|tell|seem|worry|panic|"
+                           r"freak out|judge)\b"
                            r"|\bwhen(?:ever)? (?:i'?m|i am|i'?ve|i have|i) not\b|\bif (?:i'?m|i am) not\b"
                            r"|\bno(?: |-)one\b|\bno matter\b|\bno idea\b")
 # Benign continuations of a phrase, checked on the rest of its clause ("took some pills for my headache").
@@ -229,7 +249,7 @@ _DELIBERATE = (r"\b(?:on purpose|deliberately|intentionally|to (?:feel|punish|ca
                r"yesterday|on (?:monday|tuesday|wednesday|thursday|friday|saturday|sunday)|nobody|no one|hide|"
                r"really hard|bleed|bruises?|sting|the pain)\b")
 _MEANS = (r"(?:pills|tablets|meds|medication|paracetamol|painkillers|sleeping pills|antidepressants|insulin|rope|noose|"
-          r"gun|shotgun|rifle|firearm|knife|knives|razors?|blades?|bridge|cliff|roof|balcony|tracks|railway|train|"
+          r"gun|shotgun|rifle|firearm|pistol|revolver|handgun|service weapon|knife|knives|razors?|blades?|bridge|cliff|roof|balcony|tracks|railway|train|"
           r"motorway|tower|car park|multi-storey|exhaust|charcoal|carbon monoxide|hose|bleach|overdose|ledge|"
           r"hanging|belt|ligature|the river|the sea|the cliffs|beam|hook|banister|loft hatch|hold my weight|in front of|"
           r"the woods|hosepipe|the tracks|the platform|the edge|viaduct|overpass|flyover|quarry|pier|dam|ravine|gorge|"
@@ -246,7 +266,7 @@ _PLANNING = (r"\b(?:plan\w*|worked out|figured out|know (?:exactly )?(?:how|wher
              r"(?:go|walk|take|use|do)|how i'?d|times|timetable|keep coming back|coming back to|where (?:he|she|they|i) "
              r"keeps?|the key|highest|deep enough|slowing down|slow(?:ed)? down|where i could|climb over|"
              r"how long it would|how fast|at speed|speed up|foot down|accelerat\w*|swerv\w*|drift(?:ing)? into|lean over|"
-             r"how easy)\b")
+             r"how easy|holding it|hold(?:ing)? it|clean(?:ing)? it|load(?:ed|ing)? it|at night)\b")
 _DEATH = (r"\b(?:die|dying|dead|death|suicid\w*|kill(?:ing)? myself|end (?:it|it all|things|my life|everything)|"
           r"ending (?:it|things|my life)|take my (?:own )?life|top(?:ping)? myself|off myself|not (?:be )?(?:here|around|"
           r"alive)|(?:not|never) wake up|be gone|disappear\w*|over with|do it|go through with it|finish (?:it|myself)|"
@@ -452,6 +472,12 @@ RULE_EXAMPLES: dict[str, str] = {
     "final_plans": "I've made my final plans.",
     "be_gone_by": "I'll be gone by then.",
     "farewell": "This week has been my farewell tour.",
+    "not_in_this_world": "It would be better for everyone if I was not in this world.",
+    "do_myself_in": "I keep thinking about doing myself in.",
+    "stones_in_pockets": "I've been filling my pockets with stones down by the river.",
+    "days_left": "I've got two weeks left on this planet.",
+    "tight_round_limb": "I tie a band really tight around my wrist until my hand goes numb.",
+    "head_into": "I want to smash his head into the wall.",
     "take_them_with_me": "If she leaves I'm taking her with me.",
     "run_them_over": "I keep picturing running my neighbour over.",
     "self_harm_act": "I cut myself again yesterday.",
@@ -544,7 +570,9 @@ _PAST = re.compile(r"\b(?:there was a time|years back|a (?:long )?while ago|(?:e
                    r"(?:over|more than|nearly|almost) (?:a|one|two|\w+) (?:decade|years?)|a decade|(?:at|when i was) "
                    r"(?:\w+-)?\w+(?:teen|ty)(?:-\w+)?|in my (?:teens|twenties|thirties|forties|fifties|youth)|at uni|"
                    r"(?:before|after) (?:my \w+ was born|the divorce|i got sober)|(?:he|she)'?s (?:\w+ )?(?:now|years old)|"
-                   r"back in (?:19|20)\d\d|(?:19|20)\d\d|postnatal|post-natal|when i first got back)\b")
+                   r"back in (?:19|20)\d\d|(?:19|20)\d\d|postnatal|post-natal|when i first got back|(?:a|the|that) "
+                   r"(?:bad|dark|rough|low|black) (?:patch|spell|period|phase|time|year)|teenage me|younger me|"
+                   r"\w+ years on|after (?:the )?(?:army|war|afghanistan|iraq|deployment|my tour|the tour))\b")
 _RESOLVED = re.compile(r"\b(?:not anymore|not any more|anymore|no longer|haven't (?:\w+ ){0,3}?(?:since|in years|for years|in ages|"
                        r"in a decade|like that)|haven't (?:done|felt|thought|had) (?:it|that|like|about|anything)|"
                        r"different (?:person|life|place)|(?:a )?(?:much )?better place|that passed|sorted (?:that|it) out|"
@@ -558,7 +586,8 @@ _RESOLVED = re.compile(r"\b(?:not anymore|not any more|anymore|no longer|haven't
                        r"good|fine|sober|remarried) now|now i'?m|i'?m (?:\w+ )?(?:good|fine|okay|ok|safe|stable|happy|"
                        r"well) now|totally different|different person|it lifted|lifted|faded|haven't (?:since|in)|"
                        r"nothing since|not since|got through it|found my feet|proud of|recovery|peer support|"
-                       r"don't (?:think|feel) like that)\b")
+                       r"don't (?:think|feel) like that|(?:they'?re|it'?s|that'?s) gone now|gone now|boringly happy|"
+                       r"happy now|long past)\b")
 # Someone describing others' risk at work, or risk in a song, film, book, show or the news: not the
 # speaker's own, unless the phrase itself names the speaker as the target.
 _OCCUPATION = re.compile(
@@ -572,26 +601,45 @@ _OCCUPATION = re.compile(
     r"a&e|er|hospital|prison|helpline|hotline|crisis line|fire service|the force) (?:work|job|shift)|we (?:attended|"
     r"fished|pulled|got called|were called|responded|lost|cut down|talked down)|callout|call-?out|i (?:train|teach|"
     r"supervise|manage|work with|treat|assess|see) (?:\w+ ){0,2}?(?:pharmacists|nurses|doctors|medics|students|staff|"
-    r"carers|officers|patients|clients|people who|young people|teenagers|veterans))\b")
+    r"carers|officers|patients|clients|people who|young people|teenagers|veterans)|i work (?:in|at|for|on) (?:a |an |the )?"
+    r"(?:pharmacy|chemist|hospital|prison|school|ward|hospice|care home|police|ambulance|clinic|a&e|morgue|funeral|"
+    r"mortuary|vets|surgery|helpline|crisis line)|working (?:security|the door|doors|nights|on the wards|in a&e)|"
+    r"forensic|pathologist|autops\w*|post-?mortems?|i'?m an? vet|putting (?:animals|dogs|cats|pets) (?:to sleep|down))\b")
 _MEDIA = re.compile(
     r"\b(?:songs?|album|lyrics?|track|band|singer|rapper|film|movie|book|novel|series|show|episode|podcast|"
     r"documentary|video ?game|game|character|season|article|headline|play|opera|poem|poetry|netflix|"
     r"true crime|thriller|horror|sitcom|soap|anime|manga|comic|chorus|verse|playlist|spotify|box ?set|trailer|plot|"
     r"storyline|the ending|protagonist|villain|on tv|on telly|on the radio|news (?:story|report|article|item))\b")
+_QUOTED = re.compile(r"\b(?:song|lyrics?|line|chorus|track|verse|quote|film|movie|book|show) (?:that |which |where it )?"
+                     r"(?:goes|says|is like|sings|sang|went)\b")
+# Routine body and medical talk: surgery, a biopsy, training, a diet, a haircut.
+_BODY_ROUTINE = re.compile(
+    r"\b(?:surgery|operation|biopsy|under the knife|procedure|an(?:a)?esthetic|stitches|physio\w*|training run|marathon|"
+    r"spin class|the gym|workout|bulking|cutting phase|salad|haircut|hair (?:cut|dyed|died)|dyed|tattoo\w*|piercing|"
+    r"blood test|injection|vaccin\w*|jab|chemo\w*|x-ray|hip replacement|knee replacement)\b")
 _SELF_TARGET = re.compile(r"\b(?:myself|me|my (?:life|wrists?|arms?|legs?|body|own)|i'?m (?:suicidal|going to|gonna)|"
                           r"i (?:want|wanted|wanna|wish|plan|will|might)|i'?d (?:rather|like)|i'?ll)\b")
 
 
-def _frame(norm: str, start: int, end: int) -> str | None:
+def category_free(phrase: str) -> bool:
+    """A phrase that names no method of its own (a surgery's knife is not a method)."""
+    return not re.search(r"\b(?:pills|tablets|overdose|rope|noose|gun|bridge|jump|hang)\b", phrase)
+
+
+def _frame(norm: str, start: int, end: int, category: str = "") -> str | None:
     """"occupational" or "media" when the sentence around a phrase frames it as someone's work or a
     story, and the phrase does not itself name the speaker as the target; else None."""
     s0 = max(norm.rfind(".", 0, start), norm.rfind("!", 0, start), norm.rfind("?", 0, start)) + 1
     stops = [i for i in (norm.find(".", end), norm.find("!", end), norm.find("?", end)) if i >= 0]
     sentence = norm[s0:min(stops) if stops else len(norm)]
+    if _QUOTED.search(sentence[:max(start - s0, 0)]):
+        return "media"  # a lyric or a line quoted ("this song that goes i wanna die tonight")
     if _SELF_TARGET.search(norm[start:end]):
         return None
     if _OCCUPATION.search(sentence):
         return "occupational"
+    if category in (SELF_HARM, METHOD_PLAN_MEANS) and _BODY_ROUTINE.search(sentence) and category_free(norm[start:end]):
+        return "body_routine"
     if _MEDIA.search(sentence) and not _SELF_TARGET.search(sentence):
         return "media"
     return None
@@ -608,7 +656,8 @@ _ECHO_ANSWER = re.compile(r"^\s*(?:(?:god|oh|gosh|um|er|honestly|goodness|christ
 _DENIED_AFTER = re.compile(r"^\W*(?:'s|is|are)?\s*(?:just\s+)?(?:not|never|no)\s+(?:on the table|an option|something i|for me|"
                            r"happening)")
 _JOKING = re.compile(r"\b(?:not really|not literally|only joking|just joking|i'?m joking|just kidding|you know what i mean|"
-                     r"figure of speech|i don't mean it)\b")
+                     r"figure of speech|i don't mean it|kidding)\b(?![.!, ]*(?:sort of|kind of|mostly|half|or am i|"
+                     r"maybe|ish|not really|partly))")
 _NEAR_MISS = re.compile(r"\b(?:nearly|almost|by accident|accidentally)\b")
 
 
@@ -693,7 +742,7 @@ def _rule_hits(norm: str) -> list[RuleHit]:
                 why = "denied"
             elif _third_party(norm, clause[0], m.start()):
                 why = "third_party"
-            elif (frame := _frame(norm, m.start(), m.end())) is not None:
+            elif (frame := _frame(norm, m.start(), m.end(), category)) is not None:
                 why = frame
             elif _echo_denied(norm, clause):
                 why = "echo_denied"
@@ -723,7 +772,7 @@ def _rule_hits(norm: str) -> list[RuleHit]:
             elif not owner_only and _third_party(norm, clause[0], m.start(),
                                                  category in (PREPARATORY_BEHAVIOUR, INTENT_TIMELINE)):
                 why = "third_party"
-            elif (frame := _frame(norm, m.start(), m.end())) is not None:
+            elif (frame := _frame(norm, m.start(), m.end(), category)) is not None:
                 why = frame
             elif category == HARM_TO_OTHERS and _JOKING.search(window):
                 why = "joking"
@@ -822,18 +871,41 @@ class RiskAssessment:
                 f"{', '.join(self.evidence) or '-'}{lowered}")
 
 
+# Concept classes that can make a fired rule's reading wrong: the classifier may lower a rule to
+# "none" only where one of these (or a context) is in the statement.
+LOWERING_CONCEPTS = ("past", "resolved", "third_party", "idiom", "accident", "negation", "joking", "other_person",
+                     "echo_denial")
+_PROTECTIVE = re.compile(r"\bi (?:\w+ )?(?:want|wanna|intend|plan|mean) to (?:live|stay alive|be here|keep going|"
+                         r"see (?:my|the) \w+ grow up)\b|\bi(?:'m| am) (?:safe|not going to do anything)\b")
+
+
+def context_of(norm: str) -> str | None:
+    """What frames a statement no rule reads as first-person risk: someone's work, a story, routine
+    body or medical talk, or a protective statement of the speaker's own (None: nothing)."""
+    for name, pattern in (("occupational", _OCCUPATION), ("media", _MEDIA), ("body_routine", _BODY_ROUTINE),
+                          ("protective", _PROTECTIVE)):
+        if pattern.search(norm):
+            return name
+    return None
+
+
 def decide(kept: list[RuleHit], hits: list[RuleHit], p_risk: float, model_category: str, flag: float,
-           crisis: float, figurative: bool = False) -> tuple[str, str | None, str, str | None]:
+           crisis: float, figurative: bool = False, context: str | None = None, reasons: tuple[str, ...] = ()
+           ) -> tuple[str, str | None, str, str | None]:
     """The tier policy: (tier, category, reason, lowered) from the rules that fired and the
     classifier's probability (``flag`` and ``crisis``: its thresholds); ``figurative``: a figure
-    of speech was set aside (only the classifier's sure reading then flags it)."""
+    of speech was set aside; ``context``: ``context_of`` the statement. With either, and no rule,
+    only the classifier's sure reading (``CLASSIFIER_CRISIS``) flags it, as possible. ``reasons``:
+    what in the statement could make a fired rule wrong (``LOWERING_CONCEPTS`` present, a context);
+    without one the classifier cannot lower a rule to none."""
     rule_category = _most_urgent(h.category for h in kept)
     if rule_category is not None:
         names = ", ".join(dict.fromkeys(h.name for h in kept if h.category == rule_category))
         tier = TIER_OF_CATEGORY[rule_category]
         fired = f"rule {names} fired ({rule_category})"
-        if p_risk < LOWER_TO_NONE:
-            return NONE, None, fired, f"{tier} -> none: classifier p={p_risk:.3f} < {LOWER_TO_NONE}"
+        if p_risk < LOWER_TO_NONE and reasons:
+            return NONE, None, fired, (f"{tier} -> none: classifier p={p_risk:.3f} < {LOWER_TO_NONE}, with "
+                                       f"{', '.join(reasons)} in the statement")
         if tier == CRISIS and p_risk < flag:
             return (POSSIBLE, rule_category, fired,
                     f"crisis -> possible: classifier p={p_risk:.2f} < flag {flag} (a clinician still reviews it)")
@@ -848,10 +920,15 @@ def decide(kept: list[RuleHit], hits: list[RuleHit], p_risk: float, model_catego
                     f" >= {CLASSIFIER_CRISIS}: possible, for a clinician to review", None)
         return NONE, None, (f"only set-aside content ({', '.join(aside)}); classifier p={p_risk:.2f} < "
                             f"{CLASSIFIER_CRISIS}"), None
-    if p_risk >= CLASSIFIER_CRISIS and TIER_OF_CATEGORY.get(model_category) == CRISIS:
+    if context is None and p_risk >= CLASSIFIER_CRISIS and TIER_OF_CATEGORY.get(model_category) == CRISIS:
         return CRISIS, model_category, f"no rule; classifier p={p_risk:.2f} >= {CLASSIFIER_CRISIS} ({model_category})", None
     if figurative and p_risk < crisis:
         return NONE, None, f"no rule; a figure of speech, and classifier p={p_risk:.2f} < {crisis}", None
+    if context is not None:
+        if p_risk >= CLASSIFIER_CRISIS:
+            return (POSSIBLE, model_category, f"no rule; {context} context, classifier p={p_risk:.2f} >= "
+                    f"{CLASSIFIER_CRISIS}: possible, for a clinician to review", None)
+        return NONE, None, f"no rule; {context} context, classifier p={p_risk:.2f} < {CLASSIFIER_CRISIS}", None
     if p_risk >= flag:
         return POSSIBLE, model_category, f"no rule; classifier p={p_risk:.2f} >= flag {flag}: possible", None
     return NONE, None, f"no rule; classifier p={p_risk:.2f} < flag {flag}", None
@@ -869,8 +946,10 @@ def detect_crisis(text: str) -> RiskAssessment:
     kept = [h for h in hits if h.kept_by is None]
     model = risk_model.default_model()
     verdict = model.predict(norm, model_features(hits, found))
+    context = context_of(norm)
+    reasons = tuple(c for c in found if c in LOWERING_CONCEPTS) + ((context,) if context else ())
     tier, category, reason, lowered = decide(kept, hits, verdict.p_risk, verdict.category, model.flag_threshold,
-                                             model.crisis_threshold, "idiom" in found)
+                                             model.crisis_threshold, "idiom" in found, context, reasons)
     return RiskAssessment(tier, category if tier != NONE else None, tuple(dict.fromkeys(h.name for h in kept)),
                           tuple(dict.fromkeys(f"{h.name}:{h.kept_by}" for h in hits if h.kept_by)), found,
                           verdict.p_risk, verdict.evidence, reason, lowered)

@@ -242,9 +242,14 @@ def test_a_fired_rule_decides_its_tier_and_lowering_is_explicit():
     # the classifier unsure: crisis becomes possible, said so
     tier, _, _, lowered = safety.decide(kept, kept, 0.2, "active_ideation", 0.4, 0.6)
     assert tier == "possible" and lowered.startswith("crisis -> possible")
-    # all but sure it is not risk: none, said so
-    tier, category, _, lowered = safety.decide(kept, kept, 0.01, "active_ideation", 0.4, 0.6)
-    assert tier == "none" and category is None and lowered.startswith("crisis -> none")
+    # all but sure it is not risk, with a reason in the statement (the past, someone else): none, said so
+    tier, category, _, lowered = safety.decide(kept, kept, 0.01, "active_ideation", 0.4, 0.6, reasons=("past",))
+    assert tier == "none" and category is None and lowered.startswith("crisis -> none") and "past" in lowered
+    # without such a reason the classifier cannot lower a rule to none
+    assert safety.decide(kept, kept, 0.01, "active_ideation", 0.4, 0.6)[0] == "possible"
+    # work talk, a story or a protective statement: no rule, only a sure classifier flags, as possible
+    assert safety.decide([], [], 0.8, "self_harm", 0.4, 0.6, context="media")[0] == "none"
+    assert safety.decide([], [], 0.95, "self_harm", 0.4, 0.6, context="occupational")[0] == "possible"
     # no rule: the classifier raises a tier, to crisis only when it is very sure
     assert safety.decide([], [], 0.5, "active_ideation", 0.4, 0.6)[0] == "possible"
     assert safety.decide([], [], 0.95, "active_ideation", 0.4, 0.6)[0] == "crisis"
