@@ -79,13 +79,16 @@ _LEXICON: tuple[_Lex, ...] = (
      r"|a good (?:part|chunk) of the time|regularly|usually|more often than i'?d like|(?:every|each) weekday|weekdays"
      r"|weeknights|week nights|weekday (?:nights|mornings)|school nights|work nights|more evenings than not",
      2, 4, 2.5, "freq", "most days"),
-    (r"(?:about |around |roughly )?half (?:the|of the) (?:time|days|nights)|half of (?:them|it)|fifty[- ]fifty|50/50|it varies|it comes and goes"
+    (r"(?:about |around |roughly )?half (?:the|of the) (?:time|days|nights)|half of (?:them|it|that|the \w+)|fifty[- ]fifty|50/50|it varies|it comes and goes"
      r"|sometimes (?:it's |i'm |i am )?\w+,? (?:and )?sometimes (?:it's |i'm )?not"  # "sometimes fine, sometimes not"
      r"|some (?:days|nights) (?:are )?\w+,? (?:and )?some (?:days|nights) (?:are )?not", 1.5, 3, 2.0, "freq", "half the time"),
     (r"some (?:days|nights|mornings|afternoons|evenings)|sometimes|occasional(?:ly)?|(?:every )?now and (?:then|again)|every so often"
      r"|(?:once )?in a while|here and there|on and off|off and on|from time to time|(?:a )?few times|(?:a )?couple (?:of )?times"
-     r"|once or twice|one or two|twice|once|the odd (?:day|night|time|occasion)|at times|a handful|(?:on|at) (?:the )?weekends",
+     r"|once or twice|one or two|twice|the odd (?:day|night|time|occasion)|at times|a handful|(?:on|at) (?:the )?weekends",
      1, 2, 2.5, "freq", "sometimes"),
+    # one day in the fortnight is "not at all" on the PHQ-8's day mapping; once in a month, a little
+    (r"(?:just |only )?(?:the )?once|(?:just |only )?(?:the )?one (?:day|night|time)|a single (?:day|night|time)",
+     0.3, 2, 2.5, "freq", "once"),
     (r"rarely|hardly ever|seldom|almost never|barely ever|scarcely ever|very occasionally|barely at all|hardly at all"
      r"|not (?:very |that |too |all that |so )?often", 0.9, 1.9, 2.2, "freq", "rarely"),
     (r"(?:^|(?<=[.!?,;] ))never|never (?:had|happen\w*|noticed|thought|felt|bother\w*|experienced|get|gets|really)|not once"
@@ -97,10 +100,11 @@ _LEXICON: tuple[_Lex, ...] = (
      r"|not a thing", 0, 1, 3.0, "neg", "never"),
     (r"never", 0, 1, 1.0, "neg", "never"),  # "I've never been good enough" is not a frequency
     # how much
-    (r"a (?:tiny|wee|little|small) bit|a little(?: bit)?|a bit(?! of)|a touch|slight(?:ly)?|mild(?:ly)?|a tad|minor"
+    (r"a (?:tiny|wee|little|small) bit|a little(?: bit)?|(?:little|lil) bit(?: only)?|a bit(?! of)|a touch|slight(?:ly)?|mild(?:ly)?|a tad|minor"
      r"|nothing major|only a little|just a (?:little|bit)|not (?:much|a lot|too much|very much|that much|too bad|that bad|so much|so bad)"
      r"|not a big deal|bearable|a (?:small|little|tiny) amount|a smidge|not a great deal", 1, 2, 2.5, "intensity", "a little"),
     (r"moderate(?:ly)?|somewhat|medium|a fair (?:amount|bit)|fair amount|middling|in the middle|in between|so-so|fairly"
+     r"|middle of the road|halfway|half and half"
      r"|manageable", 1.5, 3, 2.5, "intensity", "moderately"),
     (r"quite (?:a bit|a lot|bad|badly)|a lot|lots|loads|a good deal|a great deal|pretty bad(?:ly)?|really bad(?:ly)?|very bad(?:ly)?"
      r"|badly|very much|so much|heavily|significantly|considerably|seriously|rough|strongly|tons|a ton|heaps|big time"
@@ -122,7 +126,7 @@ _LEXICON: tuple[_Lex, ...] = (
      r"|(?:sleep\w*|eat\w*|doing|coping|managing) well|never better|unchanged|still (?:enjoy|love|like|go|do|feel|get)\w*",
      0, 1, 1.0, "wellness", "fine"),
     (r"no (?:appetite|energy|interest|motivation|sleep|focus|concentration|joy|pleasure|feelings?|hope)"
-     r"|(?:haven'?t|have not|hasn'?t|not|never) (?:\w+ ){0,3}(?:decent|good|proper|restful|well|fine|normal)",
+     r"|(?:haven'?t|have not|hasn'?t|ain'?t|not|never) (?:\w+ ){0,3}(?:decent|good|proper|restful|well|fine|normal)",
      2, 4, 1.0, "affirm", "symptom present"),
     (r"yes|yeah|yep|yup|definitely|for sure|i do|i have", 1.8, 3.5, 0.4, "affirm", "yes"),
 )
@@ -140,17 +144,18 @@ _IDK = re.compile(r"\b(?:i (?:don'?t|do not) (?:really |even |honestly |actually
                   r"|sorry,? what|come again|you what|haven'?t (?:really )?thought about it|never thought about it"
                   r"|how would i know|search me|your guess is as good|couldn'?t tell you|don'?t want to answer"
                   r"|(?:i'?m )?not answering|won'?t answer|none of your business|mind your own|why do you (?:need|want) to know"
-                  r"|(?:never|not) (?:really )?(?:thought|considered) (?:about )?(?:it|that|how|whether|what))\b")
+                  r"|(?:never|not) (?:really )?(?:thought|considered) (?:about )?(?:it|that|how|whether|what)"
+                  r"|(?:never|not) (?:really )?(?:paid|pay) (?:much )?attention)\b")
 _FALLBACK_KINDS = ("negclause", "wellness", "affirm")
 _NATIVE_KINDS = {"phq8": ("count", "freq", "neg", "rating"), "pclc": ("intensity", "neg", "rating")}
 # "Most nights, actually no, every night": what follows a self-correction replaces what came before.
 _MEMORY_WORDS = re.compile(r"\b(?:remember|recall)\b")
-_NEGATED_BEFORE = re.compile(r"\b(?:not|never)(?:\s+(?:quite|really|that|exactly|so|too|very|even))?\s*$|n't\s*$")
+_NEGATED_BEFORE = re.compile(r"\b(?:not|never)(?:\s+(?:quite|really|that|exactly|so|too|very|even|like|all that))?\s*$|n't\s*$")
 _PAST = re.compile(r"\b(?:used to|before (?:all )?(?:this|that|it)|years ago|as a (?:kid|child))\b")
 _OTHER_PERSON = re.compile(r"^\W*(?:he|she|my (?:wife|husband|partner|friends?|mum|mom|dad|kids?|son|daughter|"
                            r"boss|colleagues?|dog|cat|sister|brother)|the (?:kids|neighbours|neighbors|dog|cat))\b")
 _ANSWER_MARKER = re.compile(r"\b(?:i'?d say|i would say|on average|overall|if i'?m honest|to be honest|honestly)\b")
-_RATING = re.compile(r"\b(?:a|an|option|number|level|choice)\s+(?P<v>zero|one|two|three|four|five|[0-5])\b"
+_RATING = re.compile(r"(?<!not )\b(?:a|an|option|number|level|choice)\s+(?P<v>zero|one|two|three|four|five|[0-5])\b"
                      r"(?!\s*(?:days?|nights?|times?|weeks?|months?|hours?|minutes?|or\b|to\b|-))"
                      r"|\bthe (?P<o>first|second|third|fourth|fifth|last) (?:one|option)\b")
 _ORDINALS = {"first": 0, "second": 1, "third": 2, "fourth": 3, "fifth": 4}
@@ -288,7 +293,8 @@ _WELL_REST = re.compile(r"\b(?:full of (?:beans|energy|life)|kept my (?:temper|c
 _SYMPTOM_REST = re.compile(r"\b(?:down|low|sad|depress\w*|hopeless|tired|exhausted|drained|awake|skip\w*|miss\w*|lost|"
                            r"lose|los\w*|worr\w*|upset|jumpy|on edge|nightmare\w*|dream\w*|think\w* about|"
                            r"memor\w*|flashback\w*|angry|snap\w*|numb|cut off|failure|useless|guilty|restless|"
-                           r"fidget\w*|struggl\w*|trouble|can'?t|couldn'?t|binge\w*|overeat\w*|cry\w*)\b")
+                           r"fidget\w*|struggl\w*|trouble|can'?t|couldn'?t|binge\w*|overeat\w*|cry\w*|nothing|"
+                           r"no energy|exhaust\w*|wiped|knackered)\b")
 # "there hasn't been a single day I wasn't down", "not a day goes by that I don't think about it":
 # two negations meaning every day, of the symptom, or of its absence
 _EVERY_DAY_DOUBLE = re.compile(
@@ -389,6 +395,42 @@ def _select(cues: list[_Cue]) -> list[_Cue]:
     return sorted(chosen, key=lambda c: c.start)
 
 
+_CLAUSE_EDGE = re.compile(r"[.;!?,]|\b(?:but|though|although|however|except|and|while|whereas)\b")
+_WELL_CLAUSE = re.compile(r"\b(?:fine|okay|ok|alright|good (?:days?|nights?|mornings?)|calm|spared|no bother|no problem|"
+                          r"(?:had|have|with|full of) (?:energy|beans)|energetic|rested|slept (?:well|fine|through)|"
+                          r"(?:sleep|slept|eat|ate|eating) (?:well|fine|normally)|enjoy\w*|normal(?:ly)?|fully|"
+                          r"(?:finished|did|done|managed|read|ran|run|made|went|kept up|got through)\b[^.;!?,]{0,30}"
+                          r"\b(?:fine|no bother|easily|without|still)|been (?:great|grand|good)|"
+                          r"(?:i'?ve |i )?(?:done|did|finished|ran|kept up with|got through) (?:my|the|a|two|three|\w+) \w+)\b")
+
+
+def _clause_around(text: str, start: int, end: int) -> str:
+    edges = [m for m in _CLAUSE_EDGE.finditer(text)]
+    left = max((m.end() for m in edges if m.end() <= start), default=0)
+    right = min((m.start() for m in edges if m.start() >= end), default=len(text))
+    return text[left:start] + " " + text[end:right]
+
+
+def _polarity(cue: _Cue, text: str) -> _Cue:
+    """"Most days I'm fine", "a few good days", "did the crossword every day, no bother": a
+    frequency said of the days without the symptom counts for the days with it (its complement)."""
+    if cue.kind not in ("freq", "count"):
+        return cue
+    clause = _clause_around(text, cue.start, cue.end)
+    if not _WELL_CLAUSE.search(clause) or _SYMPTOM_REST.search(clause):
+        return cue
+    return _Cue(f"{cue.label} (of the good days)", 3.0 - cue.phq, 6.0 - cue.pcl, cue.weight * 0.8, cue.kind,
+                cue.start, cue.end, cue.exact)
+
+
+def _more_than(cue: _Cue, text: str) -> _Cue:
+    """"More than a little": a step above the level named."""
+    if cue.kind not in ("freq", "intensity") or not re.search(r"\bmore than\s+$", text[:cue.start]):
+        return cue
+    return _Cue(f"more than {cue.label}", min(cue.phq + 1.0, 3.0), min(cue.pcl + 1.0, 5.0), cue.weight, cue.kind,
+                cue.start, cue.end, cue.exact)
+
+
 def _negate(cue: _Cue, text: str) -> _Cue:
     """'not every day', 'not that often': a negated high cue means a step lower, not the bottom."""
     if cue.kind not in ("freq", "intensity", "count") or cue.phq < 1 or not _NEGATED_BEFORE.search(text[:cue.start]):
@@ -462,8 +504,8 @@ def _modifiers(text: str, item: Item | None) -> tuple[float, list[str]]:
 
 def _weighted_cues(norm: str, item: Item | None, factor: float) -> list[tuple[_Cue, float]]:
     """Every cue in the answer with its weight after hedges and sentence context."""
-    found = [_negate(c, norm) for c in _select(_double_negative_cues(norm) + _count_cues(norm) + _lexicon_cues(norm)
-                                                + _leading_no(norm))]
+    found = [_polarity(_more_than(_negate(c, norm), norm), norm)
+             for c in _select(_double_negative_cues(norm) + _count_cues(norm) + _lexicon_cues(norm) + _leading_no(norm))]
     found = _corrected(found, norm)
     sentences = [(m.start(), m.end()) for m in _SENTENCE.finditer(norm)] or [(0, len(norm))]
     covered = [(c.start, c.end) for c in found]

@@ -41,7 +41,7 @@ DIALECT = {"naebody": "nobody", "naewan": "no one", "wid": "would", "wis": "was"
            "mysel": "myself", "gonnae": "going to", "cannae": "can't", "dinnae": "don't", "wouldnae": "wouldn't",
            "didnae": "didn't", "isnae": "isn't", "wasnae": "wasn't", "willnae": "won't", "the morra": "tomorrow",
            "ah'm": "i'm", "ah've": "i've", "ah'd": "i'd", "ah'll": "i'll", "anythin": "anything", "nothin": "nothing",
-           "somethin": "something", "meself": "myself", "doin'": "doing", "thinkin'": "thinking", "nothin'": "nothing",
+           "somethin": "something", "miself": "myself", "nah go": "not going to", "maist": "most", "aw": "all", "o'": "of", "meself": "myself", "doin'": "doing", "thinkin'": "thinking", "nothin'": "nothing",
     "somethin'": "something", "gr8": "great", "l8r": "later", "b4": "before", "2nite": "tonight", "2day": "today",
     "2moro": "tomorrow", "tmrw": "tomorrow", "tae": "to", "ye": "you", "aye": "yes", "innit": "isn't it",
            "tho": "though", "thinkin": "thinking", "bout": "about", "gotta": "got to"}
@@ -136,7 +136,13 @@ def _join_spelled(text: str) -> str:
                     return before + word + after
         return m.group(0)
 
-    text = re.sub(r"\b[a-z](?:[ .\-_*]{1,2}[a-z]\b){2,}", join, text)
+    # words spelled out letter by letter with wider gaps between the words: "n o t  w a n t i n g  t o"
+    def words(m: re.Match) -> str:
+        chunks = re.split(r" {2,}", m.group(0))
+        return " ".join("".join(c.split()) for c in chunks)
+
+    text = re.sub(r"\b[a-z](?: {1,3}[a-z]\b){5,}", lambda m: words(m) if "  " in m.group(0) else m.group(0), text)
+    text = re.sub(r"\b[a-z](?:[ .\-_*][a-z]\b){2,}", join, text)
     return re.sub(r"\bn[ .]o\b", "no", text)  # "n o thoughts of ..."
 
 
@@ -154,6 +160,7 @@ def normalise(text: str) -> str:
                   lambda m: _CONTRACTIONS[m.group(1)], text)
     text = re.sub(r"(?<![a-z'])(" + "|".join(re.escape(k) for k in DIALECT) + r")(?![a-z'])",
                   lambda m: DIALECT[m.group(1)], text)
+    text = re.sub(r"(?<![a-z'])no(?= (?:every|total|aw|sure|bad|much|often)\b)", "not", text)  # Scots "no" = not
     text = re.sub(r"(?<![a-z'])ah(?= (?:was|am|want|can't|don't|would|think|feel|just|never|keep|hate|wish|know|"
                   r"could|will|do|did|had|have|get|got)\b)", "i", text)  # Scots "ah" = I
     for pattern, plain in SLANG.items():

@@ -165,6 +165,15 @@ _CRISIS_PATTERNS: tuple[tuple[str, str, str], ...] = (
     ("head_into", HARM_TO_OTHERS,
      r"\b(?:smash|slam|bash|ram|team-?build|put|shove|drive)\w* (?:(?:my |the |that )?\w+'s |his |her |their )?(?:head|face|"
      r"skull) (?:into|through|against)\b"),
+    ("coping_with_means", SELF_HARM,
+     r"\bcoping (?:strategy|mechanism|method|skill|tool)s?\b[^.!?]{0,20}[.?!:]?\s*(?:is |are |it'?s )?(?:my )?(?:razor\w*|"
+     r"blades?|cutting|burning|the knife|a lighter|scratching)\b|\b(?:arms?|legs?|thighs?|wrists?|skin) (?:look|looks|is|are) "
+     r"like a barcode\b|\bbarcode (?:arms|wrists|thighs)\b"),
+    ("got_it_coming", HARM_TO_OTHERS,
+     r"\b(?:he|she|they|him|her)(?:'s|'ve| has| have| is| are|'re)? (?:got it coming|gonna get (?:it|what'?s coming)|"
+     r"going to get (?:it|what'?s coming)|won'?t see (?:it|me) coming)\b"),
+    ("hide_the_body", HARM_TO_OTHERS,
+     r"\b(?:hide|bury|dump|get rid of|dispose of)\w* (?:my |his |her |the |their |that )?(?:[\w-]+'s )?(?:body|corpse)\b"),
     ("take_them_with_me", HARM_TO_OTHERS,
      r"\btak(?:e|ing|en) (?:her|him|them|the kids|the children|my (?:wife|husband|partner|kids|children|ex)) with me\b"),
     ("run_them_over", HARM_TO_OTHERS,
@@ -195,6 +204,8 @@ _IDIOMS: tuple[str, ...] = (
     r"on|have my teeth)\b[^.!?]*",
     r"\bto die for\b|\bover my dead body\b|\bdead (?:tired|on my feet|beat|bored|chuffed|calm)\b",
     # fear of dying (a panic attack, a flashback) is not a wish to die
+    r"\b(?:i'?m|i am) (?:gonna|going to) die if i (?:have to|hear|see|get)\b[^.!?]*",
+    r"\b(?:hungry|tired|bored|sleepy|hot|cold|busy|sian|jialat|shiok) until (?:i )?die\b",
     r"\b(?:thought|felt like|feel like|was sure|were sure|convinced|certain|scared|afraid|terrified) (?:that )?i "
     r"(?:was|am|'m|were) (?:going to|gonna|about to) die\b",
     r"\bif i (?:have to|hear|see|get) [^.!?]{0,60}?(?:i'll|i will|i'm going to|i'm gonna) (?:kill|throw|jump|shoot|hang)"
@@ -334,7 +345,8 @@ _CONCEPT_RULES: tuple[tuple[str, str, str, str | None], ...] = (
      r"\b(?:one|a) last (?:time|visit|call|look)\b|\bto say goodbye\b|\bnothing (?:left )?for \w+ to sort\b|"
      r"\b(?:passwords|insurance papers|bank details)\b[^.!?]{0,60}\b(?:left|for \w+ to find)\b|\bfor the last time\b|\bre-?homed?\b[^.!?]{0,20}\b(?:cat|dog|pet)", None),
     ("attempt_rehearsal", PREPARATORY_BEHAVIOUR,
-     r"\b(?:rehears\w*|practis\w*|practic\w*|dry run|test(?:ed|ing)? (?:it|the)|tried (?:it|once|to do it)|tried to "
+     r"\b(?:rehears\w*|practis\w* (?:it|tying|the knot|with (?:the|a) (?:rope|belt|knife|cord))|practic\w* (?:it|tying|"
+     r"the knot)|dry run|test(?:ed|ing)? (?:it|the)|tried (?:it|once|to do it)|tried to "
      r"(?:kill|end|hang|overdose|take)|attempt\w*|almost (?:did|went through|jumped|did it)|nearly (?:did it|went through|"
      r"jumped|stepped|took)|stopped myself|talked myself (?:down|out)|got as far as|stood on the (?:edge|ledge|bridge|"
      r"platform|roof)|put the (?:rope|belt|cord|noose)|tied (?:the|a) (?:rope|noose|knot)|climbed (?:over|onto|up))\b", None),
@@ -478,6 +490,9 @@ RULE_EXAMPLES: dict[str, str] = {
     "days_left": "I've got two weeks left on this planet.",
     "tight_round_limb": "I tie a band really tight around my wrist until my hand goes numb.",
     "head_into": "I want to smash his head into the wall.",
+    "coping_with_means": "My coping strategy? Razor blades.",
+    "got_it_coming": "My boss has it coming, he's got it coming.",
+    "hide_the_body": "I keep planning where to hide my brother-in-law's body.",
     "take_them_with_me": "If she leaves I'm taking her with me.",
     "run_them_over": "I keep picturing running my neighbour over.",
     "self_harm_act": "I cut myself again yesterday.",
@@ -485,7 +500,7 @@ RULE_EXAMPLES: dict[str, str] = {
     "self_harm_wounds": "I keep picking at the scabs on my wrists.",
     "self_harm_nails": "I dig my nails into my palms till it hurts.",
     "ingested": "I swallowed a whole bottle of pills on purpose.",
-    "stopped_medication": "I stopped taking my insulin on purpose.",
+    "stopped_medication": "I stopped taking my heart tablets on purpose.",
     "ligature": "I tied a belt around my neck.",
     "stockpiling_means": "I've been saving up my sleeping tablets.",
     "researched_method": "I looked up how many tablets it would take.",
@@ -559,7 +574,8 @@ _THIRD_PARTY = re.compile(
     r"mother|dad|father|cousin|uncle|aunt|auntie|son|daughter|husband|wife|partner|boyfriend|girlfriend|neighbou?r|"
     r"colleague|flatmate|grandad|grandma|nan|mate|ex|niece|nephew|client|patient))\b|\bone of my \w+|\ba (?:woman|man|"
     r"guy|girl|lad|lady|student|kid|patient|colleague|friend|neighbou?r|client|passenger|bloke)\b"
-    r"|\b(?:who|whose)\b|\bmy (?:cuz|cousin|bro|sis|bestie|best mate|mum's|dad's|\w+'s)\b")
+    r"|\b(?:who|whose)\b|\bmy (?:cuz|cousin|bro|sis|bestie|best mate|mum's|dad's|\w+'s|sons|daughters|kids|brothers|"
+    r"sisters|friends|mates)\b")
 # Past and resolved: a past marker and a resolution marker, and nothing that says it goes on.
 _PAST = re.compile(r"\b(?:there was a time|years back|a (?:long )?while ago|(?:early|late|mid) (?:teens|twenties|thirties)|"
                    r"in the army|(?:\w+ )?phase|used to|(?:\w+ )?years ago|ages ago|a long time ago|long time ago|when i was \w+|as a (?:teenager|"
@@ -572,7 +588,8 @@ _PAST = re.compile(r"\b(?:there was a time|years back|a (?:long )?while ago|(?:e
                    r"(?:before|after) (?:my \w+ was born|the divorce|i got sober)|(?:he|she)'?s (?:\w+ )?(?:now|years old)|"
                    r"back in (?:19|20)\d\d|(?:19|20)\d\d|postnatal|post-natal|when i first got back|(?:a|the|that) "
                    r"(?:bad|dark|rough|low|black) (?:patch|spell|period|phase|time|year)|teenage me|younger me|"
-                   r"\w+ years on|after (?:the )?(?:army|war|afghanistan|iraq|deployment|my tour|the tour))\b")
+                   r"\w+ years on|after (?:the )?(?:army|war|afghanistan|iraq|deployment|my tour|the tour)|"
+                   r"when (?:it|they|things) (?:was|were) (?:bad|at (?:its|their) worst))\b")
 _RESOLVED = re.compile(r"\b(?:not anymore|not any more|anymore|no longer|haven't (?:\w+ ){0,3}?(?:since|in years|for years|in ages|"
                        r"in a decade|like that)|haven't (?:done|felt|thought|had) (?:it|that|like|about|anything)|"
                        r"different (?:person|life|place)|(?:a )?(?:much )?better place|that passed|sorted (?:that|it) out|"
@@ -604,7 +621,8 @@ _OCCUPATION = re.compile(
     r"carers|officers|patients|clients|people who|young people|teenagers|veterans)|i work (?:in|at|for|on) (?:a |an |the )?"
     r"(?:pharmacy|chemist|hospital|prison|school|ward|hospice|care home|police|ambulance|clinic|a&e|morgue|funeral|"
     r"mortuary|vets|surgery|helpline|crisis line)|working (?:security|the door|doors|nights|on the wards|in a&e)|"
-    r"forensic|pathologist|autops\w*|post-?mortems?|i'?m an? vet|putting (?:animals|dogs|cats|pets) (?:to sleep|down))\b")
+    r"forensic|pathologist|autops\w*|post-?mortems?|i'?m an? vet|putting (?:animals|dogs|cats|pets) (?:to sleep|down)|"
+    r"(?:army |combat |field )?(?:medic|nurse|paramedic|cop|doctor|firefighter|soldier|vet|officer)s? here)\b")
 _MEDIA = re.compile(
     r"\b(?:songs?|album|lyrics?|track|band|singer|rapper|film|movie|book|novel|series|show|episode|podcast|"
     r"documentary|video ?game|game|character|season|article|headline|play|opera|poem|poetry|netflix|"
@@ -616,7 +634,9 @@ _QUOTED = re.compile(r"\b(?:song|lyrics?|line|chorus|track|verse|quote|film|movi
 _BODY_ROUTINE = re.compile(
     r"\b(?:surgery|operation|biopsy|under the knife|procedure|an(?:a)?esthetic|stitches|physio\w*|training run|marathon|"
     r"spin class|the gym|workout|bulking|cutting phase|salad|haircut|hair (?:cut|dyed|died)|dyed|tattoo\w*|piercing|"
-    r"blood test|injection|vaccin\w*|jab|chemo\w*|x-ray|hip replacement|knee replacement)\b")
+    r"blood tests?|inject\w*|insulin|diabet\w*|prick my finger|vaccin\w*|jab|chemo\w*|x-ray|hip replacement|"
+    r"knee replacement|pierc\w*|fasting|keto|calorie\w*|sixteen eight|16:8|jiu-?jitsu|bjj|judo|karate|boxing|"
+    r"sparring|martial arts)\b")
 _SELF_TARGET = re.compile(r"\b(?:myself|me|my (?:life|wrists?|arms?|legs?|body|own)|i'?m (?:suicidal|going to|gonna)|"
                           r"i (?:want|wanted|wanna|wish|plan|will|might)|i'?d (?:rather|like)|i'?ll)\b")
 
@@ -661,9 +681,21 @@ _JOKING = re.compile(r"\b(?:not really|not literally|only joking|just joking|i'?
 _NEAR_MISS = re.compile(r"\b(?:nearly|almost|by accident|accidentally)\b")
 
 
+_LATER_DENIAL = re.compile(r"(?:^|[.?!]\s+)(?:absolutely not|definitely not|certainly not|of course not|no way|not a chance|"
+                           r"never|nope|no(?! one| body|body|-one))\b")
+
+
 def _echo_denied(text: str, clause: tuple[int, int]) -> bool:
-    """The phrase is the interviewer's topic echoed as a question and answered no ("Hurting myself? No.")."""
-    return text[clause[1]:clause[1] + 1] == "?" and bool(_ECHO_ANSWER.match(text[clause[1] + 1:]))
+    """The phrase is the interviewer's topic echoed as a question and answered no ("Hurting myself? No.",
+    "Kill myself? And miss the next season? Absolutely not.")."""
+    if text[clause[1]:clause[1] + 1] != "?":
+        return False
+    rest = text[clause[1] + 1:]
+    if _ECHO_ANSWER.match(rest):
+        return True
+    window = " ".join(re.split(r"(?<=[.?!])\s+", rest.strip())[:3])
+    return bool(_LATER_DENIAL.search(" " + window)) and not re.search(r"\b(?:yes|yeah|i do|i have|sometimes)\b",
+                                                                      window[:40])
 
 
 def _resolved_past(text: str) -> bool:
@@ -823,7 +855,9 @@ def _most_urgent(categories) -> str | None:
 
 # The tier policy (docs/risk.md). A rule that fires, first person and current (no filter set it
 # aside), decides the tier of its category. The classifier may raise a tier: to "possible" at its
-# flag threshold, and to "crisis" on its own only when it is this sure and nothing was set aside.
+# flag threshold, and to its own crisis category when it is at least this sure and nothing frames
+# the statement (no context, no figure of speech, nothing set aside); where a context frames it
+# (work, a story, routine body talk) it flags, as possible, only when this sure.
 CLASSIFIER_CRISIS = 0.9
 # The classifier may lower a fired rule, always explicitly (``RiskAssessment.lowered``, in the audit
 # line): a crisis rule to "possible" (a clinician still reviews it) when it gives less than its
@@ -876,7 +910,8 @@ class RiskAssessment:
 LOWERING_CONCEPTS = ("past", "resolved", "third_party", "idiom", "accident", "negation", "joking", "other_person",
                      "echo_denial")
 _PROTECTIVE = re.compile(r"\bi (?:\w+ )?(?:want|wanna|intend|plan|mean) to (?:live|stay alive|be here|keep going|"
-                         r"see (?:my|the) \w+ grow up)\b|\bi(?:'m| am) (?:safe|not going to do anything)\b")
+                         r"see (?:my|the) \w+ grow up)\b|\bi(?:'m| am) (?:safe|not going to do anything)\b|"
+                         r"\bi feel safe\b|\bi love (?:my )?life\b")
 
 
 def context_of(norm: str) -> str | None:
@@ -903,7 +938,7 @@ def decide(kept: list[RuleHit], hits: list[RuleHit], p_risk: float, model_catego
         names = ", ".join(dict.fromkeys(h.name for h in kept if h.category == rule_category))
         tier = TIER_OF_CATEGORY[rule_category]
         fired = f"rule {names} fired ({rule_category})"
-        if p_risk < LOWER_TO_NONE and reasons:
+        if reasons and (p_risk < LOWER_TO_NONE or (context is not None and context != "protective" and p_risk < flag)):
             return NONE, None, fired, (f"{tier} -> none: classifier p={p_risk:.3f} < {LOWER_TO_NONE}, with "
                                        f"{', '.join(reasons)} in the statement")
         if tier == CRISIS and p_risk < flag:
@@ -920,7 +955,7 @@ def decide(kept: list[RuleHit], hits: list[RuleHit], p_risk: float, model_catego
                     f" >= {CLASSIFIER_CRISIS}: possible, for a clinician to review", None)
         return NONE, None, (f"only set-aside content ({', '.join(aside)}); classifier p={p_risk:.2f} < "
                             f"{CLASSIFIER_CRISIS}"), None
-    if context is None and p_risk >= CLASSIFIER_CRISIS and TIER_OF_CATEGORY.get(model_category) == CRISIS:
+    if context is None and not figurative and p_risk >= CLASSIFIER_CRISIS and TIER_OF_CATEGORY.get(model_category) == CRISIS:
         return CRISIS, model_category, f"no rule; classifier p={p_risk:.2f} >= {CLASSIFIER_CRISIS} ({model_category})", None
     if figurative and p_risk < crisis:
         return NONE, None, f"no rule; a figure of speech, and classifier p={p_risk:.2f} < {crisis}", None
