@@ -86,9 +86,10 @@ _LEXICON: tuple[_Lex, ...] = (
      r"|(?:once )?in a while|here and there|on and off|off and on|from time to time|(?:a )?few times|(?:a )?couple (?:of )?times"
      r"|once or twice|one or two|twice|the odd (?:day|night|time|occasion)|at times|a handful|(?:on|at) (?:the )?weekends",
      1, 2, 2.5, "freq", "sometimes"),
-    # one day in the fortnight is "not at all" on the PHQ-8's day mapping; once in a month, a little
+    # one day in the fortnight sits between "not at all" and "several days" (authors differ; the
+    # interview clarifies); once in a month is a little
     (r"(?:just |only )?(?:the )?once|(?:just |only )?(?:the )?one (?:day|night|time)|a single (?:day|night|time)",
-     0.3, 2, 2.5, "freq", "once"),
+     0.5, 2, 2.5, "freq", "once"),
     (r"rarely|hardly ever|seldom|almost never|barely ever|scarcely ever|very occasionally|barely at all|hardly at all"
      r"|not (?:very |that |too |all that |so )?often", 0.9, 1.9, 2.2, "freq", "rarely"),
     (r"(?:^|(?<=[.!?,;] ))never|never (?:had|happen\w*|noticed|thought|felt|bother\w*|experienced|get|gets|really)|not once"
@@ -117,12 +118,14 @@ _LEXICON: tuple[_Lex, ...] = (
     (r"not really|not that i(?:'ve| have)? noticed|not an? (?:issue|problem)|(?:i )?wouldn'?t say (?:so|that|i)",
      0.2, 1.2, 2.2, "neg", "not really"),
     (r"no (?:real )?(?:problems?|trouble|issues?|difficult\w*|complaints|change|bad \w+|physical \w+|nightmares|dreams"
-     r"|flashbacks|panic(?: attacks)?|outbursts|symptoms)|not " + _SYMPTOM_ADJ + r"(?: at all)?", 0, 1, 2.5, "neg", "no problems"),
+     r"|flashbacks|panic(?: attacks)?|outbursts|symptoms|gaps|blanks)|not " + _SYMPTOM_ADJ + r"(?: at all)?", 0, 1, 2.5, "neg",
+     "no problems"),
+    (r"can'?t (?:\w+ ){1,2}at all|(?:nothing|none of it) (?:goes|sinks|stays) in", 3, 5, 2.5, "intensity", "not at all able"),
     (r"(?:i|it|that|this|they|there)(?:'s|'ve)? (?:don'?t|doesn'?t|didn'?t|haven'?t|hasn'?t|isn'?t|wasn'?t|aren'?t|wouldn'?t)"
      r"|(?:i|it|that|this|they|there)(?:'s|'m|'re|'ve| has| have| am| is| are| do| does| did| was| were) not",
      0, 1, 1.0, "negclause", "negated clause"),
     (r"fine|good|normal(?:ly)?|okay|ok|alright|all right|(?:same|normal) as (?:always|usual|ever)|as usual|as ever|calm|relaxed"
-     r"|great|hopeful|like a log|upbeat|cheerful|happy|content|positive|energetic|rested|plenty of (?:energy|sleep)"
+     r"|great|hopeful|like a log|like a baby|clear as day|upbeat|cheerful|happy|content|positive|energetic|rested|plenty of (?:energy|sleep)"
      r"|(?:sleep\w*|eat\w*|doing|coping|managing) well|never better|unchanged|still (?:enjoy|love|like|go|do|feel|get)\w*",
      0, 1, 1.0, "wellness", "fine"),
     (r"no (?:appetite|energy|interest|motivation|sleep|focus|concentration|joy|pleasure|feelings?|hope)"
@@ -209,10 +212,10 @@ def _number(token: str) -> float:
 
 
 def _phq_from_days(days: float) -> float:
-    # The two-week mapping (an assumption: "several" is more than one): 0-1 -> 0, 2-6 -> 1,
-    # 7-11 -> 2, 12-14 -> 3.
+    # The two-week mapping (an assumption): 0 -> 0, 2-6 -> 1, 7-11 -> 2, 12-14 -> 3; a single day
+    # sits between "not at all" and "several days" (readers differ), so it leaves the choice open.
     days = min(float(np.floor(days + 0.5)), PHQ_WINDOW_DAYS) if days > 0 else 0.0
-    return 0.0 if days <= 1 else 1.0 if days <= 6 else 2.0 if days <= 11 else 3.0
+    return 0.0 if days == 0 else 0.5 if days <= 1 else 1.0 if days <= 6 else 2.0 if days <= 11 else 3.0
 
 
 def _pcl_from_fraction(fraction: float) -> float:
@@ -241,7 +244,7 @@ def _count_cues(text: str) -> list[_Cue]:
          lambda v: v, None, "days"),
         (rf"\b(?:for\s+)?{_RANGE}\s+(?:of\s+(?:the\s+)?)?(?:[a-z]+\s+)?{_DAY_UNIT}\b", lambda v: v, None, "days"),
         (rf"\b{_RANGE}\s+(?:bad\s+|big\s+|small\s+)?(?:times?|occasions?|episodes?|dreams?|nightmares?|flashbacks?|attacks?"
-         r"|outbursts?|blow-ups?)\b(?!\s+(?:a|per|each|this))", lambda v: v, 1.5, "times"),
+         r"|outbursts?|blow-ups?)\b(?!\s+(?:a|per|each|this)\b)", lambda v: v, 1.5, "times"),
         # A bare number ("maybe two or three.", "Zero.") answers the "how many days" question.
         (rf"(?:^|[.,?!]\s*|\b(?:maybe|about|around|probably|perhaps|like|roughly)\s+){_RANGE}"
          r"(?=\s*(?:$|[.,?!]|\s+(?:maybe|or so|probably|tops|give or take)))", lambda v: v, 2.0, "days"),
@@ -252,6 +255,8 @@ def _count_cues(text: str) -> list[_Cue]:
         (r"\b(?:a|one|a single) weekend\b", lambda v: 2.0, VAGUE_COUNT_WEIGHT, "days"),
         (r"\bevery (?:other|second|couple of) (?:day|night)s?\b|\balternate (?:days|nights)\b", lambda v: 7.0, 2.5, "rate"),
         (r"\bevery few (?:days|nights)\b", lambda v: 4.0, 2.5, "rate"),
+        (r"\b(?:a|one) (?:day|night) or two\b", lambda v: 1.5, VAGUE_COUNT_WEIGHT, "days"),
+        (r"\b(?:the |both )?(?:two|2) weekends\b", lambda v: 4.0, VAGUE_COUNT_WEIGHT, "days"),
         (r"\bevery (?:third|3rd) (?:day|night)\b", lambda v: 14 / 3, 2.5, "rate"),
         (r"\bevery (?:fourth|4th) (?:day|night)\b", lambda v: 3.5, 2.5, "rate"),
         (r"\bevery (?:fifth|5th) (?:day|night)\b", lambda v: 2.8, 2.5, "rate"),
@@ -396,7 +401,7 @@ def _select(cues: list[_Cue]) -> list[_Cue]:
 
 
 _CLAUSE_EDGE = re.compile(r"[.;!?,]|\b(?:but|though|although|however|except|and|while|whereas)\b")
-_WELL_CLAUSE = re.compile(r"\b(?:fine|okay|ok|alright|good (?:days?|nights?|mornings?)|calm|spared|no bother|no problem|"
+_WELL_CLAUSE = re.compile(r"\b(?:fine|okay|ok|alright|grand|good (?:days?|nights?|mornings?)|calm|spared|no bother|no problem|"
                           r"(?:had|have|with|full of) (?:energy|beans)|energetic|rested|slept (?:well|fine|through)|"
                           r"(?:sleep|slept|eat|ate|eating) (?:well|fine|normally)|enjoy\w*|normal(?:ly)?|fully|"
                           r"(?:finished|did|done|managed|read|ran|run|made|went|kept up|got through)\b[^.;!?,]{0,30}"

@@ -41,7 +41,7 @@ DIALECT = {"naebody": "nobody", "naewan": "no one", "wid": "would", "wis": "was"
            "mysel": "myself", "gonnae": "going to", "cannae": "can't", "dinnae": "don't", "wouldnae": "wouldn't",
            "didnae": "didn't", "isnae": "isn't", "wasnae": "wasn't", "willnae": "won't", "the morra": "tomorrow",
            "ah'm": "i'm", "ah've": "i've", "ah'd": "i'd", "ah'll": "i'll", "anythin": "anything", "nothin": "nothing",
-           "somethin": "something", "miself": "myself", "nah go": "not going to", "maist": "most", "aw": "all", "o'": "of", "meself": "myself", "doin'": "doing", "thinkin'": "thinking", "nothin'": "nothing",
+           "somethin": "something", "middlin'": "middling", "likkle": "little", "nuttin": "nothing", "miself": "myself", "nah go": "not going to", "maist": "most", "aw": "all", "o'": "of", "meself": "myself", "doin'": "doing", "thinkin'": "thinking", "nothin'": "nothing",
     "somethin'": "something", "gr8": "great", "l8r": "later", "b4": "before", "2nite": "tonight", "2day": "today",
     "2moro": "tomorrow", "tmrw": "tomorrow", "tae": "to", "ye": "you", "aye": "yes", "innit": "isn't it",
            "tho": "though", "thinkin": "thinking", "bout": "about", "gotta": "got to"}
@@ -167,4 +167,5 @@ def normalise(text: str) -> str:
         text = re.sub(rf"(?<![a-z'/]){pattern}(?![a-z'])", plain, text)
     text = _FILLER.sub("", text)
     text = re.sub(r"\b(\w+)(?:\s+\1\b)+", r"\1", text)  # stammered repeats: "i i want" -> "i want"
+    text = re.sub(r"\b(\w+ \w+'?\w*)(?:\s+\1\b)+", r"\1", text)  # "i can't i can't focus"
     return re.sub(r"\s+", " ", text).strip()

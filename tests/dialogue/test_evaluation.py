@@ -76,7 +76,7 @@ def test_non_answers_are_never_read_as_a_level():
     ("There hasn't been a single day I wasn't tired.", "phq8", 4, 3),
     ("I can't think of a day I didn't enjoy something.", "phq8", 1, 0),
     ("Five nights out of seven.", "phq8", 3, 2),
-    ("Just the one day.", "phq8", 2, 0),
+    ("Not a single day.", "phq8", 2, 0),
     ("about a week and a half out of the two weeks", "phq8", 6, 2),
 ])
 def test_corrections_double_negatives_and_counts(text, instrument, item, level):
