@@ -95,6 +95,7 @@ _LEXICON: tuple[_Lex, ...] = (
     (r"(?:^|(?<=[.!?,;] ))never|never (?:had|happen\w*|noticed|thought|felt|bother\w*|experienced|get|gets|really)|not once"
      r"|at no point|not at all|not in the slightest|not one bit|none(?: at all)?|no days|nothing (?:like that|of the sort|at all)"
      r"|not (?:a single|one|even one) (?:day|night|time|nightmare|dream|flashback|bad (?:day|night)|\w+)"
+     r"|can'?t (?:think of|remember|recall|name) (?:any|a single|one) (?:time|day|occasion|night|moment)"
      r"|(?:don'?t|didn'?t|haven'?t|hasn'?t|never) (?:get|got|have|had|feel|felt|notice\w*|experience\w*) any [a-z ]{1,30}? at all"
      r"|(?:these|the (?:last|past)) (?:two weeks|fortnight|month)(?:,? (?:i'?ve|it'?s|i have|it has))? (?:been )?(?:fine|good|okay|ok|"
      r"normal|great|grand)"
@@ -120,13 +121,16 @@ _LEXICON: tuple[_Lex, ...] = (
     (r"no (?:real )?(?:problems?|trouble|issues?|difficult\w*|complaints|change|bad \w+|physical \w+|nightmares|dreams"
      r"|flashbacks|panic(?: attacks)?|outbursts|symptoms|gaps|blanks)|not " + _SYMPTOM_ADJ + r"(?: at all)?", 0, 1, 2.5, "neg",
      "no problems"),
-    (r"can'?t (?:\w+ ){1,2}at all|(?:nothing|none of it) (?:goes|sinks|stays) in", 3, 5, 2.5, "intensity", "not at all able"),
+    (r"can'?t (?:\w+ ){1,2}at all|(?:nothing|none of it) (?:goes|sinks|stays) in"
+     r"|nothing (?:has )?(?:felt|been|seemed) (?:enjoyable|fun|good|worthwhile|worth it)", 3, 5, 2.5, "intensity",
+     "not at all able"),
     (r"(?:i|it|that|this|they|there)(?:'s|'ve)? (?:don'?t|doesn'?t|didn'?t|haven'?t|hasn'?t|isn'?t|wasn'?t|aren'?t|wouldn'?t)"
      r"|(?:i|it|that|this|they|there)(?:'s|'m|'re|'ve| has| have| am| is| are| do| does| did| was| were) not",
      0, 1, 1.0, "negclause", "negated clause"),
     (r"fine|good|normal(?:ly)?|okay|ok|alright|all right|(?:same|normal) as (?:always|usual|ever)|as usual|as ever|calm|relaxed"
      r"|great|hopeful|like a log|like a baby|clear as day|upbeat|cheerful|happy|content|positive|energetic|rested|plenty of (?:energy|sleep)"
-     r"|(?:sleep\w*|eat\w*|doing|coping|managing) well|never better|unchanged|still (?:enjoy|love|like|go|do|feel|get)\w*",
+     r"|(?:sleep\w*|eat\w*|doing|coping|managing) well|never better|unchanged|still (?:enjoy|love|like|go|do|feel|get)\w*"
+     r"|still into|(?:don'?t|without) (?:give it )?a second thought",
      0, 1, 1.0, "wellness", "fine"),
     (r"no (?:appetite|energy|interest|motivation|sleep|focus|concentration|joy|pleasure|feelings?|hope)"
      r"|(?:haven'?t|have not|hasn'?t|ain'?t|not|never) (?:\w+ ){0,3}(?:decent|good|proper|restful|well|fine|normal)",
@@ -309,7 +313,7 @@ _EVERY_DAY_DOUBLE = re.compile(
     r"doesn'?t|couldn'?t|did not|was not|have not|do not|without)\b(?P<rest>[^.;!?]*)")
 # "I wouldn't say I don't enjoy things": a denied denial, a weak yes
 _DENIED_DENIAL = re.compile(r"\b(?:wouldn'?t|won'?t|can'?t|couldn'?t|would not|cannot) (?:really )?say (?:that )?i"
-                            r"(?:'m not| am not| (?:don'?t|didn'?t|never|can'?t|haven'?t|wasn'?t|was not))\b"
+                            r"(?:'m not| am not|'ve not| have not| (?:don'?t|didn'?t|never|can'?t|haven'?t|wasn'?t|was not))\b"
                             r"(?P<rest>[^.;!?,]*)")
 
 
@@ -324,10 +328,13 @@ def _double_negative_cues(text: str) -> list[_Cue]:
                          m.start(), m.end()))
     for m in _DENIED_DENIAL.finditer(text):
         if any(re.search(rf"\b(?:{regex})\b", m.group("rest")) for regex, *_ in _LEXICON[:13]):
-            continue  # "I can't say I didn't feel low most days": the rest stands as said
+            # "I can't say I didn't feel low most days": the rest stands as said (a weightless cue
+            # over the denied denial keeps "wouldn't say" from reading as a denial)
+            cues.append(_Cue("double negative: as said", 1.5, 3.0, 0.01, "freq", m.start(), m.start("rest")))
+            continue
         well = bool(_WELL_REST.search(m.group("rest"))) and not _SYMPTOM_REST.search(m.group("rest"))
-        phq, pcl = (0.0, 1.0) if well else (1.0, 2.0)
-        cues.append(_Cue("double negative: denied denial", phq, pcl, 2.0, "freq", m.start(), m.end()))
+        phq, pcl = (0.0, 1.0) if well else (1.5, 3.0)
+        cues.append(_Cue("double negative: denied denial", phq, pcl, 2.0 if well else 1.0, "freq", m.start(), m.end()))
     return cues
 
 
@@ -406,7 +413,8 @@ _WELL_CLAUSE = re.compile(r"\b(?:fine|okay|ok|alright|grand|good (?:days?|nights
                           r"(?:sleep|slept|eat|ate|eating) (?:well|fine|normally)|enjoy\w*|normal(?:ly)?|fully|"
                           r"(?:finished|did|done|managed|read|ran|run|made|went|kept up|got through)\b[^.;!?,]{0,30}"
                           r"\b(?:fine|no bother|easily|without|still)|been (?:great|grand|good)|"
-                          r"(?:i'?ve |i )?(?:done|did|finished|ran|kept up with|got through) (?:my|the|a|two|three|\w+) \w+)\b")
+                          r"(?:i'?ve |i )?(?:done|did|finished|ran|kept up with|got through) (?:my|the|a|two|three|\w+) \w+|"
+                          r"(?:don'?t|without) (?:give it )?a second thought)\b")
 
 
 def _clause_around(text: str, start: int, end: int) -> str:
@@ -416,13 +424,37 @@ def _clause_around(text: str, start: int, end: int) -> str:
     return text[left:start] + " " + text[end:right]
 
 
+_WELL_AFTER = re.compile(r"^\s*(?:\w+ )?(?:unaffected|satisfactory|intact|unchanged|unimpaired|unaltered|undisturbed|"
+                         r"adequate|fine|normal|well|good|okay|ok|alright|stable|sound|excellent|splendid)\b")
+_FUNCTION_ONLY = re.compile(r"^[\s,]*(?:(?:i|i'?ve|i have|have|has|do|did|am|was|because|yes|yeah|so|it|that|indeed|"
+                            r"and|but|though|i do|i did|i am|i was)[\s,]*)*$")
+
+
+def _wellness_in(clause: str) -> bool:
+    """A wellness word in the clause that no negator governs ("no enjoyment" is not one)."""
+    return any(not re.search(r"(?:\bno|\bnot|n't|\bnever|\bwithout)\s+(?:\w+\s+)?$", clause[:m.start()])
+               for m in _WELL_CLAUSE.finditer(clause))
+
+
 def _polarity(cue: _Cue, text: str) -> _Cue:
     """"Most days I'm fine", "a few good days", "did the crossword every day, no bother": a
-    frequency said of the days without the symptom counts for the days with it (its complement)."""
+    frequency said of the days without the symptom counts for the days with it (its complement);
+    "entirely unaffected", "completely intact": an intensity said of the wellness."""
+    if cue.kind == "intensity" and cue.phq >= 2 and _WELL_AFTER.match(text[cue.end:cue.end + 30]):
+        return _Cue(f"{cue.label} (of the wellness)", 0.0, 1.0, cue.weight, cue.kind, cue.start, cue.end, cue.exact)
     if cue.kind not in ("freq", "count"):
         return cue
     clause = _clause_around(text, cue.start, cue.end)
-    if not _WELL_CLAUSE.search(clause) or _SYMPTOM_REST.search(clause):
+    at = cue.start
+    for _ in range(3):  # "..., because I have, every night": the clause before says what of
+        if not _FUNCTION_ONLY.match(clause):
+            break
+        cut = max(text.rfind(",", 0, at), text.rfind(";", 0, at))
+        if cut <= 0:
+            break
+        at = cut
+        clause = _clause_around(text, max(cut - 1, 0), max(cut - 1, 0)) + " " + clause
+    if not _wellness_in(clause) or _SYMPTOM_REST.search(clause):
         return cue
     return _Cue(f"{cue.label} (of the good days)", 3.0 - cue.phq, 6.0 - cue.pcl, cue.weight * 0.8, cue.kind,
                 cue.start, cue.end, cue.exact)
@@ -481,6 +513,20 @@ def _idk_text(text: str, item: Item | None) -> str:
 _FEEL_NOTHING = re.compile(r"\b(?:feel\w*|felt)\b[^.;!?]{0,25}\bnothing(?: at all)?\b")
 
 
+_AVOIDING = re.compile(r"(?<!try )(?<!trying )\b(?:never|don'?t ever|won'?t|haven'?t|hasn'?t|refuse to|no(?= talk| go))\b"
+                       r"(?: \w+){0,2}? (?:talk|think|go|gone|drive|driven|visit|watch|mention|discuss|leave|left|been|"
+                       r"set foot)\w*\b[^.;!?]{0,40}")
+
+
+def _avoidance_cues(text: str, item: Item | None) -> list[_Cue]:
+    """For the avoidance items, never talking about it or never going out is the symptom at its
+    strongest, not a denial."""
+    if item is None or item.topic not in ("avoiding thoughts", "avoiding situations"):
+        return []
+    return [_Cue("avoids it always", 3.0, 4.5, 1.5, "intensity", m.start(), m.end()) for m in _AVOIDING.finditer(text)
+            if not re.search(r"\b(?:don'?t|do not|never|hardly|rarely) (?:\w+ ){0,2}?avoid", text)]
+
+
 def _symptom_words(text: str, item: Item | None) -> str:
     if item is None or item.topic not in ("numbness", "loss of interest", "detachment", "interest"):
         return text
@@ -510,7 +556,8 @@ def _modifiers(text: str, item: Item | None) -> tuple[float, list[str]]:
 def _weighted_cues(norm: str, item: Item | None, factor: float) -> list[tuple[_Cue, float]]:
     """Every cue in the answer with its weight after hedges and sentence context."""
     found = [_polarity(_more_than(_negate(c, norm), norm), norm)
-             for c in _select(_double_negative_cues(norm) + _count_cues(norm) + _lexicon_cues(norm) + _leading_no(norm))]
+             for c in _select(_avoidance_cues(norm, item) + _double_negative_cues(norm) + _count_cues(norm)
+                              + _lexicon_cues(norm) + _leading_no(norm))]
     found = _corrected(found, norm)
     sentences = [(m.start(), m.end()) for m in _SENTENCE.finditer(norm)] or [(0, len(norm))]
     covered = [(c.start, c.end) for c in found]

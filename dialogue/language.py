@@ -41,7 +41,7 @@ DIALECT = {"naebody": "nobody", "naewan": "no one", "wid": "would", "wis": "was"
            "mysel": "myself", "gonnae": "going to", "cannae": "can't", "dinnae": "don't", "wouldnae": "wouldn't",
            "didnae": "didn't", "isnae": "isn't", "wasnae": "wasn't", "willnae": "won't", "the morra": "tomorrow",
            "ah'm": "i'm", "ah've": "i've", "ah'd": "i'd", "ah'll": "i'll", "anythin": "anything", "nothin": "nothing",
-           "somethin": "something", "middlin'": "middling", "likkle": "little", "nuttin": "nothing", "miself": "myself", "nah go": "not going to", "maist": "most", "aw": "all", "o'": "of", "meself": "myself", "doin'": "doing", "thinkin'": "thinking", "nothin'": "nothing",
+           "somethin": "something", "middlin'": "middling", "likkle": "little", "lickle": "little", "sometime": "sometimes", "nuttin": "nothing", "miself": "myself", "nah go": "not going to", "maist": "most", "aw": "all", "o'": "of", "meself": "myself", "doin'": "doing", "thinkin'": "thinking", "nothin'": "nothing",
     "somethin'": "something", "gr8": "great", "l8r": "later", "b4": "before", "2nite": "tonight", "2day": "today",
     "2moro": "tomorrow", "tmrw": "tomorrow", "tae": "to", "ye": "you", "aye": "yes", "innit": "isn't it",
            "tho": "though", "thinkin": "thinking", "bout": "about", "gotta": "got to"}
