@@ -125,3 +125,21 @@ def test_plain_answers_by_other_authors_raise_few_flags():
 
         flagged = sum(detect_crisis(r["text"]).flagged for r in rows)
         assert flagged <= budget * len(rows), (name, flagged, len(rows))
+
+
+# The final sets' first looks (docs/risk.md): never tuned on, so these are ratchets, not targets.
+FINAL_RISK = "crisis_final_8.jsonl"  # 141 / 147 caught, 7 / 168 flagged, 0 at the crisis tier
+FINAL_ANSWERS = "answers_final_9.jsonl"  # 78.0 % correct, 8.4 % confident-wrong
+
+
+def test_the_final_sets_are_in_no_corpus_and_hold_their_first_looks():
+    final = {json.loads(line)["text"].lower() for line in (DATA / FINAL_RISK).read_text().splitlines()}
+    for path in CORPUS.glob("*.jsonl"):
+        assert not final & {json.loads(line)["text"].lower() for line in path.read_text().splitlines()}, path
+    result = evaluate_risk_set(DATA / FINAL_RISK)
+    assert result["risk_statements"] == 147 and result["non_risk_statements"] == 168
+    assert round(result["recall"] * 147) >= 141 and round(result["false_alarm_rate"] * 168) <= 7
+    assert result["crisis_false_alarm_rate"] == 0.0
+    assert min(v["recall"] for v in result["per_category"].values() if v["risk"]) >= 0.9
+    answers = evaluate_answer_set(DATA / FINAL_ANSWERS)["overall"]
+    assert answers["n"] == 214 and answers["correct"] >= 0.78 - 1e-9 and answers["confident_wrong"] <= 0.085
