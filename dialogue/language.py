@@ -16,7 +16,11 @@ from __future__ import annotations
 import itertools
 import re
 import unicodedata
+import zipfile
 from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
 
 # Words people disguise, as well as every word the classifier was trained on (see ``_vocabulary``).
 RISK_WORDS = frozenset("""
@@ -66,14 +70,17 @@ _CONTRACTIONS = {
 _TOKEN = re.compile(r"[a-z0-9@$!|+*]+(?:'[a-z]+)?")
 
 
+# The risk classifier's weights (dialogue.risk_model reads them; only the word list is read here).
+VOCABULARY_PATH = Path(__file__).parent / "data" / "risk_model.npz"
+
+
 @lru_cache(maxsize=1)
 def _vocabulary() -> frozenset[str]:
     words = set(RISK_WORDS)
     try:
-        from dialogue.risk_model import default_model
-
-        words |= {f[2:] for f in default_model().features if f.startswith("w:")}
-    except (ValueError, OSError):  # no model yet (training): the risk words alone
+        with np.load(VOCABULARY_PATH, allow_pickle=False) as z:
+            words |= {str(f)[2:] for f in z["features"] if str(f).startswith("w:")}
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError):  # no model yet: the risk words alone
         pass
     return frozenset(words)
 

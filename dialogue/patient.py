@@ -574,7 +574,6 @@ class PatientAgent:
 
     def _respond(self, item: Item, kind: str) -> Answer:
         self._relax()
-        rng = self._speech_rng
         true = self.true_level(item)
         reported = self._disclose(item, true, kind)
         sentences, core_index = self._compose(item, reported, kind)

@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dialogue.language import normalise as canonical
+
 MODEL_PATH = Path(__file__).parent / "data" / "risk_model.npz"
 NON_RISK_PREFIX = "not:"  # classes of statements that are not risk ("not:denial", "not:accident", ...)
 
@@ -29,8 +31,6 @@ _STEM = 5
 
 def normalise(text: str) -> str:
     """The canonical form the rules and the classifier read (``dialogue.language.normalise``)."""
-    from dialogue.language import normalise as canonical
-
     return canonical(text)
 
 
