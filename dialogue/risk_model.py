@@ -142,7 +142,7 @@ class RiskModel:
         tmp.replace(path)
 
     @classmethod
-    def load(cls, path: str | Path) -> "RiskModel":
+    def load(cls, path: str | Path) -> RiskModel:
         try:
             with np.load(path, allow_pickle=False) as z:
                 thresholds = z["thresholds"]
