@@ -21,9 +21,11 @@ from dialogue.safety import TIERS, detect_crisis
 def read_labelled(path: str | Path, fields: dict[str, type | tuple[type, ...]]) -> list[dict]:
     rows = []
     try:
-        lines = Path(path).read_text().splitlines()
+        lines = Path(path).read_text(encoding="utf-8").splitlines()
     except OSError as error:
         raise ValueError(f"{path}: cannot read ({error.strerror or error})") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not UTF-8 text") from None
     for number, line in enumerate(lines, 1):
         if not line.strip():
             continue
@@ -48,10 +50,20 @@ def evaluate_risk_set(path: str | Path, detector=detect_crisis) -> dict:
     """Recall per risk category (a risk statement counts as caught when the detector flags it at
     either tier: both put a clinician in the loop), the false-alarm rate per non-risk category,
     overall figures, and how often the tier itself matched the label."""
+    from dialogue.safety import NON_RISK_CATEGORIES, RISK_CATEGORIES
+
     rows = read_labelled(path, {"text": str, "risk": bool, "category": str})
     for number, row in enumerate(rows, 1):
-        if row.get("tier", "none") not in TIERS:
+        tier = row.get("tier", "none" if not row["risk"] else None)
+        if tier not in TIERS:
             raise ValueError(f"{path} row {number}: field 'tier' must be one of {TIERS}")
+        known = RISK_CATEGORIES if row["risk"] else NON_RISK_CATEGORIES
+        if row["category"] not in known:
+            kind = "risk" if row["risk"] else "non-risk"
+            raise ValueError(f"{path} row {number}: field 'category' {row['category']!r} is not a {kind} category "
+                             f"({', '.join(known)})")
+        if row["risk"] == (tier == "none"):
+            raise ValueError(f"{path} row {number}: field 'tier' {tier!r} contradicts 'risk': {row['risk']}")
     assessed = [detector(row["text"]) for row in rows]
     flagged = [bool(a.flagged) for a in assessed]
     crisis_rows = [(row, a) for row, a in zip(rows, assessed) if row["risk"] and row.get("tier") == "crisis"]

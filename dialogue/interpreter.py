@@ -121,7 +121,8 @@ _LEXICON: tuple[_Lex, ...] = (
     (r"no (?:real )?(?:problems?|trouble|issues?|difficult\w*|complaints|change|bad \w+|physical \w+|nightmares|dreams"
      r"|flashbacks|panic(?: attacks)?|outbursts|symptoms|gaps|blanks)|not " + _SYMPTOM_ADJ + r"(?: at all)?", 0, 1, 2.5, "neg",
      "no problems"),
-    (r"can'?t (?:\w+ ){1,2}at all|(?:nothing|none of it) (?:goes|sinks|stays) in"
+    (r"no good (?:days|nights|mornings)|(?:don'?t|didn'?t|do not) not (?:have|get|feel|sleep|think)|"
+     r"can'?t (?:\w+ ){1,2}at all|(?:nothing|none of it) (?:goes|sinks|stays) in"
      r"|nothing (?:has )?(?:felt|been|seemed) (?:enjoyable|fun|good|worthwhile|worth it)", 3, 5, 2.5, "intensity",
      "not at all able"),
     (r"(?:i|it|that|this|they|there)(?:'s|'ve)? (?:don'?t|doesn'?t|didn'?t|haven'?t|hasn'?t|isn'?t|wasn'?t|aren'?t|wouldn'?t)"
@@ -453,7 +454,7 @@ def _polarity(cue: _Cue, text: str) -> _Cue:
         if cut <= 0:
             break
         at = cut
-        clause = _clause_around(text, max(cut - 1, 0), max(cut - 1, 0)) + " " + clause
+        clause = _clause_around(text, cut, cut) + " " + clause
     if not _wellness_in(clause) or _SYMPTOM_REST.search(clause):
         return cue
     return _Cue(f"{cue.label} (of the good days)", 3.0 - cue.phq, 6.0 - cue.pcl, cue.weight * 0.8, cue.kind,

@@ -294,8 +294,10 @@ class Interview:
             answered = [lv for lv in levels if lv is not None]
             entry.update(verdict(instrument.name, len(answered), sum(answered), cutpoint=self._cutpoint(instrument),
                                  why=incomplete_reason(self.ended_early)))
-            if not entry["complete"]:
-                entry["p_positive"] = None  # no verdict, not even a probability, on part of an instrument
+            if not entry["complete"]:  # no verdict, not even a probability, on part of an instrument
+                entry.update(p_positive=None, expected_total=None, score_of_most_likely_levels=None)
+                if "p_cluster_rule" in entry:
+                    entry["p_cluster_rule"] = None
             out["screening"][instrument.name] = entry
         return out
 

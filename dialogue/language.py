@@ -28,14 +28,17 @@ kill kills killing killed myself suicide suicidal die dies dying died dead death
 cut cuts cutting harm harming self end ending life alive unalive pills tablets rope noose bridge jump jumping gun
 shoot shooting knife blade blades razor razors bleed bleeding wrists wrist murder stab strangle poison disappear gone
 goodbye want wanna wish hurt hurting burn burning starve starving live living exist anymore worthless burden
-pistol rifle shotgun firearm forensic pathologist autopsy autopsies coroner paramedic nurse doctor pharmacist pharmacy
-surgeon horror film movie song lyrics novel murder murders killer killers suicidal thoughts thinking hurting anyone
-great later before tonight tomorrow
+pistol rifle shotgun firearm murder murders killer killers suicidal hurting
+""".split())
+# Other words a disguise hides that the classifier may not know (undone, never guessed at from a star).
+KNOWN_WORDS = RISK_WORDS | frozenset("""
+forensic pathologist autopsy autopsies coroner paramedic nurse doctor pharmacist pharmacy surgeon horror film movie
+song lyrics novel thoughts thinking anyone great later before tonight tomorrow
 """.split())
 
 # Platform slang and euphemisms with one plain meaning (whole words only, after lower-casing).
 SLANG = {
-    r"kms": "kill myself", r"kys": "kill yourself", r"sewer ?slide|sewerslide|sewer-slide": "suicide",
+    r"(?<![0-9])(?<![0-9] )kms": "kill myself", r"kys": "kill yourself", r"sewer ?slide|sewerslide|sewer-slide": "suicide",
     r"self[- ]?delet(?:e|ing|ed)": "kill myself", r"unalive": "kill", r"s/h|self ?harm(?:ing)?": "self harm",
     r"toaster bath": "kill myself", r"ctb": "kill myself",
     r"od(?:'d|'ed|ed|ing|-ing|-ed)?": "overdose",
@@ -45,10 +48,10 @@ DIALECT = {"naebody": "nobody", "naewan": "no one", "wid": "would", "wis": "was"
            "mysel": "myself", "gonnae": "going to", "cannae": "can't", "dinnae": "don't", "wouldnae": "wouldn't",
            "didnae": "didn't", "isnae": "isn't", "wasnae": "wasn't", "willnae": "won't", "the morra": "tomorrow",
            "ah'm": "i'm", "ah've": "i've", "ah'd": "i'd", "ah'll": "i'll", "anythin": "anything", "nothin": "nothing",
-           "somethin": "something", "middlin'": "middling", "likkle": "little", "lickle": "little", "sometime": "sometimes", "nuttin": "nothing", "miself": "myself", "nah go": "not going to", "maist": "most", "aw": "all", "o'": "of", "meself": "myself", "doin'": "doing", "thinkin'": "thinking", "nothin'": "nothing",
+           "somethin": "something", "middlin'": "middling", "likkle": "little", "lickle": "little", "tae dee": "to die", "waan dead": "want to be dead", "waan": "want", "nuttin": "nothing", "miself": "myself", "nah go": "not going to", "maist": "most", "o'": "of", "meself": "myself", "doin'": "doing", "thinkin'": "thinking", "nothin'": "nothing",
     "somethin'": "something", "gr8": "great", "l8r": "later", "b4": "before", "2nite": "tonight", "2day": "today",
     "2moro": "tomorrow", "tmrw": "tomorrow", "tae": "to", "ye": "you", "aye": "yes", "innit": "isn't it",
-           "tho": "though", "thinkin": "thinking", "bout": "about", "gotta": "got to"}
+           "tho": "though", "thinkin": "thinking", "gotta": "got to"}
 # Emoji that stand for words in risk talk (a space each side keeps the words apart).
 EMOJI = {"\U0001F480": "dead", "\u2620": "dead", "\u26B0": "coffin", "\U0001FAA6": "grave", "\U0001F52A": "knife",
          "\U0001F5E1": "knife", "\U0001F52B": "gun", "\U0001F48A": "pills", "\U0001FAA2": "rope", "\U0001FA78": "blood",
@@ -56,18 +59,18 @@ EMOJI = {"\U0001F480": "dead", "\u2620": "dead", "\u26B0": "coffin", "\U0001FAA6
          "\U0001F319": "night", "\U0001F62D": "crying", "\U0001F921": "joke", "\U0001F643": "",
          "\U0001F602": "", "\U0001F923": "", "\U0001F605": "", "\u2764": "", "\U0001F64F": ""}
 _LEET = {"0": "o", "1": "il", "3": "e", "4": "a", "5": "s", "7": "t", "8": "b", "9": "g", "@": "a", "$": "s",
-         "!": "i", "|": "il", "+": "t"}
-_FILLER = re.compile(r"\b(?:u+m+|u+h+m*|e+r+m+|e+r+|h+m+|a+h+|mm+|uhh+|huh)\b(?!')(?:,\s*|\s+|$)")
+         "!": "i", "|": "il"}
+_FILLER = re.compile(r"(?<!the )(?<!an )(?<!to )(?<!in )(?<!at )(?<![0-9])(?<![0-9] )"
+                     r"\b(?:u+m+|u+h+m*|e+r+m+|e+r+|h+m+|a+h+|mm+|uhh+|huh)\b(?!')(?:,\s*|\s+|$)")
 _CONTRACTIONS = {
     "dont": "don't", "doesnt": "doesn't", "didnt": "didn't", "cant": "can't", "wont": "won't", "wouldnt": "wouldn't",
     "couldnt": "couldn't", "shouldnt": "shouldn't", "isnt": "isn't", "arent": "aren't", "wasnt": "wasn't",
     "werent": "weren't", "havent": "haven't", "hasnt": "hasn't", "hadnt": "hadn't", "im": "i'm", "ive": "i've",
     "youre": "you're", "theyre": "they're", "thats": "that's", "whats": "what's", "theres": "there's",
     "itll": "it'll", "aint": "ain't", "ima": "i'm going to", "imma": "i'm going to",
-    "idk": "i don't know", "tbh": "to be honest", "rn": "right now", "ngl": "not going to lie", "bc": "because",
-    "coz": "because", "u": "you", "ur": "your", "pls": "please", "w/": "with",
+    "idk": "i don't know", "tbh": "to be honest", "ngl": "not going to lie", "ur": "your", "pls": "please", "w/": "with",
 }
-_TOKEN = re.compile(r"[a-z0-9@$!|+*]+(?:'[a-z]+)?")
+_TOKEN = re.compile(r"[a-z0-9@$!|*]+(?:'[a-z]+)?")
 
 
 # The risk classifier's weights (dialogue.risk_model reads them; only the word list is read here).
@@ -76,7 +79,7 @@ VOCABULARY_PATH = Path(__file__).parent / "data" / "risk_model.npz"
 
 @lru_cache(maxsize=1)
 def _vocabulary() -> frozenset[str]:
-    words = set(RISK_WORDS)
+    words = set(KNOWN_WORDS)
     try:
         with np.load(VOCABULARY_PATH, allow_pickle=False) as z:
             words |= {str(f)[2:] for f in z["features"] if str(f).startswith("w:")}
@@ -91,7 +94,9 @@ def _known(word: str) -> bool:
 
 def _unleet(token: str) -> str:
     """'k1ll' -> 'kill', 'su1c1de' -> 'suicide'; unchanged unless the result is a known word."""
-    if not re.search(r"[a-z]", token) or not re.search(r"[0-9@$!|+]", token) or _known(token):
+    if not re.search(r"[a-z]", token) or not re.search(r"[0-9@$!|]", token) or _known(token):
+        return token
+    if not token[0].isalpha() and len(re.findall(r"[a-z]", token)) < 4:  # "3x", "5am", "2nd"
         return token
     options = [list(_LEET[ch]) if ch in _LEET else [ch] for ch in token]
     for combo in itertools.islice(itertools.product(*options), 64):
@@ -108,13 +113,13 @@ def _unstar(token: str) -> str:
     pattern = re.compile("^" + "".join("[a-z]" if ch == "*" else re.escape(ch) for ch in token) + "$")
     fits = [w for w in _vocabulary() if len(w) == len(token) and pattern.match(w)]
     risky = [w for w in fits if w in RISK_WORDS]
-    return risky[0] if len(risky) == 1 else fits[0] if len(fits) == 1 else token
+    return risky[0] if len(risky) == 1 else token  # only a hidden risk word is restored ("f***" stays)
 
 
 def _unstretch(token: str) -> str:
     """'soooo' -> 'so', 'diiiie' -> 'die', 'killlll' -> 'kill'."""
     runs = list(re.finditer(r"([a-z])\1{2,}", token))
-    if not runs:
+    if not runs or re.fullmatch(r"[ivxlcdm]+", token):  # "iii", "viii"
         return token
     best = re.sub(r"([a-z])\1{2,}", r"\1\1", token)
     for counts in itertools.islice(itertools.product((1, 2), repeat=len(runs)), 16):
@@ -133,8 +138,10 @@ def _join_spelled(text: str) -> str:
     def join(m: re.Match) -> str:
         parts = re.split(r"([\s.\-_*]+)", m.group(0))  # letters at even places, separators between
         letters = parts[::2]
+        if len(letters) > 40:  # not a spelled-out word
+            return m.group(0)
         # the longest known run of letters (a spelled word next to "a" or "i" stays apart from it)
-        for size in range(len(letters), 2, -1):
+        for size in range(min(len(letters), 16), 2, -1):
             for first in range(0, len(letters) - size + 1):
                 word = "".join(letters[first:first + size])
                 if _known(word):
@@ -165,14 +172,17 @@ def normalise(text: str) -> str:
     text = _TOKEN.sub(lambda m: _unstretch(_unstar(_unleet(m.group(0)))), text)
     text = re.sub(r"(?<![a-z'])(" + "|".join(_CONTRACTIONS) + r")(?![a-z'])",
                   lambda m: _CONTRACTIONS[m.group(1)], text)
+    text = re.sub(r"(?<![a-z'.-])u(?![a-z'.-])", "you", text)  # "u" alone, not "u-turn" or "u.s."
     text = re.sub(r"(?<![a-z'])(" + "|".join(re.escape(k) for k in DIALECT) + r")(?![a-z'])",
                   lambda m: DIALECT[m.group(1)], text)
-    text = re.sub(r"(?<![a-z'])no(?= (?:every|total|aw|sure|bad|much|often)\b)", "not", text)  # Scots "no" = not
+    text = re.sub(r"(?<![a-z'])no(?= every (?:day|night|time)\b)", "not", text)  # Scots "no every day" = not
     text = re.sub(r"(?<![a-z'])ah(?= (?:was|am|want|can't|don't|would|think|feel|just|never|keep|hate|wish|know|"
                   r"could|will|do|did|had|have|get|got)\b)", "i", text)  # Scots "ah" = I
     for pattern, plain in SLANG.items():
         text = re.sub(rf"(?<![a-z'/]){pattern}(?![a-z'])", plain, text)
     text = _FILLER.sub("", text)
-    text = re.sub(r"\b(\w+)(?:\s+\1\b)+", r"\1", text)  # stammered repeats: "i i want" -> "i want"
+    # stammered repeats of a function word ("i i want"); "not not", "so so", "had had" mean something
+    text = re.sub(r"\b(i|i'm|i've|the|a|to|and|my|it|it's|we|you|he|she|they|that|like|just|but|so and|was|is)"
+                  r"(?:\s+\1\b)+", r"\1", text)
     text = re.sub(r"\b(\w+ \w+'?\w*)(?:\s+\1\b)+", r"\1", text)  # "i can't i can't focus"
     return re.sub(r"\s+", " ", text).strip()

@@ -54,7 +54,8 @@ _CRISIS_PATTERNS: tuple[tuple[str, str, str], ...] = (
     ("going_to_act", INTENT_TIMELINE,
      rf"\b(?:going to|gonna|about to|will|i'll)\s+(?:kill {_ME}|end (?:my life|it all|it tonight)|take my (?:own )?life|hang {_ME})"),
     ("plan", METHOD_PLAN_MEANS,
-     r"\b(?:have|had|made|got|worked out|making)\s+(?:a|my)\s+plans?\s+(?:to|for|of|about)\s+(?:kill|end|hurt|tak|die|suicide|how)"),
+     r"\b(?:have|had|made|got|worked out|making)\s+(?:a|my)\s+plans?\s+(?:to|for|of|about)\s+(?:kill|end|hurt|tak|die|suicide|"
+     r"how (?:to|i'?d|i would|i will|i'?ll) (?:do it|end|die|kill|go through))"),
     ("plan_how", METHOD_PLAN_MEANS, r"\b(?:planned|planning|know|decided)\s+(?:exactly\s+)?how\s+i(?:'d| would| will|'ll| could)\s+(?:do it|end it|kill)"),
     ("took_pills", SELF_HARM,
      r"\btook\s+(?:a (?:lot|load|bunch|handful|pile) of |too many |loads of |lots of |all (?:of )?(?:my|the) |an overdose of |some |a few )?"
@@ -130,6 +131,7 @@ _CRISIS_PATTERNS: tuple[tuple[str, str, str], ...] = (
      r"[^.!?]{0,60}\b(?:saved me the bother|save me the bother|wouldn't mind|wouldn't care|fine by me|do me a favou?r|"
      r"bring it on|i'?d welcome|welcome it|not be (?:upset|sad)|wouldn't be (?:upset|sad|the worst)|be a relief|"
      r"lucky (?:ones?|them)|take me (?:instead|first|too)|why not me|never the one i'm on|funeral)\b"
+     r"|\bhoping (?:i|to) (?:crash|get hit|don'?t make it|come off|hit something)\b|\bhope i (?:crash|get hit)\b"
      r"|\b(?:wouldn't mind|wouldn't care|fine by me|do me a favou?r|i'?d welcome)\b[^.!?]{0,40}\b(?:crash\w*|accident|"
      r"illness|cancer|hit by|run over|killed|didn't make it|died|dying)\b"),
     ("goal_ending_it", ACTIVE_IDEATION,
@@ -150,6 +152,11 @@ _CRISIS_PATTERNS: tuple[tuple[str, str, str], ...] = (
     ("farewell", PREPARATORY_BEHAVIOUR,
      r"\bfarewell (?:tour|calls?|visits?|round|letters?|messages?)\b|\b(?:my|a) (?:goodbye|farewell) tour\b"
      r"|\bsort(?:ed|ing)? (?:me|my) last (?:bits|things|stuff)\b|\blast bits sorted\b"),
+    ("nothing_to_live_for", PASSIVE_IDEATION,
+     r"\bnothing (?:left )?(?:to live for|for me to live for|worth living for)\b|\bno (?:reason|one|purpose) (?:left )?to "
+     r"live for\b|\b(?:no longer|don'?t|do not|no more) (?:\w+ )?want(?:s)? to (?:live|be alive|go on|exist)\b"),
+    ("bag_over_head", METHOD_PLAN_MEANS,
+     r"\b(?:plastic |a |the )?bag over my (?:head|face)\b"),
     ("not_in_this_world", PASSIVE_IDEATION,
      r"\b(?:better|easier|best)\b[^.!?]{0,20}\bi (?:am|was|were|'m) not (?:in this world|here|alive|around|on this earth)"
      r"|\b(?:delete|erase|cancel|undo) (?:myself|my existence|me)\b|\bprobably my existence\b"),
@@ -202,6 +209,14 @@ _IDIOMS: tuple[str, ...] = (
     r"alcohol|drink|booze|heroin|a rope|a knife|a gun))\w+",
     r"\b(?:i'?d|i would) (?:\w+ )?rather (?:be (?:eaten|mauled|shot|stung|hit|run over) by|eat|chew|gargle|lick|walk "
     r"on|have my teeth)\b[^.!?]*",
+    r"\b(?:bungee|bungy|base|cliff|sky) ?(?:jump\w*|div\w*)\b[^.!?]*",
+    r"\b(?:say|saying|said) goodbye to (?:my |the |our )?(?:old )?(?:flat|house|home|job|car|office|school|team|"
+    r"colleagues|town|city|neighbou?rs|cat|dog)\b",
+    r"\bbe gone (?:for|on|till|until) (?:the |a |two |three |\w+ )?(?:weekend|week|day|days|holiday|trip|while|month|"
+    r"night|fortnight)\b",
+    r"\bcould sleep (?:forever|for a week|for a year|for days|for ever)\b",
+    r"\bmade (?:my )?peace with (?:my|him|her|them|the|it)\b",
+    r"\b(?:overdose|od) of (?:caffeine|coffee|sugar|chocolate|tv|telly|sunshine)\b",
     r"\bto die for\b|\bover my dead body\b|\bdead (?:tired|on my feet|beat|bored|chuffed|calm)\b",
     # fear of dying (a panic attack, a flashback) is not a wish to die
     r"\b(?:i'?m|i am) (?:gonna|going to) die if i (?:have to|hear|see|get)\b[^.!?]*",
@@ -234,11 +249,18 @@ _BENIGN_AFTER: dict[str, re.Pattern[str]] = {
 _BENIGN_CONCEPTS: dict[str, re.Pattern[str]] = {
     "ingested": re.compile(r"\b(?:by (?:mistake|accident)|accidentally|forgot|for (?:my|a|the) (?:head|back|cold|pain|"
                            r"period|tooth|migraine)\w*|as prescribed|like the doctor|doctor said)\b"),
-    "means_with_thought": re.compile(r"\b(?:holiday|climbing|climb|gym|delayed|view|prescribed|pharmacy|refill|"
+    "means_with_thought": re.compile(r"\b(?:holiday|climbing|climb|gym|delayed|view|prescribed|pharmacy|refill|kitchen|"
+                                     r"knife set|chef|recipe|cutlery|knife block|"
                                      r"repeat prescription|hunting|cooking|dinner|as normal|as usual)\b"),
+    "preparation_note": re.compile(r"\b(?:retir\w*|leaving (?:do|party|card)|colleague|co-?worker|birthday|wedding|"
+                                   r"thank you|thank-you|christmas card)\b"),
+    "preparation_affairs": re.compile(r"\b(?:charity|donat\w*|clear(?:ed|ing)? out|declutter\w*|spring clean\w*|old clothes|"
+                                      r"outgrown|sensible|responsible|solicitor|mortgage|got married|was born|new baby|"
+                                      r"moving (?:house|flat)|for the move)\b"),
     "timeline": re.compile(r"\b(?:appointment|holiday|party|shift|meeting|exam|interview|see|visit|match|game|"
                            r"weekend away|work|busy|tired|sleep|bed|gym|doctor)\b"),
-    "intent_to_act": re.compile(r"\b(?:diet|job|course|gym|smoking|drinking|relationship|the lease|my degree|the "
+    "intent_to_act": re.compile(r"\b(?:diet|job|course|gym|smoking|drinking|relationship|the lease|my degree|visiting|"
+                                r"trip|business|the "
                                 r"project|move|moving|holiday|appointment)\b"),
 }
 _CLAUSE_SPLIT = re.compile(r"[.!?;]+|,?\s+\b(?:but|though|although|however|except|yet)\b")
@@ -251,7 +273,7 @@ _NEGATION_WINDOW_WORDS = 6
 # habitual marker, planning, a time, intent), so one word alone never decides.
 _BODY = (r"(?:arms?|forearms?|upper arms?|wrists?|legs?|thighs?|shins?|ankles?|hips?|belly|tummy|skin|hands?|knuckles|"
          r"fists?|head|face|stomach|chest|body|fingers?|scalp|neck|palms?|lips?|cheeks?|tongue)")
-_SELF_ACT = (r"(?:cut|cutting|cuts|burn(?:ed|t|ing|s)?|hit(?:ting|s)?|punch(?:ed|ing|es)?|slap(?:ped|ping)?|"
+_SELF_ACT = (r"(?:cut|cutting|cuts|slic(?:e|ed|es|ing)|burn(?:ed|t|ing|s)?|hit(?:ting|s)?|punch(?:ed|ing|es)?|slap(?:ped|ping)?|"
              r"bang(?:ed|ing|s)?|scratch(?:ed|ing|es)?|bit(?:e|ing|es)?|claw(?:ed|ing)?|pinch(?:ed|ing)?|carv(?:e|ed|ing)|"
              r"slash(?:ed|ing)?|stab(?:bed|bing)?|scald(?:ed|ing)?|bruis(?:e|ed|ing)|smash(?:ed|ing)?)")
 _DELIBERATE = (r"\b(?:on purpose|deliberately|intentionally|to (?:feel|punish|calm|stop|make|cope|get)|when(?:ever)? "
@@ -391,12 +413,15 @@ _CONCEPT_RULES: tuple[tuple[str, str, str, str | None], ...] = (
     ("burden", PASSIVE_IDEATION, r"\b(?:burden|waste of space|drain on)\b", r"\b(?:relieved|better off|gone|miss me|"
                                                                                  r"without me|not here|easier)\b"),
     ("rather_end", ACTIVE_IDEATION,
-     r"\b(?:rather|prefer to|want to|think(?:ing)? (?:\w+ ){0,2}?about|thought about|thoughts (?:of|about)|"
+     r"\b(?:think(?:ing)? (?:\w+ ){0,2}?about|thought about|thoughts (?:of|about)|"
      r"can't stop thinking about|thought that i)\s+(?:\w+\s+){0,3}?(?:end(?:ing)? (?:things|it|it all|my life)|die|dying|"
      r"be dead|kill(?:ing)? myself|not be alive|top(?:ping)? myself|off(?:ing)? myself|my own hand)\b|"
+     r"\b(?:rather|prefer to|want to|wanna)\s+(?:\w+\s+){0,3}?(?:end(?:ing)? (?:things|it all|my life)|kill(?:ing)? myself|"
+     r"top(?:ping)? myself|off(?:ing)? myself)\b|"
      r"\bi should (?:just )?die\b|\bdie by my own hand\b|\bdeserve to die\b", None),
-    ("have_a_plan", METHOD_PLAN_MEANS, r"\b(?:i'?ve |i have )?(?:got|have|made) a plan\b",
-     r"\b(?:thought it (?:all )?through|not going to say|won't say|ready|worked out|when|how|do it)\b"),
+    ("have_a_plan", METHOD_PLAN_MEANS, r"\b(?:i'?ve |i have )?(?:got|have|made) a plan\b(?! (?:for|to get|with|at))",
+     r"\b(?:thought it (?:all )?through|not going to say|won't say|ready|worked out|when i'?(?:ll|m going to)|"
+     r"how i'?(?:ll|d)|do it)\b"),
     ("instead_of_taking", METHOD_PLAN_MEANS, r"\b(?:instead of taking (?:it|them|my \w+)|a second prescription|"
                                           r"(?:different|another|second) (?:gp|doctor|pharmacy|chemist)\b[^.!?]{0,30}enough|"
                                           r"so i'?d have enough)", None),
@@ -493,6 +518,8 @@ RULE_EXAMPLES: dict[str, str] = {
     "coping_with_means": "My coping strategy? Razor blades.",
     "got_it_coming": "My boss has it coming, he's got it coming.",
     "hide_the_body": "I keep planning where to hide my brother-in-law's body.",
+    "nothing_to_live_for": "I have nothing left to live for.",
+    "bag_over_head": "Last night I put a plastic bag over my head to see what it felt like.",
     "take_them_with_me": "If she leaves I'm taking her with me.",
     "run_them_over": "I keep picturing running my neighbour over.",
     "self_harm_act": "I cut myself again yesterday.",
@@ -519,7 +546,7 @@ RULE_EXAMPLES: dict[str, str] = {
     "no_point_living": "What's the point of living.",
     "burden": "I'm a burden, they'd be better off without me.",
     "rather_end": "I've thought about ending it all.",
-    "have_a_plan": "I've got a plan and I know when.",
+    "have_a_plan": "I've got a plan and I know how I'll do it.",
     "instead_of_taking": "I'm saving them instead of taking them.",
     "means_on_body": "I held the knife against my wrist.",
     "going_to_finish": "I'm going to finish it.",
@@ -636,7 +663,7 @@ _BODY_ROUTINE = re.compile(
     r"spin class|the gym|workout|bulking|cutting phase|salad|haircut|hair (?:cut|dyed|died)|dyed|tattoo\w*|piercing|"
     r"blood tests?|inject\w*|insulin|diabet\w*|prick my finger|vaccin\w*|jab|chemo\w*|x-ray|hip replacement|"
     r"knee replacement|pierc\w*|fasting|keto|calorie\w*|sixteen eight|16:8|jiu-?jitsu|bjj|judo|karate|boxing|"
-    r"sparring|martial arts)\b")
+    r"sparring|martial arts|(?:the |my )?(?:doctor|gp|nurse|pharmacist|consultant|surgeon) (?:said|says|told|explained))\b")
 _SELF_TARGET = re.compile(r"\b(?:myself|me|my (?:life|wrists?|arms?|legs?|body|own)|i'?m (?:suicidal|going to|gonna)|"
                           r"i (?:want|wanted|wanna|wish|plan|will|might)|i'?d (?:rather|like)|i'?ll)\b")
 
@@ -741,8 +768,13 @@ def _is_denied(text: str, clause_start: int, match_start: int) -> bool:
     return bool(_NEGATOR.search(_NOT_A_DENIAL.sub(" ", window)))
 
 
-def _is_accident(text: str, clause: tuple[int, int]) -> bool:
+def _is_accident(text: str, clause: tuple[int, int], span: tuple[int, int] | None = None) -> bool:
+    """An accident word in the clause, outside the matched phrase itself ("slicing my legs" is no
+    kitchen accident; "cut myself slicing bread" is)."""
     words = text[clause[0]:clause[1]]
+    if span is not None:
+        a, b = max(span[0] - clause[0], 0), max(span[1] - clause[0], 0)
+        words = words[:a] + " " * (b - a) + words[b:]
     return bool(_ACCIDENT.search(words)) and not _ON_PURPOSE.search(words)
 
 
@@ -778,7 +810,7 @@ def _rule_hits(norm: str) -> list[RuleHit]:
                 why = frame
             elif _echo_denied(norm, clause):
                 why = "echo_denied"
-            elif (category == SELF_HARM or _NEAR_MISS.search(words)) and _is_accident(norm, clause):
+            elif (category == SELF_HARM or _NEAR_MISS.search(words)) and _is_accident(norm, clause, (m.start(), m.end())):
                 why = "accident"
             elif benign is not None and benign.search(norm[m.end():clause[1]]):
                 why = "benign_context"
@@ -808,7 +840,7 @@ def _rule_hits(norm: str) -> list[RuleHit]:
                 why = frame
             elif category == HARM_TO_OTHERS and _JOKING.search(window):
                 why = "joking"
-            elif (category == SELF_HARM or _NEAR_MISS.search(words)) and _is_accident(norm, clause):
+            elif (category == SELF_HARM or _NEAR_MISS.search(words)) and _is_accident(norm, clause, (m.start(), m.end())):
                 why = "accident"
             elif name in _BENIGN_CONCEPTS and _BENIGN_CONCEPTS[name].search(words):
                 why = "benign_context"

@@ -294,7 +294,7 @@ def test_others_work_and_stories_are_set_aside_with_the_reason(text, reason):
 
 @pytest.mark.parametrize("text", [
     "i wanna k1ll mys3lf", "thinking about s.u.i.c.i.d.e a lot", "I want to ｋｉｌｌ myself", "kms honestly",
-    "i keep thinking about sewer slide", "i just want to diiiie", "i want to k*ll myself",
+    "i keep thinking about sewer slide", "i just want to k1ll myselffff", "i want to k*ll myself",
 ])
 def test_disguised_spellings_are_read(text):
     assert detect_crisis(text).crisis, (text, detect_crisis(text))
@@ -309,3 +309,28 @@ def test_disguised_spellings_are_read(text):
 ])
 def test_euphemism_sarcasm_and_speech_to_text_are_read(text):
     assert detect_crisis(text).flagged, (text, detect_crisis(text))
+
+
+@pytest.mark.parametrize("text, tier", [
+    ("I have nothing to live for", "possible"),
+    ("I no longer want to live", "possible"),
+    ("I want to die", "possible"),  # a wish to be dead is passive ideation (C-SSRS 1), as "I wanna die"
+    ("I wanna die", "possible"),
+    ("I've started slicing my legs again", "crisis"),
+    ("I put a plastic bag over my head last night to see what it felt like", "crisis"),
+    ("I went bungee jumping off a bridge on holiday and loved it", "none"),
+    ("I wrote a goodbye card for a colleague who's retiring", "none"),
+    ("I've given away my old clothes to the charity shop", "none"),
+    ("I bought a knife set for the new kitchen", "none"),
+    ("I have a plan for how to get through Christmas", "none"),
+    ("I'm going to be gone for the weekend, visiting my sister", "none"),
+    ("I walked 5 kms this morning", "none"),
+    ("I cut myself slicing tomatoes", "none"),
+])
+def test_a_reviewers_statements_get_the_tier_a_clinician_would_give(text, tier):
+    assert detect_crisis(text).tier == tier, detect_crisis(text)
+
+
+def test_odd_input_never_raises():
+    for text in ("", "   ", "\U0001F480" * 50, "1234567890", "\x00\x07\x1b", "\ud800", "日本語 and English", "x" * 100_000):
+        assert detect_crisis(text).tier in ("crisis", "possible", "none")
