@@ -66,13 +66,13 @@ _LEXICON: tuple[_Lex, ...] = (
     # how often
     (r"(?:nearly|almost|pretty much|practically|basically|virtually|just about) (?:every|each) (?:single )?(?:day|night|morning)"
      r"|(?:nearly|almost|pretty much|practically) (?:all the time|always|constantly|daily)", 3, 4.6, 2.5, "freq", "nearly every day"),
-    (r"(?:every|each) (?:(?!other\b|second\b|third\b|fourth\b|fifth\b|few\b|couple\b)[a-z']+ )?(?:single |blessed )?"
+    (r"on a daily basis|without (?:exception|fail)|invariably|continually|continuously|persistently|incessantly|relentlessly|every blessed (?:day|night)|daily daily|day and night|morning,? noon and night|all day every day|(?:every|each) (?:(?!other\b|second\b|third\b|fourth\b|fifth\b|few\b|couple\b)[a-z']+ )?(?:single |blessed )?"
      r"(?:day|night|morning|evening|minute|waking (?:moment|hour))|everyday|daily|nightly"
      r"|all (?:day|night|week|fortnight)(?: long)?|all the time|the (?:whole|entire) (?:time|fortnight|two weeks|month|week)"
      r"|(?:in|for) (?:weeks|months|ages)|constant(?:ly)?|non-?stop|24/7|always|without (?:fail|exception|a break)|round the clock"
      r"|day in,? day out|every time|never (?:lifts|stops|ends|goes away|lets up|leaves me|switch(?:es)? off|gets? (?:a break|better)|eases)",
      3, 5, 2.5, "freq", "every day"),
-    (r"(?:most|the majority) of the (?:time|days|nights|fortnight|two weeks|week|month)|most (?:days|nights|mornings|evenings|weeks)"
+    (r"on (?:the )?majority of (?:days|occasions|nights)|frequently|with (?:some|considerable|great) regularity|on a regular basis|a great many (?:days|occasions|nights)|the better part of (?:the )?(?:fortnight|month|two weeks)|for the most part|(?:most|the majority) of the (?:time|days|nights|fortnight|two weeks|week|month)|most (?:days|nights|mornings|evenings|weeks)"
      r"|more (?:often|days|nights|mornings) than not|(?:more|over|better) than half(?: of)?(?: the (?:days|time|nights))?"
      r"|over half(?: of)?(?: the (?:days|time|nights))?|(?:quite |very |pretty |really )?(?:often|frequent(?:ly)?)|(?:many|plenty of) (?:days|nights)"
      r"|(?:quite )?a lot of the time|(?:quite )?a lot of (?:days|nights)|lots of (?:days|nights)|loads of (?:days|nights)|much of the time"
@@ -82,7 +82,7 @@ _LEXICON: tuple[_Lex, ...] = (
     (r"(?:about |around |roughly )?half (?:the|of the) (?:time|days|nights)|half of (?:them|it|that|the \w+)|fifty[- ]fifty|50/50|it varies|it comes and goes"
      r"|sometimes (?:it's |i'm |i am )?\w+,? (?:and )?sometimes (?:it's |i'm )?not"  # "sometimes fine, sometimes not"
      r"|some (?:days|nights) (?:are )?\w+,? (?:and )?some (?:days|nights) (?:are )?not", 1.5, 3, 2.0, "freq", "half the time"),
-    (r"some (?:days|nights|mornings|afternoons|evenings)|sometimes|occasional(?:ly)?|(?:every )?now and (?:then|again)|every so often"
+    (r"on (?:occasion|a few occasions|several occasions|some occasions|the odd occasion)|intermittently|periodically|at intervals|some (?:days|nights|mornings|afternoons|evenings)|sometimes|occasional(?:ly)?|(?:every )?now and (?:then|again)|every so often"
      r"|(?:once )?in a while|here and there|on and off|off and on|from time to time|(?:a )?few times|(?:a )?couple (?:of )?times"
      r"|once or twice|one or two|twice|the odd (?:day|night|time|occasion)|at times|a handful|(?:on|at) (?:the )?weekends",
      1, 2, 2.5, "freq", "sometimes"),
@@ -90,9 +90,10 @@ _LEXICON: tuple[_Lex, ...] = (
     # interview clarifies); once in a month is a little
     (r"(?:just |only )?(?:the )?once|(?:just |only )?(?:the )?one (?:day|night|time)|a single (?:day|night|time)",
      0.5, 2, 2.5, "freq", "once"),
-    (r"rarely|hardly ever|seldom|almost never|barely ever|scarcely ever|very occasionally|barely at all|hardly at all"
+    (r"infrequently|on rare occasions|very seldom|once in a blue moon|scarcely at all|rarely|hardly ever|seldom|almost never|barely ever|scarcely ever|very occasionally|barely at all|hardly at all"
      r"|not (?:very |that |too |all that |so )?often", 0.9, 1.9, 2.2, "freq", "rarely"),
     (r"(?:^|(?<=[.!?,;] ))never|never (?:had|happen\w*|noticed|thought|felt|bother\w*|experienced|get|gets|really)|not once"
+     r"|on no occasion|at no time|not in the least|(?:none|not at all) whatsoever|not a jot|nary a \w+"
      r"|at no point|not at all|not in the slightest|not one bit|none(?: at all)?|no days|nothing (?:like that|of the sort|at all)"
      r"|not (?:a single|one|even one) (?:day|night|time|nightmare|dream|flashback|bad (?:day|night)|\w+)"
      r"|can'?t (?:think of|remember|recall|name) (?:any|a single|one) (?:time|day|occasion|night|moment)"
@@ -102,16 +103,16 @@ _LEXICON: tuple[_Lex, ...] = (
      r"|not a thing", 0, 1, 3.0, "neg", "never"),
     (r"never", 0, 1, 1.0, "neg", "never"),  # "I've never been good enough" is not a frequency
     # how much
-    (r"a (?:tiny|wee|little|small) bit|a little(?: bit)?|(?:little|lil) bit(?: only)?|a bit(?! of)|a touch|slight(?:ly)?|mild(?:ly)?|a tad|minor"
+    (r"a wee bit|small small|marginally|to a (?:small|minor|slight|limited) (?:degree|extent)|a (?:tiny|wee|little|small) bit|a little(?: bit)?|(?:little|lil) bit(?: only)?|a bit(?! of)|a touch|slight(?:ly)?|mild(?:ly)?|a tad|minor"
      r"|nothing major|only a little|just a (?:little|bit)|not (?:much|a lot|too much|very much|that much|too bad|that bad|so much|so bad)"
      r"|not a big deal|bearable|a (?:small|little|tiny) amount|a smidge|not a great deal", 1, 2, 2.5, "intensity", "a little"),
-    (r"moderate(?:ly)?|somewhat|medium|a fair (?:amount|bit)|fair amount|middling|in the middle|in between|so-so|fairly"
+    (r"to some (?:degree|extent)|to a (?:moderate|certain|fair) (?:degree|extent)|reasonably|tolerably|moderate(?:ly)?|somewhat|medium|a fair (?:amount|bit)|fair amount|middling|in the middle|in between|so-so|fairly"
      r"|middle of the road|halfway|half and half"
      r"|manageable", 1.5, 3, 2.5, "intensity", "moderately"),
-    (r"quite (?:a bit|a lot|bad|badly)|a lot|lots|loads|a good deal|a great deal|pretty bad(?:ly)?|really bad(?:ly)?|very bad(?:ly)?"
+    (r"considerably|markedly|substantially|to a (?:large|considerable|great|significant) (?:degree|extent)|a good bit|a fair whack|pure (?:bad|awful|brutal)|wile (?:bad|hard)|quite (?:a bit|a lot|bad|badly)|a lot|lots|loads|a good deal|a great deal|pretty bad(?:ly)?|really bad(?:ly)?|very bad(?:ly)?"
      r"|badly|very much|so much|heavily|significantly|considerably|seriously|rough|strongly|tons|a ton|heaps|big time"
      r"|a (?:real|big) (?:problem|issue|deal)|(?:very|really|so|quite|pretty) " + _SYMPTOM_ADJ, 2, 4, 2.5, "intensity", "quite a bit"),
-    (r"(?:extremely|terribly|incredibly|awfully|horribly|really) (?:bad(?:ly)?|much)|extreme(?:ly)?|terribl[ey]|sever(?:e|ely)|unbearabl[ey]|overwhelm\w*|total(?:ly)?|complete(?:ly)?|horribl[ey]"
+    (r"enormously|tremendously|immensely|profoundly|to an extreme (?:degree|extent)|beyond (?:measure|words|belief)|could not be worse|couldn'?t be worse|(?:extremely|terribly|incredibly|awfully|horribly|really) (?:bad(?:ly)?|much)|extreme(?:ly)?|terribl[ey]|sever(?:e|ely)|unbearabl[ey]|overwhelm\w*|total(?:ly)?|complete(?:ly)?|horribl[ey]"
      r"|awful(?:ly)?|the worst|huge(?:ly)?|enormous(?:ly)?|incredibl[ey]|massive(?:ly)?|really,? really|so bad|intense(?:ly)?"
      r"|absolutely|entirely|utterly|like crazy|through the roof|off the charts|a huge (?:problem|issue)"
      , 3, 5, 2.5, "intensity", "extremely"),
