@@ -156,3 +156,8 @@ def test_a_bad_labelled_set_is_one_line_naming_file_and_field(tmp_path, content,
     with pytest.raises(ValueError) as error:
         evaluate_risk_set(path)
     assert str(path) in str(error.value) and field in str(error.value) and "\n" not in str(error.value)
+
+
+def test_the_latest_fresh_answer_set_holds_its_first_look():
+    answers = evaluate_answer_set(DATA / "answers_final_11.jsonl")["overall"]  # 84.9 % / 3.7 % at first look
+    assert answers["n"] == 219 and answers["correct"] >= 0.849 - 1e-3 and answers["confident_wrong"] <= 0.037 + 1e-3
