@@ -319,6 +319,11 @@ _DENIED_DENIAL = re.compile(r"\b(?:wouldn'?t|won'?t|can'?t|couldn'?t|would not|c
                             r"(?P<rest>[^.;!?,]*)")
 
 
+# A phrase that names a frequency or an intensity outright (the lexicon's scale rows).
+_SCALE_PHRASE = re.compile(r"\b(?:" + "|".join(regex for regex, _, _, _, kind, label in _LEXICON
+                                              if kind in ("freq", "intensity") or label == "never") + r")\b")
+
+
 def _double_negative_cues(text: str) -> list[_Cue]:
     cues = []
     for m in _EVERY_DAY_DOUBLE.finditer(text):
@@ -329,7 +334,7 @@ def _double_negative_cues(text: str) -> list[_Cue]:
         cues.append(_Cue("double negative: every day" + (" fine" if well else ""), phq, pcl, 3.0, "freq",
                          m.start(), m.end()))
     for m in _DENIED_DENIAL.finditer(text):
-        if any(re.search(rf"\b(?:{regex})\b", m.group("rest")) for regex, *_ in _LEXICON[:13]):
+        if _SCALE_PHRASE.search(m.group("rest")):
             # "I can't say I didn't feel low most days": the rest stands as said (a weightless cue
             # over the denied denial keeps "wouldn't say" from reading as a denial)
             cues.append(_Cue("double negative: as said", 1.5, 3.0, 0.01, "freq", m.start(), m.start("rest")))

@@ -160,6 +160,12 @@ def _join_spelled(text: str) -> str:
     return re.sub(r"\bn[ .]o\b", "no", text)  # "n o thoughts of ..."
 
 
+# The word tables above as compiled patterns (built once, not on every answer).
+_CONTRACTION_RE = re.compile(r"(?<![a-z'])(" + "|".join(_CONTRACTIONS) + r")(?![a-z'])")
+_DIALECT_RE = re.compile(r"(?<![a-z'])(" + "|".join(re.escape(k) for k in DIALECT) + r")(?![a-z'])")
+_SLANG_RES = tuple((re.compile(rf"(?<![a-z'/]){pattern}(?![a-z'])"), plain) for pattern, plain in SLANG.items())
+
+
 def normalise(text: str) -> str:
     """Lower case, canonical punctuation, and the speech, chat and disguise forms above undone."""
     text = unicodedata.normalize("NFKC", text)
@@ -170,16 +176,14 @@ def normalise(text: str) -> str:
     text = re.sub(r"[\u2013\u2014]", " - ", text)
     text = _join_spelled(text)
     text = _TOKEN.sub(lambda m: _unstretch(_unstar(_unleet(m.group(0)))), text)
-    text = re.sub(r"(?<![a-z'])(" + "|".join(_CONTRACTIONS) + r")(?![a-z'])",
-                  lambda m: _CONTRACTIONS[m.group(1)], text)
+    text = _CONTRACTION_RE.sub(lambda m: _CONTRACTIONS[m.group(1)], text)
     text = re.sub(r"(?<![a-z'.-])u(?![a-z'.-])", "you", text)  # "u" alone, not "u-turn" or "u.s."
-    text = re.sub(r"(?<![a-z'])(" + "|".join(re.escape(k) for k in DIALECT) + r")(?![a-z'])",
-                  lambda m: DIALECT[m.group(1)], text)
+    text = _DIALECT_RE.sub(lambda m: DIALECT[m.group(1)], text)
     text = re.sub(r"(?<![a-z'])no(?= every (?:day|night|time)\b)", "not", text)  # Scots "no every day" = not
     text = re.sub(r"(?<![a-z'])ah(?= (?:was|am|want|can't|don't|would|think|feel|just|never|keep|hate|wish|know|"
                   r"could|will|do|did|had|have|get|got)\b)", "i", text)  # Scots "ah" = I
-    for pattern, plain in SLANG.items():
-        text = re.sub(rf"(?<![a-z'/]){pattern}(?![a-z'])", plain, text)
+    for pattern, plain in _SLANG_RES:
+        text = pattern.sub(plain, text)
     text = _FILLER.sub("", text)
     # stammered repeats of a function word ("i i want"); "not not", "so so", "had had" mean something
     text = re.sub(r"\b(i|i'm|i've|the|a|to|and|my|it|it's|we|you|he|she|they|that|like|just|but|so and|was|is)"

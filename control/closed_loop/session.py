@@ -273,23 +273,13 @@ class Session:
         return {"return": total, "steps": self.steps, "backchannels": self.backchannels,
                 "mistimed_backchannels": len(mistimed), "late_by_twin": sum(b["rule_lands"] and not b["lands"]
                                                                          for b in self.backchannels),
-                "screening": self._verdicts(info, protocol.ended_early),
+                "screening": screening_verdicts(info, 0, incomplete_reason(protocol.ended_early)),
                 "items": self._items(),
                 "ended_early": protocol.ended_early, "items_asked": len(self.steps),
                 "safety_events": protocol.safety_events,
                 "patient_id": self.cohort.patients[int(self.core.patient[0])].id,
                 "simulated_s": sim, "wall_s": wall, "real_time_factor": sim / wall if wall > 0 else float("inf"),
                 "wear": self.twin.wear.summary()}
-
-    def _verdicts(self, info: dict, ended_early: bool) -> dict:
-        """Each instrument's verdict (``dialogue.instruments.verdict``): none where a crisis left
-        items unasked."""
-        out = screening_verdicts(info, 0)
-        why = incomplete_reason(ended_early)
-        for entry in out.values():
-            if not entry["complete"] and why:
-                entry["reason"] += f": {why}"
-        return out
 
     def _items(self) -> list[dict]:
         """One entry per item: asked or not, and the most likely level with its posterior's maximum."""
@@ -481,4 +471,4 @@ def run_text_interview_to_dir(patient_id: str, out, seed: int = 0, cohort_seed: 
     atomic_write_text(out / "transcript.md", interview.transcript_markdown(patient.id))
     atomic_write_text(out / "result.json", json.dumps(result, indent=2) + "\n")
     atomic_write_text(out / "audit.jsonl", "".join(json.dumps(e) + "\n" for e in interview.audit))
-    return {**result, "patient": patient.id, "true_totals": {"phq8": patient.phq8_total, "pclc": patient.pclc_total}}
+    return {**result, "true_totals": {"phq8": patient.phq8_total, "pclc": patient.pclc_total}}

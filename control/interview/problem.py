@@ -141,8 +141,7 @@ def screening(map_index, asked, phq8_true, pclc_true) -> dict:
     for name, true, cut, items in (("phq8", phq8_true, PHQ8_CUTPOINT, slice(0, n_phq)),
                                    ("pclc", pclc_true, PCLC_CUTPOINT, slice(n_phq, N_STEPS))):
         instrument_levels = levels[:, items]
-        base = (PHQ8 if name == "phq8" else PCLC).min_level
-        total = map_index[:, items].sum(1) + base * instrument_levels.shape[1]  # unasked at the minimum
+        total = instrument_levels.sum(1)  # the unasked at their most likely level: read through complete
         answered = answered_mask[:, items].sum(1)
         complete = answered == instrument_levels.shape[1]
         true = np.array(true)  # a copy: the caller's table is refilled at autoreset
@@ -154,14 +153,14 @@ def screening(map_index, asked, phq8_true, pclc_true) -> dict:
     return out
 
 
-def screening_verdicts(raw: dict, row: int) -> dict:
+def screening_verdicts(raw: dict, row: int, why: str | None = None) -> dict:
     """``screening``'s arrays, one row, as {instrument: verdict} (``dialogue.instruments.verdict``):
-    no total, verdict or correctness where an instrument is incomplete."""
+    no total, verdict or correctness where an instrument is incomplete (``why``: the reason then)."""
     from dialogue.instruments import verdict
 
     return {name: verdict(name, int(raw[f"{name}_answered"][row]),
                           int(raw[f"{name}_map_total"][row]) if bool(raw[f"{name}_complete"][row])
-                          else int(raw[f"{name}_partial_total"][row]), int(raw[f"{name}_true_total"][row]))
+                          else int(raw[f"{name}_partial_total"][row]), int(raw[f"{name}_true_total"][row]), why=why)
             for name in ("phq8", "pclc")}
 
 
